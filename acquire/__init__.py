@@ -1,0 +1,1 @@
+"""Run one impact test: config -> devices -> trigger -> record -> session file."""

@@ -1,0 +1,9 @@
+"""Device protocols, the records they return, real backends and file formats.
+
+The bottom layer of fullfield: it imports nothing of ``analysis``, ``sim`` or
+``acquire``. Vendor libraries (nidaqmx, pyserial) are imported only inside
+their backend modules.
+"""
+from drivers.errors import ConfigError, DriverError, FormatError, FullfieldError
+
+__all__ = ["ConfigError", "DriverError", "FormatError", "FullfieldError"]

@@ -1,0 +1,1 @@
+"""The virtual lab: a true structure and a hammer hit behind the drivers' protocols."""

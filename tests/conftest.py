@@ -1,0 +1,24 @@
+"""Shared fixtures: the real Photron recordings and seeded generators."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PHOTRON_DATA = REPO.parent / "shared" / "data" / "photron"
+
+
+@pytest.fixture
+def photron_dir() -> Path:
+    """Folder of the real Photron recordings (read-only)."""
+    if not PHOTRON_DATA.is_dir():
+        pytest.fail(f"real Photron recordings not found at {PHOTRON_DATA}")
+    return PHOTRON_DATA
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A seeded generator: every test's randomness is repeatable."""
+    return np.random.default_rng(20261213)
