@@ -1,0 +1,396 @@
+"""The session file: one impact test in one HDF5 file.
+
+Layout (schema 1.x)::
+
+    /                 attrs: schema_version, complete
+    /daq              data (n_channels, n_samples) float64, SI units
+                      attrs: sample_rate, trigger_index, complete;
+                      channel_name/kind/unit/sensitivity/position/direction (one entry per row)
+    /camera           either dataset `frames` (n_frames, height, width) (video_mode="copy"),
+                      or attr `source` = path of the Photron header relative to this file
+                      (video_mode="link"); attrs fps, effective_bits, mm_per_px, trigger_frame,
+                      complete, and the header's fields under /camera/header
+    /trigger          attrs time, source, level, double_hit; dataset hit_times
+    /structure        attr `yaml`: the nominal model the test is of, plus its scalars as attrs
+    /config           attr `yaml`: the config text that produced the file
+    /provenance       attrs software, version, time, host, python, command
+    /truth            (simulated tests only) scalars as attrs, arrays as datasets, mappings as groups
+
+Writes are atomic: the file is written beside its final name and renamed
+when complete.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import getpass
+import platform
+import socket
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+import yaml
+
+from drivers.atomic import atomic_path
+from drivers.errors import FormatError
+from drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
+
+SCHEMA_VERSION = "1.0"
+_MAJOR = SCHEMA_VERSION.split(".")[0]
+
+
+@dataclass
+class Session:
+    """A session file's contents.
+
+    ``video.frames`` reads lazily from the file (or the linked ``.mraw``), so
+    keep the session open while using them: use it as a context manager or
+    call `close`.
+    """
+
+    path: Path
+    schema_version: str
+    daq: DaqRecord | None
+    video: VideoRecord | None
+    trigger: TriggerEvent | None
+    structure: dict[str, Any]
+    config_text: str
+    provenance: dict[str, Any]
+    truth: dict[str, Any] | None
+    complete: bool = True
+    _handles: list = field(default_factory=list, repr=False)
+
+    def close(self) -> None:
+        """Close the HDF5 file and any linked video."""
+        for handle in self._handles:
+            handle.close()
+        self._handles.clear()
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def write_session(
+    path: str | Path,
+    *,
+    daq: DaqRecord | None,
+    video: VideoRecord | None,
+    trigger: TriggerEvent | None,
+    structure: Mapping[str, Any],
+    config_text: str = "",
+    truth: Mapping[str, Any] | None = None,
+    video_mode: str = "link",
+    command: str | None = None,
+) -> Path:
+    """Write one test to the session file `path`, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.h5`` file to create (replaced only once the new one is complete).
+    daq : DaqRecord or None
+        The DAQ's channels.
+    video : VideoRecord or None
+        The camera's video. With ``video_mode="link"`` its ``source`` (a
+        Photron header path) is stored relative to the session file; with
+        ``"copy"``, or when the video has no source, the frames are copied in.
+    trigger : TriggerEvent or None
+        What started the test.
+    structure : mapping
+        The nominal model of the tested structure (plain values, YAML-able).
+    config_text : str
+        The YAML config that produced the test.
+    truth : mapping, optional
+        True parameters of a simulated test: name -> scalar, text, array or
+        nested mapping.
+    video_mode : {"link", "copy"}
+        How the video is stored.
+    command : str, optional
+        The command line that made the file, for the provenance.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    if video_mode not in ("link", "copy"):
+        raise FormatError(f"video_mode must be 'link' or 'copy', got {video_mode!r}")
+    final = Path(path)
+    complete = all(r is None or r.complete for r in (daq, video))
+    with atomic_path(final) as tmp:
+        with h5py.File(tmp, "w") as h5:
+            h5.attrs["schema_version"] = SCHEMA_VERSION
+            h5.attrs["complete"] = complete
+            if daq is not None:
+                _write_daq(h5.create_group("daq"), daq)
+            if video is not None:
+                _write_video(h5.create_group("camera"), video, video_mode, final.parent)
+            if trigger is not None:
+                _write_trigger(h5.create_group("trigger"), trigger)
+            _write_structure(h5.create_group("structure"), structure)
+            h5.create_group("config").attrs["yaml"] = config_text
+            _write_provenance(h5.create_group("provenance"), command)
+            if truth is not None:
+                write_tree(h5.create_group("truth"), truth)
+    return final
+
+
+def read_session(path: str | Path) -> Session:
+    """Open a session file.
+
+    Raises
+    ------
+    FormatError
+        When the file is missing, not HDF5, of an unknown major schema
+        version, or lacks a required group.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FormatError(f"{path}: session file not found")
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError as exc:
+        raise FormatError(f"{path}: not an HDF5 session file ({exc})") from exc
+    handles: list = [h5]
+    try:
+        version = h5.attrs.get("schema_version")
+        if version is None:
+            raise FormatError(f"{path}: no schema_version attribute on the root; not a fullfield session file")
+        version = _text(version)
+        if version.split(".")[0] != _MAJOR:
+            raise FormatError(
+                f"{path}: session schema version {version} is not supported (this fullfield reads "
+                f"{_MAJOR}.x); update fullfield to read it"
+            )
+        for required in ("structure", "config", "provenance"):
+            if required not in h5:
+                raise FormatError(f"{path}: group /{required} is missing")
+        daq = _read_daq(h5["daq"], path) if "daq" in h5 else None
+        video = _read_video(h5["camera"], path, handles) if "camera" in h5 else None
+        trigger = _read_trigger(h5["trigger"]) if "trigger" in h5 else None
+        structure = yaml.safe_load(_text(h5["structure"].attrs["yaml"])) or {}
+        config_text = _text(h5["config"].attrs.get("yaml", ""))
+        provenance = {k: _plain(v) for k, v in h5["provenance"].attrs.items()}
+        truth = read_tree(h5["truth"]) if "truth" in h5 else None
+        complete = bool(h5.attrs.get("complete", True))
+    except FormatError:
+        for handle in handles:
+            handle.close()
+        raise
+    except (KeyError, ValueError, TypeError, yaml.YAMLError) as exc:
+        for handle in handles:
+            handle.close()
+        raise FormatError(f"{path}: malformed session file ({exc})") from exc
+    return Session(path, version, daq, video, trigger, structure, config_text, provenance, truth,
+                   complete, handles)
+
+
+# -- trees of plain values ---------------------------------------------------
+def write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
+    """Store a mapping in `group`: scalars and text as attributes, arrays as datasets, mappings as groups."""
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            write_tree(group.create_group(key), value)
+        elif value is None:
+            group.attrs[key] = "null"
+        elif isinstance(value, (str, bool, int, float, np.generic)):
+            group.attrs[key] = value
+        else:
+            array = np.asarray(value)
+            if array.dtype.kind in "US":
+                group.attrs[key] = yaml.safe_dump(array.tolist())
+            else:
+                group.create_dataset(key, data=array)
+
+
+def read_tree(group: h5py.Group) -> dict[str, Any]:
+    """Inverse of `write_tree`."""
+    out: dict[str, Any] = {k: _plain(v) for k, v in group.attrs.items()}
+    for key, item in group.items():
+        out[key] = read_tree(item) if isinstance(item, h5py.Group) else item[()]
+    return {k: (None if isinstance(v, str) and v == "null" else v) for k, v in out.items()}
+
+
+# -- groups ------------------------------------------------------------------
+def _write_daq(group: h5py.Group, daq: DaqRecord) -> None:
+    group.create_dataset("data", data=daq.data, chunks=(1, min(daq.n_samples, 65536)) if daq.n_samples else None)
+    group.attrs["sample_rate"] = daq.sample_rate
+    group.attrs["trigger_index"] = daq.trigger_index
+    group.attrs["complete"] = daq.complete
+    group.attrs["channel_name"] = [c.name for c in daq.channels]
+    group.attrs["channel_kind"] = [c.kind for c in daq.channels]
+    group.attrs["channel_unit"] = [c.unit for c in daq.channels]
+    group.attrs["channel_direction"] = [c.direction for c in daq.channels]
+    group.attrs["channel_sensitivity"] = np.array([c.sensitivity for c in daq.channels], float)
+    group.attrs["channel_position"] = np.array(
+        [np.nan if c.position is None else c.position for c in daq.channels], float
+    )
+
+
+def _read_daq(group: h5py.Group, path: Path) -> DaqRecord:
+    names = [_text(n) for n in group.attrs["channel_name"]]
+    kinds = [_text(n) for n in group.attrs["channel_kind"]]
+    units = [_text(n) for n in group.attrs["channel_unit"]]
+    directions = [_text(n) for n in group.attrs["channel_direction"]]
+    sens = np.asarray(group.attrs["channel_sensitivity"], float)
+    pos = np.asarray(group.attrs["channel_position"], float)
+    channels = tuple(
+        ChannelInfo(n, k, u, float(s), None if np.isnan(p) else float(p), d)
+        for n, k, u, s, p, d in zip(names, kinds, units, sens, pos, directions)
+    )
+    try:
+        return DaqRecord(
+            data=group["data"][()],
+            sample_rate=float(group.attrs["sample_rate"]),
+            channels=channels,
+            trigger_index=int(group.attrs["trigger_index"]),
+            complete=bool(group.attrs.get("complete", True)),
+        )
+    except FormatError as exc:
+        raise FormatError(f"{path}: /daq: {exc}") from exc
+
+
+def _write_video(group: h5py.Group, video: VideoRecord, mode: str, base: Path) -> None:
+    group.attrs["fps"] = video.fps
+    group.attrs["effective_bits"] = video.effective_bits
+    group.attrs["mm_per_px"] = np.nan if video.mm_per_px is None else video.mm_per_px
+    group.attrs["trigger_frame"] = video.trigger_frame
+    group.attrs["complete"] = video.complete
+    write_tree(group.create_group("header"), {str(k): _attr_safe(v) for k, v in video.header.items()})
+    if mode == "link" and video.source is not None:
+        source = Path(video.source).resolve()
+        try:
+            stored = source.relative_to(base.resolve())
+        except ValueError:
+            stored = source
+        group.attrs["source"] = str(stored)
+        return
+    n, h, w = video.frames.shape
+    frames = np.asarray(video.frames[0:1])
+    dataset = group.create_dataset("frames", shape=(n, h, w), dtype=frames.dtype, chunks=(1, h, w))
+    step = max(1, (64 << 20) // max(1, h * w * frames.dtype.itemsize))
+    for start in range(0, n, step):
+        dataset[start:start + step] = np.asarray(video.frames[start:start + step])
+
+
+def _read_video(group: h5py.Group, path: Path, handles: list) -> VideoRecord:
+    header = read_tree(group["header"]) if "header" in group else {}
+    mm = float(group.attrs["mm_per_px"])
+    source = None
+    if "frames" in group:
+        frames = group["frames"]
+    elif "source" in group.attrs:
+        source_path = Path(_text(group.attrs["source"]))
+        if not source_path.is_absolute():
+            source_path = path.parent / source_path
+        from drivers.photron import open_video  # the codec is only needed for linked videos
+
+        video_file = open_video(source_path)
+        handles.append(video_file)
+        frames = video_file.frames
+        source = str(source_path)
+    else:
+        raise FormatError(f"{path}: /camera holds neither frames nor a source video")
+    return VideoRecord(
+        frames=frames,
+        fps=float(group.attrs["fps"]),
+        effective_bits=int(group.attrs["effective_bits"]),
+        mm_per_px=None if np.isnan(mm) else mm,
+        trigger_frame=int(group.attrs["trigger_frame"]),
+        source=source,
+        header=header,
+        complete=bool(group.attrs.get("complete", True)),
+    )
+
+
+def _write_trigger(group: h5py.Group, trigger: TriggerEvent) -> None:
+    group.attrs["time"] = trigger.time
+    group.attrs["source"] = trigger.source
+    group.attrs["level"] = np.nan if trigger.level is None else trigger.level
+    group.attrs["double_hit"] = trigger.double_hit
+    group.create_dataset("hit_times", data=np.asarray(trigger.hit_times, float))
+
+
+def _read_trigger(group: h5py.Group) -> TriggerEvent:
+    level = float(group.attrs["level"])
+    return TriggerEvent(
+        time=float(group.attrs["time"]),
+        source=_text(group.attrs["source"]),
+        level=None if np.isnan(level) else level,
+        double_hit=bool(group.attrs["double_hit"]),
+        hit_times=tuple(float(t) for t in group["hit_times"][()]),
+    )
+
+
+def _write_structure(group: h5py.Group, structure: Mapping[str, Any]) -> None:
+    plain = _yaml_safe(dict(structure))
+    group.attrs["yaml"] = yaml.safe_dump(plain, sort_keys=False)
+    for key, value in plain.items():
+        if isinstance(value, (str, bool, int, float)):
+            group.attrs[key] = value
+
+
+def _write_provenance(group: h5py.Group, command: str | None) -> None:
+    try:
+        version = metadata.version("fullfield")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    group.attrs["software"] = "fullfield"
+    group.attrs["version"] = version
+    group.attrs["time"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    group.attrs["host"] = socket.gethostname()
+    group.attrs["user"] = _user()
+    group.attrs["python"] = platform.python_version()
+    group.attrs["command"] = command if command is not None else " ".join(sys.argv)
+
+
+# -- small helpers -----------------------------------------------------------
+def _user() -> str:
+    try:
+        return getpass.getuser()
+    except Exception:  # no user name in some containers: provenance is best effort
+        return "unknown"
+
+
+def _text(value: Any) -> str:
+    return value.decode("utf-8") if isinstance(value, bytes) else str(value)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, bytes):
+        return value.decode("utf-8")
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in "OS":
+            return [_plain(v) for v in value.tolist()]
+        return value
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _attr_safe(value: Any) -> Any:
+    if isinstance(value, (str, bool, int, float, np.generic, np.ndarray, Mapping)):
+        return value
+    if isinstance(value, (list, tuple)):
+        return yaml.safe_dump(_yaml_safe(list(value)))
+    return str(value)
+
+
+def _yaml_safe(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _yaml_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_yaml_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _yaml_safe(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
