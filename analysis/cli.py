@@ -1,0 +1,176 @@
+"""The ``analyze`` command: a session file (or an offline recording) to results and a report.
+
+Usage::
+
+    analyze SESSION.h5 --out DIR [--config analysis.yaml] [--set section.key=value ...]
+                                 [--from STAGE] [--debug]
+    analyze VIDEO.cihx --daq DAQ.h5 --model MODEL.yaml --out DIR [--mm-per-px S]
+    analyze --print-config
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from analysis.errors import AnalysisError
+from analysis.inputs import load_offline, load_session
+from analysis.pipeline import STAGES, RunResult, run
+from analysis.results_file import read_cached_stages, write_results
+from analysis.settings import parse_settings, settings_yaml
+from drivers.atomic import write_bytes_atomic, write_text_atomic
+from drivers.errors import FullfieldError
+
+VIDEO_SUFFIXES = (".cih", ".cihx", ".mraw")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="analyze",
+        description="DIC -> FRFs -> hybrid EMA -> FE model updating, from a session file or a recording.",
+    )
+    parser.add_argument("input", nargs="?", help="session .h5, or a Photron .cihx/.cih/.mraw (with --daq, --model)")
+    parser.add_argument("--out", help="folder for results.h5, report.html and figures/")
+    parser.add_argument("--config", help="analysis config YAML (defaults: `analyze --print-config`)")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override one setting, e.g. updating.weighting=unitary (repeatable)")
+    parser.add_argument("--from", dest="start_from", choices=list(STAGES),
+                        help="re-run this stage and all after it, even if cached")
+    parser.add_argument("--daq", help="offline: DAQ .h5 with a /daq group")
+    parser.add_argument("--model", help="offline: nominal model YAML")
+    parser.add_argument("--mm-per-px", type=float, help="offline: image scale if the header has none")
+    parser.add_argument("--print-config", action="store_true", help="print the default analysis config and exit")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return _main(args)
+    except FullfieldError as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"analyze: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("analyze: interrupted; nothing was written under the final names", file=sys.stderr)
+        return 130
+
+
+def _main(args: argparse.Namespace) -> int:
+    if args.print_config:
+        print(settings_yaml(parse_settings()), end="")
+        return 0
+    if not args.input or not args.out:
+        raise AnalysisError("give the input and --out DIR, e.g. `analyze test.h5 --out results`")
+    config_text, config_name = "", "<defaults>"
+    if args.config:
+        config_path = Path(args.config)
+        try:
+            config_text = config_path.read_text()
+        except OSError as exc:
+            raise AnalysisError(f"{config_path}: cannot read the analysis config ({exc})") from exc
+        config_name = str(config_path)
+    settings = parse_settings(config_text, config_name, args.set)
+    out = Path(args.out)
+    inputs = _load(args)
+    with inputs:
+        cached = read_cached_stages(out / "results.h5")
+        bars = _Bars(enabled=not args.quiet)
+        started = time.perf_counter()
+        try:
+            result = run(inputs, settings, cached=cached, start_from=args.start_from, progress=bars)
+        finally:
+            bars.close()
+        elapsed = time.perf_counter() - started
+        figures, html = {}, None
+        if settings.report.enabled:
+            from analysis.report import build_report  # matplotlib loads only when a report is made
+
+            figures, html = build_report(inputs, settings, result)
+    write_results(out / "results.h5", {n: (result.keys[n], result.outputs[n]) for n in STAGES},
+                  result.summary, {"input": inputs.label, "settings": settings_yaml(settings)})
+    for name, png in figures.items():
+        write_bytes_atomic(out / "figures" / f"{name}.png", png)
+    if html is not None:
+        write_text_atomic(out / "report.html", html)
+    print(format_summary(result, elapsed))
+    print(f"wrote {out / 'results.h5'}" + (f" and {out / 'report.html'}" if html else ""))
+    return 0
+
+
+def _load(args: argparse.Namespace):
+    path = Path(args.input)
+    if path.suffix.lower() in VIDEO_SUFFIXES:
+        if not args.daq or not args.model:
+            raise AnalysisError(f"{path} is a video: also give --daq DAQ.h5 and --model MODEL.yaml")
+        return load_offline(path, args.daq, args.model, args.mm_per_px)
+    if args.daq or args.model:
+        raise AnalysisError("--daq and --model are for a video input; a session file holds both")
+    return load_session(path)
+
+
+def format_summary(result: RunResult, elapsed: float) -> str:
+    """The summary table printed at the end of a run."""
+    s = result.summary
+    lines = [f"stages run: {', '.join(result.recomputed) or 'none (all cached)'} in {elapsed:.1f} s"]
+    freqs, damping = np.atleast_1d(s.get("frequencies_hz", [])), np.atleast_1d(s.get("damping_ratio", []))
+    errors = np.atleast_1d(s.get("frequency_errors", [np.nan] * len(freqs)))
+    lines.append("mode  frequency [Hz]  damping [%]  error vs truth [%]")
+    for i, (f, z) in enumerate(zip(freqs, damping)):
+        err = errors[i] if i < len(errors) else np.nan
+        lines.append(f"{i + 1:>4}  {f:>14.2f}  {100 * z:>11.3f}  {'' if np.isnan(err) else f'{100 * err:+.3f}':>18}")
+    update = result.outputs.get("update", {})
+    for route in ("camera", "accelerometer"):
+        if f"{route}_E_global" not in s:
+            continue
+        r = update.get(route, {})
+        mac0 = np.atleast_1d(r.get("mac_initial", []))
+        mac1 = np.atleast_1d(r.get("mac_final", []))
+        lines.append(
+            f"{route:>13}: E = {s[f'{route}_E_global'] / 1e9:.1f} GPa, largest height reduction "
+            f"{1000 * s[f'{route}_anomaly_depth_m']:.2f} mm at {1000 * s[f'{route}_anomaly_position_m']:.1f} mm, "
+            f"{s[f'{route}_iterations']} iterations ({s[f'{route}_stop_reason']})"
+        )
+        if mac0.size:
+            lines.append(f"{'':>15}MAC before {np.array2string(mac0, precision=4)}, after {np.array2string(mac1, precision=4)}")
+        if f"{route}_position_error" in s:
+            lines.append(
+                f"{'':>15}vs truth: location {100 * s[f'{route}_position_error']:.2f} % of length, depth "
+                f"{100 * s[f'{route}_depth_error']:.1f} %, E {100 * s.get(f'{route}_E_error', np.nan):.2f} %"
+            )
+    return "\n".join(lines)
+
+
+class _Bars:
+    """tqdm bars per stage, fed by the pipeline's progress callback."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.bars: dict[str, object] = {}
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        from tqdm import tqdm
+
+        bar = self.bars.get(stage)
+        if bar is None:
+            bar = self.bars[stage] = tqdm(total=total, desc=stage, unit="", leave=False, file=sys.stderr)
+        bar.n = done
+        bar.refresh()
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+        self.bars.clear()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

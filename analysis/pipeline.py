@@ -1,0 +1,105 @@
+"""The ``analyze`` chain: DIC -> FRFs -> hybrid EMA -> updating, with stage caching.
+
+Each stage is a function ``stage(inputs, settings, done, progress) -> outputs``
+in `analysis.stages`, where ``done`` holds the outputs of the stages before it
+and ``outputs`` is a tree of arrays and scalars (what ``results.h5`` stores).
+A stage's cache key hashes its own settings section and the key of the stage
+before it (the first starts from the input files' fingerprint), so changing
+``updating.weighting`` re-runs only the update, and ``start_from`` forces a
+stage and everything after it to run again.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from analysis import stages
+from analysis.errors import AnalysisError
+from analysis.inputs import Inputs
+from analysis.settings import AnalysisSettings, section_dict
+from analysis.summary import summarise
+
+#: Stage name -> (settings section it depends on, function).
+STAGES: dict[str, tuple[str, Callable[..., dict[str, Any]]]] = {
+    "dic": ("dic", stages.run_dic),
+    "frf": ("frf", stages.run_frf),
+    "ema": ("ema", stages.run_ema),
+    "update": ("updating", stages.run_update),
+}
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass
+class RunResult:
+    """What one run produced.
+
+    Attributes
+    ----------
+    outputs : dict
+        Stage name -> outputs tree.
+    keys : dict
+        Stage name -> cache key.
+    recomputed : list of str
+        The stages that ran (the others came from the cache).
+    summary : dict
+        The headline figures (see `analysis.summary.summarise`).
+    """
+
+    outputs: dict[str, dict[str, Any]]
+    keys: dict[str, str]
+    recomputed: list[str]
+    summary: dict[str, Any]
+
+
+def run(inputs: Inputs, settings: AnalysisSettings, *,
+        cached: Mapping[str, tuple[str, Mapping[str, Any]]] | None = None,
+        start_from: str | None = None, progress: Progress | None = None) -> RunResult:
+    """Run every stage on `inputs`, reusing `cached` stages whose key is unchanged.
+
+    Parameters
+    ----------
+    inputs : Inputs
+        The records to analyse.
+    settings : AnalysisSettings
+        The choices of every stage.
+    cached : mapping, optional
+        Stage name -> (key, outputs) from an earlier run (`read_cached_stages`).
+    start_from : str, optional
+        Re-run this stage and all after it even if cached.
+    progress : callable, optional
+        ``progress(stage, done, total)`` for progress bars.
+
+    Raises
+    ------
+    AnalysisError
+        When `start_from` names no stage, or a stage cannot give an answer.
+    """
+    if start_from is not None and start_from not in STAGES:
+        raise AnalysisError(f"--from {start_from!r}: no such stage; stages: {', '.join(STAGES)}")
+    cached = cached or {}
+    outputs: dict[str, dict[str, Any]] = {}
+    keys: dict[str, str] = {}
+    recomputed: list[str] = []
+    previous = inputs.identity
+    forced = False
+    for name, (section, function) in STAGES.items():
+        forced = forced or name == start_from
+        key = _key(previous, section_dict(settings, section))
+        hit = cached.get(name)
+        if not forced and hit is not None and hit[0] == key:
+            outputs[name] = dict(hit[1])
+        else:
+            outputs[name] = function(inputs, settings, outputs, progress)
+            recomputed.append(name)
+            forced = True  # everything downstream of a recomputed stage is stale
+        keys[name] = key
+        previous = key
+    return RunResult(outputs, keys, recomputed, summarise(inputs, settings, outputs))
+
+
+def _key(previous: str, section: Mapping[str, Any]) -> str:
+    text = previous + json.dumps(section, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

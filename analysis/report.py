@@ -1,0 +1,271 @@
+"""``report.html``: a self-contained page of the analysis with its figures embedded.
+
+`build_report` draws every figure from the stage outputs (so a report can be
+rebuilt from a cached ``results.h5``) and returns the PNGs and the HTML; the
+CLI writes them. Matplotlib's Agg backend is used: no screen needed.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import io
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from analysis.summary import largest_reduction  # noqa: E402
+
+_STYLE = """
+body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222;line-height:1.4}
+h1{font-size:1.6em}h2{font-size:1.2em;margin-top:2em;border-bottom:1px solid #ccc}
+table{border-collapse:collapse}td,th{padding:3px 10px;border-bottom:1px solid #eee;text-align:right}
+th{background:#f4f4f4}figure{margin:1em 0}figcaption{color:#555;font-size:.9em}
+img{max-width:100%}.good{color:#176d2a}.bad{color:#a31515}
+"""
+
+
+def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, bytes], str]:
+    """Draw the figures and compose the page.
+
+    Parameters
+    ----------
+    inputs : analysis.inputs.Inputs
+    settings : analysis.settings.AnalysisSettings
+    result : analysis.pipeline.RunResult
+
+    Returns
+    -------
+    figures : dict
+        Figure name -> PNG bytes.
+    html : str
+        The page, figures embedded as data URIs.
+    """
+    out = result.outputs
+    dpi = settings.report.dpi
+    figures: dict[str, bytes] = {}
+    sections: list[str] = [_summary_section(inputs, result)]
+    plots: list[tuple[str, str, Callable[..., None]]] = [
+        ("first_frame", "First frame with the centres of the tracked subsets.", _plot_first_frame),
+        ("displacement", "Vertical displacement at the location of largest response, and its spectrum.",
+         _plot_displacement),
+        ("frfs", "FRFs: accelerometers (accelerance) and a few camera locations (receptance).", _plot_frfs),
+        ("stabilization", "Stabilization chart of LSCF on the accelerometer FRFs, selected poles marked.",
+         _plot_stabilization),
+        ("shapes", "Measured shapes (camera and accelerometers) against the updated FE shapes.", _plot_shapes),
+        ("mac", "MAC of the measured camera shapes against the FE model, before and after updating.", _plot_mac),
+        ("parameters", "Updated height along the beam, with the truth where known.", _plot_parameters),
+        ("convergence", "Cost of the update per iteration.", _plot_convergence),
+    ]
+    for name, caption, plot in plots:
+        fig = plot(out, inputs)
+        if fig is None:
+            continue
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
+        plt.close(fig)
+        figures[name] = buffer.getvalue()
+        data = base64.b64encode(figures[name]).decode("ascii")
+        sections.append(
+            f'<figure><img alt="{name}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+        )
+    page = (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>fullfield report</title>"
+        f"<style>{_STYLE}</style></head><body><h1>fullfield: {html.escape(inputs.label)}</h1>"
+        + "\n".join(sections)
+        + "</body></html>"
+    )
+    return figures, page
+
+
+def _summary_section(inputs: Any, result: Any) -> str:
+    s = result.summary
+    rows = []
+    freqs = np.atleast_1d(s.get("frequencies_hz", []))
+    damping = np.atleast_1d(s.get("damping_ratio", []))
+    errors = np.atleast_1d(s.get("frequency_errors", [np.nan] * len(freqs)))
+    for i, (f, z) in enumerate(zip(freqs, damping)):
+        err = errors[i] if i < len(errors) else np.nan
+        rows.append(f"<tr><td>{i + 1}</td><td>{f:.2f}</td><td>{100 * z:.3f}</td>"
+                    f"<td>{'' if np.isnan(err) else f'{100 * err:+.3f}'}</td></tr>")
+    table = ("<h2>Identified modes</h2><table><tr><th>mode</th><th>frequency [Hz]</th><th>damping [%]</th>"
+             "<th>error vs truth [%]</th></tr>" + "".join(rows) + "</table>")
+    route_rows = []
+    for route in ("camera", "accelerometer"):
+        if f"{route}_E_global" not in s:
+            continue
+        cells = [route, f"{s[f'{route}_E_global'] / 1e9:.1f}", f"{1000 * s[f'{route}_anomaly_position_m']:.1f}",
+                 f"{1000 * s[f'{route}_anomaly_depth_m']:.2f}", str(s[f'{route}_iterations'])]
+        for key in ("position_error", "depth_error", "E_error"):
+            value = s.get(f"{route}_{key}")
+            cells.append("" if value is None else f"{100 * value:.2f}")
+        route_rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+    routes = ("<h2>Updated model</h2><table><tr><th>route</th><th>E [GPa]</th><th>anomaly at [mm]</th>"
+              "<th>depth [mm]</th><th>iterations</th><th>location error [% L]</th><th>depth error [%]</th>"
+              "<th>E error [%]</th></tr>" + "".join(route_rows) + "</table>")
+    return table + routes
+
+
+def _plot_first_frame(out: Mapping, inputs: Any):
+    dic = out.get("dic", {})
+    if "first_frame" not in dic:
+        return None
+    frame = np.asarray(dic["first_frame"])
+    fig, ax = plt.subplots(figsize=(11, 2.2))
+    ax.imshow(frame, cmap="gray", aspect="equal")
+    points = np.asarray(dic["points"])
+    ax.plot(points[:, 1], points[:, 0], ".", ms=1.5, color="tab:orange")
+    ax.set_xlabel("column [px]")
+    ax.set_ylabel("row [px]")
+    return fig
+
+
+def _plot_displacement(out: Mapping, inputs: Any):
+    dic = out.get("dic", {})
+    if "displacement_m" not in dic:
+        return None
+    disp = np.asarray(dic["displacement_m"])
+    time = np.asarray(dic["time_s"])
+    index = int(np.nanargmax(np.nanstd(disp, axis=1)))
+    x = disp[index] * 1e6
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3))
+    a.plot(time * 1e3, x, lw=0.6)
+    a.set_xlabel("time from trigger [ms]")
+    a.set_ylabel("displacement [µm]")
+    a.set_title(f"at {1000 * float(np.asarray(dic['positions_m'])[index]):.1f} mm")
+    spectrum = np.abs(np.fft.rfft(np.nan_to_num(x - np.nanmean(x))))
+    freq = np.fft.rfftfreq(len(x), d=float(time[1] - time[0]))
+    b.semilogy(freq, spectrum + 1e-30, lw=0.6)
+    b.set_xlabel("frequency [Hz]")
+    b.set_ylabel("|X| [a.u.]")
+    return fig
+
+
+def _plot_frfs(out: Mapping, inputs: Any):
+    frf = out.get("frf", {})
+    if "freq" not in frf:
+        return None
+    freq = np.asarray(frf["freq"])
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.2))
+    for i, row in enumerate(np.atleast_2d(frf["acc_frf"])):
+        a.semilogy(freq, np.abs(row), lw=0.7, label=f"acc {i + 1}")
+    a.set_xlabel("frequency [Hz]")
+    a.set_ylabel("|H| [m/s²/N]")
+    a.legend()
+    cam = np.atleast_2d(frf["cam_frf"])
+    for i in np.linspace(0, cam.shape[0] - 1, 4).astype(int):
+        b.semilogy(freq, np.abs(cam[i]), lw=0.6)
+    b.set_xlabel("frequency [Hz]")
+    b.set_ylabel("|H| [m/N]")
+    return fig
+
+
+def _plot_stabilization(out: Mapping, inputs: Any):
+    ema = out.get("ema", {})
+    if "stab_freq" not in ema:
+        return None
+    fig, ax = plt.subplots(figsize=(11, 3.5))
+    f, order, stable = (np.asarray(ema[k]) for k in ("stab_freq", "stab_order", "stab_stable"))
+    ax.plot(f[~stable], order[~stable], "x", ms=3, color="0.6", label="not stable")
+    ax.plot(f[stable], order[stable], "o", ms=3, mfc="none", color="tab:green", label="stable")
+    for fr in np.atleast_1d(ema["frequencies_hz"]):
+        ax.axvline(fr, color="tab:red", lw=0.8)
+    if "acc_frf" in out.get("frf", {}):
+        twin = ax.twinx()
+        freq = np.asarray(out["frf"]["freq"])
+        twin.semilogy(freq, np.abs(np.atleast_2d(out["frf"]["acc_frf"])).sum(axis=0), color="0.3", lw=0.5)
+        twin.set_yticks([])
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("model order")
+    ax.legend(loc="upper left")
+    return fig
+
+
+def _plot_shapes(out: Mapping, inputs: Any):
+    ema, update, dic = out.get("ema", {}), out.get("update", {}), out.get("dic", {})
+    if "camera_shapes" not in ema:
+        return None
+    shapes = np.atleast_2d(ema["camera_shapes"])
+    x = np.asarray(dic["positions_m"])
+    n = shapes.shape[0]
+    fig, axes = plt.subplots(n, 1, figsize=(11, 1.9 * n), sharex=True, squeeze=False)
+    cam = update.get("camera", {})
+    for i, ax in enumerate(axes[:, 0]):
+        ax.plot(x * 1e3, shapes[i] / np.max(np.abs(shapes[i])), ".", ms=2, label="camera")
+        if "fe_shapes" in cam and i < np.atleast_2d(cam["fe_shapes"]).shape[0]:
+            fe = np.atleast_2d(cam["fe_shapes"])[i]
+            scale = np.dot(fe, shapes[i]) / np.dot(fe, fe)
+            ax.plot(np.asarray(cam["fe_positions"]) * 1e3, scale * fe / np.max(np.abs(shapes[i])), lw=1,
+                    color="tab:red", label="updated FE")
+        if "acc_shapes" in ema:
+            acc = np.atleast_2d(ema["acc_shapes"])[i]
+            pos = np.asarray(out["frf"]["acc_positions"])
+            ref = np.interp(pos, x, shapes[i])
+            s = np.dot(ref, acc) / max(np.dot(acc, acc), 1e-300)
+            ax.plot(pos * 1e3, s * acc / np.max(np.abs(shapes[i])), "s", color="tab:green", label="accelerometers")
+        ax.set_ylabel(f"mode {i + 1}")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("position [mm]")
+    return fig
+
+
+def _plot_mac(out: Mapping, inputs: Any):
+    cam = out.get("update", {}).get("camera", {})
+    if "mac_matrix_initial" not in cam:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.5))
+    for ax, key, title in zip(axes, ("mac_matrix_initial", "mac_matrix_final"), ("initial model", "updated model")):
+        matrix = np.atleast_2d(cam[key])
+        image = ax.imshow(matrix, vmin=0, vmax=1, cmap="viridis")
+        ax.set_title(title)
+        ax.set_xlabel("FE mode")
+        ax.set_ylabel("measured mode")
+        for (r, c), v in np.ndenumerate(matrix):
+            ax.text(c, r, f"{v:.2f}", ha="center", va="center", fontsize=7, color="w" if v < 0.5 else "k")
+    fig.colorbar(image, ax=axes, shrink=0.8)
+    return fig
+
+
+def _plot_parameters(out: Mapping, inputs: Any):
+    update = out.get("update", {})
+    routes = [r for r in ("camera", "accelerometer") if "height" in update.get(r, {})]
+    if not routes:
+        return None
+    fig, ax = plt.subplots(figsize=(11, 3.5))
+    nominal = inputs.structure.height
+    ax.axhline(nominal * 1e3, color="0.5", lw=0.8, ls="--", label="initial")
+    truth = inputs.truth or {}
+    if "element_height" in truth and "element_centres" in truth:
+        ax.plot(np.asarray(truth["element_centres"]) * 1e3, np.asarray(truth["element_height"]) * 1e3,
+                color="k", lw=1.2, label="true")
+    for route in routes:
+        r = update[route]
+        x = np.asarray(r["element_centres"])
+        h = np.asarray(r["height"])
+        ax.plot(x * 1e3, h * 1e3, lw=0.9, label=f"updated ({route})")
+        pos, depth = largest_reduction(x, h, nominal)
+        ax.plot(pos * 1e3, (nominal - depth) * 1e3, "v", ms=7)
+    ax.set_xlabel("position [mm]")
+    ax.set_ylabel("height [mm]")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _plot_convergence(out: Mapping, inputs: Any):
+    update = out.get("update", {})
+    routes = [r for r in ("camera", "accelerometer") if "cost_history" in update.get(r, {})]
+    if not routes:
+        return None
+    fig, ax = plt.subplots(figsize=(6, 3))
+    for route in routes:
+        cost = np.asarray(update[route]["cost_history"])
+        ax.semilogy(np.arange(len(cost)), cost / cost[0], ".-", label=route)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("cost / initial cost")
+    ax.legend()
+    return fig

@@ -1,0 +1,136 @@
+"""The analysis config: every choice of the stages of ``analyze``, validated.
+
+The defaults are the paper's choices for its real experiment: camera shapes
+square-weighted, accelerometer shapes unitary, the first three modes, every
+element's height plus one global Young's modulus updated. A YAML file
+overrides any key; ``--set section.key=value`` overrides one from the
+command line.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
+
+import yaml
+
+from drivers.config import dump_yaml, from_mapping, load_yaml, to_mapping
+from drivers.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class DicSettings:
+    """Subset tracking on the video.
+
+    ``roi`` is ``[row0, col0, height, width]`` of the beam's face in px, or
+    ``"auto"`` to find the bright face on the dark background. Points sit in
+    ``rows`` rows across the face, ``step`` px apart along it; the rows of a
+    column are averaged into one location (the paper averages 8 rows).
+    """
+
+    roi: list[int] | Literal["auto"] = "auto"
+    subset: int = 31
+    step: int = 4
+    rows: int = 3
+    reference: int = 0
+    max_iterations: int = 20
+    tolerance: float = 1e-5
+    beam_left_px: float | Literal["auto"] = "auto"
+    chunk_frames: int = 256
+
+
+@dataclass(frozen=True)
+class FrfSettings:
+    """FRF estimation: band, windows and which channel is the force."""
+
+    band_hz: tuple[float, float] = (0.0, 2000.0)
+    force_channel: str | Literal["auto"] = "auto"
+    force_window_s: float = 0.002
+    exponential_decay_s: float | None = None
+
+
+@dataclass(frozen=True)
+class EmaSettings:
+    """LSCF pole estimation and automatic selection; LSFD shapes."""
+
+    max_order: int = 40
+    approx_frequencies_hz: list[float] | None = None
+    min_frequency_hz: float = 20.0
+    residuals: bool = True
+
+
+@dataclass(frozen=True)
+class UpdateSettings:
+    """Sensitivity-based updating of the nominal model."""
+
+    n_modes: int = 3
+    parameters: list[Literal["E", "height", "E_global"]] = field(default_factory=lambda: ["height", "E_global"])
+    n_elements: int | None = None
+    theory: Literal["euler", "timoshenko"] | None = None
+    weighting: Literal["unitary", "absolute", "square"] = "square"  # of the camera shapes
+    accelerometer_weighting: Literal["unitary", "absolute", "square"] = "unitary"
+    normalisation: Literal["relative", "global"] = "relative"
+    regularisation: Literal["paper", "gcv", "lcurve", "smooth"] | float = "paper"
+    max_iterations: int = 60
+    mac_threshold: float = 0.8
+    routes: list[Literal["camera", "accelerometer"]] = field(default_factory=lambda: ["camera", "accelerometer"])
+
+
+@dataclass(frozen=True)
+class ReportSettings:
+    """What the report shows."""
+
+    enabled: bool = True
+    dpi: int = 90
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """All stages' settings."""
+
+    dic: DicSettings = field(default_factory=DicSettings)
+    frf: FrfSettings = field(default_factory=FrfSettings)
+    ema: EmaSettings = field(default_factory=EmaSettings)
+    updating: UpdateSettings = field(default_factory=UpdateSettings)
+    report: ReportSettings = field(default_factory=ReportSettings)
+
+
+def parse_settings(text: str = "", source: str = "<analysis config>",
+                   overrides: list[str] | None = None) -> AnalysisSettings:
+    """Settings from YAML `text` plus ``section.key=value`` `overrides`.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown section or key, a wrong type, or a malformed override.
+    """
+    data = load_yaml(text, source) if text else {}
+    for item in overrides or []:
+        key, sep, value = item.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot or not name:
+            raise ConfigError(f"--set {item!r}: expected section.key=value, e.g. updating.weighting=unitary")
+        try:
+            parsed: Any = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"--set {item!r}: the value is not valid YAML ({exc})") from exc
+        sub = data.setdefault(section, {})
+        if not isinstance(sub, dict):
+            raise ConfigError(f"section {section!r} must be a mapping")
+        sub[name] = parsed
+    return from_mapping(AnalysisSettings, data, "analysis")
+
+
+def settings_yaml(settings: AnalysisSettings) -> str:
+    """The YAML text of `settings` (what ``analyze --print-config`` shows)."""
+    return dump_yaml(settings)
+
+
+def section_dict(settings: AnalysisSettings, name: str) -> dict[str, Any]:
+    """One section as a plain dict (the input of a stage's cache key)."""
+    return to_mapping(getattr(settings, name))
+
+
+__all__ = [
+    "AnalysisSettings", "DicSettings", "EmaSettings", "FrfSettings", "ReportSettings", "UpdateSettings",
+    "parse_settings", "replace", "section_dict", "settings_yaml",
+]

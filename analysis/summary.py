@@ -1,0 +1,88 @@
+"""The headline figures of one analysis (what ``results.h5``'s /summary holds).
+
+The anomaly found by an update is read off the updated height distribution:
+its location is where the height is reduced most (after a moving average over
+`SMOOTH_ELEMENTS` elements, so that one noisy element does not decide it) and
+its depth is the reduction there, in m. Against a simulated session's
+/truth, the errors are: location as a fraction of the beam's length, depth
+and global E relative to the true values.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+SMOOTH_ELEMENTS = 5
+
+
+def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
+                      smooth: int = SMOOTH_ELEMENTS) -> tuple[float, float]:
+    """Where and by how much `values` drop most below `nominal`.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n,)
+        Element centres, m.
+    values : ndarray, shape (n,)
+        Updated per-element values (heights in m).
+    nominal : float
+        The value without an anomaly.
+    smooth : int
+        Width of the moving average, elements.
+
+    Returns
+    -------
+    position : float
+        Centre of the largest reduction, m.
+    depth : float
+        ``nominal - value`` there (same unit as `values`).
+    """
+    values = np.asarray(values, float)
+    kernel = np.ones(max(1, smooth)) / max(1, smooth)
+    padded = np.pad(values, (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2), mode="edge")
+    averaged = np.convolve(padded, kernel, mode="valid")
+    index = int(np.argmin(averaged))
+    return float(positions[index]), float(nominal - values[index])
+
+
+def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """Headline figures from the stage outputs (and /truth when the session has it).
+
+    Returns
+    -------
+    dict
+        Flat mapping of names to scalars or 1-D arrays.
+    """
+    ema = outputs.get("ema", {})
+    update = outputs.get("update", {})
+    summary: dict[str, Any] = {
+        "frequencies_hz": np.asarray(ema.get("frequencies_hz", [])),
+        "damping_ratio": np.asarray(ema.get("damping_ratio", [])),
+    }
+    spec = inputs.structure
+    truth = inputs.truth or {}
+    for route, result in update.items():
+        if not isinstance(result, Mapping) or "height" not in result:
+            continue
+        positions = np.asarray(result["element_centres"])
+        position, depth = largest_reduction(positions, np.asarray(result["height"]), spec.height)
+        summary[f"{route}_E_global"] = float(result.get("E_global", np.nan))
+        summary[f"{route}_anomaly_position_m"] = position
+        summary[f"{route}_anomaly_depth_m"] = depth
+        summary[f"{route}_iterations"] = int(result.get("iterations", 0))
+        summary[f"{route}_stop_reason"] = str(result.get("stop_reason", ""))
+        notch = truth.get("notch") if isinstance(truth.get("notch"), Mapping) else None
+        if notch:
+            summary[f"{route}_position_error"] = abs(position - float(notch["position"])) / spec.length
+            summary[f"{route}_depth_error"] = abs(depth - float(notch["depth"])) / float(notch["depth"])
+        if "E" in truth and np.ndim(truth["E"]) == 0:
+            summary[f"{route}_E_error"] = abs(summary[f"{route}_E_global"] - float(truth["E"])) / float(truth["E"])
+    if "frequencies_hz" in truth:
+        true_f = np.asarray(truth["frequencies_hz"], float)
+        found = summary["frequencies_hz"]
+        if found.size and true_f.size:
+            nearest = true_f[np.argmin(np.abs(true_f[None, :] - found[:, None]), axis=1)]
+            summary["frequency_errors"] = (found - nearest) / nearest
+    return summary
