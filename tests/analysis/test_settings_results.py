@@ -1,0 +1,57 @@
+"""Analysis settings, the results file and the summary figures."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from analysis.results_file import read_cached_stages, read_summary, write_results
+from analysis.settings import AnalysisSettings, parse_settings, settings_yaml
+from analysis.summary import largest_reduction
+from drivers.errors import ConfigError
+
+
+def test_defaults_are_the_papers_choices():
+    s = parse_settings()
+    assert s.updating.weighting == "square" and s.updating.accelerometer_weighting == "unitary"
+    assert s.updating.n_modes == 3 and s.updating.parameters == ["height", "E_global"]
+    assert s.dic.subset == 31 and s.frf.band_hz == (0.0, 2000.0)
+    assert parse_settings(settings_yaml(s)) == s
+
+
+def test_overrides_and_their_errors():
+    s = parse_settings("dic:\n  step: 2\n", overrides=["updating.weighting=unitary", "frf.band_hz=[0, 1500]"])
+    assert s.dic.step == 2 and s.updating.weighting == "unitary" and s.frf.band_hz == (0.0, 1500.0)
+    with pytest.raises(ConfigError, match=r"unknown key 'weightin' in section 'analysis.updating' \(did you mean 'weighting'"):
+        parse_settings(overrides=["updating.weightin=unitary"])
+    with pytest.raises(ConfigError, match="expected section.key=value"):
+        parse_settings(overrides=["updating"])
+    with pytest.raises(ConfigError, match="'cubic' is not one of"):
+        parse_settings(overrides=["updating.weighting=cubic"])
+    with pytest.raises(ConfigError, match="unknown key 'dicc' in section 'analysis'"):
+        parse_settings("dicc: {}\n")
+
+
+def test_results_round_trip_and_damaged_cache(tmp_path):
+    path = tmp_path / "results.h5"
+    stages = {"dic": ("k1", {"positions_m": np.arange(4.0), "fps": 5000.0}),
+              "update": ("k2", {"camera": {"height": np.ones(3), "stop_reason": "converged"}})}
+    write_results(path, stages, {"frequencies_hz": [1.0, 2.0], "camera_E_global": 1.9e11}, {"input": "x.h5"})
+    cached = read_cached_stages(path)
+    assert cached["dic"][0] == "k1"
+    np.testing.assert_array_equal(cached["dic"][1]["positions_m"], np.arange(4.0))
+    assert cached["update"][1]["camera"]["stop_reason"] == "converged"
+    summary = read_summary(path)
+    assert summary["camera_E_global"] == 1.9e11
+    np.testing.assert_array_equal(summary["frequencies_hz"], [1.0, 2.0])
+    path.write_bytes(b"garbage")
+    assert read_cached_stages(path) == {}
+
+
+def test_largest_reduction_finds_a_notch_not_a_spike():
+    x = np.linspace(0, 0.5, 1000)
+    h = np.full(1000, 0.015)
+    h[690:700] = 0.012          # a notch 10 elements wide, 3 mm deep
+    h[200] = 0.010              # a single noisy element, deeper but alone
+    position, depth = largest_reduction(x, h, 0.015)
+    assert abs(position - x[694]) < 3 * (x[1] - x[0])
+    assert depth == pytest.approx(0.003)
