@@ -1,0 +1,33 @@
+"""Experimental modal analysis, hybrid method of the paper (Sec. 2.2, Eqs. 2-4): the stable API.
+
+Poles from the accelerometers' FRFs by LSCF (:func:`lscf`) with automatic selection
+(:func:`select_poles`); full-field shapes from the camera's FRFs by LSFD with those poles held
+fixed (:func:`lsfd`), then real normal modes (:func:`modal_shapes`).
+
+Typical use::
+
+    acc = h1(force, acc_signals, 51200, exp_decay=sigma, kind="accelerance")
+    cam = h1(force, cam_disp, 51200, response_rate=fps, trigger_index=ti,
+             response_trigger_index=tf, duration=acc.duration, start=acc.start,
+             exp_decay=sigma, kind="receptance")
+    stab = lscf(acc.frf, acc.freq, kind="accelerance", window_decay=acc.window_decay)
+    poles = select_poles(stab)              # poles.frequencies (Hz), poles.damping
+    fit = lsfd(cam.frf, cam.freq, poles, kind="receptance")
+    shapes = modal_shapes(fit, driving_point=k)   # (n_modes, n_points)
+"""
+from analysis.lscf import StabilityData, lscf, pole_frequency_damping
+from analysis.lsfd import LsfdResult, ModeShapes, lsfd, modal_shapes, model_frf
+from analysis.pole_selection import Poles, select_poles
+
+__all__ = [
+    "LsfdResult",
+    "ModeShapes",
+    "Poles",
+    "StabilityData",
+    "lscf",
+    "lsfd",
+    "modal_shapes",
+    "model_frf",
+    "pole_frequency_damping",
+    "select_poles",
+]

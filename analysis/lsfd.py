@@ -1,0 +1,297 @@
+"""LSFD: modal constants and residuals at every location, with the poles held fixed (Eq. 4).
+
+For each location j the receptance model is
+
+    alpha_j(w) = sum_r [ A_rj / (i w - lambda_r) + conj(A_rj) / (i w - conj(lambda_r)) ]
+                 - L_j / w^2 + U_j,
+
+linear in the real unknowns Re A_rj, Im A_rj, L_j, U_j. For mobility or accelerance data the
+whole model is multiplied by (i w) or (i w)^2, so the modal constants and residuals always keep
+their receptance meaning. The design matrix depends on the poles and the lines only: it is
+built once (real and imaginary parts as separate rows), factored once (QR of the
+column-equilibrated matrix) and applied to all locations at once as one matrix product.
+
+Real normal modes (:func:`modal_shapes`): for a lightly, proportionally damped structure
+``A_rj = phi_rj phi_rk / (2 i omega_dr)`` with ``k`` the driving point and ``phi`` mass-normalised,
+so ``2 i omega_dr A_rj`` is real up to noise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import solve_triangular
+
+from analysis.errors import AnalysisError
+from analysis.frf import FrfKind, _check_kind
+
+__all__ = ["LsfdResult", "ModeShapes", "lsfd", "modal_shapes", "model_frf"]
+
+
+def _lambdas_of(poles) -> np.ndarray:
+    lam = np.asarray(getattr(poles, "lambdas", poles), dtype=complex).ravel()
+    if lam.size == 0:
+        raise AnalysisError("no poles given: LSFD needs at least one pole (select poles first)")
+    if not np.all(np.isfinite(lam)):
+        raise AnalysisError("a pole is NaN/inf; pass finite poles (rad/s)")
+    if np.any(lam.imag <= 0):
+        raise AnalysisError("poles must be given once, with positive imaginary part (rad/s): "
+                            f"got {lam[lam.imag <= 0]}")
+    return lam
+
+
+def _basis(freq: np.ndarray, lam: np.ndarray, power: int, lower: bool, upper: bool) -> np.ndarray:
+    """Complex design matrix (n_freq, 2 n_modes + n_res) for real unknowns."""
+    iw = 2j * np.pi * freq
+    p = 1.0 / (iw[:, None] - lam[None, :])
+    q = 1.0 / (iw[:, None] - np.conj(lam)[None, :])
+    cols = [p + q, 1j * (p - q)]
+    # Interleave (Re A_r, Im A_r) per mode.
+    modal = np.stack(cols, axis=-1).reshape(freq.size, 2 * lam.size)
+    extra = []
+    if lower:
+        extra.append(-1.0 / (2 * np.pi * freq) ** 2)
+    if upper:
+        extra.append(np.ones(freq.size))
+    d = np.concatenate([modal, np.asarray(extra, dtype=complex).T.reshape(freq.size, len(extra))], axis=1)
+    if power:
+        d = d * (iw ** power)[:, None]
+    return d
+
+
+def model_frf(freq: np.ndarray, lambdas: np.ndarray, modal_constants: np.ndarray,
+              lower: np.ndarray | None = None, upper: np.ndarray | None = None,
+              kind: FrfKind = "receptance") -> np.ndarray:
+    """FRFs of the modal model of Eq. 4.
+
+    Parameters
+    ----------
+    freq : ndarray, shape (n_freq,)
+        Hz (> 0 if ``lower`` is given).
+    lambdas : ndarray, shape (n_modes,), complex
+        Poles, rad/s, positive imaginary part.
+    modal_constants : ndarray, shape (n_modes, n_loc), complex
+        Receptance modal constants ``A_rj``.
+    lower, upper : ndarray, shape (n_loc,), optional
+        Receptance residuals ``L_j`` (term ``-L_j / w^2``) and ``U_j``.
+    kind : {"receptance", "mobility", "accelerance"}
+        Kind of the returned FRFs.
+
+    Returns
+    -------
+    ndarray, shape (n_loc, n_freq), complex
+    """
+    freq = np.asarray(freq, dtype=float)
+    lam = _lambdas_of(lambdas)
+    a = np.asarray(modal_constants, dtype=complex)
+    if a.ndim != 2 or a.shape[0] != lam.size:
+        raise AnalysisError(f"modal_constants must be (n_modes={lam.size}, n_loc); got {a.shape}")
+    iw = 2j * np.pi * freq
+    out = (a.T @ (1.0 / (iw[None, :] - lam[:, None]))) + (np.conj(a).T @ (1.0 / (iw[None, :] - np.conj(lam)[:, None])))
+    if lower is not None:
+        out = out - np.asarray(lower, dtype=float)[:, None] / (2 * np.pi * freq[None, :]) ** 2
+    if upper is not None:
+        out = out + np.asarray(upper, dtype=float)[:, None]
+    return out * iw[None, :] ** _check_kind(kind, "output")
+
+
+@dataclass(frozen=True)
+class LsfdResult:
+    """Modal constants and residuals from :func:`lsfd`.
+
+    Attributes
+    ----------
+    modal_constants : ndarray, shape (n_modes, n_loc), complex
+        Receptance modal constants ``A_rj`` (m/N * rad/s for displacement per force).
+    lower : ndarray, shape (n_loc,)
+        Lower residual ``L_j`` (model term ``-L_j / w^2``), zeros if not fitted.
+    upper : ndarray, shape (n_loc,)
+        Upper residual ``U_j``, zeros if not fitted.
+    lambdas : ndarray, shape (n_modes,), complex
+        The poles held fixed, rad/s (as in the FRFs, i.e. including any window's damping).
+    kind : str
+        Kind of the fitted FRFs.
+    freq : ndarray, shape (n_freq_used,)
+        Lines used in the fit, Hz.
+    residual_rms : ndarray, shape (n_loc,)
+        RMS of the fit error at each location, in the FRF's unit.
+    """
+
+    modal_constants: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    lambdas: np.ndarray
+    kind: str
+    freq: np.ndarray
+    residual_rms: np.ndarray = field(repr=False)
+
+    def reconstruct(self, freq: np.ndarray | None = None, kind: FrfKind | None = None) -> np.ndarray:
+        """The fitted model's FRFs, shape (n_loc, n_freq), on ``freq`` (default: the fitted lines)."""
+        return model_frf(self.freq if freq is None else freq, self.lambdas, self.modal_constants,
+                         self.lower, self.upper, self.kind if kind is None else kind)
+
+
+def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptance",
+         residuals: bool = True, band: tuple[float, float] | None = None) -> LsfdResult:
+    """Least-squares frequency-domain fit of modal constants with fixed poles (Eq. 4).
+
+    Parameters
+    ----------
+    frf : ndarray, shape (n_loc, n_freq), complex
+        Measured FRFs (e.g. camera receptances, m/N).
+    freq : ndarray, shape (n_freq,)
+        Lines, Hz. The 0 Hz line is ignored (the residual term ``-L / w^2`` is undefined there).
+    poles : Poles or ndarray, shape (n_modes,), complex
+        Poles in rad/s with positive imaginary part, as they appear in these FRFs: when the FRFs
+        were computed with an exponential window, the poles identified on FRFs with the same
+        window (``Poles.lambdas``), not the corrected ones.
+    kind : {"receptance", "mobility", "accelerance"}
+        What the FRFs are; the model is multiplied by ``(i w)^p`` accordingly.
+    residuals : bool
+        Fit the lower and upper residuals (Eq. 4); without them out-of-band modes and
+        rigid-body motion bias the modal constants.
+    band : (float, float), optional
+        Use only lines in this band, Hz.
+
+    Returns
+    -------
+    LsfdResult
+        ``modal_constants`` (n_modes, n_loc) complex, ``lower`` and ``upper`` (n_loc,).
+    """
+    power = _check_kind(kind, "FRF")
+    lam = _lambdas_of(poles)
+    freq = np.asarray(freq, dtype=float)
+    h = np.asarray(frf)
+    if h.ndim == 1:
+        h = h[None]
+    if h.ndim != 2 or h.shape[1] != freq.size:
+        raise AnalysisError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
+    keep = freq > 0
+    if band is not None:
+        keep &= (freq >= band[0]) & (freq <= band[1])
+    idx = np.flatnonzero(keep)
+    n_unknown = 2 * lam.size + (2 if residuals else 0)
+    if 2 * idx.size < n_unknown:
+        raise AnalysisError(f"{idx.size} lines cannot determine {n_unknown} unknowns per location; "
+                            "widen the band or use fewer poles")
+    # A contiguous run of lines lets the complex data be read as interleaved reals without a copy.
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        sl = slice(idx[0], idx[-1] + 1)
+        hk = h[:, sl]
+        f = freq[sl]
+    else:
+        hk = h[:, idx]
+        f = freq[idx]
+    hk = np.asarray(hk, dtype=np.complex128)
+    if hk.strides[-1] != 16:
+        hk = np.ascontiguousarray(hk)
+    if not np.all(np.isfinite(hk)):
+        bad = np.flatnonzero(~np.all(np.isfinite(hk), axis=1))
+        raise AnalysisError(f"FRFs at locations {bad[:10].tolist()} contain NaN/inf; drop or repair them")
+    dc = _basis(f, lam, power, residuals, residuals)
+    dr = np.empty((2 * f.size, n_unknown))
+    dr[0::2] = dc.real
+    dr[1::2] = dc.imag
+    scale = np.linalg.norm(dr, axis=0)
+    q, r = np.linalg.qr(dr / scale)
+    diag = np.abs(np.diag(r))
+    if diag.min() < 1e-10 * diag.max():
+        raise AnalysisError("the LSFD design matrix is singular: two poles coincide or a pole lies far "
+                            "outside the band; check the selected poles")
+    hr = hk.view(np.float64)  # (n_loc, 2 n_freq): re, im, re, im, ...
+    qtb = hr @ q  # (n_loc, n_unknown)
+    x = solve_triangular(r, qtb.T) / scale[:, None]  # (n_unknown, n_loc)
+    nm = lam.size
+    a = x[0:2 * nm:2] + 1j * x[1:2 * nm:2]
+    n_loc = h.shape[0]
+    lower = x[2 * nm] if residuals else np.zeros(n_loc)
+    upper = x[2 * nm + 1] if residuals else np.zeros(n_loc)
+    # ||b - D x||^2 = ||b||^2 - ||Q^T b||^2 for the least-squares solution.
+    ss = np.einsum("ij,ij->i", hr, hr) - np.einsum("ij,ij->i", qtb, qtb)
+    rms = np.sqrt(np.maximum(ss, 0.0) / f.size)
+    return LsfdResult(a, lower, upper, lam, kind, f, rms)
+
+
+@dataclass(frozen=True)
+class ModeShapes:
+    """Real normal-mode shapes.
+
+    Attributes
+    ----------
+    shapes : ndarray, shape (n_modes, n_loc)
+        Real shapes. "mass-normalised": ``phi`` in kg^-1/2 (for displacement per force);
+        "unit-max": each shape divided by its largest magnitude (sign kept relative to the
+        driving point, i.e. as ``phi_j * phi_k``).
+    scaling : {"mass-normalised", "unit-max"}
+    collinearity : ndarray, shape (n_modes,)
+        ``|sum v^2| / sum |v|^2`` of the complex shapes ``v = 2 i omega_d A``: 1 for real
+        (normal) modes, lower for complex ones or noisy data.
+    driving_point : int or None
+        Location index used for mass normalisation.
+    """
+
+    shapes: np.ndarray
+    scaling: str
+    collinearity: np.ndarray
+    driving_point: int | None
+
+
+def modal_shapes(modal_constants, lambdas=None, *, driving_point: int | None = None,
+                 scaling: str | None = None) -> ModeShapes:
+    """Convert complex modal constants to real normal-mode shapes.
+
+    Parameters
+    ----------
+    modal_constants : LsfdResult or ndarray, shape (n_modes, n_loc), complex
+        Receptance modal constants (an :class:`LsfdResult` carries its poles).
+    lambdas : ndarray, shape (n_modes,), complex, optional
+        Poles, rad/s; needed when ``modal_constants`` is an array.
+    driving_point : int, optional
+        Index of the location where the force acted (the driving point; for a roving hammer
+        with a fixed accelerometer: the hit location at the accelerometer, by reciprocity).
+    scaling : {"mass-normalised", "unit-max"}, optional
+        Default: "mass-normalised" when ``driving_point`` is given, else "unit-max".
+
+    Returns
+    -------
+    ModeShapes
+        ``shapes`` (n_modes, n_loc) real, with the scaling recorded.
+    """
+    if isinstance(modal_constants, LsfdResult):
+        lam = modal_constants.lambdas if lambdas is None else _lambdas_of(lambdas)
+        a = modal_constants.modal_constants
+    else:
+        if lambdas is None:
+            raise AnalysisError("modal_shapes needs the poles (lambdas) with an array of modal constants")
+        lam = _lambdas_of(lambdas)
+        a = np.asarray(modal_constants, dtype=complex)
+    if a.ndim != 2 or a.shape[0] != lam.size:
+        raise AnalysisError(f"modal constants must be (n_modes={lam.size}, n_loc); got {a.shape}")
+    if scaling is None:
+        scaling = "mass-normalised" if driving_point is not None else "unit-max"
+    if scaling not in ("mass-normalised", "unit-max"):
+        raise AnalysisError(f"scaling {scaling!r} is unknown; use 'mass-normalised' or 'unit-max'")
+    v = 2j * lam.imag[:, None] * a  # phi_j phi_k, real up to noise and non-proportional damping
+    s2 = np.sum(v * v, axis=1)
+    power = np.sum(np.abs(v) ** 2, axis=1)
+    if np.any(power == 0):
+        raise AnalysisError(f"modes {np.flatnonzero(power == 0).tolist()} have zero modal constants everywhere")
+    collinearity = np.abs(s2) / power
+    # Rotate each shape onto its best real line; theta in (-pi/2, pi/2] keeps the sign of Re(v).
+    theta = 0.5 * np.angle(s2)
+    psi = np.real(v * np.exp(-1j * theta)[:, None])
+    if scaling == "unit-max":
+        shapes = psi / np.max(np.abs(psi), axis=1, keepdims=True)
+        return ModeShapes(shapes, "unit-max", collinearity, driving_point)
+    if driving_point is None:
+        raise AnalysisError("mass-normalised shapes need the driving point's location index")
+    k = int(driving_point)
+    if not 0 <= k < a.shape[1]:
+        raise AnalysisError(f"driving_point {k} is outside the {a.shape[1]} locations")
+    pk = psi[:, k]
+    bad = np.flatnonzero(pk <= 0)
+    if bad.size:
+        raise AnalysisError(f"at the driving point (location {k}) phi_k^2 <= 0 for modes {bad.tolist()}: "
+                            "the point is at a node of those modes or is not the driving point; "
+                            "use scaling='unit-max'")
+    return ModeShapes(psi / np.sqrt(pk)[:, None], "mass-normalised", collinearity, k)
