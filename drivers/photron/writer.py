@@ -115,35 +115,44 @@ def save_video(
         raise FormatError(f"{header_path}: effective_bits {effective_bits} must be within 1..{bits}")
     if side not in ("lower", "higher"):
         raise FormatError(f"{header_path}: effective_side must be 'lower' or 'higher', got {effective_side!r}")
+    if mm_per_px is not None and not (math.isfinite(mm_per_px) and mm_per_px > 0):
+        raise FormatError(f"{header_path}: mm_per_px must be a positive scale, got {mm_per_px}")
+    if shutter_s is not None and not (math.isfinite(shutter_s) and shutter_s > 0):
+        raise FormatError(f"{header_path}: shutter_s must be a positive time, got {shutter_s}")
+    if int(trigger_frame) != trigger_frame or trigger_frame < 0:
+        raise FormatError(f"{header_path}: trigger_frame must be a frame index >= 0, got {trigger_frame}")
+    trigger_frame = int(trigger_frame)
     shift = bits - effective_bits if side == "higher" else 0
 
     with atomic_path(header_path) as header_tmp:
         with atomic_path(mraw_path) as mraw_tmp:
             with open(mraw_tmp, "wb") as fh:
                 n_frames, height, width = _write_frames(fh, frames, bits, effective_bits, shift, header_path)
-        if not 0 <= trigger_frame <= n_frames:
-            raise FormatError(f"{header_path}: trigger_frame {trigger_frame} outside the {n_frames} frames")
-        meta = PhotronMeta(
-            source=str(header_path),
-            header_format="cihx",
-            width=width,
-            height=height,
-            n_frames=n_frames,
-            bits=bits,
-            effective_bits=effective_bits,
-            effective_side=side,
-            record_rate=record_rate,
-            save_step=save_step,
-            # Frames are numbered from the trigger (frame 0), as PFV numbers them.
-            start_frame=-trigger_frame * save_step,
-            trigger_frame=0,
-            recorded_frames=n_frames * save_step,
-            shutter_s=shutter_s if shutter_s is not None else 1.0 / record_rate,
-            camera_model=camera,
-            camera_name=camera,
-            mm_per_px=mm_per_px,
-        )
-        header_tmp.write_bytes(cihx_bytes(meta, comment))
+            # Everything is checked and the header built before the .mraw takes its final name.
+            if not 0 <= trigger_frame <= n_frames:
+                raise FormatError(f"{header_path}: trigger_frame {trigger_frame} outside the {n_frames} frames")
+            meta = PhotronMeta(
+                source=str(header_path),
+                header_format="cihx",
+                width=width,
+                height=height,
+                n_frames=n_frames,
+                bits=bits,
+                effective_bits=effective_bits,
+                effective_side=side,
+                record_rate=record_rate,
+                save_step=save_step,
+                # Frames are numbered from the trigger (frame 0), as PFV numbers them.
+                start_frame=-trigger_frame * save_step,
+                trigger_frame=0,
+                recorded_frames=n_frames * save_step,
+                shutter_s=shutter_s if shutter_s is not None else 1.0 / record_rate,
+                camera_model=camera,
+                camera_name=camera,
+                mm_per_px=mm_per_px,
+            )
+            header_bytes = cihx_bytes(meta, comment)
+        header_tmp.write_bytes(header_bytes)
     return header_path
 
 
@@ -212,9 +221,9 @@ def _write_frames(fh, frames: Any, bits: int, effective_bits: int, shift: int, w
                     f"{where}: frames {n_frames}..{n_frames + len(chunk) - 1} hold values {low}..{high}, "
                     f"outside 0..{top} of {effective_bits} effective bits"
                 )
-        words = chunk.astype(np.uint8 if bits == 8 else "<u2", copy=False)
+        words = chunk.astype(np.uint8 if bits == 8 else "<u2", copy=bool(shift))
         if shift:
-            words = words << np.uint16(shift)
+            words <<= shift  # in place, so the container type stays (uint8 stays 1 byte)
         if bits == 12:
             fh.write(pack12(words).data)
         else:
