@@ -323,9 +323,9 @@ def _estimate(force, response, sample_rate, *, response_rate, trigger_index, res
     if start is None:
         start = -float(np.floor(pre * sample_rate)) / sample_rate
     start = float(start)
-    avail = min(min(force.shape[-1] - ftrig) / sample_rate, min(response.shape[-1] - rtrig) / rrate) - start
-    # Rounding of the start time can cost each record up to half a sample.
-    avail -= 0.5 / sample_rate + 0.5 / rrate
+    # Samples each record holds from its (rounded) first sample of the window on.
+    avail = min(min(force.shape[-1] - ftrig - int(np.round(start * sample_rate))) / sample_rate,
+                min(response.shape[-1] - rtrig - int(np.round(start * rrate))) / rrate)
     if duration is None:
         duration = common_duration(avail, [sample_rate, rrate])
     duration = float(duration)

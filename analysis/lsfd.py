@@ -102,7 +102,8 @@ class LsfdResult:
     Attributes
     ----------
     modal_constants : ndarray, shape (n_modes, n_loc), complex
-        Receptance modal constants ``A_rj`` (m/N * rad/s for displacement per force).
+        Receptance modal constants ``A_rj`` of the structure (m/N * rad/s for displacement per
+        force), with the exponential window's effect removed (see :func:`lsfd`).
     lower : ndarray, shape (n_loc,)
         Lower residual ``L_j`` (model term ``-L_j / w^2``), zeros if not fitted.
     upper : ndarray, shape (n_loc,)
@@ -115,6 +116,10 @@ class LsfdResult:
         Lines used in the fit, Hz.
     residual_rms : ndarray, shape (n_loc,)
         RMS of the fit error at each location, in the FRF's unit.
+    window_decay : float
+        Decay rate (1/s) of the exponential window of the fitted FRFs.
+    fitted_constants : ndarray, shape (n_modes, n_loc), complex
+        The modal constants as fitted to the windowed FRFs (used by :meth:`reconstruct`).
     """
 
     modal_constants: np.ndarray
@@ -124,15 +129,19 @@ class LsfdResult:
     kind: str
     freq: np.ndarray
     residual_rms: np.ndarray = field(repr=False)
+    window_decay: float = 0.0
+    fitted_constants: np.ndarray | None = field(default=None, repr=False)
 
     def reconstruct(self, freq: np.ndarray | None = None, kind: FrfKind | None = None) -> np.ndarray:
         """The fitted model's FRFs, shape (n_loc, n_freq), on ``freq`` (default: the fitted lines)."""
-        return model_frf(self.freq if freq is None else freq, self.lambdas, self.modal_constants,
+        a = self.modal_constants if self.fitted_constants is None else self.fitted_constants
+        return model_frf(self.freq if freq is None else freq, self.lambdas, a,
                          self.lower, self.upper, self.kind if kind is None else kind)
 
 
 def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptance",
-         residuals: bool = True, band: tuple[float, float] | None = None) -> LsfdResult:
+         residuals: bool = True, band: tuple[float, float] | None = None,
+         window_decay: float | None = None) -> LsfdResult:
     """Least-squares frequency-domain fit of modal constants with fixed poles (Eq. 4).
 
     Parameters
@@ -152,6 +161,12 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
         rigid-body motion bias the modal constants.
     band : (float, float), optional
         Use only lines in this band, Hz.
+    window_decay : float, optional
+        Decay rate (1/s) of the exponential window the FRFs were computed with; default: that of
+        ``poles`` (``Poles.window_decay``), else 0. The window leaves the time-domain residues of
+        the measured quantity unchanged but shifts the poles by ``-sigma``, so for mobility and
+        accelerance the fitted receptance constants ``A'`` are converted back by
+        ``A = A' (lambda' / lambda)^p`` (p = 1, 2), ``lambda = lambda' + sigma``.
 
     Returns
     -------
@@ -209,7 +224,9 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     # ||b - D x||^2 = ||b||^2 - ||Q^T b||^2 for the least-squares solution.
     ss = np.einsum("ij,ij->i", hr, hr) - np.einsum("ij,ij->i", qtb, qtb)
     rms = np.sqrt(np.maximum(ss, 0.0) / f.size)
-    return LsfdResult(a, lower, upper, lam, kind, f, rms)
+    sigma = float(getattr(poles, "window_decay", 0.0) if window_decay is None else window_decay)
+    a_struct = a * ((lam / (lam + sigma)) ** power)[:, None] if (sigma and power) else a
+    return LsfdResult(a_struct, lower, upper, lam, kind, f, rms, sigma, a)
 
 
 @dataclass(frozen=True)
