@@ -1,0 +1,170 @@
+"""The simulated high-speed camera's settings and sensor model.
+
+The camera looks at the beam's front face, rows pointing down (image rows run
+along -y of the beam), columns along +x. The default is the paper's Photron
+FASTCAM SA-Z: a 1024 x 1024 sensor, a 1024 x 72 px region of interest at
+0.515 mm/px, 12 bit. The frame rate is lowered from the paper's 100 000 fps to
+8000 fps (Nyquist 4 kHz, above the modes up to ``sim.max_frequency`` = 3.8 kHz
+and the 2 kHz band) and the record from 1 s to 0.4 s, so that a simulated test
+renders in well under a minute.
+
+Sensor model of a pixel of intensity ``I`` (fraction of the full well): signal
+``S = I * full_well`` electrons, photon shot noise of variance ``S`` (Gaussian:
+at thousands of electrons it is indistinguishable from Poisson), read noise
+``read_noise`` electrons rms, then ``DN = offset + gain * electrons`` rounded and
+clipped to ``[0, 2**bits - 1]``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from drivers.errors import ConfigError
+
+# The sensor's throughput limits of the SA-Z: 1024 x 1024 px at 21 000 fps and at most 2.1 Mfps.
+PIXEL_RATE = 1024 * 1024 * 21000.0
+MAX_FPS = 2.1e6
+
+
+@dataclass
+class SimCameraSettings:
+    """Settings of the simulated camera (the ``camera:`` section with ``backend: sim``).
+
+    Parameters
+    ----------
+    fps : float
+        Frame rate, Hz.
+    duration : float
+        Length of the record, s (pretrigger included).
+    pretrigger : float
+        Time recorded before the trigger, s.
+    mm_per_px : float
+        Image scale on the beam's face.
+    sensor : list of int
+        Sensor size ``[width, height]`` px.
+    roi : list of int
+        Region of interest on the sensor, ``[col, row, width, height]`` px.
+    bits : int
+        Bit depth of the pixels (8, 12 or 16).
+    full_well : float
+        Electrons of a pixel at intensity 1.
+    read_noise : float
+        Read noise, electrons rms.
+    offset : float
+        Black level, DN.
+    gain : float or None
+        DN per electron; None maps the full well to the top of the range.
+    beam_left : float or None
+        Column (px, pixel-centre coordinates of the ROI) of the beam's left
+        end; None centres the beam.
+    beam_axis : float or None
+        Row (px) of the beam's neutral axis; None centres it.
+    video_path : str or None
+        The ``.cihx`` to write; None lets the test's session decide (``acquire``
+        puts it beside the session file).
+    """
+
+    fps: float = 8000.0
+    duration: float = 0.4
+    pretrigger: float = 0.01
+    mm_per_px: float = 0.515
+    sensor: list[int] = field(default_factory=lambda: [1024, 1024])
+    roi: list[int] = field(default_factory=lambda: [0, 476, 1024, 72])
+    bits: int = 12
+    full_well: float = 20000.0
+    read_noise: float = 20.0
+    offset: float = 64.0
+    gain: float | None = None
+    beam_left: float | None = None
+    beam_axis: float | None = None
+    video_path: str | None = None
+
+    def __post_init__(self) -> None:
+        for key in ("fps", "duration", "mm_per_px", "full_well"):
+            if not getattr(self, key) > 0:
+                raise ConfigError(f"camera.{key} must be positive, got {getattr(self, key)}")
+        if not 0 <= self.pretrigger < self.duration:
+            raise ConfigError(f"camera.pretrigger must be in [0, duration), got {self.pretrigger}")
+        if self.bits not in (8, 12, 16):
+            raise ConfigError(f"camera.bits must be 8, 12 or 16, got {self.bits}")
+        if self.read_noise < 0 or self.offset < 0:
+            raise ConfigError("camera.read_noise and camera.offset must be >= 0")
+        if len(self.sensor) != 2 or min(self.sensor) < 1:
+            raise ConfigError(f"camera.sensor must be [width, height] px, got {self.sensor}")
+        if len(self.roi) != 4:
+            raise ConfigError(f"camera.roi must be [col, row, width, height] px, got {self.roi}")
+        col, row, w, h = self.roi
+        sw, sh = self.sensor
+        if w < 1 or h < 1 or col < 0 or row < 0 or col + w > sw or row + h > sh:
+            raise ConfigError(
+                f"camera.roi {self.roi} (col, row, width, height) lies outside the {sw} x {sh} px sensor"
+            )
+        max_fps = min(MAX_FPS, PIXEL_RATE / (w * h))
+        if self.fps > max_fps:
+            raise ConfigError(
+                f"camera.fps {self.fps} is beyond the camera: at a {w} x {h} px ROI it reaches "
+                f"{max_fps:.0f} fps; lower fps or shrink camera.roi"
+            )
+        if self.gain is not None and not self.gain > 0:
+            raise ConfigError(f"camera.gain must be positive, got {self.gain}")
+        if self.offset >= 2**self.bits - 1:
+            raise ConfigError(f"camera.offset {self.offset} DN leaves no room in {self.bits} bits")
+
+    @property
+    def width(self) -> int:
+        return int(self.roi[2])
+
+    @property
+    def height(self) -> int:
+        return int(self.roi[3])
+
+    @property
+    def n_frames(self) -> int:
+        return int(round(self.duration * self.fps))
+
+    @property
+    def trigger_frame(self) -> int:
+        return int(round(self.pretrigger * self.fps))
+
+    @property
+    def dn_per_electron(self) -> float:
+        """The gain, DN per electron (the full well at the top of the range when not given)."""
+        if self.gain is not None:
+            return float(self.gain)
+        return (2**self.bits - 1 - self.offset) / self.full_well
+
+
+def expose(image: np.ndarray, normal: np.ndarray, settings: SimCameraSettings, out: np.ndarray) -> np.ndarray:
+    """Turn an ideal image into the camera's digital numbers.
+
+    Parameters
+    ----------
+    image : numpy.ndarray, shape (h, w), float64
+        Intensities as fractions of the full well, in [0, 1].
+    normal : numpy.ndarray, shape (h, w), float64
+        Standard normal draws, one per pixel, from the caller's seeded generator.
+    settings : SimCameraSettings
+    out : numpy.ndarray, shape (h, w), uint16
+        Where to write the frame.
+
+    Returns
+    -------
+    numpy.ndarray
+        `out`, in DN, within ``[0, 2**bits - 1]``.
+    """
+    _expose(image, normal, settings.full_well, settings.read_noise**2, settings.dn_per_electron,
+            settings.offset, float(2**settings.bits - 1), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _expose(image, normal, full_well, read_var, gain, offset, top, out):
+    h, w = image.shape
+    for r in range(h):
+        for c in range(w):
+            s = max(image[r, c], 0.0) * full_well
+            e = s + np.sqrt(s + read_var) * normal[r, c]
+            dn = np.floor(offset + gain * e + 0.5)
+            out[r, c] = min(max(dn, 0.0), top)

@@ -1,0 +1,251 @@
+"""The ``sim:`` section of a lab config: the true structure, its anomalies and the hit.
+
+Every key has a default, so an empty section is the paper's real experiment:
+a free-free steel beam 500 mm long, 15 mm high and 10 mm wide on two soft foam
+pads, two 4 g accelerometers at 100 and 300 mm, a notch 3 mm deep and 5 mm
+wide in the middle (cut on both sides, so the height goes from 15 to 12 mm),
+hit at 100 mm. The paper's figure with the dimensions is not available: the
+cross-section here is our choice; the paper's notch was one-sided (use
+``sides: top``). The true beam is stiffer than the nominal model
+(E 190 GPa against 180 GPa) and modelled finer (2000 Timoshenko elements).
+
+The dataclasses validate physical sense (positive sizes, positions on the
+beam) and raise `ConfigError` naming the key.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from drivers.errors import ConfigError
+
+
+@dataclass
+class PointMassConfig:
+    """A mass attached to the beam (an accelerometer), at `position` m, of `mass` kg."""
+
+    position: float
+    mass: float
+
+
+@dataclass
+class TrueBeamConfig:
+    """The true (simulated) beam before its anomalies.
+
+    Lengths in m, E in Pa, density in kg/m^3. ``n_elements`` sets the fine mesh
+    of the true model (finer than the 999-element model that gets updated).
+    """
+
+    length: float = 0.5
+    height: float = 0.015
+    width: float = 0.010
+    E: float = 190e9
+    density: float = 7400.0
+    poisson: float = 0.3
+    shear_coefficient: float = 5.0 / 6.0
+    theory: Literal["timoshenko", "euler"] = "timoshenko"
+    n_elements: int = 2000
+    point_masses: list[PointMassConfig] = field(
+        default_factory=lambda: [PointMassConfig(0.1, 0.004), PointMassConfig(0.3, 0.004)]
+    )
+
+    def __post_init__(self) -> None:
+        for key in ("length", "height", "width", "E", "density", "shear_coefficient"):
+            _positive(getattr(self, key), f"sim.beam.{key}")
+        if not 0 <= self.poisson < 0.5:
+            raise ConfigError(f"sim.beam.poisson must be in [0, 0.5), got {self.poisson}")
+        if self.n_elements < 10:
+            raise ConfigError(f"sim.beam.n_elements must be at least 10, got {self.n_elements}")
+        for i, pm in enumerate(self.point_masses):
+            self.point_masses[i] = pm = pm if isinstance(pm, PointMassConfig) else PointMassConfig(**pm)
+            _on_beam(pm.position, self.length, f"sim.beam.point_masses[{i}].position")
+            _positive(pm.mass, f"sim.beam.point_masses[{i}].mass")
+
+
+@dataclass
+class NotchConfig:
+    """A rectangular notch: centre `position` (m from the left end), `width` and `depth` (m).
+
+    ``sides: both`` cuts depth/2 from the top and from the bottom (the
+    neutral axis stays in the middle, as a 1D beam model assumes); ``top`` or
+    ``bottom`` cuts the whole depth from one side, as in the paper's beam (the
+    beam model is the same: only the image differs).
+    """
+
+    position: float = 0.25
+    width: float = 0.005
+    depth: float = 0.003
+    sides: Literal["both", "top", "bottom"] = "both"
+
+    def __post_init__(self) -> None:
+        _positive(self.width, "sim.notch.width")
+        _positive(self.depth, "sim.notch.depth")
+
+
+@dataclass
+class SoftZoneConfig:
+    """A zone of reduced Young's modulus from `start` to `end` (m), of modulus `E` (Pa)."""
+
+    start: float
+    end: float
+    E: float
+
+    def __post_init__(self) -> None:
+        if not self.end > self.start:
+            raise ConfigError(f"sim.soft_zone: end ({self.end}) must be after start ({self.start})")
+        _positive(self.E, "sim.soft_zone.E")
+
+
+@dataclass
+class SuspensionConfig:
+    """Foam pads under the beam: vertical springs of `stiffness` N/m at `positions` m.
+
+    They turn the free beam's two rigid-body modes into a bounce and a rock
+    mode of a few tens of Hz (about 26 Hz by default), with modal damping
+    `damping` (foam is lossy). They are springs of the true FE model, so their
+    (tiny) effect on the elastic modes is included. The default stiffness and
+    the hammer's 200 N make the camera see about 1.6 px of rigid motion and
+    0.07 px of bending (0.02-0.03 px per mode).
+    """
+
+    positions: list[float] = field(default_factory=lambda: [0.112, 0.388])
+    stiffness: float = 8000.0
+    damping: float = 0.1
+
+    def __post_init__(self) -> None:
+        if len(self.positions) < 2:
+            raise ConfigError("sim.suspension.positions needs at least 2 pads (a beam on one pad tips over)")
+        _positive(self.stiffness, "sim.suspension.stiffness")
+        if not 0 <= self.damping < 1:
+            raise ConfigError(f"sim.suspension.damping must be in [0, 1), got {self.damping}")
+
+
+@dataclass
+class DoubleHitConfig:
+    """A second, weaker hit (the hammer bouncing back): `delay` s after the first, `ratio` of its peak."""
+
+    delay: float = 0.002
+    ratio: float = 0.3
+
+    def __post_init__(self) -> None:
+        _positive(self.delay, "sim.hammer.double_hit.delay")
+        _positive(self.ratio, "sim.hammer.double_hit.ratio")
+
+
+@dataclass
+class HammerConfig:
+    """The hit: a half-sine force pulse of `peak` N and `width` s at `position` m, along +y.
+
+    `width` depends on the hammer's tip (about 0.1-0.3 ms for a steel tip on
+    steel, up to a few ms for a soft rubber tip).
+    """
+
+    position: float = 0.1
+    peak: float = 200.0
+    width: float = 0.00025
+    double_hit: DoubleHitConfig | None = None
+
+    def __post_init__(self) -> None:
+        _positive(self.peak, "sim.hammer.peak")
+        _positive(self.width, "sim.hammer.width")
+        if self.double_hit is not None and self.double_hit.delay <= self.width:
+            raise ConfigError(
+                f"sim.hammer.double_hit.delay ({self.double_hit.delay} s) must exceed the pulse width "
+                f"({self.width} s): the second hit comes after the first"
+            )
+
+
+@dataclass
+class SpeckleConfig:
+    """The speckle pattern painted on the beam's face (px in the image) and its lighting.
+
+    ``background`` is the lit paint's intensity, ``contrast`` the speckles'
+    darkness, ``dark`` the black screen behind the beam (fractions of the
+    camera's full scale).
+    """
+
+    grid_step: float = 6.0
+    speckle_size: float = 3.5
+    randomness: float = 0.35
+    size_variation: float = 0.2
+    background: float = 0.85
+    contrast: float = 0.7
+    dark: float = 0.05
+
+    def __post_init__(self) -> None:
+        _positive(self.grid_step, "sim.speckle.grid_step")
+        _positive(self.speckle_size, "sim.speckle.speckle_size")
+        for key in ("randomness", "background", "contrast", "dark"):
+            if not 0 <= getattr(self, key) <= 1:
+                raise ConfigError(f"sim.speckle.{key} must be in [0, 1], got {getattr(self, key)}")
+        if not 0 <= self.size_variation < 1:
+            raise ConfigError(f"sim.speckle.size_variation must be in [0, 1), got {self.size_variation}")
+
+
+@dataclass
+class SimConfig:
+    """The virtual lab: true beam, anomalies, suspension, damping, hammer, speckle and seed.
+
+    ``damping`` is the modal damping ratio of every elastic mode, or a list
+    (lowest mode first; the last value holds for the modes beyond it).
+    ``max_frequency`` (Hz): elastic modes up to it make up the response.
+    ``band`` (Hz): the band the test must resolve; the camera's and the DAQ's
+    Nyquist frequencies must exceed it.
+    """
+
+    seed: int = 0
+    beam: TrueBeamConfig = field(default_factory=TrueBeamConfig)
+    notch: NotchConfig | None = field(default_factory=NotchConfig)
+    soft_zone: SoftZoneConfig | None = None
+    suspension: SuspensionConfig | None = field(default_factory=SuspensionConfig)
+    damping: float | list[float] = 0.005
+    max_frequency: float = 3800.0
+    band: float = 2000.0
+    hammer: HammerConfig = field(default_factory=HammerConfig)
+    speckle: SpeckleConfig = field(default_factory=SpeckleConfig)
+
+    def __post_init__(self) -> None:
+        length = self.beam.length
+        if self.notch is not None:
+            n = self.notch
+            if n.position - n.width / 2 < 0 or n.position + n.width / 2 > length:
+                raise ConfigError(
+                    f"sim.notch: position {n.position} m with width {n.width} m is not on the beam "
+                    f"(0 to {length} m)"
+                )
+            if n.depth >= self.beam.height:
+                raise ConfigError(
+                    f"sim.notch.depth ({n.depth} m) must be less than the beam's height ({self.beam.height} m)"
+                )
+        if self.soft_zone is not None:
+            _on_beam(self.soft_zone.start, length, "sim.soft_zone.start")
+            _on_beam(self.soft_zone.end, length, "sim.soft_zone.end")
+        if self.suspension is not None:
+            for i, p in enumerate(self.suspension.positions):
+                _on_beam(p, length, f"sim.suspension.positions[{i}]")
+        _on_beam(self.hammer.position, length, "sim.hammer.position")
+        zetas = self.damping if isinstance(self.damping, list) else [self.damping]
+        if not zetas or any(not 0 < z < 1 for z in zetas):
+            raise ConfigError(f"sim.damping must be ratios in (0, 1), got {self.damping}")
+        _positive(self.max_frequency, "sim.max_frequency")
+        _positive(self.band, "sim.band")
+        if self.band > self.max_frequency:
+            raise ConfigError(
+                f"sim.band ({self.band} Hz) must not exceed sim.max_frequency ({self.max_frequency} Hz): "
+                "the modes in the band must be simulated"
+            )
+
+    def damping_of(self, n_modes: int) -> list[float]:
+        """Damping ratio of each of the `n_modes` lowest elastic modes."""
+        zetas = self.damping if isinstance(self.damping, list) else [self.damping]
+        return [zetas[min(i, len(zetas) - 1)] for i in range(n_modes)]
+
+
+def _positive(value: float, where: str) -> None:
+    if not value > 0:
+        raise ConfigError(f"{where} must be positive, got {value}")
+
+
+def _on_beam(position: float, length: float, where: str) -> None:
+    if not 0 <= position <= length:
+        raise ConfigError(f"{where} = {position} m is off the beam (0 to {length} m)")

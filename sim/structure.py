@@ -1,0 +1,182 @@
+"""The true structure of the virtual lab: a finely meshed beam with its anomalies, and its modes.
+
+The true beam is an `analysis.fe.Beam` on a finer mesh than the model that
+gets updated. A notch and a soft zone become per-element heights and moduli;
+an element only partly inside the anomaly gets the compliance-weighted mean
+(``1/h**3`` for the height, ``1/E`` for the modulus), which is what a bending
+element sees. The foam pads are springs to ground, so the rigid-body modes of
+the free beam become the low bounce and rock modes of the suspended one; with
+no suspension the two rigid-body modes are kept with zero frequency (the beam
+then drifts after the hit, as a truly free beam would).
+
+`ModalModel` gives the deflection and the section rotation of every mode at
+any position, which is all the response synthesis needs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis import fe_elements
+from analysis.fe import Beam, PointMass, Spring
+from sim.config import SimConfig
+
+
+@dataclass(frozen=True)
+class TrueStructure:
+    """The true beam and the properties of its elements.
+
+    Attributes
+    ----------
+    beam : analysis.fe.Beam
+        The fine true model (anomalies, accelerometer masses and pads included).
+    element_centres : numpy.ndarray, shape (n_elements,)
+        Centre of each element, m.
+    element_E : numpy.ndarray, shape (n_elements,)
+        Young's modulus of each element, Pa.
+    element_height : numpy.ndarray, shape (n_elements,)
+        Height of each element, m.
+    """
+
+    beam: Beam
+    element_centres: np.ndarray
+    element_E: np.ndarray
+    element_height: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class ModalModel:
+    """The modes that make up the true response.
+
+    Attributes
+    ----------
+    beam : analysis.fe.Beam
+        The model the shapes belong to.
+    frequencies : numpy.ndarray, shape (n_modes,)
+        Undamped natural frequencies, Hz (0 for a free rigid-body mode).
+    damping : numpy.ndarray, shape (n_modes,)
+        Modal damping ratios.
+    kinds : tuple of str, length n_modes
+        ``"rigid"``, ``"suspension"`` or ``"elastic"``.
+    shapes : numpy.ndarray, shape (n_modes, n_dof)
+        Mass-normalised DOF vectors (1/sqrt(kg) per unit of each DOF).
+    """
+
+    beam: Beam
+    frequencies: np.ndarray
+    damping: np.ndarray
+    kinds: tuple[str, ...]
+    shapes: np.ndarray
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.frequencies.size)
+
+    @property
+    def elastic(self) -> np.ndarray:
+        """Boolean mask of the elastic modes, shape (n_modes,)."""
+        return np.array([k == "elastic" for k in self.kinds])
+
+    def deflection(self, x: np.ndarray) -> np.ndarray:
+        """Deflection of every mode at positions `x` (m), shape (n_modes, n_x), m per unit q."""
+        return self.beam.deflection_at(self.shapes, np.asarray(x, dtype=float))
+
+    def rotation(self, x: np.ndarray) -> np.ndarray:
+        """Section rotation of every mode at positions `x` (m), shape (n_modes, n_x), rad per unit q.
+
+        Uses the element's own rotation interpolation (the exact Timoshenko
+        one; dw/dx of the Hermite cubics for Euler-Bernoulli).
+        """
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        beam = self.beam
+        le = beam.length / beam.n_elements
+        e = np.clip(np.floor(x / le).astype(int), 0, beam.n_elements - 1)
+        xi = np.clip(x / le - e, 0.0, 1.0)
+        phi = fe_elements.shear_parameter(beam.height, beam.element_length, beam.theory,
+                                          beam.poisson, beam.shear_coefficient)
+        n = fe_elements.rotation_functions(xi, np.full(x.size, le), phi[e])     # (n_x, 4)
+        dofs = beam.element_dofs[e]                                              # (n_x, 4)
+        return np.einsum("xk,mxk->mx", n, self.shapes[:, dofs])
+
+
+def _overlap_fraction(edges: np.ndarray, start: float, end: float) -> np.ndarray:
+    """Fraction of each element [edges[i], edges[i+1]] inside [start, end], shape (n_elements,)."""
+    lo = np.maximum(edges[:-1], start)
+    hi = np.minimum(edges[1:], end)
+    return np.clip(hi - lo, 0.0, None) / np.diff(edges)
+
+
+def build_structure(config: SimConfig) -> TrueStructure:
+    """The true fine beam of the virtual lab.
+
+    Parameters
+    ----------
+    config : SimConfig
+        The ``sim:`` section.
+
+    Returns
+    -------
+    TrueStructure
+    """
+    b = config.beam
+    edges = np.linspace(0.0, b.length, b.n_elements + 1)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    height = np.full(b.n_elements, b.height)
+    modulus = np.full(b.n_elements, b.E)
+    if config.notch is not None:
+        n = config.notch
+        f = _overlap_fraction(edges, n.position - n.width / 2, n.position + n.width / 2)
+        # Compliance-weighted mean: the element's bending flexibility is that of its parts.
+        height = ((1 - f) / b.height**3 + f / (b.height - n.depth) ** 3) ** (-1.0 / 3.0)
+    if config.soft_zone is not None:
+        z = config.soft_zone
+        f = _overlap_fraction(edges, z.start, z.end)
+        modulus = 1.0 / ((1 - f) / b.E + f / z.E)
+    springs: tuple[Spring, ...] = ()
+    if config.suspension is not None:
+        springs = tuple(Spring(position=p, stiffness=config.suspension.stiffness)
+                        for p in config.suspension.positions)
+    beam = Beam(
+        length=b.length, n_elements=b.n_elements, E=modulus, height=height, width=b.width,
+        density=b.density, theory=b.theory, poisson=b.poisson, shear_coefficient=b.shear_coefficient,
+        point_masses=tuple(PointMass(position=p.position, mass=p.mass) for p in b.point_masses),
+        springs=springs, supports="free-free",
+    )
+    return TrueStructure(beam, centres, np.asarray(beam.E), np.asarray(beam.height))
+
+
+def modal_model(structure: TrueStructure, config: SimConfig) -> ModalModel:
+    """The modes below ``config.max_frequency`` (and the two rigid/suspension ones).
+
+    Parameters
+    ----------
+    structure : TrueStructure
+    config : SimConfig
+
+    Returns
+    -------
+    ModalModel
+    """
+    beam = structure.beam
+    n = 8
+    while True:
+        modes = beam.modes(n)
+        if modes.frequencies[-1] > config.max_frequency or n >= 256:
+            break
+        n *= 2
+    keep = modes.frequencies <= config.max_frequency
+    freqs = modes.frequencies[keep]
+    shapes = modes.shapes[keep]
+    if config.suspension is not None:
+        # The two lowest modes of the beam on its pads are its rigid-body motions, sprung.
+        kinds = ["suspension"] * 2 + ["elastic"] * (freqs.size - 2)
+        zeta = [config.suspension.damping] * 2 + config.damping_of(freqs.size - 2)
+    else:
+        rigid = beam.rigid_body_modes().T
+        freqs = np.concatenate([np.zeros(2), freqs])
+        shapes = np.concatenate([rigid, shapes])
+        kinds = ["rigid"] * 2 + ["elastic"] * (freqs.size - 2)
+        zeta = [0.0, 0.0] + config.damping_of(freqs.size - 2)
+    return ModalModel(beam, np.asarray(freqs, float), np.asarray(zeta, float), tuple(kinds),
+                      np.asarray(shapes, float))
