@@ -15,7 +15,7 @@ HEADER_SUFFIXES = (".cihx", ".cih")  # looked for in this order beside an .mraw
 MRAW_SUFFIX = ".mraw"
 
 
-def _sibling(path: Path, suffix: str) -> Path:
+def sibling(path: Path, suffix: str) -> Path:
     """`path` with `suffix`, in lower or upper case, whichever exists."""
     for candidate in (path.with_suffix(suffix), path.with_suffix(suffix.upper())):
         if candidate.exists():
@@ -45,10 +45,10 @@ def resolve_paths(path: str | os.PathLike) -> tuple[Path, Path]:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in HEADER_SUFFIXES:
-        return path, _sibling(path, MRAW_SUFFIX)
+        return path, sibling(path, MRAW_SUFFIX)
     if suffix == MRAW_SUFFIX:
         for header_suffix in HEADER_SUFFIXES:
-            header = _sibling(path, header_suffix)
+            header = sibling(path, header_suffix)
             if header.exists():
                 return header, path
         raise FormatError(f"{path}: no .cihx or .cih header beside the .mraw file; copy it from the camera PC")
