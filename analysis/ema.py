@@ -2,7 +2,9 @@
 
 Poles from the accelerometers' FRFs by LSCF (:func:`lscf`) with automatic selection
 (:func:`select_poles`); full-field shapes from the camera's FRFs by LSFD with those poles held
-fixed (:func:`lsfd`), then real normal modes (:func:`modal_shapes`).
+fixed (:func:`lsfd`), then real normal modes (:func:`modal_shapes`). Optionally the selected
+poles are refined on the accelerometers' FRFs by nonlinear least squares (:func:`refine_poles`),
+which removes most of LSCF's damping bias on noisy data.
 
 Typical use::
 
@@ -12,11 +14,13 @@ Typical use::
              exp_decay=sigma, kind="receptance")
     stab = lscf(acc.frf, acc.freq, kind="accelerance", window_decay=acc.window_decay)
     poles = select_poles(stab)              # poles.frequencies (Hz), poles.damping
+    poles = refine_poles(poles, acc.frf, acc.freq, kind="accelerance")  # optional, less damping bias
     fit = lsfd(cam.frf, cam.freq, poles, kind="receptance")
     shapes = modal_shapes(fit, driving_point=k)   # (n_modes, n_points)
 """
 from analysis.lscf import StabilityData, lscf, pole_frequency_damping
 from analysis.lsfd import LsfdResult, ModeShapes, lsfd, modal_shapes, model_frf
+from analysis.pole_refinement import refine_poles
 from analysis.pole_selection import Poles, select_poles
 
 __all__ = [
@@ -29,5 +33,6 @@ __all__ = [
     "modal_shapes",
     "model_frf",
     "pole_frequency_damping",
+    "refine_poles",
     "select_poles",
 ]

@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from analysis.errors import AnalysisError
 from analysis.frf import FrfKind, _check_kind
@@ -122,7 +123,8 @@ def _residues(h: np.ndarray, f: np.ndarray, lam: np.ndarray, power: int) -> np.n
     br = np.concatenate([h.real.T, h.imag.T])
     scale = np.linalg.norm(dr, axis=0)
     scale[scale == 0] = 1.0
-    x = np.linalg.lstsq(dr / scale, br, rcond=None)[0] / scale[:, None]
+    # Pivoted QR (gelsy) copes with the near-duplicate poles of high orders and is fast.
+    x = scipy.linalg.lstsq(dr / scale, br, lapack_driver="gelsy", check_finite=False)[0] / scale[:, None]
     return (x[0:2 * lam.size:2] + 1j * x[1:2 * lam.size:2])
 
 
@@ -182,23 +184,26 @@ def lscf(frf: np.ndarray, freq: np.ndarray, max_order: int = 60, *, min_order: i
     f_max = f.max()
     dt = 1.0 / (2.0 * f_max)
     n = max_order
-    omega = np.exp(1j * 2 * np.pi * f[:, None] * dt * np.arange(n + 1)[None, :])  # (F, n+1)
-    r_full = np.real(omega.conj().T @ omega)
-    s_full = np.empty((h.shape[0], n + 1, n + 1))
-    t_full = np.empty((h.shape[0], n + 1, n + 1))
-    for j in range(h.shape[0]):
-        s_full[j] = -np.real(omega.conj().T @ (hn[j][:, None] * omega))
-        t_full[j] = np.real(omega.conj().T @ ((np.abs(hn[j]) ** 2)[:, None] * omega))
+    # R, S_j, T_j are Toeplitz: entry (r, s) depends on s - r only, through the sums
+    # c[k] = sum_f w_f exp(i w_f dt k), k = -n..n. One matrix product gives them all.
+    k = np.arange(-n, n + 1)
+    basis = np.exp(1j * 2 * np.pi * f[:, None] * dt * k[None, :])  # (F, 2n+1)
+    weights = np.vstack([np.ones(f.size), hn, np.abs(hn) ** 2])  # (1 + 2 n_loc, F)
+    c = (weights.astype(complex) @ basis).real  # (1 + 2 n_loc, 2n+1)
+    lag = np.arange(n + 1)[None, :] - np.arange(n + 1)[:, None] + n  # index of s - r
+    n_loc = h.shape[0]
+    r_full = c[0][lag]
+    s_full = -c[1:1 + n_loc][:, lag]
+    t_full = c[1 + n_loc:][:, lag]
 
     orders = np.arange(min_order, max_order + 1, step)
     rec = {k: [] for k in ("order", "lam", "phys", "res")}
     lo, hi = float(f.min()), float(f_max)
     for m in orders:
         r = r_full[:m + 1, :m + 1]
-        mm = np.zeros((m + 1, m + 1))
-        for j in range(h.shape[0]):
-            s = s_full[j, :m + 1, :m + 1]
-            mm += t_full[j, :m + 1, :m + 1] - s.T @ np.linalg.solve(r, s)
+        s = s_full[:, :m + 1, :m + 1]
+        x = np.linalg.solve(r, s.transpose(1, 0, 2).reshape(m + 1, -1)).reshape(m + 1, n_loc, m + 1)
+        mm = t_full[:, :m + 1, :m + 1].sum(axis=0) - np.einsum("jri,rjk->ik", s, x)
         try:
             alpha = np.linalg.solve(mm[:m, :m], -mm[:m, m])
         except np.linalg.LinAlgError:
