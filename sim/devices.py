@@ -189,6 +189,24 @@ class SimCamera(Device):
         self.renderer = renderer
         return self._video.to_record(mm_per_px=s.mm_per_px, trigger_frame=s.trigger_frame)
 
+    def truth(self) -> dict[str, Any]:
+        """Where the beam is in the image, for /truth/camera (after `read`).
+
+        Returns
+        -------
+        dict
+            ``beam_left_px`` (column of the left end), ``beam_axis_px`` (row
+            of the neutral axis), pixel-centre coordinates (pixel (r, c) covers
+            [r - 0.5, r + 0.5] x [c - 0.5, c + 0.5]); ``mm_per_px``;
+            ``rows_along`` = ``"-y"`` (image rows point down, the beam's y up);
+            the speckles' reference centres (n, 2) px.
+        """
+        r = getattr(self, "renderer", None)
+        if r is None:
+            raise DriverError("sim camera: truth() is known after read()")
+        return {"beam_left_px": r.left, "beam_axis_px": r.axis, "mm_per_px": self.settings.mm_per_px,
+                "rows_along": "-y", "speckle_centres": r.pattern.centres}
+
     def _close(self) -> None:
         self.lab.disarm("camera")
         if self._video is not None:

@@ -1,0 +1,189 @@
+"""The lab config of one test: sections, the embedded default, presets, merging.
+
+A lab config is a YAML mapping of sections:
+
+- ``camera``, ``daq``, ``trigger``: one device each; ``backend:`` picks it
+  from the registry and the other keys are that backend's settings, checked
+  by the backend's own schema when the device is made. ``camera`` may be
+  ``null`` for a DAQ-only test.
+- ``structure``: the nominal model the test is of (`analysis.model_spec.BeamSpec`),
+  written to the session's ``/structure``.
+- ``sim``: the virtual lab (`sim.config.SimConfig`), used by the ``sim`` backends.
+- ``session``: how `acquire` runs and writes (`SessionConfig`).
+
+The embedded default (``lab_default.yaml``, printed by ``acquire config``) is
+the paper's experiment on the virtual lab. Presets are small overlays merged
+over it (``lab_<name>.yaml`` beside this module).
+"""
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any, Literal
+
+from analysis.model_spec import BeamSpec, parse_spec
+from drivers.config import from_mapping, load_yaml, to_mapping
+from drivers.errors import ConfigError
+from sim.config import SimConfig
+
+SECTIONS = ("session", "camera", "daq", "trigger", "structure", "sim")
+PRESETS = ("default", "offcentre-notch", "double-hit")
+
+
+@dataclass
+class SessionConfig:
+    """How `acquire` runs one test.
+
+    Parameters
+    ----------
+    timeout : float
+        Seconds to wait for the trigger and for each device's data.
+    video_mode : {"link", "copy"}
+        ``link`` stores the path of the ``.cihx`` beside the session file;
+        ``copy`` copies the frames into it.
+    """
+
+    timeout: float = 60.0
+    video_mode: Literal["link", "copy"] = "link"
+
+    def __post_init__(self) -> None:
+        if not self.timeout > 0:
+            raise ConfigError(f"session.timeout must be positive, got {self.timeout}")
+
+
+@dataclass
+class LabConfig:
+    """A validated lab config (device sections stay mappings for their backends)."""
+
+    session: SessionConfig
+    camera: dict[str, Any] | None
+    daq: dict[str, Any]
+    trigger: dict[str, Any]
+    structure: BeamSpec
+    sim: SimConfig
+    text: str
+
+    def uses_sim(self) -> bool:
+        """True when any device is a ``sim`` backend (then /truth is written)."""
+        return any(s is not None and s.get("backend") == "sim" for s in (self.camera, self.daq, self.trigger))
+
+
+def preset_text(name: str = "default") -> str:
+    """The YAML text of a preset (``default`` is the full embedded config).
+
+    Raises
+    ------
+    ConfigError
+        When `name` is not one of `PRESETS`.
+    """
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
+    filename = "lab_default.yaml" if name == "default" else f"lab_{name.replace('-', '_')}.yaml"
+    return resources.files("acquire").joinpath(filename).read_text(encoding="utf-8")
+
+
+def default_text() -> str:
+    """The embedded default lab config (the paper's experiment on the virtual lab)."""
+    return preset_text("default")
+
+
+def merge(base: Mapping[str, Any], overlay: Mapping[str, Any]) -> dict[str, Any]:
+    """`base` with `overlay` merged in: mappings merge key by key, anything else replaces."""
+    out = copy.deepcopy(dict(base))
+    for key, value in overlay.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def parse(data: Mapping[str, Any], text: str, source: str = "<config>") -> LabConfig:
+    """Validate a whole lab config.
+
+    Parameters
+    ----------
+    data : mapping
+        The parsed YAML.
+    text : str
+        The YAML text to record in the session file (the merged config).
+    source : str
+        Where it came from, for messages.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown or missing section, a device section without ``backend``,
+        or an invalid ``session``, ``structure`` or ``sim`` section.
+    """
+    unknown = [k for k in data if k not in SECTIONS]
+    if unknown:
+        raise ConfigError(f"{source}: unknown section {unknown[0]!r}; valid sections: {', '.join(SECTIONS)}")
+    devices = {}
+    for role in ("camera", "daq", "trigger"):
+        section = data.get(role)
+        if section is None and role != "camera":
+            raise ConfigError(f"{source}: the section {role!r} is missing; give it with a 'backend:' key")
+        if section is not None:
+            if not isinstance(section, Mapping):
+                raise ConfigError(f"{source}: section {role!r} must be a mapping, got {type(section).__name__}")
+            if "backend" not in section:
+                raise ConfigError(f"{source}: section {role!r} has no 'backend' key")
+            section = dict(section)
+        devices[role] = section
+    return LabConfig(
+        session=from_mapping(SessionConfig, data.get("session"), "session"),
+        camera=devices["camera"],
+        daq=devices["daq"],
+        trigger=devices["trigger"],
+        structure=parse_spec(data.get("structure") or {}, "structure"),
+        sim=from_mapping(SimConfig, data.get("sim"), "sim"),
+        text=text,
+    )
+
+
+def load(path: str | None = None, *, sim: bool = False, preset: str | None = None) -> LabConfig:
+    """The lab config of a run of ``acquire``.
+
+    Parameters
+    ----------
+    path : str, optional
+        A lab config file. Without `sim` it stands alone (its device sections
+        are required); with `sim` it is merged over the default.
+    sim : bool
+        Start from the embedded default (the virtual lab).
+    preset : str, optional
+        A preset merged over the default (implies `sim` as the base).
+
+    Raises
+    ------
+    ConfigError
+        When the file is missing, not YAML, or invalid.
+    """
+    import yaml
+
+    if path is None and not sim and preset is None:
+        raise ConfigError("no config: give --sim for the virtual lab or --config FILE for a lab config")
+    data: dict[str, Any] = {}
+    source = "<default config>"
+    if sim or preset is not None:
+        data = load_yaml(default_text(), "<default config>")
+        if preset not in (None, "default"):
+            data = merge(data, load_yaml(preset_text(preset), f"<preset {preset}>"))
+    if path is not None:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                text = fh.read()
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read the config ({exc.strerror})") from exc
+        data = merge(data, load_yaml(text, str(path))) if data else load_yaml(text, str(path))
+        source = str(path)
+    merged = yaml.safe_dump(data, sort_keys=False)
+    return parse(data, merged, source)
+
+
+def structure_mapping(spec: BeamSpec) -> dict[str, Any]:
+    """The nominal model as the plain dict written to /structure."""
+    return to_mapping(spec)
