@@ -152,7 +152,7 @@ def _parse_xml(xml: bytes, source: str) -> dict[str, Any]:
         raise FormatError(f"{source}: the XML header declares a DTD, which Photron headers never do")
     try:
         root = ET.fromstring(xml)
-    except (ET.ParseError, ValueError) as exc:
+    except (ET.ParseError, ValueError, LookupError) as exc:  # LookupError: unknown declared encoding
         raise FormatError(f"{source}: the XML header is malformed: {exc}") from None
     if root.tag != "cih":
         raise FormatError(f"{source}: the XML header's root is <{root.tag}>, expected <cih>")

@@ -205,3 +205,30 @@ def test_xml_like_text_in_a_preamble(text: str) -> None:
     head = b"!!! This file can not be edited. !!!".ljust(256, b"\0") + b"CIHX" + np.array(
         [1, 1], "<u4").tobytes() + np.array([0, 292, len(xml)], "<u8").tobytes()
     _parses_or_format_error(head + xml)
+
+
+def _wrap_cihx(xml: bytes) -> bytes:
+    """A .cihx preamble (one XML block) around `xml`."""
+    head = b"!!! This file can not be edited. !!!".ljust(256, b"\0") + b"CIHX"
+    return head + np.array([1, 1], "<u4").tobytes() + np.array([0, 292, len(xml)], "<u8").tobytes() + xml
+
+
+@FAST
+@given(st.text(max_size=30))
+def test_any_declared_encoding(encoding: str) -> None:
+    declaration = f'<?xml version="1.0" encoding="{encoding}"?>'.encode("utf-8", "surrogatepass")
+    _parses_or_format_error(declaration + BEAM_CIHX[BEAM_CIHX.index(b"?>") + 2:])
+
+
+_BALL_XML = BALL_CIHX[316:316 + 17490]
+_LEAVES = [(m.start(1), m.end(1)) for m in __import__("re").finditer(rb">([^<>]*)</", _BALL_XML)]
+
+
+@FAST
+@given(st.sampled_from(_LEAVES), st.text(alphabet=st.characters(codec="utf-8", exclude_characters="<&"),
+                                         max_size=12))
+def test_any_value_in_any_real_field(leaf: tuple[int, int], value: str) -> None:
+    """Each field of the real PFV 4 header, given any text, parses or raises FormatError."""
+    start, stop = leaf
+    xml = _BALL_XML[:start] + value.encode("utf-8", "surrogatepass") + _BALL_XML[stop:]
+    _parses_or_format_error(_wrap_cihx(xml))
