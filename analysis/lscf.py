@@ -209,9 +209,12 @@ def lscf(frf: np.ndarray, freq: np.ndarray, max_order: int = 60, *, min_order: i
         except np.linalg.LinAlgError:
             alpha = np.linalg.lstsq(mm[:m, :m], -mm[:m, m], rcond=None)[0]
         coeffs = np.concatenate([alpha, [1.0]])
-        z = np.roots(coeffs[::-1])
-        z = z[z != 0]
-        lam = np.log(z) / dt
+        # A singular order (e.g. pure noise) gives no poles rather than NaN ones.
+        z = np.roots(coeffs[::-1]) if np.all(np.isfinite(coeffs)) else np.zeros(0, complex)
+        z = z[np.isfinite(z) & (z != 0)]
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            lam = np.log(z) / dt
+        lam = lam[np.isfinite(lam)]
         lam = lam[lam.imag > 0]
         lam = lam[np.argsort(lam.imag)]
         fn, zeta = pole_frequency_damping(lam + window_decay)
