@@ -200,3 +200,36 @@ def test_opening_a_10_gb_video_costs_no_memory(tmp_path: Path, bits: int) -> Non
     assert last.shape == (h, w) and not last.any()
     assert some.shape == (3, 10, 24)
     assert grown < 50e6
+
+
+def test_reads_from_worker_threads(photron_dir: Path) -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    reference = _unpack12_reference(photron_dir / "ball_12bit.mraw", (15, 384, 384))
+    with open_video(photron_dir / "ball_12bit.cihx") as video:
+        with ThreadPoolExecutor(max_workers=4) as pool:
+            parts = list(pool.map(lambda i: video.frames[i % 15, 10:200, 31:250], range(60)))
+    for i, part in enumerate(parts):
+        np.testing.assert_array_equal(part, reference[i % 15, 10:200, 31:250])
+
+
+def test_reading_a_whole_video_keeps_memory_flat(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Mapped pages are handed back as frames are read: 400 MB read, far less resident."""
+    import drivers.photron.mraw as mraw
+    from drivers.photron.meta import PhotronMeta
+    from drivers.photron.writer import cihx_bytes
+
+    monkeypatch.setattr(mraw, "RELEASE_BYTES", 16 << 20)
+    meta = PhotronMeta(source=str(tmp_path / "long.cihx"), header_format="cihx", width=1024, height=256,
+                       n_frames=800, bits=16, effective_bits=12, effective_side="lower", record_rate=1000.0)
+    (tmp_path / "long.cihx").write_bytes(cihx_bytes(meta))
+    with open(tmp_path / "long.mraw", "wb") as fh:
+        fh.truncate(meta.file_bytes)
+    before = _rss_bytes()
+    peak = 0
+    with open_video(tmp_path / "long.cihx") as video:
+        for i in range(0, 800, 4):
+            video.frames[i:i + 4]
+            peak = max(peak, _rss_bytes() - before)
+    assert meta.file_bytes > 400e6
+    assert peak < 100e6
