@@ -192,7 +192,10 @@ class MrawFrames:
         return flat.reshape(n, h * w // 2, 3)
 
     def _check_size(self) -> None:
-        size = os.fstat(self._file.fileno()).st_size
+        try:
+            size = os.fstat(self._file.fileno()).st_size
+        except ValueError:  # closed by another thread meanwhile
+            raise FormatError(f"{self.path}: the video is closed; open it again with open_video") from None
         expected = self.meta.file_bytes
         if size != expected:
             what = "truncated" if size < expected else "longer than its header says (extra bytes)"

@@ -27,7 +27,7 @@ def test_12bit_packer_reencodes_the_real_file_exactly(photron_dir: Path, tmp_pat
 
 def test_16bit_real_file_round_trips_bytes(photron_dir: Path, tmp_path: Path) -> None:
     with open_video(photron_dir / "beam.cihx") as video:
-        save_video(tmp_path / "beam.mraw", video.frames, fps=video.fps, bits=16, effective_bits=12,
+        save_video(tmp_path / "beam.mraw", video, fps=video.fps, bits=16, effective_bits=12,  # the video itself
                    record_rate=video.record_rate)
     assert (tmp_path / "beam.mraw").read_bytes() == (photron_dir / "beam.mraw").read_bytes()
     with open_video(tmp_path / "beam.cihx") as copy:
