@@ -172,7 +172,7 @@ def _save_step(fps: float, record_rate: float, where: Path) -> int:
 # -- frames ------------------------------------------------------------------
 def _chunks(frames: Any, where: Path) -> Iterator[np.ndarray]:
     """Blocks of consecutive frames, shape (k, h, w), about CHUNK_BYTES each."""
-    if not hasattr(frames, "shape") and hasattr(getattr(frames, "frames", None), "shape"):
+    if not hasattr(frames, "__getitem__") and hasattr(getattr(frames, "frames", None), "shape"):
         frames = frames.frames  # a PhotronVideo or VideoRecord: write its frames
     shape = getattr(frames, "shape", None)
     if shape is not None and hasattr(frames, "__getitem__"):
