@@ -309,5 +309,12 @@ def _tree(parent: ET.Element, fields: dict[str, Any]) -> None:
 
 
 def _number(value: float) -> str:
-    """Integers without a decimal point (as PFV writes rates), others exactly."""
-    return str(int(value)) if float(value).is_integer() else repr(float(value))
+    """Integers without a decimal point (as PFV writes rates), others exactly.
+
+    A value within 1e-9 (relative) of an integer is that integer: 1 / (1 /
+    50000) is 49999.99999999999 in floating point, and PFV would write 50000.
+    """
+    nearest = round(float(value))
+    if abs(value - nearest) <= 1e-9 * max(1.0, abs(value)):
+        return str(int(nearest))
+    return repr(float(value))
