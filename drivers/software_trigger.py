@@ -20,6 +20,10 @@ dict handed to every factory (a DAQ in continuous mode, or the virtual lab):
     Optional: the channel names (or `ChannelInfo`) of the rows, so that
     ``channel`` may be a name and the channel count is checked.
 
+After a hit, the trigger puts its `Capture` (the samples around the hit)
+in ``shared["stream_capture"]``, where a DAQ streaming in continuous mode
+(``drivers.nidaq`` with ``acquisition: continuous``) takes its record from.
+
 A block with the wrong channel count is a `DriverError`, never zeros.
 
 A config section looks like::
@@ -191,6 +195,7 @@ class SoftwareTrigger(Device):
                 f"{self.name}: no stream to watch; the software trigger needs a DAQ in continuous mode "
                 "(or the virtual lab) that provides shared['stream']"
             )
+        self.shared.pop("stream_capture", None)
         blocks = source() if callable(source) else source
         try:
             self._blocks = iter(blocks)
@@ -254,6 +259,8 @@ class SoftwareTrigger(Device):
                 f"{self._channel_name!r}; the test is rejected: let the structure settle and hit again "
                 "(or set double_hit: flag)"
             )
+        # A DAQ streaming in continuous mode takes its record from here.
+        self.shared["stream_capture"] = capture
 
     def _read(self) -> TriggerEvent:
         config = self.settings

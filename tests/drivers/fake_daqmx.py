@@ -37,7 +37,7 @@ ACCEL_SENS_MV_G, ACCEL_SENS_V_G = 12509, 12510
 FORCE_N, FORCE_LB = 15875, 15876
 FORCE_SENS_MV_N, FORCE_SENS_MV_LB = 15891, 15892
 RISING, FALLING = 10280, 10171
-FINITE = 10178
+FINITE, CONTINUOUS = 10178, 10123
 START_TRIGGER = 12491
 COUPLING_ATTRIBUTE, AC, DC = 0x64, 10045, 10050
 TASK_NAME_ATTRIBUTE = 0x1276
@@ -108,6 +108,7 @@ class FakeInterpreter:
         self.exported: dict[int, str] = {}
         self.running = False
         self.cleared = False
+        self.cursor = 0  # samples already read from a continuous stream
 
     def named(self, name: str) -> list[dict[str, Any]]:
         """Arguments of every recorded call of `name`, in order."""
@@ -134,7 +135,10 @@ class FakeInterpreter:
     def start_task(self, task):
         if self.timing is None:
             raise FakeDaqmxMisuse("task started without a sample clock")
+        if self.running:
+            raise DaqError("The specified operation cannot be performed while the task is running.", -200479)
         self.running = True
+        self.cursor = 0
 
     @_recorded
     def stop_task(self, task):
@@ -147,8 +151,8 @@ class FakeInterpreter:
 
     @_recorded
     def wait_until_task_done(self, task, time_to_wait):
-        if not self.running:
-            raise FakeDaqmxMisuse("waited on a task that was not started")
+        if not self.running or self.timing["mode"] != FINITE:
+            raise FakeDaqmxMisuse("waited on a task that was not started, or that never ends")
         if self._first_sample() is None:
             raise DaqError("Wait Until Done did not indicate that the task was done.", WAIT_NOT_DONE)
 
@@ -205,6 +209,8 @@ class FakeInterpreter:
     # -- timing and triggers --------------------------------------------------
     @_recorded
     def cfg_samp_clk_timing(self, task, rate, source, active_edge, sample_mode, samps_per_chan):
+        if sample_mode not in (FINITE, CONTINUOUS):
+            raise FakeDaqmxMisuse(f"unexpected sample mode {sample_mode}")
         self.timing = {"rate": rate, "mode": sample_mode, "n": samps_per_chan}
 
     @_recorded
@@ -231,9 +237,15 @@ class FakeInterpreter:
 
     @_recorded
     def read_analog_f64(self, task, num_samps_per_chan, timeout, fill_mode, read_array):
+        if not self.running:
+            raise FakeDaqmxMisuse("read from a task that was not started")
         start = self._first_sample()
         if start is None:
             raise DaqError("Some or all of the samples requested have not yet been acquired.", -200284)
+        if self.timing["mode"] == CONTINUOUS:
+            # A stream: each read continues where the last one ended.
+            start += self.cursor
+            self.cursor += num_samps_per_chan
         scaled = np.stack([_to_units(self.volts[c["physical"]], c) for c in self.channels])
         block = scaled[:, start:start + num_samps_per_chan]
         if block.shape[1] < num_samps_per_chan:

@@ -8,6 +8,7 @@ keyword the real methods do not take fails the test.
 from __future__ import annotations
 
 import inspect
+import math
 
 import nidaqmx
 import numpy as np
@@ -246,7 +247,10 @@ def test_misspelt_keyword_reaches_the_real_task_code(hardware):
         ({"trigger": {"source": "nope"}}, "source 'nope' names no channel"),
         ({"trigger": {"pretrigger_samples": 4095}}, "pretrigger_samples must be at least 2"),
         ({"trigger": {"type": "start-digital", "pretrigger_samples": 0}}, "needs 'source'"),
-        ({"trigger": {"type": "start-digital", "source": "/Dev1/PFI1"}}, "no pretrigger samples"),
+        ({"trigger": {"type": "start-digital", "source": "/Dev1/PFI1", "pretrigger_samples": 100}},
+         "a start-digital trigger has no pretrigger samples"),
+        ({"acquisition": "continuous"}, "reference triggers need a finite acquisition"),
+        ({"block_size": 0}, "block_size must be positive"),
         ({"sample_rte": 100.0}, "did you mean 'sample_rate'"),
     ],
 )
@@ -274,3 +278,59 @@ def test_duration_sets_the_record_length_and_reconfigure_replaces_the_task(hardw
         daq.configure(cfg)
         assert fake.named("clear_task") == [{"task": "fake-task-handle"}]  # the first task
     assert [t["samps_per_chan"] for t in fake.named("cfg_samp_clk_timing")] == [2560, 2560]
+
+
+def test_continuous_stream_feeds_the_software_trigger_which_cuts_the_record(hardware):
+    fake, force, acc = hardware
+    cfg = settings(acquisition="continuous", n_samples=None, block_size=1000, export_start_trigger=None,
+                   trigger={"type": "none"})
+    shared: dict = {}
+    daq = registry.create("daq", {"backend": "nidaqmx", **cfg}, shared)
+    trigger = registry.create("trigger", {"backend": "software", "channel": "force", "level": 20.0,
+                                          "hysteresis": 5.0, "pretrigger_samples": 1000, "n_samples": 4096}, shared)
+    with daq, trigger:
+        daq.configure()
+        trigger.configure()
+        daq.arm()
+        trigger.arm()
+        trigger.wait(1.0)
+        daq.wait(1.0)
+        record = daq.read()
+        event = trigger.read()
+    assert fake.named("cfg_samp_clk_timing")[0]["sample_mode"] == fx.CONTINUOUS
+    assert fake.named("cfg_samp_clk_timing")[0]["samps_per_chan"] == 51200  # >= 1 s of buffer
+    assert fake.named("cfg_anlg_edge_ref_trig") == [] and fake.named("cfg_dig_edge_start_trig") == []
+    reads = fake.named("read_analog_f64")
+    crossing = int(np.flatnonzero(force >= 20.0)[0])
+    # blocks are read only until the one holding the record's last sample
+    assert all(r["num_samps_per_chan"] == 1000 for r in reads) and len(reads) == math.ceil((crossing + 3096) / 1000)
+    assert record.trigger_index == 1000 and record.n_samples == 4096
+    np.testing.assert_allclose(record.channel("force"), force[crossing - 1000:crossing + 3096], atol=1e-9)
+    np.testing.assert_allclose(record.channel("acc1"), acc[crossing - 1000:crossing + 3096], atol=1e-9)
+    assert record.channels[1].unit == "m/s^2" and event.source == "software:force"
+    assert crossing - 1 < event.time * FS <= crossing
+
+
+def test_continuous_daq_needs_the_trigger_first(hardware):
+    cfg = settings(acquisition="continuous", export_start_trigger=None, trigger={"type": "none"})
+    with NidaqDAQ(cfg) as daq:
+        with pytest.raises(DriverError, match="needs acquisition: continuous"):
+            next(NidaqDAQ(settings()).blocks())
+        daq.configure()
+        with pytest.raises(DriverError, match="has not started; call arm"):
+            next(daq.blocks())
+        daq.arm()
+        with pytest.raises(DriverError, match="wait on the trigger .* before waiting on the DAQ"):
+            daq.wait(1.0)
+
+
+def test_the_documented_config_example_is_valid():
+    import drivers.nidaq
+    from drivers.config import load_yaml
+
+    text = drivers.nidaq.__doc__.split("A config section looks like::")[1]
+    section = load_yaml(text)["daq"]
+    assert section.pop("backend") == "nidaqmx"
+    config = drivers.nidaq.from_mapping(drivers.nidaq.NidaqSettings, section, "daq")
+    assert config.record_length == 102400 and config.trigger.pretrigger == 2048
+    assert [c.sensitivity_si for c in config.channels] == pytest.approx([2.25e-3, 0.1 / 9.80665])
