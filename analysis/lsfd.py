@@ -5,9 +5,12 @@ For each location j the receptance model is
     alpha_j(w) = sum_r [ A_rj / (i w - lambda_r) + conj(A_rj) / (i w - conj(lambda_r)) ]
                  - L_j / w^2 + U_j,
 
-linear in the real unknowns Re A_rj, Im A_rj, L_j, U_j. For mobility or accelerance data the
-whole model is multiplied by (i w) or (i w)^2, so the modal constants and residuals always keep
-their receptance meaning. The design matrix depends on the poles and the lines only: it is
+linear in the real unknowns Re A_rj, Im A_rj, L_j, U_j. For mobility or accelerance data
+(p = 1, 2) the residual terms are multiplied by (i w)^p and the modal terms are fitted as
+``R_rj / (i w - lambda_r) + c.c.`` with the residue ``R = lambda^p A`` of the measured quantity
+(equal to ``(i w)^p A / (i w - lambda) + c.c.`` up to constants for normal modes, and exact
+under an exponential window, which keeps R and shifts lambda); the constants are reported as
+receptance ``A``, and the residuals keep their receptance meaning. The design matrix depends on the poles and the lines only: it is
 built once (real and imaginary parts as separate rows), factored once (QR of the
 column-equilibrated matrix) and applied to all locations at once as one matrix product.
 
@@ -41,7 +44,13 @@ def _lambdas_of(poles) -> np.ndarray:
 
 
 def _basis(freq: np.ndarray, lam: np.ndarray, power: int, lower: bool, upper: bool) -> np.ndarray:
-    """Complex design matrix (n_freq, 2 n_modes + n_res) for real unknowns."""
+    """Complex design matrix (n_freq, 2 n_modes + n_res) for real unknowns.
+
+    Modal columns are ``R / (i w - lambda) + conj(R) / (i w - conj(lambda))`` for (Re R, Im R):
+    ``R`` is the residue of the measured quantity (``lambda^p A`` for receptance constants A),
+    the form an exponential window leaves unchanged. The residual columns are the receptance
+    terms ``-1 / w^2`` and ``1`` times ``(i w)^p``.
+    """
     iw = 2j * np.pi * freq
     p = 1.0 / (iw[:, None] - lam[None, :])
     q = 1.0 / (iw[:, None] - np.conj(lam)[None, :])
@@ -53,10 +62,10 @@ def _basis(freq: np.ndarray, lam: np.ndarray, power: int, lower: bool, upper: bo
         extra.append(-1.0 / (2 * np.pi * freq) ** 2)
     if upper:
         extra.append(np.ones(freq.size))
-    d = np.concatenate([modal, np.asarray(extra, dtype=complex).T.reshape(freq.size, len(extra))], axis=1)
+    extra = np.asarray(extra, dtype=complex).T.reshape(freq.size, len(extra))
     if power:
-        d = d * (iw ** power)[:, None]
-    return d
+        extra = extra * (iw ** power)[:, None]
+    return np.concatenate([modal, extra], axis=1)
 
 
 def model_frf(freq: np.ndarray, lambdas: np.ndarray, modal_constants: np.ndarray,
@@ -119,7 +128,8 @@ class LsfdResult:
     window_decay : float
         Decay rate (1/s) of the exponential window of the fitted FRFs.
     fitted_constants : ndarray, shape (n_modes, n_loc), complex
-        The modal constants as fitted to the windowed FRFs (used by :meth:`reconstruct`).
+        Residues ``R`` of the fitted FRFs' own quantity (``lambda'^p A'``, with the poles as
+        fitted), used by :meth:`reconstruct`.
     """
 
     modal_constants: np.ndarray
@@ -134,9 +144,18 @@ class LsfdResult:
 
     def reconstruct(self, freq: np.ndarray | None = None, kind: FrfKind | None = None) -> np.ndarray:
         """The fitted model's FRFs, shape (n_loc, n_freq), on ``freq`` (default: the fitted lines)."""
-        a = self.modal_constants if self.fitted_constants is None else self.fitted_constants
-        return model_frf(self.freq if freq is None else freq, self.lambdas, a,
-                         self.lower, self.upper, self.kind if kind is None else kind)
+        f = self.freq if freq is None else np.asarray(freq, dtype=float)
+        power = _check_kind(self.kind, "fitted")
+        d = _basis(f, self.lambdas, power, True, True)
+        r = self.fitted_constants
+        x = np.concatenate([np.stack([r.real, r.imag], axis=1).reshape(2 * r.shape[0], -1),
+                            self.lower[None], self.upper[None]])
+        h = (d @ x.astype(complex)).T
+        out = kind if kind is not None else self.kind
+        if out == self.kind:
+            return h
+        from analysis.frf import convert
+        return convert(h, f, self.kind, out)
 
 
 def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptance",
@@ -166,7 +185,7 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
         ``poles`` (``Poles.window_decay``), else 0. The window leaves the time-domain residues of
         the measured quantity unchanged but shifts the poles by ``-sigma``, so for mobility and
         accelerance the fitted receptance constants ``A'`` are converted back by
-        ``A = A' (lambda' / lambda)^p`` (p = 1, 2), ``lambda = lambda' + sigma``.
+        ``A = R / lambda^p`` with ``R`` the fitted residue (p = 1, 2), ``lambda = lambda' + sigma``.
 
     Returns
     -------
@@ -217,7 +236,7 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     qtb = hr @ q  # (n_loc, n_unknown)
     x = solve_triangular(r, qtb.T) / scale[:, None]  # (n_unknown, n_loc)
     nm = lam.size
-    a = x[0:2 * nm:2] + 1j * x[1:2 * nm:2]
+    res = x[0:2 * nm:2] + 1j * x[1:2 * nm:2]  # residues of the fitted quantity
     n_loc = h.shape[0]
     lower = x[2 * nm] if residuals else np.zeros(n_loc)
     upper = x[2 * nm + 1] if residuals else np.zeros(n_loc)
@@ -225,8 +244,10 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     ss = np.einsum("ij,ij->i", hr, hr) - np.einsum("ij,ij->i", qtb, qtb)
     rms = np.sqrt(np.maximum(ss, 0.0) / f.size)
     sigma = float(getattr(poles, "window_decay", 0.0) if window_decay is None else window_decay)
-    a_struct = a * ((lam / (lam + sigma)) ** power)[:, None] if (sigma and power) else a
-    return LsfdResult(a_struct, lower, upper, lam, kind, f, rms, sigma, a)
+    # Receptance constants of the structure: the window kept the residues R = lambda^p A of the
+    # measured quantity and moved the poles to lambda' = lambda - sigma.
+    a = res / ((lam + sigma) ** power)[:, None] if power else res
+    return LsfdResult(a, lower, upper, lam, kind, f, rms, sigma, res)
 
 
 @dataclass(frozen=True)
