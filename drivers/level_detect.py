@@ -87,6 +87,95 @@ def schmitt_crossings(x: np.ndarray, level: float, rearm: float, state: int) -> 
     return crossings, int(states[-1]) if x.size else state
 
 
+def later_crossings(post: np.ndarray, level: float, second_level: float, hysteresis: float) -> np.ndarray:
+    """Fractional sample indices of the hits that follow the first one.
+
+    Parameters
+    ----------
+    post : numpy.ndarray, shape (n,)
+        Samples from the trigger sample on (already negated for a falling
+        slope), so ``post[0]`` belongs to the first hit.
+    level : float
+        The trigger level: the first hit lasts until the signal is back at
+        or below ``level - hysteresis``.
+    second_level : float
+        Level a later hit must cross (re-arming at ``second_level -
+        hysteresis``).
+    hysteresis : float
+        Width of the re-arm band, > 0.
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (n_later,)
+        Where each later hit crosses `second_level`, in samples from
+        ``post[0]``, interpolated linearly.
+    """
+    ended = np.flatnonzero(post <= level - hysteresis)
+    if ended.size == 0:
+        return np.empty(0)
+    start = int(ended[0])
+    # Start as fired: a second hit must re-arm below its own band first.
+    crossings, _ = schmitt_crossings(post[start:], second_level, second_level - hysteresis, _HIGH)
+    return np.array(
+        [c - 1 + _fraction(float(post[c - 1]), float(post[c]), second_level) for c in crossings + start],
+        dtype=float,
+    )
+
+
+def find_hits(
+    x: np.ndarray,
+    sample_rate: float,
+    trigger_index: int,
+    level: float,
+    hysteresis: float,
+    slope: Literal["rising", "falling"] = "rising",
+    double_hit_level: float | None = None,
+    window: float | None = None,
+) -> tuple[float, ...]:
+    """Times of every hit in a triggered record, the double-hit check of a finite record.
+
+    For records a hardware trigger cut (a DAQmx reference trigger), where no
+    `LevelDetector` watched the stream.
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (n_samples,)
+        The trigger channel's samples (e.g. the force, N).
+    sample_rate : float
+        Hz.
+    trigger_index : int
+        Index of the trigger sample (the first at or past the level).
+    level, hysteresis, slope, double_hit_level, window
+        As for `LevelDetector` (`window` is its ``double_hit_window``).
+
+    Returns
+    -------
+    tuple of float
+        Crossing time of each hit relative to the first, s; the first is 0.
+
+    Raises
+    ------
+    DriverError
+        When `trigger_index` is outside the record or a setting is invalid.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or not 0 <= trigger_index < x.size:
+        raise DriverError(f"double-hit check: trigger index {trigger_index} outside the {x.shape} record")
+    if not (hysteresis > 0 and sample_rate > 0) or slope not in ("rising", "falling"):
+        raise DriverError("double-hit check: hysteresis and sample rate must be positive, slope rising or falling")
+    sign = 1.0 if slope == "rising" else -1.0
+    y = sign * x
+    first = float(trigger_index)
+    if trigger_index > 0:
+        first = trigger_index - 1 + _fraction(float(y[trigger_index - 1]), float(y[trigger_index]), sign * level)
+    post = y[trigger_index:]
+    if window is not None:
+        post = post[: int(math.ceil(window * sample_rate)) + 1]
+    second = sign * (level if double_hit_level is None else double_hit_level)
+    later = later_crossings(post, sign * level, second, hysteresis)
+    return (0.0, *(float((trigger_index + c - first) / sample_rate) for c in later))
+
+
 class LevelDetector:
     """A level trigger over a stream of sample blocks.
 
@@ -300,25 +389,15 @@ class LevelDetector:
 
     def _hits(self, data: np.ndarray) -> tuple[float, ...]:
         """Crossing times of every hit in the post-trigger record, relative to the trigger, s."""
-        x = self._sign * data[self.channel, self.pretrigger:]
+        post = self._sign * data[self.channel, self.pretrigger:]
         if self.double_hit_window is not None:
-            x = x[: int(math.ceil(self.double_hit_window * self.sample_rate)) + 1]
-        # The first hit lasts until the signal is back beyond the trigger's
-        # re-arm threshold; only what follows can be a second hit.
-        ended = np.flatnonzero(x <= self._sign * self.level - self.hysteresis)
-        if ended.size == 0:
-            return (0.0,)
-        start = int(ended[0])
-        level = self._sign * self.double_hit_level
-        # Start as fired: a second hit must re-arm below its own band first.
-        crossings, _ = schmitt_crossings(x[start:], level, level - self.hysteresis, _HIGH)
+            post = post[: int(math.ceil(self.double_hit_window * self.sample_rate)) + 1]
+        later = later_crossings(
+            post, self._sign * self.level, self._sign * self.double_hit_level, self.hysteresis
+        )
         # Time of the trigger sample relative to the interpolated trigger time.
         origin = (self._offset + (self._trigger_sample or 0)) / self.sample_rate - self._trigger_time
-        times = [0.0]
-        for c in crossings + start:
-            t = origin + (c - 1 + _fraction(float(x[c - 1]), float(x[c]), level)) / self.sample_rate
-            times.append(float(t))
-        return tuple(times)
+        return (0.0, *(float(origin + c / self.sample_rate) for c in later))
 
     def _push(self, block: np.ndarray) -> None:
         """Keep the last `pretrigger` samples in the ring buffer."""

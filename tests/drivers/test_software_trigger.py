@@ -5,10 +5,12 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers import backends, registry  # noqa: F401  (backends registers software)
 from drivers.errors import ConfigError, DriverError
-from drivers.level_detect import LevelDetector, schmitt_crossings
+from drivers.level_detect import LevelDetector, find_hits, schmitt_crossings
 from drivers.records import ChannelInfo
 from drivers.software_trigger import SoftwareTrigger
 
@@ -106,6 +108,41 @@ def test_double_hit_is_found_with_its_time(rng):
     # a window that ends before the second hit, or a higher level, does not see it
     assert not run(detector(double_hit_window=0.005), data, 1000).double_hit
     assert not run(detector(double_hit_level=100.0), data, 1000).double_hit
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(min_value=1, max_value=3000), min_size=1, max_size=30))
+def test_any_split_of_the_stream_gives_the_same_capture(sizes):
+    data = np.vstack([pulse_signal(12000, [0.05, 0.062, 0.15]), np.arange(12000.0)])
+    edges = np.cumsum(sizes)
+    blocks = np.split(data, edges[edges < data.shape[1]], axis=1)
+    det = detector(pretrigger=700, posttrigger=1500)
+    for b in blocks:
+        if det.feed(b):
+            break
+    whole = detector(pretrigger=700, posttrigger=1500)
+    assert whole.feed(data)
+    got, expected = det.capture(), whole.capture()
+    np.testing.assert_array_equal(got.data, expected.data)
+    assert got.trigger_time == expected.trigger_time and got.hit_times == expected.hit_times
+    k = int(np.ceil(crossing_time(0.05) * FS))
+    np.testing.assert_array_equal(got.data[1], np.arange(k - 700.0, k + 1500.0))  # no sample lost or repeated
+
+
+def test_find_hits_checks_a_hardware_triggered_record(rng):
+    first, second = 0.02, 0.031
+    x = pulse_signal(8000, [first, second], [AMPLITUDE, 80.0])
+    k = int(np.ceil(crossing_time(first) * FS))
+    hits = find_hits(x, FS, trigger_index=k, level=LEVEL, hysteresis=5.0)
+    assert hits[0] == 0.0
+    assert hits[1] == pytest.approx(crossing_time(second, 80.0) - crossing_time(first), abs=0.05 / FS)
+    # the same answer as the stream detector on the same samples
+    streamed = run(detector(pretrigger=k, posttrigger=8000 - k), two_channels(x, rng), 1000)
+    assert streamed.hit_times == pytest.approx(hits, abs=1e-12)
+    assert find_hits(x, FS, k, LEVEL, 5.0, window=0.005) == (0.0,)
+    assert find_hits(-x, FS, k, -LEVEL, 5.0, slope="falling") == pytest.approx(hits)
+    with pytest.raises(DriverError, match="trigger index 8000 outside"):
+        find_hits(x, FS, 8000, LEVEL, 5.0)
 
 
 def test_falling_slope(rng):
