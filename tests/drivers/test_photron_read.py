@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drivers.errors import FormatError
-from drivers.photron import open_video, read_header, resolve_paths
+from drivers.photron import open_video, read_header, resolve_paths, video_meta
 
 
 def _unpack12_reference(path: Path, shape: tuple[int, int, int]) -> np.ndarray:
@@ -98,6 +98,7 @@ def test_paths_resolve_from_any_member(photron_dir: Path, tmp_path: Path) -> Non
     assert header.name == "beam.cihx" and mraw.name == "beam.mraw"
     with open_video(photron_dir / "beam.mraw") as video:
         assert video.path.name == "beam.cihx"
+        assert video_meta(photron_dir / "beam.mraw") == (video.header, video.meta)
     with pytest.raises(FormatError, match="unknown file format"):
         open_video(photron_dir / "README.md")
     shutil.copy(photron_dir / "beam.mraw", tmp_path / "lonely.mraw")
