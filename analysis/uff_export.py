@@ -156,6 +156,10 @@ def _write(path, sets) -> None:
 def read_uff(path: str | os.PathLike) -> list[dict]:
     """Read every dataset of a UFF file (pyuff's dictionaries), e.g. to check an export."""
     try:
-        return pyuff.UFF(str(path)).read_sets()
+        sets = pyuff.UFF(str(path)).read_sets()
     except Exception as exc:  # pyuff raises bare Exceptions on bad files
         raise AnalysisError(f"cannot read UFF file {path}: {exc}") from exc
+    sets = [sets] if isinstance(sets, dict) else list(sets)
+    if not sets:
+        raise AnalysisError(f"cannot read UFF file {path}: it holds no UFF dataset")
+    return sets
