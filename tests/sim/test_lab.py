@@ -1,0 +1,92 @@
+"""The virtual lab: the hit on the trigger's time base, the response, the truth, the seeds."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drivers.errors import DriverError
+from sim.lab import VirtualLab
+from sim.response import hammer_force
+
+
+@pytest.fixture(scope="module")
+def lab() -> VirtualLab:
+    lab = VirtualLab({"hammer": {"double_hit": {"delay": 0.002, "ratio": 0.3}}})
+    lab.arm("daq")
+    lab.fire(5.0)
+    return lab
+
+
+def test_trigger_fires_when_the_force_crosses_the_level(lab):
+    assert lab.force(np.array([0.0]))[0] == pytest.approx(5.0, rel=1e-12)
+    assert lab.force(np.array([-1e-6]))[0] < 5.0 < lab.force(np.array([1e-6]))[0]
+    assert lab.force(np.array([-1e-3]))[0] == 0.0
+
+
+def test_double_hit_is_seen_by_the_trigger_scan(lab):
+    hits = lab.hit_times(0.02)
+    assert len(hits) == 2
+    assert hits[0] == 0.0
+    # The second pulse (60 N) starts 2 ms after the first and rises through 5 N a bit later.
+    width = lab.config.hammer.width
+    expected = 0.002 + width / np.pi * (np.arcsin(5.0 / 60.0) - np.arcsin(5.0 / 200.0))
+    assert hits[1] == pytest.approx(expected, abs=2e-6)
+
+
+def test_response_derivatives_agree(lab):
+    # Acceleration is the second time derivative of the deflection (central differences).
+    x = np.array([0.1, 0.3, 0.47])
+    t = np.linspace(0.001, 0.01, 50)
+    h = 2e-7
+    d = lab.displacement(x, np.concatenate([t - h, t, t + h]))
+    fd = (d[:, :50] - 2 * d[:, 50:100] + d[:, 100:]) / h**2
+    a = lab.displacement(x, t, 2)
+    assert np.max(np.abs(fd - a)) < 1e-4 * np.max(np.abs(a))
+
+
+def test_a_free_beam_takes_the_hammer_s_impulse_as_momentum():
+    # On a free beam the elastic modes carry no momentum (they are mass-orthogonal to the
+    # translation), so the beam's momentum 1^T M u' after the hit is the hammer's impulse.
+    free = VirtualLab({"suspension": None, "hammer": {"double_hit": {"delay": 0.002, "ratio": 0.3}}})
+    free.arm("daq")
+    free.fire(5.0)
+    beam = free.modes.beam
+    ones = np.zeros(beam.n_dof)
+    ones[0::2] = 1.0
+    t = np.array([0.003, 0.02, 0.1])
+    u_dot = free.modes.shapes.T @ free.modal_coordinates(t, 1)          # (n_dof, n_t)
+    momentum = ones @ (beam.mass_matrix() @ u_dot)
+    impulse = sum(2 * p.peak * p.width / np.pi for p in free.pulses)
+    assert np.allclose(momentum, impulse, rtol=1e-9)
+
+
+def test_a_device_not_armed_at_the_hit_is_refused(lab):
+    assert lab.require_hit("daq", 1.0) == lab.pulses
+    with pytest.raises(DriverError, match="not armed"):
+        lab.require_hit("camera", 1.0)
+    fresh = VirtualLab()
+    with pytest.raises(DriverError, match="no trigger within 3"):
+        fresh.require_hit("daq", 3)
+    with pytest.raises(DriverError, match="never crossed"):
+        fresh.hit_pulses(500.0)
+
+
+def test_truth_holds_the_true_structure_and_the_hit(lab):
+    truth = lab.truth()
+    assert truth["E_global"] == 190e9
+    assert truth["element_E"].shape == truth["element_height"].shape == truth["element_centres"].shape
+    assert truth["notch"]["position"] == 0.25
+    assert np.min(truth["element_height"]) == pytest.approx(0.012)
+    f = truth["modes"]["frequencies"]
+    assert truth["modes"]["deflection"].shape == (f.size, truth["modes"]["node_positions"].size)
+    assert truth["hammer"]["pulse_starts"].size == 2
+
+
+def test_streams_depend_on_the_seed_only():
+    a, b, c = VirtualLab({"seed": 3}), VirtualLab({"seed": 3}), VirtualLab({"seed": 4})
+    x = a.rng("camera").standard_normal(5)
+    a.rng("daq").standard_normal(100)  # using another stream changes nothing
+    assert np.array_equal(x, a.rng("camera").standard_normal(5))
+    assert np.array_equal(x, b.rng("camera").standard_normal(5))
+    assert not np.array_equal(x, c.rng("camera").standard_normal(5))
+    assert not np.array_equal(x, a.rng("daq").standard_normal(5))
