@@ -155,6 +155,7 @@ class SoftwareTrigger(Device):
         self._detector: LevelDetector | None = None
         self._blocks: Iterator[Any] | None = None
         self._channel_name = ""
+        self._index = 0  # row of the watched channel, set at arm
         self._n_channels: int | None = None
 
     @property
