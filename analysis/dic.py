@@ -1,0 +1,446 @@
+"""Digital image correlation: displacements of subsets tracked through a video (paper Eq. 1).
+
+Translation-only subsets are matched to a fixed reference frame by inverse-compositional
+Gauss-Newton on the zero-normalised SSD (insensitive to uniform changes of brightness and
+contrast), with a low-bias interpolant on prefiltered coefficients (quintic B-spline by default)
+and each frame started from a prediction extrapolated from the point's previous frames.
+Frames are read in chunks, so any video length runs in bounded memory (a memory-mapped
+``.mraw`` is never read whole); all cores are used (numba, parallel over points).
+
+Conventions: points are ``(row, col)`` integer pixel centres; displacements are
+``(point, frame, 2)`` with the last axis ``(dy, dx)`` in px, positive where the image content
+moves down / right; the reference frame is exactly zero.
+
+A point (or a frame of it) that cannot be trusted is NaN with a status code and a reason;
+it is never a silent wrong number. Status codes (``DicQuality.status``, names in ``STATUS``):
+
+0 ``ok``; 1 ``no texture`` (intensity contrast below ``min_contrast``); 2 ``one-directional
+texture`` (the Hessian's condition number above ``max_cond``: e.g. stripes, an edge);
+3 ``not converged`` (``max_iter`` steps without a step below ``tol``); 4 ``low correlation``
+(ZNCC below ``zncc_min``: lost, occluded, decorrelated); 5 ``left the image`` (the subset
+moved off the frame); 6 ``non-finite data`` (NaN or inf pixels).
+"""
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from analysis import dic_kernel as _k
+from analysis.dic_interp import KERNELS, kernel_id, n_taps, prefilter, reference_gradient
+from analysis.errors import AnalysisError
+
+__all__ = ["STATUS", "DicQuality", "DicResult", "track", "grid_points", "average_rows", "to_metres"]
+
+#: Names of the per (point, frame) status codes.
+STATUS: tuple[str, ...] = (
+    "ok", "no texture", "one-directional texture", "not converged", "low correlation",
+    "left the image", "non-finite data",
+)
+
+
+@dataclass(frozen=True)
+class DicQuality:
+    """Quality figures of a DIC result.
+
+    Attributes
+    ----------
+    zncc : ndarray (n_points, n_frames), float32
+        Zero-normalised cross-correlation of each subset with its reference (1 is perfect).
+    iterations : ndarray (n_points, n_frames), uint8
+        Gauss-Newton steps taken (0 for the reference frame and refused points).
+    status : ndarray (n_points, n_frames), uint8
+        Status codes (see :data:`STATUS`); 0 where the displacement is valid.
+    hessian_cond : ndarray (n_points,)
+        Condition number of the reference subset's 2 x 2 Hessian (1 = isotropic texture).
+    contrast : ndarray (n_points,)
+        Standard deviation of the reference subset's intensity over its mean.
+    texture : ndarray (n_points,), 1/px
+        RMS intensity gradient in the subset's weakest direction over the intensity's standard
+        deviation.
+    noise_gain : ndarray (n_points,), px per intensity unit
+        ``1 / sqrt(smallest Hessian eigenvalue)``: the displacement standard deviation per unit
+        of independent pixel noise (multiply by the camera's noise to predict the noise floor).
+    """
+
+    zncc: np.ndarray
+    iterations: np.ndarray
+    status: np.ndarray
+    hessian_cond: np.ndarray
+    contrast: np.ndarray
+    texture: np.ndarray
+    noise_gain: np.ndarray
+
+
+@dataclass(frozen=True)
+class DicResult:
+    """Displacements of tracked points.
+
+    Attributes
+    ----------
+    points : ndarray (n_points, 2), int64
+        Subset centres ``(row, col)`` px in the reference frame.
+    displacement : ndarray (n_points, n_frames, 2), float64
+        ``(dy, dx)`` px, positive down / right; NaN where the status is not ``ok``.
+    quality : DicQuality
+        Per point and per (point, frame) figures.
+    reason : list of str, length n_points
+        Empty for a point valid in every frame, else why (and in how many frames) it is not.
+    subset : int
+        Subset side in px.
+    reference : int
+        Index of the reference frame (all zeros).
+    interpolant : str
+        Interpolant used.
+    """
+
+    points: np.ndarray
+    displacement: np.ndarray
+    quality: DicQuality
+    reason: list[str] = field(default_factory=list)
+    subset: int = 31
+    reference: int = 0
+    interpolant: str = "bspline5"
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(n_points,) bool: the point is valid in every frame."""
+        return np.all(self.quality.status == 0, axis=1)
+
+
+def _subset_half(subset) -> int:
+    if isinstance(subset, bool) or not isinstance(subset, (int, np.integer)) or subset < 5 or subset % 2 == 0:
+        raise AnalysisError(f"DIC subset must be an odd integer >= 5 px (e.g. 31), got {subset!r}")
+    return int(subset) // 2
+
+
+def _padded(subset: int) -> int:
+    """Subset rows padded to a multiple of 8 columns (the kernel's SIMD width, float32 AVX)."""
+    return -(-int(subset) // 8) * 8
+
+
+def _border(subset: int, interpolant: str) -> tuple[int, int, int]:
+    """Pixels needed above/left, below and right of a centre for a subset and its taps."""
+    half = _subset_half(subset)
+    k = n_taps(interpolant)
+    # taps at offsets -(k//2 - 1) .. k//2 around the integer part, plus one px of motion; the
+    # kernel interpolates the padded columns too (with zero weight), so it reads a few more
+    before, after = half + (k // 2 - 1) + 1, half + k // 2 + 1
+    return before, after, after + _padded(subset) - subset
+
+
+def grid_points(roi, step, subset: int = 31, image_shape=None, interpolant: str = "bspline5") -> np.ndarray:
+    """Points of a regular grid over a region of interest.
+
+    Parameters
+    ----------
+    roi : (row0, col0, height, width)
+        Rectangle in px holding the subset centres: rows ``row0, row0 + dy, ... < row0 + height``
+        and likewise the columns.
+    step : int or (dy, dx)
+        Grid step in px (subsets may overlap).
+    subset : int
+        Subset side in px (odd); with ``image_shape``, used to check that every subset fits.
+    image_shape : (height, width), optional
+        When given, a grid whose subsets do not fit in the image is refused.
+    interpolant : str
+        The interpolant ``track`` will use (its taps need a border too).
+
+    Returns
+    -------
+    ndarray (n_points, 2), int64
+        ``(row, col)`` centres, row-major (all columns of the first row first).
+    """
+    try:
+        row0, col0, height, width = (int(v) for v in roi)
+    except (TypeError, ValueError):
+        raise AnalysisError(f"grid_points: roi must be (row0, col0, height, width) px, got {roi!r}") from None
+    dy, dx = (int(step), int(step)) if np.isscalar(step) else (int(step[0]), int(step[1]))
+    if dy < 1 or dx < 1 or height < 1 or width < 1:
+        raise AnalysisError(f"grid_points: step {step!r} and roi size {roi!r} must be >= 1 px")
+    rows = np.arange(row0, row0 + height, dy)
+    cols = np.arange(col0, col0 + width, dx)
+    rr, cc = np.meshgrid(rows, cols, indexing="ij")
+    pts = np.stack([rr.ravel(), cc.ravel()], axis=1).astype(np.int64)
+    if image_shape is not None:
+        _check_points(pts, subset, tuple(int(v) for v in image_shape), interpolant)
+    return pts
+
+
+def _check_points(points, subset: int, shape: tuple[int, int], interpolant: str) -> np.ndarray:
+    pts = np.asarray(points)
+    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
+        raise AnalysisError(f"DIC points must have shape (n_points, 2) (row, col), got {pts.shape}")
+    if not np.all(np.isfinite(pts)) or not np.array_equal(pts, np.round(pts)):
+        raise AnalysisError("DIC points must be integer pixel centres (row, col); round them first")
+    pts = pts.astype(np.int64)
+    before, after, after_col = _border(subset, interpolant)
+    h, w = shape
+    bad = ((pts[:, 0] < before) | (pts[:, 0] > h - 1 - after) | (pts[:, 1] < before)
+           | (pts[:, 1] > w - 1 - after_col))
+    if np.any(bad):
+        idx = np.flatnonzero(bad)
+        show = ", ".join(f"#{i} {tuple(int(v) for v in pts[i])}" for i in idx[:5])
+        raise AnalysisError(
+            f"{idx.size} DIC point(s) too close to the image edge ({show}{', ...' if idx.size > 5 else ''}): "
+            f"a {subset} px subset with the {interpolant} interpolant needs rows in [{before}, {h - 1 - after}] "
+            f"and columns in [{before}, {w - 1 - after_col}] of this {h} x {w} image; move them inward or "
+            f"use a smaller subset"
+        )
+    return pts
+
+
+def _reference_data(ref: np.ndarray, pts: np.ndarray, subset: int, min_contrast: float, max_cond: float):
+    """Per point: normalised subset, zero-mean steepest-descent images, b, refusal codes, quality."""
+    half = subset // 2
+    off = np.arange(-half, half + 1)
+    rows = pts[:, 0, None, None] + off[None, :, None]
+    cols = pts[:, 1, None, None] + off[None, None, :]
+    gy_img, gx_img = reference_gradient(ref)
+    f = ref[rows, cols].astype(np.float64)
+    gy = gy_img[rows, cols]
+    gx = gx_img[rows, cols]
+    fmean = f.mean(axis=(1, 2))
+    fdev = f - fmean[:, None, None]
+    df = np.sqrt(np.sum(fdev**2, axis=(1, 2)))
+    hyy = np.sum(gy * gy, axis=(1, 2))
+    hyx = np.sum(gy * gx, axis=(1, 2))
+    hxx = np.sum(gx * gx, axis=(1, 2))
+    tr, det = hyy + hxx, hyy * hxx - hyx**2
+    disc = np.sqrt(np.maximum((hyy - hxx) ** 2 / 4 + hyx**2, 0.0))
+    lmax, lmin = tr / 2 + disc, np.maximum(tr / 2 - disc, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = np.where(lmin > 0, lmax / lmin, np.inf)
+        contrast = np.where(np.abs(fmean) > 0, df / np.sqrt(subset * subset) / np.abs(fmean),
+                            np.where(df > 0, np.inf, 0.0))
+        texture = np.where(df > 0, np.sqrt(lmin) / df, 0.0)
+        noise_gain = np.where(lmin > 0, 1.0 / np.sqrt(lmin), np.inf)
+    inactive = np.zeros(len(pts), dtype=np.uint8)
+    inactive[~(cond <= max_cond)] = _k.ONE_DIRECTION
+    inactive[~(contrast >= min_contrast) | ~(df > 0)] = _k.NO_TEXTURE
+    inactive[~np.isfinite(f).all(axis=(1, 2))] = _k.NON_FINITE
+    ok = inactive == 0
+    safe_df = np.where(ok, df, 1.0)
+    safe_det = np.where(ok, det, 1.0)
+    # A = df H^-1 grad f, per pixel; then remove its subset mean
+    ay = safe_df[:, None, None] * (hxx[:, None, None] * gy - hyx[:, None, None] * gx) / safe_det[:, None, None]
+    ax = safe_df[:, None, None] * (hyy[:, None, None] * gx - hyx[:, None, None] * gy) / safe_det[:, None, None]
+    ay -= ay.mean(axis=(1, 2), keepdims=True)
+    ax -= ax.mean(axis=(1, 2), keepdims=True)
+    fhat = fdev / safe_df[:, None, None]
+    pad = ((0, 0), (0, 0), (0, _padded(subset) - subset))
+    ay32, ax32, fh32 = (np.pad(np.where(ok[:, None, None], a, 0.0).astype(np.float32), pad)
+                        for a in (ay, ax, fhat))
+    # b from the float32 arrays the kernel uses, so that rounding cancels at the solution
+    b = np.stack([np.sum(ay32.astype(np.float64) * fh32, axis=(1, 2)),
+                  np.sum(ax32.astype(np.float64) * fh32, axis=(1, 2))], axis=1)
+    quality = dict(hessian_cond=cond, contrast=contrast, texture=texture, noise_gain=noise_gain)
+    return fh32, ay32, ax32, b, inactive, quality
+
+
+def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: float, max_cond: float,
+             zncc_min: float) -> list[str]:
+    out = []
+    for i in range(status.shape[0]):
+        bad = np.flatnonzero(status[i] != 0)
+        if bad.size == 0:
+            out.append("")
+            continue
+        code = int(status[i, bad[0]])
+        if code == _k.NO_TEXTURE:
+            out.append(f"no texture: contrast {quality['contrast'][i]:.3g} < min_contrast {min_contrast:g}")
+        elif code == _k.ONE_DIRECTION:
+            out.append(f"one-directional texture: Hessian condition {quality['hessian_cond'][i]:.3g} > "
+                       f"max_cond {max_cond:g}")
+        elif code == _k.NON_FINITE and bad.size == status.shape[1] - 1 + (status[i, reference] != 0):
+            out.append("non-finite data in the reference subset")
+        else:
+            counts = np.bincount(status[i, bad], minlength=len(STATUS))
+            parts = ", ".join(f"{STATUS[c]} x{counts[c]}" for c in np.flatnonzero(counts))
+            extra = f" (ZNCC threshold {zncc_min:g})" if counts[_k.LOW_CORRELATION] else ""
+            out.append(f"invalid in {bad.size} of {status.shape[1]} frames, first at frame {int(bad[0])}: "
+                       f"{parts}{extra}")
+    return out
+
+
+def track(
+    frames,
+    points,
+    subset: int = 31,
+    reference: int = 0,
+    *,
+    interpolant: str = "bspline5",
+    tol: float = 1e-3,
+    max_iter: int = 20,
+    zncc_min: float = 0.9,
+    min_contrast: float = 0.01,
+    max_cond: float = 100.0,
+    chunk_frames: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> DicResult:
+    """Track subsets through a video against a fixed reference frame.
+
+    Parameters
+    ----------
+    frames : array_like (n_frames, height, width)
+        The video (a numpy array, a memory map, a Photron video's ``.frames``); read in chunks
+        of ``chunk_frames`` frames by slicing.
+    points : array_like (n_points, 2)
+        Integer subset centres ``(row, col)`` px (e.g. from :func:`grid_points`). Points whose
+        subset (plus the interpolant's taps) does not fit in the image are refused.
+    subset : int
+        Subset side in px (odd).
+    reference : int
+        Index of the reference frame; frames after it are tracked forwards from it, frames
+        before it backwards.
+    interpolant : {"bspline5", "omoms3", "bspline3"}
+        Interpolant of the current frames (see :mod:`analysis.dic_interp`).
+    tol : float
+        Convergence: a Gauss-Newton step shorter than ``tol`` px ends the iteration (the
+        remaining error is of the order of ``tol**2`` px, far below it).
+    max_iter : int
+        Iteration cap per point and frame (then the status is ``not converged``).
+    zncc_min : float
+        Below this ZNCC a converged subset counts as lost (``low correlation``).
+    min_contrast : float
+        Reference subsets with intensity std / mean below this have ``no texture``.
+    max_cond : float
+        Reference subsets whose Hessian is worse conditioned have ``one-directional texture``.
+    chunk_frames : int, optional
+        Frames per chunk (default: about 16 MB of float32 coefficients, 4 to 64 frames).
+    progress : callable(frames_done, n_frames), optional
+        Called after each chunk (for a progress bar in the CLI layer).
+
+    Returns
+    -------
+    DicResult
+        ``displacement`` (n_points, n_frames, 2) ``(dy, dx)`` px, NaN where not trusted, with
+        the quality figures and a reason per point.
+    """
+    shape = getattr(frames, "shape", None)
+    if shape is None or len(shape) != 3:
+        raise AnalysisError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")
+    n_frames, h, w = (int(v) for v in shape)
+    if n_frames < 1:
+        raise AnalysisError("DIC frames: the video has no frames")
+    if isinstance(reference, bool) or not isinstance(reference, (int, np.integer)) or not 0 <= reference < n_frames:
+        raise AnalysisError(f"DIC reference must be a frame index in [0, {n_frames - 1}], got {reference!r}")
+    kind = kernel_id(interpolant)
+    K = KERNELS[interpolant][1]
+    _subset_half(subset)
+    if not (tol > 0 and np.isfinite(tol)):
+        raise AnalysisError(f"DIC tol must be a positive number of px, got {tol!r}")
+    if not (isinstance(max_iter, (int, np.integer)) and 1 <= max_iter <= 255):
+        raise AnalysisError(f"DIC max_iter must be an integer in [1, 255], got {max_iter!r}")
+    pts = _check_points(points, subset, (h, w), interpolant)
+    n = len(pts)
+
+    ref = np.ascontiguousarray(np.asarray(frames[reference]), dtype=np.float32)
+    fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, subset, min_contrast, max_cond)
+
+    disp = np.empty((n, n_frames, 2))
+    zncc = np.empty((n, n_frames), dtype=np.float32)
+    iters = np.zeros((n, n_frames), dtype=np.uint8)
+    status = np.zeros((n, n_frames), dtype=np.uint8)
+    disp[:, reference] = np.where(inactive[:, None] == 0, 0.0, np.nan)
+    zncc[:, reference] = np.where(inactive == 0, 1.0, np.nan)
+    status[:, reference] = inactive
+
+    if chunk_frames is None:
+        # ~16 MB of coefficients: each thread's points then re-read their patches from cache
+        # across the chunk's frames (bigger chunks measured slower), and >= 4 frames per launch
+        chunk_frames = int(np.clip((16 << 20) // (4 * h * w), 4, 64))
+    if not (isinstance(chunk_frames, (int, np.integer)) and chunk_frames >= 1):
+        raise AnalysisError(f"DIC chunk_frames must be an integer >= 1, got {chunk_frames!r}")
+    coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
+    done = 1
+    if progress is not None:
+        progress(done, n_frames)
+    # forwards from the reference, then backwards from it; each pass restarts the predictor
+    for direction, start, stop in ((1, reference + 1, n_frames), (-1, reference - 1, -1)):
+        hist = np.zeros((n, 3, 2))
+        nhist = np.ones(n, dtype=np.int64)
+        pos = start
+        while pos != stop:
+            end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
+            lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
+            raw = np.ascontiguousarray(np.asarray(frames[lo:hi]), dtype=np.float32)
+            m = hi - lo
+            c = prefilter(raw, interpolant, out=coef[:m])
+            local = np.arange(m, dtype=np.int64)
+            if direction < 0:
+                local = local[::-1].copy()
+            _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, b, inactive, kind, K,
+                           float(tol), int(max_iter), float(zncc_min), hist, nhist, disp, zncc, iters, status)
+            done += m
+            if progress is not None:
+                progress(done, n_frames)
+            pos = end
+    quality = DicQuality(zncc=zncc, iterations=iters, status=status, **qual)
+    reasons = _reasons(status, qual, reference, min_contrast, max_cond, zncc_min)
+    return DicResult(points=pts, displacement=disp, quality=quality, reason=reasons, subset=int(subset),
+                     reference=int(reference), interpolant=interpolant)
+
+
+def average_rows(result_or_disp, points=None) -> tuple[np.ndarray, np.ndarray]:
+    """Average the points that share a column (the paper's rows of points -> one per column).
+
+    Parameters
+    ----------
+    result_or_disp : DicResult or ndarray (n_points, n_frames, 2)
+        Displacements ``(dy, dx)`` px.
+    points : ndarray (n_points, 2), optional
+        ``(row, col)`` of each point (taken from the result when omitted).
+
+    Returns
+    -------
+    positions_px : ndarray (n_cols,)
+        The distinct columns, ascending, px.
+    displacement : ndarray (n_cols, n_frames, 2)
+        Mean over the valid (non-NaN) points of each column, per frame; NaN only where every
+        point of the column is NaN in that frame.
+    """
+    if isinstance(result_or_disp, DicResult):
+        disp = result_or_disp.displacement
+        points = result_or_disp.points if points is None else points
+    else:
+        disp = np.asarray(result_or_disp, dtype=np.float64)
+    if points is None:
+        raise AnalysisError("average_rows: give the points (n_points, 2) with a displacement array")
+    pts = np.asarray(points)
+    if disp.ndim != 3 or disp.shape[2] != 2 or pts.shape != (disp.shape[0], 2):
+        raise AnalysisError(f"average_rows: displacement {disp.shape} must be (n_points, n_frames, 2) "
+                            f"and points {pts.shape} (n_points, 2)")
+    cols, inverse = np.unique(pts[:, 1], return_inverse=True)
+    valid = np.isfinite(disp)
+    total = np.zeros((len(cols),) + disp.shape[1:])
+    count = np.zeros_like(total)
+    np.add.at(total, inverse, np.where(valid, disp, 0.0))
+    np.add.at(count, inverse, valid)
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+        warnings.simplefilter("ignore")
+        mean = np.where(count > 0, total / np.maximum(count, 1), np.nan)
+    return cols.astype(np.float64), mean
+
+
+def to_metres(disp_px, mm_per_px) -> np.ndarray:
+    """Convert displacements from px to metres with the camera's scale.
+
+    Parameters
+    ----------
+    disp_px : array_like (..., 2)
+        ``(dy, dx)`` px.
+    mm_per_px : float or (2,)
+        Scale in mm per px (one value, or ``(dy, dx)`` scales for non-square pixels).
+
+    Returns
+    -------
+    ndarray (..., 2)
+        ``(dy, dx)`` m.
+    """
+    scale = np.asarray(mm_per_px, dtype=np.float64)
+    if scale.shape not in ((), (2,)) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+        raise AnalysisError(f"to_metres: mm_per_px must be a positive number or (dy, dx) pair, got {mm_per_px!r}")
+    return np.asarray(disp_px, dtype=np.float64) * (scale * 1e-3)

@@ -1,0 +1,216 @@
+"""Interpolants for DIC: B-spline / OMOMS kernels and their prefilter (numba).
+
+An image is interpolated as ``g(y, x) = sum_jk c[j, k] phi(y - j) phi(x - k)`` with the
+coefficients ``c`` from the recursive prefilter (Unser's causal/anticausal IIR, mirror
+boundaries), so that ``g`` passes exactly through every pixel value. Three kernels:
+
+``"bspline3"``  cubic B-spline, 4 taps.
+``"omoms3"``    cubic OMOMS (Thevenaz, Blu & Unser 2000), 4 taps, approximation constant
+                about 1/10 of the cubic B-spline's: much less interpolation bias for the same cost.
+``"bspline5"``  quintic B-spline, 6 taps: the least bias of the three (the default).
+
+For a translation-only subset every pixel shares the same fractional offset, so the
+interpolation of a subset is a separable pass with one weight vector per axis (from
+:func:`weights`), applied to a ``(S + K - 1) x (S + K - 1)`` patch of coefficients.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from analysis.errors import AnalysisError
+
+__all__ = ["KERNELS", "kernel_id", "n_taps", "prefilter", "reference_gradient"]
+
+#: Interpolant names -> (id used inside the numba kernels, taps, prefilter poles).
+KERNELS: dict[str, tuple[int, int, tuple[float, ...]]] = {
+    "bspline3": (0, 4, (math.sqrt(3.0) - 2.0,)),
+    "omoms3": (1, 4, ((-13.0 + math.sqrt(105.0)) / 8.0,)),
+    "bspline5": (2, 6, (-0.43057534709997379, -0.043096288203264653)),
+}
+
+
+def kernel_id(name: str) -> int:
+    """Numeric id of an interpolant name (for the numba kernels)."""
+    if name not in KERNELS:
+        raise AnalysisError(f"unknown interpolant {name!r}; choose one of {sorted(KERNELS)}")
+    return KERNELS[name][0]
+
+
+def n_taps(name: str) -> int:
+    """Number of taps ``K`` of an interpolant; taps sit at offsets ``-(K//2 - 1) .. K//2``."""
+    kernel_id(name)
+    return KERNELS[name][1]
+
+
+@numba.njit(cache=True, inline="always")
+def _bspline3(x: float) -> float:
+    a = abs(x)
+    if a < 1.0:
+        return 2.0 / 3.0 - a * a + 0.5 * a * a * a
+    if a < 2.0:
+        b = 2.0 - a
+        return b * b * b / 6.0
+    return 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _omoms3(x: float) -> float:
+    # beta3 + beta3'' / 42 (a C0 kernel of approximation order 4 with minimal constant)
+    a = abs(x)
+    if a < 1.0:
+        return 2.0 / 3.0 - a * a + 0.5 * a * a * a + (3.0 * a - 2.0) / 42.0
+    if a < 2.0:
+        b = 2.0 - a
+        return b * b * b / 6.0 + b / 42.0
+    return 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _bspline5(x: float) -> float:
+    a = abs(x)
+    if a < 1.0:
+        a2 = a * a
+        return 11.0 / 20.0 - a2 / 2.0 + a2 * a2 / 4.0 - a2 * a2 * a / 12.0
+    if a < 2.0:
+        a2 = a * a
+        return (17.0 / 40.0 + 5.0 * a / 8.0 - 7.0 * a2 / 4.0 + 5.0 * a2 * a / 4.0
+                - 3.0 * a2 * a2 / 8.0 + a2 * a2 * a / 24.0)
+    if a < 3.0:
+        b = 3.0 - a
+        b2 = b * b
+        return b2 * b2 * b / 120.0
+    return 0.0
+
+
+@numba.njit(cache=True)
+def weights(kind: int, t: float, out: np.ndarray) -> None:
+    """Tap weights for the fractional offset ``t`` in [0, 1): ``out[j] = phi(t - j + left)``.
+
+    ``left = K//2 - 1`` is the number of taps before the integer position; ``out`` has K
+    entries (float32 or float64).
+    """
+    if kind == 0:
+        for j in range(4):
+            out[j] = _bspline3(t - (j - 1))
+    elif kind == 1:
+        for j in range(4):
+            out[j] = _omoms3(t - (j - 1))
+    else:
+        for j in range(6):
+            out[j] = _bspline5(t - (j - 2))
+
+
+@numba.njit(cache=True, fastmath={"nsz", "contract"})
+def _filter_axis0(x: np.ndarray, poles: np.ndarray, gain: float, tol: float) -> None:
+    """In-place prefilter of every column of x (N, M) along axis 0, vectorised over columns."""
+    n, m = x.shape
+    for k in range(n):
+        for j in range(m):
+            x[k, j] *= gain
+    if n == 1:
+        return
+    s = np.empty(m)
+    for z in poles:
+        horizon = min(n, int(math.ceil(math.log(tol) / math.log(abs(z)))))
+        for j in range(m):
+            s[j] = x[0, j]
+        zn = z
+        for k in range(1, horizon):
+            for j in range(m):
+                s[j] += zn * x[k, j]
+            zn *= z
+        for j in range(m):
+            x[0, j] = s[j]
+        for k in range(1, n):
+            for j in range(m):
+                x[k, j] += z * x[k - 1, j]
+        a = z / (z * z - 1.0)
+        for j in range(m):
+            x[n - 1, j] = a * (x[n - 1, j] + z * x[n - 2, j])
+        for k in range(n - 2, -1, -1):
+            for j in range(m):
+                x[k, j] = z * (x[k + 1, j] - x[k, j])
+
+
+@numba.njit(cache=True, parallel=True)
+def _prefilter_frames(frames: np.ndarray, out: np.ndarray, poles: np.ndarray, gain: float) -> None:
+    m, h, w = frames.shape
+    tol = 1e-9
+    # Each recursion runs down axis 0 with whole rows as vectors (the recursion itself is
+    # sequential; running many lines side by side is what makes it fast): the row direction
+    # on the transposed frame, then the column direction.
+    for f in numba.prange(m):
+        t = np.empty((w, h))
+        for r in range(h):
+            for c in range(w):
+                t[c, r] = frames[f, r, c]
+        _filter_axis0(t, poles, gain, tol)
+        u = np.empty((h, w))
+        for c in range(w):
+            for r in range(h):
+                u[r, c] = t[c, r]
+        _filter_axis0(u, poles, gain, tol)
+        for r in range(h):
+            for c in range(w):
+                out[f, r, c] = u[r, c]
+
+
+def prefilter(frames: np.ndarray, interpolant: str = "bspline5", out: np.ndarray | None = None) -> np.ndarray:
+    """Interpolation coefficients of each frame.
+
+    Parameters
+    ----------
+    frames : ndarray, shape (m, height, width)
+        Intensities (any real dtype).
+    interpolant : str
+        One of :data:`KERNELS`.
+    out : ndarray, shape (m, height, width), float32 or float64, optional
+        Where to write the coefficients (float32 when omitted).
+
+    Returns
+    -------
+    ndarray, shape (m, height, width)
+        Coefficients ``c`` such that the interpolant passes through every pixel value.
+    """
+    frames = np.asarray(frames)
+    if frames.ndim != 3:
+        raise AnalysisError(f"prefilter: frames must have shape (m, height, width), got {frames.shape}")
+    poles = np.array(KERNELS[interpolant][2]) if interpolant in KERNELS else None
+    if poles is None:
+        kernel_id(interpolant)
+    gain = float(np.prod([(1.0 - z) * (1.0 - 1.0 / z) for z in poles]))
+    if out is None:
+        out = np.empty(frames.shape, dtype=np.float32)
+    _prefilter_frames(frames, out, poles, gain)
+    return out
+
+
+def reference_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient of an image's quintic B-spline interpolant at every pixel.
+
+    The quintic spline's derivative is smooth and accurate (approximation order 6), so the
+    reference subsets' steepest-descent images are good whichever interpolant tracks.
+
+    Parameters
+    ----------
+    image : ndarray, shape (height, width)
+        Intensities.
+
+    Returns
+    -------
+    gy, gx : ndarray, shape (height, width), float64
+        Derivatives along rows (down) and columns (right), intensity per px.
+    """
+    from scipy.ndimage import correlate1d
+
+    img = np.asarray(image, dtype=np.float64)[None]
+    c = prefilter(img, "bspline5", out=np.empty(img.shape))[0]
+    # phi'(-j) for j = -2..2 and phi(j) for j = -2..2 of the quintic B-spline
+    d = np.array([-1.0 / 24.0, -5.0 / 12.0, 0.0, 5.0 / 12.0, 1.0 / 24.0])
+    v = np.array([1.0 / 120.0, 13.0 / 60.0, 11.0 / 20.0, 13.0 / 60.0, 1.0 / 120.0])
+    gy = correlate1d(correlate1d(c, d, axis=0, mode="mirror"), v, axis=1, mode="mirror")
+    gx = correlate1d(correlate1d(c, v, axis=0, mode="mirror"), d, axis=1, mode="mirror")
+    return gy, gx

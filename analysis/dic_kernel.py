@@ -1,0 +1,300 @@
+"""The per-frame-chunk inverse-compositional Gauss-Newton kernel of DIC (numba).
+
+One launch tracks every point through a chunk of frames (parallel over points, sequential
+over frames, so each point's previous results predict its next starting guess). The criterion
+is the zero-normalised SSD between the reference subset ``f`` and the current subset ``g``
+shifted by ``p``; with translation only, every pixel shares the same fractional offset, so
+``g`` is a separable pass of ``K`` tap weights per axis over a coefficient patch.
+
+Inverse-compositional step (reference gradients and Hessian computed once per subset)::
+
+    dp = (1 / dg) * sum(A' g) - b,      p <- p - dp
+
+where ``A' = df H^-1 grad f`` with its subset mean removed (which makes the mean of ``g``
+drop out), ``b = sum(A' fhat)``, ``fhat = (f - mean f) / df``, ``df``, ``dg`` the
+subsets' root sums of squared deviations. A step smaller than ``tol`` ends the iteration:
+Gauss-Newton converges quadratically near the solution, so the error left after it is far
+below ``tol``. The ZNCC reported is ``sum(fhat g) / dg`` at the last interpolated position.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from analysis.dic_interp import weights
+
+# Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.
+OK = 0
+NO_TEXTURE = 1
+ONE_DIRECTION = 2
+NOT_CONVERGED = 3
+LOW_CORRELATION = 4
+LEFT_IMAGE = 5
+NON_FINITE = 6
+
+
+# fast-math without the no-NaN/no-inf assumptions: NaN in a frame must be detected, not optimised away
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+def _hpass4(coef, fi, ra, ca, P, S, SP, w, tmp):
+    w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
+    for r in range(P):
+        # slice first: indices from 0 are provably non-negative, so no wrap-around checks
+        # keep the loop from vectorising
+        row = coef[fi, ra + r, ca:ca + SP + 3]
+        out = tmp[r]
+        for c in range(SP):
+            out[c] = w0 * row[c] + w1 * row[c + 1] + w2 * row[c + 2] + w3 * row[c + 3]
+        # the padded columns were computed in the same vector sweep; zero them so that they
+        # add nothing to the subset's sums
+        for c in range(S, SP):
+            out[c] = 0.0
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+def _hpass6(coef, fi, ra, ca, P, S, SP, w, tmp):
+    w0, w1, w2, w3, w4, w5 = w[0], w[1], w[2], w[3], w[4], w[5]
+    for r in range(P):
+        row = coef[fi, ra + r, ca:ca + SP + 5]
+        out = tmp[r]
+        for c in range(SP):
+            out[c] = (w0 * row[c] + w1 * row[c + 1] + w2 * row[c + 2] + w3 * row[c + 3]
+                      + w4 * row[c + 4] + w5 * row[c + 5])
+        for c in range(S, SP):
+            out[c] = 0.0
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+def _vpass4(tmp, S, SP, w, ay, ax, fhat, i):
+    w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
+    sg = 0.0
+    sgg = 0.0
+    sy = 0.0
+    sx = 0.0
+    sf = 0.0
+    for r in range(S):
+        t0, t1, t2, t3 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3]
+        ayr, axr, fr = ay[i, r], ax[i, r], fhat[i, r]
+        a0 = np.float32(0.0)
+        a1 = np.float32(0.0)
+        a2 = np.float32(0.0)
+        a3 = np.float32(0.0)
+        a4 = np.float32(0.0)
+        for c in range(SP):
+            g = w0 * t0[c] + w1 * t1[c] + w2 * t2[c] + w3 * t3[c]
+            a0 += g
+            a1 += g * g
+            a2 += ayr[c] * g
+            a3 += axr[c] * g
+            a4 += fr[c] * g
+        sg += a0
+        sgg += a1
+        sy += a2
+        sx += a3
+        sf += a4
+    return sg, sgg, sy, sx, sf
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+def _vpass6(tmp, S, SP, w, ay, ax, fhat, i):
+    w0, w1, w2, w3, w4, w5 = w[0], w[1], w[2], w[3], w[4], w[5]
+    sg = 0.0
+    sgg = 0.0
+    sy = 0.0
+    sx = 0.0
+    sf = 0.0
+    for r in range(S):
+        t0, t1, t2, t3, t4, t5 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3], tmp[r + 4], tmp[r + 5]
+        ayr, axr, fr = ay[i, r], ax[i, r], fhat[i, r]
+        a0 = np.float32(0.0)
+        a1 = np.float32(0.0)
+        a2 = np.float32(0.0)
+        a3 = np.float32(0.0)
+        a4 = np.float32(0.0)
+        for c in range(SP):
+            g = w0 * t0[c] + w1 * t1[c] + w2 * t2[c] + w3 * t3[c] + w4 * t4[c] + w5 * t5[c]
+            a0 += g
+            a1 += g * g
+            a2 += ayr[c] * g
+            a3 += axr[c] * g
+            a4 += fr[c] * g
+        sg += a0
+        sgg += a1
+        sy += a2
+        sx += a3
+        sf += a4
+    return sg, sgg, sy, sx, sf
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _solve(raw, coef, ref, fi, pr, pc, K, kind, tol, max_iter, zncc_min, ay, ax, fhat, b, i,
+           tmp, wy, wx, wtmp, p0, p1):
+    """Gauss-Newton from (p0, p1) for point i in chunk frame fi -> (status, p0, p1, zncc, steps)."""
+    S = fhat.shape[1]
+    SP = fhat.shape[2]
+    R = S // 2
+    H = coef.shape[1]
+    W = coef.shape[2]
+    left = K // 2 - 1
+    P = S + K - 1
+    st = NOT_CONVERGED
+    zn = np.nan
+    it = 0
+    while it < max_iter:
+        it += 1
+        iy = math.floor(p0)
+        ix = math.floor(p1)
+        ty = p0 - iy
+        tx = p1 - ix
+        r0 = pr - R + int(iy)
+        c0 = pc - R + int(ix)
+        if r0 - left < 0 or r0 - left + P > H or c0 - left < 0 or c0 - left + P + SP - S > W:
+            st = LEFT_IMAGE
+            break
+        if ty == 0.0 and tx == 0.0:
+            # at an integer position the interpolant is the pixels themselves: a subset
+            # identical to the reference there is exactly that motion (no rounding residue)
+            same = True
+            for r in range(S):
+                for c in range(S):
+                    if raw[fi, r0 + r, c0 + c] != ref[pr - R + r, pc - R + c]:
+                        same = False
+                        break
+                if not same:
+                    break
+            if same:
+                zn = 1.0
+                st = OK
+                break
+        weights(kind, ty, wtmp)
+        for k in range(K):
+            wy[k] = wtmp[k]
+        weights(kind, tx, wtmp)
+        for k in range(K):
+            wx[k] = wtmp[k]
+        # horizontal pass over the (S+K-1) x (S+K-1) coefficient patch, then the
+        # vertical pass fused with the sums the step needs (taps unrolled per kernel
+        # size, so that each loop over a row is one vectorised sweep)
+        if K == 4:
+            _hpass4(coef, fi, r0 - left, c0 - left, P, S, SP, wx, tmp)
+            sg, sgg, sy, sx, sf = _vpass4(tmp, S, SP, wy, ay, ax, fhat, i)
+        else:
+            _hpass6(coef, fi, r0 - left, c0 - left, P, S, SP, wx, tmp)
+            sg, sgg, sy, sx, sf = _vpass6(tmp, S, SP, wy, ay, ax, fhat, i)
+        var = sgg - sg * sg / (S * S)
+        if not (var > 0.0 and math.isfinite(var) and math.isfinite(sy) and math.isfinite(sx)):
+            st = NON_FINITE if not (math.isfinite(sgg) and math.isfinite(sy)) else LOW_CORRELATION
+            break
+        dg = math.sqrt(var)
+        zn = sf / dg
+        dpy = sy / dg - b[i, 0]
+        dpx = sx / dg - b[i, 1]
+        p0 -= dpy
+        p1 -= dpx
+        if dpy * dpy + dpx * dpx < tol * tol:
+            st = OK
+            break
+    if st == OK and not (zn >= zncc_min):
+        st = LOW_CORRELATION
+    return st, p0, p1, zn, it
+
+
+@numba.njit(cache=True, parallel=True, fastmath=_FASTMATH)
+def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
+                kind, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status):
+    """Track all points through the frames ``order`` of a chunk (see the module docstring).
+
+    Parameters
+    ----------
+    raw, coef : float32 (m, H, W)
+        The chunk's frames and their interpolation coefficients.
+    ref : float32 (H, W)
+        The reference frame (for the exact zero-motion check at integer positions).
+    order, out_col : int64 (q,)
+        Chunk indices in tracking order, and the frame index each one writes to.
+    pts : int64 (n, 2)
+        Subset centres (row, col) px.
+    fhat, ay, ax : float32 (n, S, SP)
+        Normalised reference subsets and the zero-mean steepest-descent images (dy, dx), their
+        rows zero-padded to SP >= S columns (a multiple of the SIMD width).
+    b : float64 (n, 2)
+        ``sum(A' fhat)`` per point.
+    inactive : uint8 (n,)
+        Non-zero: the point is refused (that status code is written, with NaN).
+    hist : float64 (n, 3, 2), nhist : int64 (n,)
+        The last (up to 3) good displacements, newest first; updated in place.
+    disp : float64 (n, F, 2), zncc : float32 (n, F), iters, status : uint8 (n, F)
+        Outputs, written at the columns ``out_col``.
+    """
+    n = pts.shape[0]
+    q = order.shape[0]
+    S = fhat.shape[1]
+    # rows are padded to SP columns (a multiple of the vector width), zero in the padding, so
+    # the inner loops have no scalar remainder
+    SP = fhat.shape[2]
+    P = S + K - 1
+    for i in numba.prange(n):
+        tmp = np.empty((P, SP), dtype=np.float32)
+        wy = np.empty(K, dtype=np.float32)
+        wx = np.empty(K, dtype=np.float32)
+        wtmp = np.empty(K)
+        pr = pts[i, 0]
+        pc = pts[i, 1]
+        for jj in range(q):
+            fi = order[jj]
+            col = out_col[jj]
+            if inactive[i] != 0:
+                disp[i, col, 0] = np.nan
+                disp[i, col, 1] = np.nan
+                zncc[i, col] = np.nan
+                iters[i, col] = 0
+                status[i, col] = inactive[i]
+                continue
+            # predictor: quadratic / linear extrapolation of the last good results
+            nh = nhist[i]
+            if nh >= 3:
+                p0 = 3.0 * hist[i, 0, 0] - 3.0 * hist[i, 1, 0] + hist[i, 2, 0]
+                p1 = 3.0 * hist[i, 0, 1] - 3.0 * hist[i, 1, 1] + hist[i, 2, 1]
+            elif nh == 2:
+                p0 = 2.0 * hist[i, 0, 0] - hist[i, 1, 0]
+                p1 = 2.0 * hist[i, 0, 1] - hist[i, 1, 1]
+            elif nh == 1:
+                p0 = hist[i, 0, 0]
+                p1 = hist[i, 0, 1]
+            else:
+                p0 = 0.0
+                p1 = 0.0
+            st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, kind, tol, max_iter, zncc_min,
+                                        ay, ax, fhat, b, i, tmp, wy, wx, wtmp, p0, p1)
+            if st != OK and nh >= 2:
+                # the extrapolation can overshoot a sudden jump: fall back to the last good result
+                st2, s0, s1, zn2, it2 = _solve(raw, coef, ref, fi, pr, pc, K, kind, tol, max_iter,
+                                               zncc_min, ay, ax, fhat, b, i, tmp, wy, wx, wtmp,
+                                               hist[i, 0, 0], hist[i, 0, 1])
+                it += it2
+                if st2 == OK:
+                    st, q0, q1, zn = st2, s0, s1, zn2
+            p0 = q0
+            p1 = q1
+            zncc[i, col] = zn
+            iters[i, col] = min(it, 255)
+            status[i, col] = st
+            if st == OK:
+                disp[i, col, 0] = p0
+                disp[i, col, 1] = p1
+                hist[i, 2, 0] = hist[i, 1, 0]
+                hist[i, 2, 1] = hist[i, 1, 1]
+                hist[i, 1, 0] = hist[i, 0, 0]
+                hist[i, 1, 1] = hist[i, 0, 1]
+                hist[i, 0, 0] = p0
+                hist[i, 0, 1] = p1
+                nhist[i] = min(nh + 1, 3)
+            else:
+                disp[i, col, 0] = np.nan
+                disp[i, col, 1] = np.nan
+                # a gap breaks the frame spacing of the extrapolation: restart from the last good
+                nhist[i] = min(nh, 1)
