@@ -197,6 +197,7 @@ def read_session(path: str | Path) -> Session:
 def write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
     """Store a mapping in `group`: scalars and text as attributes, arrays as datasets, mappings as groups."""
     for key, value in tree.items():
+        key = str(key).replace("/", "|")  # a "/" would nest groups
         if isinstance(value, Mapping):
             write_tree(group.create_group(key), value)
         elif value is None:
@@ -204,9 +205,13 @@ def write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
         elif isinstance(value, (str, bool, int, float, np.generic)):
             group.attrs[key] = value
         else:
-            array = np.asarray(value)
-            if array.dtype.kind in "US":
-                group.attrs[key] = yaml.safe_dump(array.tolist())
+            try:
+                array = np.asarray(value)
+            except ValueError:  # ragged nesting
+                array = np.asarray(None, dtype=object)
+            if array.dtype.kind in "USO":
+                # Lists of text or of mappings (e.g. a Photron header's nested blocks).
+                group.attrs[key] = yaml.safe_dump(_yaml_safe(value))
             else:
                 group.create_dataset(key, data=array)
 
@@ -264,7 +269,7 @@ def _write_video(group: h5py.Group, video: VideoRecord, mode: str, base: Path) -
     group.attrs["mm_per_px"] = np.nan if video.mm_per_px is None else video.mm_per_px
     group.attrs["trigger_frame"] = video.trigger_frame
     group.attrs["complete"] = video.complete
-    write_tree(group.create_group("header"), {str(k): _attr_safe(v) for k, v in video.header.items()})
+    write_tree(group.create_group("header"), video.header)
     if mode == "link" and video.source is not None:
         source = Path(video.source).resolve()
         try:
@@ -376,14 +381,6 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _attr_safe(value: Any) -> Any:
-    if isinstance(value, (str, bool, int, float, np.generic, np.ndarray, Mapping)):
-        return value
-    if isinstance(value, (list, tuple)):
-        return yaml.safe_dump(_yaml_safe(list(value)))
-    return str(value)
-
-
 def _yaml_safe(value: Any) -> Any:
     if isinstance(value, Mapping):
         return {str(k): _yaml_safe(v) for k, v in value.items()}
@@ -393,4 +390,6 @@ def _yaml_safe(value: Any) -> Any:
         return _yaml_safe(value.tolist())
     if isinstance(value, np.generic):
         return value.item()
-    return value
+    if value is None or isinstance(value, (str, bool, int, float)):
+        return value
+    return str(value)

@@ -111,3 +111,18 @@ def test_nan_in_signals_is_refused(rng):
     data[0, 3] = np.nan
     with pytest.raises(FormatError, match="force"):
         DaqRecord(data, 100.0, (ChannelInfo("force", "force", "N"),))
+
+
+def test_real_cihx_headers_are_stored(tmp_path, rng, photron_dir):
+    from drivers.photron import open_video
+
+    for name in ("beam.cihx", "ball_12bit.cihx"):
+        with open_video(photron_dir / name) as video:
+            record = video.to_record(mm_per_px=0.5)
+            path = write_session(tmp_path / f"{name}.h5", daq=_daq(rng), video=record, trigger=None,
+                                 structure=STRUCTURE, video_mode="link")
+            last = np.asarray(record.frames[-1])
+        with read_session(path) as s:
+            assert s.video.frames.shape == record.frames.shape
+            assert set(record.header) <= set(s.video.header)
+            np.testing.assert_array_equal(np.asarray(s.video.frames[-1]), last)
