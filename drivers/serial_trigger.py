@@ -10,7 +10,9 @@ of its microsecond clock. The line protocol is in
 
 The port is opened with `serial.serial_for_url`, so ``COM5``,
 ``/dev/ttyACM0``, ``socket://host:port`` (a box behind a serial-to-network
-bridge, or a test double) and pyserial's other URLs all work. No reply
+bridge, or a test double), pyserial's other URLs and ``triggerbox://``, a
+simulated box (`drivers.serial_sim.protocol_triggerbox`, e.g.
+``triggerbox://?hit_after=0.2``), all work. No reply
 within the timeout, no hit within `wait`'s timeout, an ``ERR`` line and a
 lost device (unplugged, socket closed) are `DriverError`.
 
@@ -39,6 +41,7 @@ PROTOCOL_MAJOR = "1"
 CLOCK_WRAP_US = 2**32  # the box's microsecond counter is an unsigned 32-bit integer
 POLL_S = 0.02  # port read timeout: how often a blocked read looks at the deadline
 MAX_LINE = 256  # bytes; longer lines are garbage, not protocol
+SIMULATED_URLS = "drivers.serial_sim"  # package of the triggerbox:// handler
 
 
 @dataclass
@@ -191,6 +194,8 @@ class SerialTrigger(Device):
             import serial
         except ImportError as exc:
             raise DriverError(f"the serial trigger backend needs pyserial: pip install pyserial ({exc})") from exc
+        if SIMULATED_URLS not in serial.protocol_handler_packages:
+            serial.protocol_handler_packages.append(SIMULATED_URLS)  # makes triggerbox:// known
         try:
             self._port = serial.serial_for_url(config.url, baudrate=config.baudrate, timeout=POLL_S,
                                                write_timeout=config.reply_timeout)

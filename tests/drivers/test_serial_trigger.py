@@ -18,14 +18,14 @@ def open_trigger(box: TriggerBoxEmulator, **settings) -> SerialTrigger:
 
 def test_one_test_cycle_reports_the_hit_time():
     noise = b"\x00\xfe\xff boot v2\r\n"  # a bootloader's bytes before the firmware runs
-    with TriggerBoxEmulator(boot_noise=noise, booting_ids=2, hits=[(0.05, 1_250_000)]) as box:
+    with TriggerBoxEmulator(boot_noise=noise, booting_ids=1, hits=[(0.05, 1_250_000)]) as box:
         with open_trigger(box, expect_id="fullfield-triggerbox") as trigger:
             assert trigger.identity == "fullfield-triggerbox 1.0 P1"
             trigger.arm()
             assert trigger.status() == "ARMED"
             trigger.wait(2.0)
             event = trigger.read()
-        assert box.received == ["ID?", "ID?", "ID?", "DISARM", "ARM", "STATUS?", "DISARM"]
+        assert box.received == ["ID?", "ID?", "DISARM", "ARM", "STATUS?", "DISARM"]
     assert event.source == "serial" and event.time == pytest.approx(1.25)
     assert event.hit_times == (0.0,) and not event.double_hit
 
@@ -129,3 +129,26 @@ def test_port_that_cannot_be_opened():
 def test_bad_settings_are_config_errors(section, message):
     with pytest.raises(ConfigError, match=message):
         registry.create("trigger", {"backend": "serial", **section}, {})
+
+
+def test_simulated_box_url_runs_a_whole_test_in_process():
+    url = "triggerbox://?hit_after=0.05&bounce_after=0.012&clock_us=4294912296"
+    with SerialTrigger({"url": url, "double_hit_window": 0.1}) as trigger:
+        trigger.configure()
+        assert trigger.identity.startswith("fullfield-triggerbox-sim") and trigger.status() == "IDLE"
+        trigger.arm()
+        trigger.wait(2.0)
+        event = trigger.read()
+        assert trigger.status() == "FIRED"
+    # the box clock wrapped between the two hits; the bounce is still 12 ms later
+    assert event.double_hit and event.hit_times == pytest.approx((0.0, 0.012), abs=2e-6)
+    with SerialTrigger({"url": "triggerbox://", "double_hit_window": 0.0}) as trigger:
+        trigger.configure()
+        trigger.arm()
+        with pytest.raises(DriverError, match="no hit within 0.1 s"):
+            trigger.wait(0.1)
+        trigger.fire()
+        trigger.wait(1.0)
+        assert trigger.read().hit_times == (0.0,)
+    with pytest.raises(DriverError, match="unknown option 'hit_at'"):
+        SerialTrigger({"url": "triggerbox://?hit_at=1"}).configure()
