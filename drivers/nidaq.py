@@ -237,12 +237,13 @@ class NidaqDAQ(Device):
                 )
             elif trig.type == "start-digital":
                 task.triggers.start_trigger.cfg_dig_edge_start_trig(
-                    trig.source,
+                    config.terminal(trig.source),
                     trigger_edge=Edge.RISING if trig.slope == "rising" else Edge.FALLING,
                 )
         if config.export_start_trigger:
-            with self._daq_errors(f"exporting the start trigger to {config.export_start_trigger}"):
-                task.export_signals.export_signal(Signal.START_TRIGGER, config.export_start_trigger)
+            terminal = config.terminal(config.export_start_trigger)
+            with self._daq_errors(f"exporting the start trigger to {terminal}"):
+                task.export_signals.export_signal(Signal.START_TRIGGER, terminal)
         # Committing reserves the hardware and checks every setting now,
         # not when the operator is already holding the hammer.
         with self._daq_errors("committing the task"):

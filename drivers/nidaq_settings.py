@@ -126,7 +126,7 @@ class NidaqTriggerSettings:
     source : str or None
         ``reference-analog``: name of the channel to trigger on (None: the
         first force channel). ``start-digital``: the terminal, e.g.
-        ``"/Dev1/PFI1"`` (required).
+        ``"/Dev1/PFI1"`` or ``"PFI1"`` on `NidaqSettings.device` (required).
     level : float
         Trigger level of ``reference-analog`` in the channel's SI unit (N).
     slope : {"rising", "falling"}
@@ -177,7 +177,7 @@ class NidaqSettings:
         How the acquisition is triggered.
     export_start_trigger : str or None
         Terminal the start trigger is exported to for the camera
-        (``"/Dev1/PFI0"``), or None.
+        (``"/Dev1/PFI0"``, or ``"PFI0"`` on `device`), or None.
     read_timeout : float
         Seconds allowed for reading the samples once the task is done (or
         for one block of a stream).
@@ -259,6 +259,10 @@ class NidaqSettings:
             return int(self.n_samples)
         duration = 2.0 if self.duration is None else self.duration
         return int(round(duration * self.sample_rate))
+
+    def terminal(self, name: str) -> str:
+        """Fully qualified terminal of `name`: ``"PFI0"`` -> ``"/Dev1/PFI0"``; ``"/Dev1/PFI0"`` stays."""
+        return name if name.startswith("/") else f"/{self.device}/{name}"
 
     def physical(self, channel: NidaqChannelSettings) -> str:
         """Fully qualified physical channel of `channel` (``"Dev1/ai0"``)."""

@@ -179,7 +179,7 @@ def test_falling_slope_triggers_on_the_way_down(hardware):
 def test_digital_start_trigger(hardware):
     fake, force, _ = hardware
     cfg = settings(export_start_trigger=None)
-    cfg["trigger"] = {"type": "start-digital", "source": "/Dev1/PFI1", "slope": "falling", "pretrigger_samples": 0}
+    cfg["trigger"] = {"type": "start-digital", "source": "PFI1", "slope": "falling", "pretrigger_samples": 0}
     with NidaqDAQ(cfg) as daq:
         daq.configure()
         daq.arm()
