@@ -99,6 +99,7 @@ class Serial(SerialBase):
     """A pyserial port whose far end is a `TriggerBoxFirmware`."""
 
     def open(self) -> None:
+        """Start the simulated box with the URL's options (pyserial's ``open``)."""
         if self._port is None:
             raise SerialException("Port must be configured before it can be used.")
         if self.is_open:
@@ -128,6 +129,7 @@ class Serial(SerialBase):
         return options
 
     def close(self) -> None:
+        """Forget the box; nothing to release."""
         self.is_open = False
 
     def _reconfigure_port(self) -> None:
@@ -148,12 +150,14 @@ class Serial(SerialBase):
 
     @property
     def in_waiting(self) -> int:
+        """Bytes the box has sent and the host has not read."""
         if not self.is_open:
             raise PortNotOpenError()
         self._collect()
         return len(self._incoming)
 
     def read(self, size: int = 1) -> bytes:
+        """Up to `size` bytes from the box, waiting at most the port's timeout (s) for them."""
         if not self.is_open:
             raise PortNotOpenError()
         deadline = None if self._timeout is None else time.monotonic() + self._timeout
@@ -168,6 +172,7 @@ class Serial(SerialBase):
             time.sleep(0.0005)  # the simulated hammer comes on the host's clock
 
     def write(self, data: bytes) -> int:
+        """Send `data` to the box, which answers each complete line at once; returns len(data)."""
         if not self.is_open:
             raise PortNotOpenError()
         self._outgoing += bytes(data)
@@ -179,7 +184,9 @@ class Serial(SerialBase):
         return len(data)
 
     def reset_input_buffer(self) -> None:
+        """Drop what the box sent and was not read."""
         self._incoming.clear()
 
     def reset_output_buffer(self) -> None:
+        """Drop an unfinished line to the box."""
         self._outgoing.clear()
