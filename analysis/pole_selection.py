@@ -158,8 +158,13 @@ def select_poles(stability: StabilityData, approx_frequencies: Sequence[float] |
             raise AnalysisError(f"no stable pole in the chart to match {list(approx_frequencies)} Hz; "
                                 "raise max_order in lscf or relax the criteria")
         centres = np.array([np.median(fn[g]) for g in groups])
+        taken: dict[int, float] = {}
         for fa in approx_frequencies:
             k = int(np.argmin(np.abs(centres - fa)))
+            if k in taken:
+                raise AnalysisError(f"{taken[k]} Hz and {fa} Hz both match the pole at {centres[k]:.6g} Hz; "
+                                    "give one approximate frequency per mode")
+            taken[k] = fa
             if abs(centres[k] - fa) > approx_tol * fa:
                 raise AnalysisError(f"no stable pole within {100 * approx_tol:g} % of {fa} Hz (nearest "
                                     f"{centres[k]:.6g} Hz); check the frequency or relax the criteria")

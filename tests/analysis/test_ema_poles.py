@@ -77,6 +77,8 @@ def test_approximate_frequencies_override_the_automatic_choice(noisy):
     assert np.allclose(poles.frequencies, noisy.fn[[1, 2]], rtol=5e-4)
     with pytest.raises(AnalysisError, match="no stable pole within"):
         select_poles(st, approx_frequencies=[900.0])
+    with pytest.raises(AnalysisError, match="one approximate frequency per mode"):
+        select_poles(st, approx_frequencies=[330.0, 332.0])
 
 
 def test_window_decay_is_removed_from_reported_damping(clean):
