@@ -17,7 +17,8 @@ trigger of the same test watches and cuts the record from (see
 `NidaqDAQ.blocks` and `drivers.software_trigger`).
 
 The start trigger can be exported to a PFI line (``export_start_trigger``)
-so that the camera starts with the DAQ. Samples are read straight into a
+so that the camera starts with the DAQ, and the reference trigger (the hit)
+too (``export_reference_trigger``), for a camera that must see the hit. Samples are read straight into a
 numpy array with `nidaqmx.stream_readers.AnalogMultiChannelReader`, already
 scaled by DAQmx to SI units (N and m/s^2), and returned as a `DaqRecord`.
 
@@ -244,6 +245,10 @@ class NidaqDAQ(Device):
             terminal = config.terminal(config.export_start_trigger)
             with self._daq_errors(f"exporting the start trigger to {terminal}"):
                 task.export_signals.export_signal(Signal.START_TRIGGER, terminal)
+        if config.export_reference_trigger:
+            terminal = config.terminal(config.export_reference_trigger)
+            with self._daq_errors(f"exporting the reference trigger to {terminal}"):
+                task.export_signals.export_signal(Signal.REFERENCE_TRIGGER, terminal)
         # Committing reserves the hardware and checks every setting now,
         # not when the operator is already holding the hammer.
         with self._daq_errors("committing the task"):

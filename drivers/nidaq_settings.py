@@ -177,7 +177,13 @@ class NidaqSettings:
         How the acquisition is triggered.
     export_start_trigger : str or None
         Terminal the start trigger is exported to for the camera
-        (``"/Dev1/PFI0"``, or ``"PFI0"`` on `device`), or None.
+        (``"/Dev1/PFI0"``, or ``"PFI0"`` on `device`), or None. With a
+        digital start trigger this is the hit; with a reference trigger it
+        is the moment the task starts (at `arm`).
+    export_reference_trigger : str or None
+        Terminal the reference trigger (the hit, with ``reference-analog``)
+        is exported to, for a camera that must see the hit itself (a
+        Photron in centre or end trigger mode), or None.
     read_timeout : float
         Seconds allowed for reading the samples once the task is done (or
         for one block of a stream).
@@ -194,6 +200,7 @@ class NidaqSettings:
     channels: list[NidaqChannelSettings] = field(default_factory=list)
     trigger: NidaqTriggerSettings = field(default_factory=NidaqTriggerSettings)
     export_start_trigger: str | None = None
+    export_reference_trigger: str | None = None
     read_timeout: float = 10.0
     task_name: str = "fullfield-daq"
 
@@ -242,6 +249,11 @@ class NidaqSettings:
                     f"section 'daq.trigger': a {trig.type} trigger has no pretrigger samples; "
                     "remove pretrigger_samples or use type: reference-analog"
                 )
+        if self.export_reference_trigger and trig.type != "reference-analog":
+            raise ConfigError(
+                f"section 'daq': export_reference_trigger needs trigger type reference-analog, not {trig.type}; "
+                "export the start trigger instead"
+            )
         if not self.read_timeout > 0:
             raise ConfigError(f"section 'daq': read_timeout must be positive, got {self.read_timeout}")
 

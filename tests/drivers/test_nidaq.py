@@ -334,3 +334,16 @@ def test_the_documented_config_example_is_valid():
     config = drivers.nidaq.from_mapping(drivers.nidaq.NidaqSettings, section, "daq")
     assert config.record_length == 102400 and config.trigger.pretrigger == 2048
     assert [c.sensitivity_si for c in config.channels] == pytest.approx([2.25e-3, 0.1 / 9.80665])
+
+
+def test_reference_trigger_exported_for_a_camera_that_must_see_the_hit(hardware):
+    fake, _, _ = hardware
+    with NidaqDAQ(settings(export_start_trigger=None, export_reference_trigger="PFI2")) as daq:
+        daq.configure()
+    assert fake.named("export_signal") == [
+        {"task": "fake-task-handle", "signal_id": fx.REFERENCE_TRIGGER, "output_terminal": "/Dev1/PFI2"}
+    ]
+    cfg = settings(export_reference_trigger="PFI2")
+    cfg["trigger"] = {"type": "start-digital", "source": "PFI1"}
+    with pytest.raises(ConfigError, match="export_reference_trigger needs trigger type reference-analog"):
+        factory(cfg, {})
