@@ -153,8 +153,8 @@ def force_window(force: np.ndarray, sample_rate: float, *, threshold: float = 0.
                  margin: float = 1.0) -> np.ndarray:
     """A rectangular window around the hammer pulse, with cosine tapers.
 
-    The pulse is the run of samples around the peak of ``|force|`` where ``|force|`` exceeds
-    ``threshold`` times the peak. The window is 1 over the pulse, widened on each side by
+    The pulse is the run of samples around the peak of ``|force - median(force)|`` where that
+    exceeds ``threshold`` times the peak. The window is 1 over the pulse, widened on each side by
     ``margin`` times the pulse length (at least 2 samples) with a half-cosine taper to 0.
 
     Parameters
@@ -178,7 +178,8 @@ def force_window(force: np.ndarray, sample_rate: float, *, threshold: float = 0.
         raise AnalysisError(f"force_window needs one force signal of >= 4 samples, got shape {force.shape}")
     if not sample_rate > 0:
         raise AnalysisError(f"sample_rate must be positive, got {sample_rate}")
-    mag = np.abs(force)
+    # Measured from the median, so that a small offset of the force channel does not count as pulse.
+    mag = np.abs(force - np.median(force))
     peak_i = int(np.argmax(mag))
     peak = mag[peak_i]
     if peak == 0:
@@ -271,8 +272,13 @@ def _as_hits(force, response, trigger, name_trigger):
                                 f"got {response.shape}")
     else:
         raise AnalysisError(f"force must be (n_samples,) or (n_hits, n_samples); got {force.shape}")
-    if not (np.all(np.isfinite(force)) and np.all(np.isfinite(response))):
-        raise AnalysisError("force or response contains NaN/inf; clean or drop those hits first")
+    if not np.all(np.isfinite(force)):
+        bad = np.flatnonzero(~np.all(np.isfinite(force), axis=-1))
+        raise AnalysisError(f"force of hits {bad[:10].tolist()} contains NaN/inf; clean or drop those hits")
+    if not np.all(np.isfinite(response)):
+        bad = np.flatnonzero(~np.all(np.isfinite(response), axis=(0, 2)))
+        raise AnalysisError(f"response channels {bad[:10].tolist()} contain NaN/inf (e.g. points DIC lost); "
+                            "drop or repair those channels")
     return force, response, _per_hit(trigger, force.shape[0], name_trigger)
 
 

@@ -199,7 +199,7 @@ def test_bad_inputs_get_clear_errors(one_hit):
         h1(force[0], disp[0], FS, response_rate=FPS, trigger_index=ti)
     bad = acc[0].copy()
     bad[1, 100] = np.nan
-    with pytest.raises(AnalysisError, match="NaN"):
+    with pytest.raises(AnalysisError, match=r"response channels \[1\] contain NaN"):
         h1(force[0], bad, FS, trigger_index=ti)
     with pytest.raises(AnalysisError, match="needs samples"):
         h1(force[0], acc[0], FS, trigger_index=ti, duration=2.0)
