@@ -277,21 +277,62 @@ class Beam:
         """
         E = self.E if E is None else E
         height = self.height if height is None else height
-        L = self.element_length
-        k, m = el.element_matrices(E, height, self.width, self.density, L, self.theory,
-                                   self.poisson, self.shear_coefficient)
+        k, m = el.element_matrices(E, height, self.width, self.density, self.element_length,
+                                   self.theory, self.poisson, self.shear_coefficient)
         if self.point_masses or self.springs:
-            phi = el.shear_parameter(height, L, self.theory, self.poisson, self.shear_coefficient)
-            k = k.copy()
-            m = m.copy()
-            for pm in self.point_masses:
-                e, n = self._local_functions(np.array([pm.position]), phi)
-                m[e[0]] += pm.mass * np.outer(n[0], n[0])
-            for s in self.springs:
-                if s.stiffness > 0:
-                    e, n = self._local_functions(np.array([s.position]), phi)
-                    k[e[0]] += s.stiffness * np.outer(n[0], n[0])
+            ka, ma = self.attachment_matrices(height)
+            k, m = k + ka, m + ma
         return k, m
+
+    def attachment_matrices(self, height=None) -> tuple[np.ndarray, np.ndarray]:
+        """Element blocks of the point masses and translational springs alone.
+
+        Parameters
+        ----------
+        height : ndarray, shape (n_elements,), optional
+            Heights for the (Timoshenko) shape functions, real or complex; the beam's own when
+            omitted.
+
+        Returns
+        -------
+        k, m : ndarray, shape (n_elements, 4, 4)
+            Zero for elements without attachments.
+        """
+        height = self.height if height is None else height
+        L = self.element_length
+        phi = el.shear_parameter(height, L, self.theory, self.poisson, self.shear_coefficient)
+        dtype = np.result_type(phi, float)
+        k = np.zeros((self.n_elements, 4, 4), dtype=dtype)
+        m = np.zeros((self.n_elements, 4, 4), dtype=dtype)
+        for pm in self.point_masses:
+            e, n = self._local_functions(np.array([pm.position]), phi)
+            m[e[0]] += pm.mass * np.outer(n[0], n[0])
+        for s in self.springs:
+            if s.stiffness > 0:
+                e, n = self._local_functions(np.array([s.position]), phi)
+                k[e[0]] += s.stiffness * np.outer(n[0], n[0])
+        return k, m
+
+    def deformation_coefficients(self, E=None, height=None) -> tuple[np.ndarray, np.ndarray]:
+        """Stiffness ``(a, b)`` of each element's two deformation modes (beam part only).
+
+        See :func:`analysis.fe_elements.deformation_coefficients`.
+
+        Parameters
+        ----------
+        E, height : ndarray, shape (n_elements,), optional
+            Real or complex; the beam's own when omitted.
+
+        Returns
+        -------
+        a, b : ndarray, shape (n_elements,)
+        """
+        E = self.E if E is None else E
+        height = self.height if height is None else height
+        _, inertia = el.section_properties(height, self.width)
+        phi = el.shear_parameter(height, self.element_length, self.theory, self.poisson,
+                                 self.shear_coefficient)
+        return el.deformation_coefficients(E, inertia, self.element_length, phi)
 
     def stiffness_matrix(self) -> sp.csr_matrix:
         """Global stiffness on the free DOFs, N/m etc., sparse (n_free, n_free)."""
@@ -451,6 +492,29 @@ class Beam:
         cols = self.element_dofs[e].ravel()
         return sp.csr_matrix((n.ravel(), (rows, cols)), shape=(len(x), self.n_dof))
 
+    def shape_functions_at(self, x: np.ndarray, height=None) -> tuple[np.ndarray, np.ndarray]:
+        """Element and deflection shape functions at positions ``x``.
+
+        Parameters
+        ----------
+        x : array_like, shape (n_x,)
+            m, within ``[0, length]``.
+        height : ndarray, shape (n_elements,), optional
+            Heights to evaluate the (Timoshenko) functions at, real or complex; the beam's own
+            by default.
+
+        Returns
+        -------
+        elements : ndarray of int, shape (n_x,)
+            Element each position lies in (the left one at an inner node).
+        functions : ndarray, shape (n_x, 4)
+            ``w(x) = functions @ shape[element_dofs[elements]]``.
+        """
+        height = self.height if height is None else height
+        phi = el.shear_parameter(height, self.element_length, self.theory, self.poisson,
+                                 self.shear_coefficient)
+        return self._local_functions(np.atleast_1d(np.asarray(x, dtype=float)), phi)
+
     def deflection_at(self, modes: Modes | np.ndarray, x: np.ndarray) -> np.ndarray:
         """Transverse deflection of shapes at any positions, by the element shape functions.
 
@@ -597,9 +661,17 @@ class Beam:
 
     def _modes_shift_invert(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         k, m = self.stiffness_matrix().tocsc(), self.mass_matrix().tocsc()
-        lam, v = spla.eigsh(k, k=n, M=m, sigma=0.0, which="LM")
-        order = np.argsort(lam)
-        lam, v = lam[order], v[:, order]
+        lu = spla.splu(k)
+        op = spla.LinearOperator(k.shape, matvec=lu.solve, dtype=float)
+        p = min(n + 3, k.shape[0] - 2)
+        _, v = spla.eigsh(k, k=p, M=m, sigma=0.0, which="LM", OPinv=op)
+        # ARPACK's Ritz values are only good to ~1e-9 here; block inverse iterations on a
+        # slightly larger subspace and a Rayleigh-Ritz make them accurate to round-off.
+        for _ in range(2):
+            v = lu.solve(np.asarray(m @ v))
+            v, _ = np.linalg.qr(v)
+        lam, y = sla.eigh(v.T @ (k @ v), v.T @ (m @ v))
+        lam, v = lam[:n], v @ y[:, :n]
         v /= np.sqrt(np.einsum("ij,ij->j", v, m @ v))
         shapes = np.zeros((n, self.n_dof))
         shapes[:, self.free_dofs] = v.T

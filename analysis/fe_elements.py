@@ -187,6 +187,66 @@ def deflection_functions(xi, length, phi) -> np.ndarray:
     return n
 
 
+def deformation_coefficients(E, inertia, length, phi) -> tuple[np.ndarray, np.ndarray]:
+    """Stiffness of the two deformation modes of each element.
+
+    The element strain energy is ``2 U = a d1^2 + b d2^2`` with ``d1 = theta_b - theta_a`` and
+    ``d2 = theta_a + theta_b - 2 (w_b - w_a) / L`` (:func:`deformations`); ``K = B^T diag(a, b) B``
+    (:func:`deformation_operator`) equals :func:`stiffness`. Rigid-body motion gives exactly
+    zero deformations, so quadratic forms with smooth shapes are evaluated without the
+    cancellation of ``phi^T K phi``, whose round-off grows like ``n^3`` for short elements.
+
+    Parameters
+    ----------
+    E, inertia, length, phi : ndarray, shape (n_elements,)
+
+    Returns
+    -------
+    a, b : ndarray, shape (n_elements,)
+        ``a = E I / L`` and ``b = 3 E I / ((1 + phi) L)``, N m.
+    """
+    ei_l = E * inertia / length
+    return ei_l, 3.0 * ei_l / (1.0 + phi)
+
+
+def deformation_operator(length) -> np.ndarray:
+    """Rows mapping element DOFs to the deformations ``(d1, d2)``.
+
+    Parameters
+    ----------
+    length : ndarray, shape (n_elements,)
+
+    Returns
+    -------
+    ndarray, shape (n_elements, 2, 4)
+    """
+    b = np.zeros(np.shape(length) + (2, 4))
+    b[:, 0, 1] = -1.0
+    b[:, 0, 3] = 1.0
+    b[:, 1, 0] = 2.0 / length
+    b[:, 1, 1] = 1.0
+    b[:, 1, 2] = -2.0 / length
+    b[:, 1, 3] = 1.0
+    return b
+
+
+def deformations(u_e: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """Deformations ``(d1, d2)`` of element DOF vectors.
+
+    Parameters
+    ----------
+    u_e : ndarray, shape (n_elements, 4) or (n_elements, 4, k)
+    length : ndarray, shape (n_elements,)
+
+    Returns
+    -------
+    ndarray, shape (n_elements, 2) or (n_elements, 2, k)
+    """
+    wa, ta, wb, tb = (u_e[:, i] for i in range(4))
+    L = length if u_e.ndim == 2 else length[:, None]
+    return np.stack([tb - ta, ta + tb - 2.0 * (wb - wa) / L], axis=1)
+
+
 def element_matrices(
     E, height, width, density, length, theory: str, poisson: float, shear_coefficient: float
 ) -> tuple[np.ndarray, np.ndarray]:
