@@ -347,3 +347,17 @@ def test_reference_trigger_exported_for_a_camera_that_must_see_the_hit(hardware)
     cfg["trigger"] = {"type": "start-digital", "source": "PFI1"}
     with pytest.raises(ConfigError, match="export_reference_trigger needs trigger type reference-analog"):
         factory(cfg, {})
+
+
+def test_without_the_nidaqmx_package_the_error_says_what_to_pip_install(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "nidaqmx", None)  # what an absent package looks like to import
+    with NidaqDAQ(settings()) as daq, pytest.raises(DriverError, match=r"pip install 'nidaqmx>=1,<2'"):
+        daq.configure()
+
+
+def test_other_major_versions_of_nidaqmx_are_refused(monkeypatch):
+    monkeypatch.setattr(nidaqmx, "__version__", "2.0.0")
+    with NidaqDAQ(settings()) as daq, pytest.raises(DriverError, match="written for nidaqmx 1.x, found 2.0.0"):
+        daq.configure()
