@@ -219,9 +219,6 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     hk = np.asarray(hk, dtype=np.complex128)
     if hk.strides[-1] != 16:
         hk = np.ascontiguousarray(hk)
-    if not np.all(np.isfinite(hk)):
-        bad = np.flatnonzero(~np.all(np.isfinite(hk), axis=1))
-        raise AnalysisError(f"FRFs at locations {bad[:10].tolist()} contain NaN/inf; drop or repair them")
     dc = _basis(f, lam, power, residuals, residuals)
     dr = np.empty((2 * f.size, n_unknown))
     dr[0::2] = dc.real
@@ -233,15 +230,23 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
         raise AnalysisError("the LSFD design matrix is singular: two poles coincide or a pole lies far "
                             "outside the band; check the selected poles")
     hr = hk.view(np.float64)  # (n_loc, 2 n_freq): re, im, re, im, ...
-    qtb = hr @ q  # (n_loc, n_unknown)
-    x = solve_triangular(r, qtb.T) / scale[:, None]  # (n_unknown, n_loc)
+    # Q^T B for all locations in one product; (n_unknown, 2F) @ (2F, n_loc) runs faster in BLAS
+    # than the transposed order on this shape.
+    qtb = np.ascontiguousarray(q.T) @ hr.T  # (n_unknown, n_loc)
+    # Any NaN/inf in a location's FRF makes its column of the product non-finite: checking the
+    # small product instead of the data saves a full pass over the data.
+    finite = np.isfinite(qtb).all(axis=0)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        raise AnalysisError(f"FRFs at locations {bad[:10].tolist()} contain NaN/inf; drop or repair them")
+    x = solve_triangular(r, qtb) / scale[:, None]  # (n_unknown, n_loc)
     nm = lam.size
     res = x[0:2 * nm:2] + 1j * x[1:2 * nm:2]  # residues of the fitted quantity
     n_loc = h.shape[0]
     lower = x[2 * nm] if residuals else np.zeros(n_loc)
     upper = x[2 * nm + 1] if residuals else np.zeros(n_loc)
     # ||b - D x||^2 = ||b||^2 - ||Q^T b||^2 for the least-squares solution.
-    ss = np.einsum("ij,ij->i", hr, hr) - np.einsum("ij,ij->i", qtb, qtb)
+    ss = np.einsum("ij,ij->i", hr, hr) - np.einsum("ij,ij->j", qtb, qtb)
     rms = np.sqrt(np.maximum(ss, 0.0) / f.size)
     sigma = float(getattr(poles, "window_decay", 0.0) if window_decay is None else window_decay)
     # Receptance constants of the structure: the window kept the residues R = lambda^p A of the
