@@ -76,6 +76,7 @@ def main():
         "benchmark": "ema",
         "cpu_count": os.cpu_count(),
         "load_avg_1min": round(os.getloadavg()[0], 2),
+        "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
         "auto_lscf_modes_found": len(poles),
         "auto_lscf_modes_true_in_band": n_true,
         "auto_lscf_max_freq_error_pct": round(100 * float(fe.max()), 5),
