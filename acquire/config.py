@@ -129,8 +129,8 @@ def parse(data: Mapping[str, Any], text: str, source: str = "<config>") -> LabCo
         if section is not None:
             if not isinstance(section, Mapping):
                 raise ConfigError(f"{source}: section {role!r} must be a mapping, got {type(section).__name__}")
-            if "backend" not in section:
-                raise ConfigError(f"{source}: section {role!r} has no 'backend' key")
+            if not isinstance(section.get("backend"), str):
+                raise ConfigError(f"{source}: section {role!r} has no 'backend' key naming its device")
             section = dict(section)
         devices[role] = section
     return LabConfig(

@@ -102,8 +102,8 @@ class SuspensionConfig:
 
     They turn the free beam's two rigid-body modes into a bounce and a rock
     mode of a few tens of Hz (about 26 Hz by default), with modal damping
-    `damping` (foam is lossy). They are springs of the true FE model, so their
-    (tiny) effect on the elastic modes is included. The default stiffness and
+    `damping` (foam is lossy). Their coupling into the elastic modes is
+    neglected (it would shift the bending frequencies by at most 2e-4 relative). The default stiffness and
     the hammer's 200 N make the camera see about 1.6 px of rigid motion and
     0.07 px of bending (0.02-0.03 px per mode).
     """

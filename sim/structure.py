@@ -4,10 +4,15 @@ The true beam is an `analysis.fe.Beam` on a finer mesh than the model that
 gets updated. A notch and a soft zone become per-element heights and moduli;
 an element only partly inside the anomaly gets the compliance-weighted mean
 (``1/h**3`` for the height, ``1/E`` for the modulus), which is what a bending
-element sees. The foam pads are springs to ground, so the rigid-body modes of
-the free beam become the low bounce and rock modes of the suspended one; with
-no suspension the two rigid-body modes are kept with zero frequency (the beam
-then drifts after the hit, as a truly free beam would).
+element sees. The foam pads (springs to ground) turn the two rigid-body modes
+of the free beam into the low bounce and rock modes of the suspended one; they
+are solved in the span of the rigid-body modes, and their coupling into the
+elastic modes is neglected (with the default pads it would shift the bending
+frequencies by 1e-7 (mode 1) to 2e-4 (mode 2) relative). This keeps the elastic modes those of
+the free-free beam, from `analysis.fe`'s accurate (and repeatable)
+free-free solver. With no suspension the two rigid-body modes are kept with
+zero frequency (the beam then drifts after the hit, as a truly free beam
+would).
 
 `ModalModel` gives the deflection and the section rotation of every mode at
 any position, which is all the response synthesis needs.
@@ -19,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis import fe_elements
-from analysis.fe import Beam, PointMass, Spring
+from analysis.fe import Beam, PointMass
 from sim.config import SimConfig
 
 
@@ -133,15 +138,11 @@ def build_structure(config: SimConfig) -> TrueStructure:
         z = config.soft_zone
         f = _overlap_fraction(edges, z.start, z.end)
         modulus = 1.0 / ((1 - f) / b.E + f / z.E)
-    springs: tuple[Spring, ...] = ()
-    if config.suspension is not None:
-        springs = tuple(Spring(position=p, stiffness=config.suspension.stiffness)
-                        for p in config.suspension.positions)
     beam = Beam(
         length=b.length, n_elements=b.n_elements, E=modulus, height=height, width=b.width,
         density=b.density, theory=b.theory, poisson=b.poisson, shear_coefficient=b.shear_coefficient,
         point_masses=tuple(PointMass(position=p.position, mass=p.mass) for p in b.point_masses),
-        springs=springs, supports="free-free",
+        supports="free-free",
     )
     return TrueStructure(beam, centres, np.asarray(beam.E), np.asarray(beam.height))
 
@@ -168,15 +169,42 @@ def modal_model(structure: TrueStructure, config: SimConfig) -> ModalModel:
     keep = modes.frequencies <= config.max_frequency
     freqs = modes.frequencies[keep]
     shapes = modes.shapes[keep]
+    rigid = beam.rigid_body_modes().T                                  # (2, n_dof), mass-orthonormal
     if config.suspension is not None:
-        # The two lowest modes of the beam on its pads are its rigid-body motions, sprung.
-        kinds = ["suspension"] * 2 + ["elastic"] * (freqs.size - 2)
-        zeta = [config.suspension.damping] * 2 + config.damping_of(freqs.size - 2)
+        freqs_s, rigid = _suspension_modes(beam, rigid, config)
+        kinds = ["suspension"] * 2
+        zeta = [config.suspension.damping] * 2
     else:
-        rigid = beam.rigid_body_modes().T
-        freqs = np.concatenate([np.zeros(2), freqs])
-        shapes = np.concatenate([rigid, shapes])
-        kinds = ["rigid"] * 2 + ["elastic"] * (freqs.size - 2)
-        zeta = [0.0, 0.0] + config.damping_of(freqs.size - 2)
+        freqs_s = np.zeros(2)
+        kinds = ["rigid"] * 2
+        zeta = [0.0, 0.0]
+    freqs = np.concatenate([freqs_s, freqs])
+    shapes = np.concatenate([rigid, shapes])
+    kinds += ["elastic"] * (freqs.size - 2)
+    zeta += config.damping_of(freqs.size - 2)
     return ModalModel(beam, np.asarray(freqs, float), np.asarray(zeta, float), tuple(kinds),
                       np.asarray(shapes, float))
+
+
+def _suspension_modes(beam: Beam, rigid: np.ndarray, config: SimConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Bounce and rock modes of the beam on its pads, in the span of its rigid-body modes.
+
+    The pads' stiffness projected on the rigid-body modes R gives the 2 x 2
+    problem ``(R^T K_pads R) v = w**2 v`` (R is mass-orthonormal); its
+    eigenvectors combine R into the suspension modes, still mass-orthonormal.
+
+    Returns
+    -------
+    frequencies : numpy.ndarray, shape (2,)
+        Hz, ascending.
+    shapes : numpy.ndarray, shape (2, n_dof)
+    """
+    s = config.suspension
+    at_pads = beam.deflection_at(rigid, np.asarray(s.positions, float))     # (2, n_pads)
+    k_r = s.stiffness * at_pads @ at_pads.T
+    w2, v = np.linalg.eigh(k_r)
+    shapes = v.T @ rigid
+    # Deterministic sign, as analysis.fe does: the largest deflection positive.
+    w = shapes[:, 0::2]
+    sign = np.sign(w[np.arange(2), np.argmax(np.abs(w), axis=1)])
+    return np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi), shapes * sign[:, None]
