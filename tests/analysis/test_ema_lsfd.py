@@ -122,15 +122,15 @@ def test_plain_lscf_on_camera_receptance_is_worse_than_the_hybrid_route(noisy):
     # The camera's noisy receptances with rigid-body content: LSCF alone misses or mis-estimates
     # modes that the accelerometers give cleanly.
     hyb = select_poles(lscf(noisy.acc, noisy.freq, 60, kind="accelerance"))
+    assert len(hyb) == 5
+    hyb_err = np.abs(hyb.damping / noisy.zeta[:5] - 1).max()
     try:
         cam = select_poles(lscf(noisy.cam[::15], noisy.freq, 60, kind="receptance"))
     except AnalysisError:
-        return  # found nothing at all: worse
-    hyb_err = np.abs(hyb.damping / noisy.zeta[:5] - 1).max()
-    if len(cam) != 5:
-        return
-    cam_err = np.abs(cam.damping / noisy.zeta[:5] - 1).max()
-    assert cam_err > hyb_err
+        cam = None  # nothing stable at all
+    # Fails only if the camera alone finds the five modes at least as well as the hybrid route.
+    worse = cam is None or len(cam) != 5 or np.abs(cam.damping / noisy.zeta[:5] - 1).max() > hyb_err
+    assert worse
 
 
 def test_lsfd_refuses_bad_input(clean):
@@ -145,9 +145,9 @@ def test_lsfd_refuses_bad_input(clean):
     with pytest.raises(AnalysisError, match="singular"):
         lsfd(clean.cam, clean.freq, np.r_[clean.lambdas[:2], clean.lambdas[1]])
     fit = lsfd(clean.cam_clean, clean.freq, clean.lambdas[:5])
-    node = int(np.argmin(np.abs(clean.phi_cam[4])))
+    # A location where phi_j phi_k < 0 for mode 5 cannot be the driving point.
+    wrong = int(np.argmin(clean.phi_cam[4] * np.sign(clean.phi_cam[4, clean.drive_cam])))
     with pytest.raises(AnalysisError, match="driving point"):
-        modal_shapes(fit, driving_point=int(np.argmin(clean.phi_cam[4] * np.sign(clean.phi_cam[4, clean.drive_cam]))))
-    assert node >= 0
+        modal_shapes(fit, driving_point=wrong)
     with pytest.raises(AnalysisError, match="scaling"):
         modal_shapes(fit, scaling="unit-norm")
