@@ -1,0 +1,235 @@
+"""Measured modes, residuals and location weights for sensitivity-based updating.
+
+Residuals (paper Eqs. 14-15, METHOD.md Secs. 5 and 7), for every measured mode ``i`` paired by
+MAC with the numerical mode ``r``:
+
+- eigenvalue: ``z_i = (lambda_r - lambda_hat_i) / lambda_hat_i``;
+- shape, location by location, after scaling the measured shape onto the numerical one by the
+  modal scale factor (``phi_hat = msf * phi_measured``, held constant in differentiation):
+  ``"relative"`` (default): ``z_ij = (phi_rj - phi_hat_ij) / phi_hat_ij``;
+  ``"global"`` (Eq. 15 as printed): ``z_ij = (phi_rj - phi_hat_ij) / sqrt(sum phi_hat^2)``.
+
+Weights of the shape residuals (Eqs. 16-18), recomputed at every iteration from the scaled
+measured shapes of the set, ``||phi_hat||`` the root of the sum of squares over all its modes
+and locations: ``"unitary"`` 1, ``"absolute"`` ``|phi_hat_ij| / ||phi_hat||``, ``"square"``
+``phi_hat_ij^2 / ||phi_hat||``, or ``"given"`` (the set's own ``weights``, e.g. reciprocal
+noise variances from DIC). Each eigenvalue residual is weighted by the Euclidean norm of its
+shape's weights, so that an eigenvalue and its shape count the same. The cost is
+``sum w z^2``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis.correlation import msf, pair_modes
+from analysis.errors import AnalysisError
+
+WEIGHTINGS = ("unitary", "absolute", "square", "given")
+NORMALISATIONS = ("relative", "global")
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredModes:
+    """A set of measured modes at positions along the beam (one sensor system).
+
+    Parameters
+    ----------
+    frequencies : array_like, shape (n,)
+        Natural frequencies, Hz.
+    shapes : array_like, shape (n, n_locations)
+        Deflection shapes (any scaling, any sign; real).
+    positions : array_like, shape (n_locations,)
+        Positions along the beam, m.
+    weights : array_like, shape (n, n_locations), optional
+        Weight of each shape value for ``weighting="given"`` (e.g. reciprocal variance).
+    label : str
+        Name used in messages and results (``"camera"``, ``"accelerometers"``).
+    weighting : str, optional
+        This set's weighting, overriding the one passed to ``update`` (so that a camera set is
+        weighted ``"square"`` and an accelerometer set ``"unitary"``).
+    use_frequencies : bool
+        Whether this set's eigenvalues enter the residual (turn off for a second set that
+        measured the same modes, so that eigenvalues do not count twice).
+    noise_std : array_like, shape (n,) or (n, n_locations), optional
+        Standard deviation of the shape noise, in the units of ``shapes``; enables the
+        discrepancy stopping rule.
+    """
+
+    frequencies: np.ndarray
+    shapes: np.ndarray
+    positions: np.ndarray
+    weights: np.ndarray | None = None
+    label: str = "camera"
+    weighting: str | None = None
+    use_frequencies: bool = True
+    noise_std: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        f = np.atleast_1d(np.asarray(self.frequencies, dtype=float))
+        s = np.asarray(self.shapes, dtype=float)
+        if s.ndim == 1:
+            s = s[None]
+        x = np.atleast_1d(np.asarray(self.positions, dtype=float))
+        where = f"MeasuredModes {self.label!r}"
+        if s.ndim != 2 or s.shape != (len(f), len(x)):
+            raise AnalysisError(f"{where}: shapes must have shape (n_modes, n_locations) = "
+                                f"({len(f)}, {len(x)}), got {s.shape}")
+        if not (np.all(np.isfinite(f)) and np.all(f > 0)):
+            raise AnalysisError(f"{where}: frequencies must be positive and finite, got {f}")
+        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(x))):
+            raise AnalysisError(f"{where}: shapes or positions contain NaN or infinity")
+        if np.any(np.all(s == 0, axis=1)):
+            raise AnalysisError(f"{where}: mode {int(np.argmax(np.all(s == 0, axis=1)))} is zero "
+                                "everywhere")
+        object.__setattr__(self, "frequencies", f)
+        object.__setattr__(self, "shapes", s)
+        object.__setattr__(self, "positions", x)
+        if self.weights is not None:
+            w = np.asarray(self.weights, dtype=float)
+            if w.shape != s.shape or not np.all(np.isfinite(w)) or np.any(w < 0):
+                raise AnalysisError(f"{where}: weights must be non-negative, finite and of shape "
+                                    f"{s.shape}, got shape {w.shape}")
+            object.__setattr__(self, "weights", w)
+        if self.weighting is not None and self.weighting not in WEIGHTINGS:
+            raise AnalysisError(f"{where}: weighting {self.weighting!r} unknown; use one of "
+                                f"{WEIGHTINGS}")
+        if self.noise_std is not None:
+            n = np.asarray(self.noise_std, dtype=float)
+            n = np.broadcast_to(n[:, None] if n.ndim == 1 else n, s.shape).copy()
+            if not (np.all(np.isfinite(n)) and np.all(n > 0)):
+                raise AnalysisError(f"{where}: noise_std must be positive and finite")
+            object.__setattr__(self, "noise_std", n)
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        """Measured eigenvalues ``(2 pi f)^2``, (rad/s)^2, shape (n,)."""
+        return (2.0 * np.pi * self.frequencies) ** 2
+
+    def __len__(self) -> int:
+        return len(self.frequencies)
+
+
+@dataclass(frozen=True, eq=False)
+class SetResiduals:
+    """Residuals of one measured set against the model at one iteration.
+
+    Attributes
+    ----------
+    label : str
+    pairs : ndarray of int, shape (n,)
+        Numerical mode paired with each measured mode.
+    eigenvalue : ndarray, shape (n,) or (0,)
+        Eigenvalue residuals (empty when the set's frequencies are not used).
+    shape : ndarray, shape (n, n_locations)
+        Shape residuals.
+    eigenvalue_weights : ndarray, shape like ``eigenvalue``
+    shape_weights : ndarray, shape (n, n_locations)
+    scale : ndarray, shape (n,)
+        Divisor of each eigenvalue residual (``lambda_hat``).
+    shape_scale : ndarray, shape (n, n_locations)
+        Divisor of each shape residual.
+    msf : ndarray, shape (n,)
+        Modal scale factors applied to the measured shapes.
+    mac : ndarray, shape (n,)
+        MAC of each pair.
+    expected_cost : float or None
+        Weighted cost expected from the shape noise alone (needs ``noise_std``).
+    """
+
+    label: str
+    pairs: np.ndarray
+    eigenvalue: np.ndarray
+    shape: np.ndarray
+    eigenvalue_weights: np.ndarray
+    shape_weights: np.ndarray
+    scale: np.ndarray
+    shape_scale: np.ndarray
+    msf: np.ndarray
+    mac: np.ndarray
+    expected_cost: float | None
+
+    def vector(self) -> np.ndarray:
+        """Residuals stacked: eigenvalues then shapes mode by mode, shape (n_res,)."""
+        return np.concatenate([self.eigenvalue, self.shape.ravel()])
+
+    def weights(self) -> np.ndarray:
+        """Weights in the order of :meth:`vector`, shape (n_res,)."""
+        return np.concatenate([self.eigenvalue_weights, self.shape_weights.ravel()])
+
+    @property
+    def cost(self) -> float:
+        """Weighted cost ``sum w z^2`` of this set."""
+        return float(np.sum(self.weights() * self.vector() ** 2))
+
+
+def set_residuals(measured: MeasuredModes, model_eigenvalues: np.ndarray,
+                  model_shapes: np.ndarray, weighting: str, normalisation: str,
+                  mac_threshold: float) -> SetResiduals:
+    """Pair, scale, and form the weighted residuals of one measured set.
+
+    Parameters
+    ----------
+    measured : MeasuredModes
+    model_eigenvalues : ndarray, shape (n_num,)
+        (rad/s)^2.
+    model_shapes : ndarray, shape (n_num, n_locations)
+        Numerical deflections at the measured positions.
+    weighting : {"unitary", "absolute", "square", "given"}
+        Used unless the set names its own.
+    normalisation : {"relative", "global"}
+    mac_threshold : float
+
+    Returns
+    -------
+    SetResiduals
+    """
+    weighting = measured.weighting or weighting
+    if weighting not in WEIGHTINGS:
+        raise AnalysisError(f"update: weighting {weighting!r} unknown; use one of {WEIGHTINGS}")
+    if normalisation not in NORMALISATIONS:
+        raise AnalysisError(f"update: normalisation {normalisation!r} unknown; use one of "
+                            f"{NORMALISATIONS}")
+    if weighting == "given" and measured.weights is None:
+        raise AnalysisError(f"update: weighting 'given' for set {measured.label!r}, which has no "
+                            "weights; pass MeasuredModes(weights=...)")
+    labels = [f"{measured.label} mode {i} ({f:.1f} Hz)" for i, f in
+              enumerate(measured.frequencies)]
+    _, pairs = pair_modes(measured.shapes, model_shapes, threshold=mac_threshold, labels=labels)
+    num = model_shapes[pairs]
+    scale_f = msf(measured.shapes, num)
+    hat = scale_f[:, None] * measured.shapes
+    norm = np.sqrt(np.sum(hat**2))
+    if normalisation == "relative":
+        # Guard against exact zeros only (a node hit exactly); the weighting decides the rest.
+        tiny = 1e-12 * np.abs(hat).max()
+        shape_scale = np.where(np.abs(hat) < tiny, np.where(hat < 0, -tiny, tiny), hat)
+    else:
+        shape_scale = np.full(hat.shape, norm)
+    z_shape = (num - hat) / shape_scale
+    if weighting == "unitary":
+        w_shape = np.ones_like(hat)
+    elif weighting == "absolute":
+        w_shape = np.abs(hat) / norm
+    elif weighting == "square":
+        w_shape = hat**2 / norm
+    else:
+        w_shape = measured.weights
+    lam_hat = measured.eigenvalues
+    if measured.use_frequencies:
+        z_lam = (model_eigenvalues[pairs] - lam_hat) / lam_hat
+        w_lam = np.sqrt(np.sum(w_shape**2, axis=1))
+    else:
+        z_lam = np.zeros(0)
+        w_lam = np.zeros(0)
+    expected = None
+    if measured.noise_std is not None:
+        sigma = np.abs(scale_f)[:, None] * measured.noise_std / np.abs(shape_scale)
+        expected = float(np.sum(w_shape * sigma**2))
+    mac_pairs = np.sum(num * measured.shapes, axis=1) ** 2 / (
+        np.sum(num**2, axis=1) * np.sum(measured.shapes**2, axis=1))
+    return SetResiduals(label=measured.label, pairs=pairs, eigenvalue=z_lam, shape=z_shape,
+                        eigenvalue_weights=w_lam, shape_weights=w_shape, scale=lam_hat,
+                        shape_scale=shape_scale, msf=scale_f, mac=mac_pairs,
+                        expected_cost=expected)

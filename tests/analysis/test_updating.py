@@ -1,0 +1,211 @@
+"""Model updating on small beams with known answers: recovery, Jacobians, sets, options."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from analysis.errors import AnalysisError
+from analysis.fe import Beam, PointMass
+from analysis.updating import MeasuredModes, UpdateResult, update
+
+N = 40
+
+
+def make_beam(E=180e9, height=0.015, theory="euler", point_masses=()):
+    return Beam(length=0.5, n_elements=N, E=E, height=height, width=0.010, density=7400.0,
+                theory=theory, point_masses=point_masses)
+
+
+def measure(truth: Beam, positions, n_modes=4, label="camera", scale=1.0, **kw):
+    modes = truth.modes(n_modes)
+    shapes = scale * truth.deflection_at(modes, positions)
+    return MeasuredModes(frequencies=modes.frequencies, shapes=shapes, positions=positions,
+                         label=label, **kw)
+
+
+def soft_truth():
+    e = np.full(N, 180e9)
+    e[24:28] = 120e9                 # off-centre: a midspan defect is not discriminating
+    return make_beam(E=e)
+
+
+def test_noiseless_per_element_moduli_are_recovered():
+    truth = soft_truth()
+    data = measure(truth, np.linspace(0, 0.5, 81), scale=-3.7)   # any scaling and sign
+    # A light step penalty: without noise nothing needs damping (the paper's weight converges
+    # too, only slowly).
+    result = update(make_beam(), data, parameters="E", weighting="square",
+                    regularisation=1e-4, max_iterations=40, stop="cost", tolerance=1e-6)
+    assert isinstance(result, UpdateResult)
+    np.testing.assert_allclose(result.parameters["E"], truth.E, rtol=0.02)
+    assert result.history.cost[-1] < 1e-6 * result.history.cost[0]
+    np.testing.assert_allclose(result.frequencies_used["camera"], truth.modes(4).frequencies,
+                               rtol=1e-6)
+
+
+def test_global_modulus_is_recovered_and_reported_in_pascal():
+    truth = make_beam(E=190e9)
+    data = measure(truth, np.linspace(0.01, 0.49, 30), n_modes=3)
+    result = update(make_beam(), data, parameters="E_global", max_iterations=30,
+                    tolerance=1e-12)
+    assert result.parameters["E_global"].shape == (1,)
+    assert result.parameters["E_global"][0] == pytest.approx(190e9, rel=1e-6)
+    assert result.beam.E == pytest.approx(np.full(N, 190e9), rel=1e-6)
+    assert 0 < result.std["E_global"][0] < 1e9
+
+
+@pytest.mark.parametrize("sets", ["one", "two"])
+def test_analytic_jacobian_matches_finite_differences(sets):
+    # Heights and one global E of a Timoshenko beam with accelerometers, the real experiment's
+    # parameterisation; the Jacobian of the residuals, checked through one step of each.
+    pm = (PointMass(0.1, 0.004), PointMass(0.3, 0.004))
+    rng = np.random.default_rng(3)
+    truth = make_beam(E=185e9, height=0.015 * (1 + 0.03 * rng.standard_normal(N)),
+                      theory="timoshenko", point_masses=pm)
+    data = [measure(truth, np.linspace(0, 0.5, 25), n_modes=3)]
+    if sets == "two":
+        data.append(measure(truth, np.array([0.05, 0.1, 0.3, 0.45]), n_modes=3,
+                            label="accelerometers", weighting="unitary", use_frequencies=False))
+    model = make_beam(theory="timoshenko", point_masses=pm)
+    kw = dict(parameters=("height", "E_global"), max_iterations=1, stop="iterations")
+    an = update(model, data, sensitivities="analytic", **kw)
+    fd = update(model, data, sensitivities="finite-difference", **kw)
+    np.testing.assert_allclose(an.theta, fd.theta, rtol=0, atol=1e-5)
+    assert an.theta.shape == (N + 1,)
+
+
+def test_two_sets_with_their_own_weightings_combine():
+    truth = soft_truth()
+    camera = measure(truth, np.linspace(0, 0.5, 61), weighting="square")
+    accel = measure(truth, np.array([0.05, 0.12, 0.2, 0.33, 0.41, 0.47]), label="accelerometers",
+                    weighting="unitary", use_frequencies=False)
+    result = update(make_beam(), [camera, accel], parameters="E", max_iterations=40,
+                    regularisation=1e-4, tolerance=1e-6)
+    labels = [r.label for r in result.residuals]
+    assert labels == ["camera", "accelerometers"]
+    assert len(result.residuals[1].eigenvalue) == 0           # eigenvalues counted once
+    np.testing.assert_array_equal(result.residuals[1].shape_weights, 1.0)
+    np.testing.assert_allclose(result.parameters["E"], truth.E, rtol=0.03)
+
+
+def test_pairing_follows_mac_not_order():
+    truth = soft_truth()
+    modes = truth.modes(4)
+    x = np.linspace(0, 0.5, 50)
+    order = [2, 0, 3, 1]
+    data = MeasuredModes(frequencies=modes.frequencies[order],
+                         shapes=truth.deflection_at(modes, x)[order], positions=x)
+    result = update(make_beam(), data, parameters="E", max_iterations=3, stop="iterations")
+    np.testing.assert_array_equal(result.residuals[0].pairs, order)
+    assert result.residuals[0].mac.min() > 0.99
+
+
+def test_a_measured_mode_with_no_partner_is_named():
+    x = np.linspace(0, 0.5, 50)
+    rng = np.random.default_rng(0)
+    data = MeasuredModes(frequencies=[300.0, 900.0], shapes=rng.standard_normal((2, 50)),
+                         positions=x, label="camera")
+    with pytest.raises(AnalysisError, match="camera mode 0 .*pairs with no numerical mode"):
+        update(make_beam(), data)
+
+
+def test_result_records_history_and_stop_reason():
+    truth = soft_truth()
+    data = measure(truth, np.linspace(0, 0.5, 61))
+    result = update(make_beam(), data, parameters="E", max_iterations=5, stop="iterations")
+    assert result.iterations == 5
+    assert result.history.cost.shape == (6,)
+    assert result.history.theta.shape == (6, N)
+    assert result.history.regularisation.shape == (5,)
+    assert np.all(np.diff(result.history.cost) < 0)
+    assert "max_iterations" in result.stop_reason
+    assert result.history.parameters(0, result)["E"] == pytest.approx(np.full(N, 180e9))
+    assert np.all(result.std["E"] > 0)
+    assert len(result.frequencies) == 7 and len(result.frequencies_unused) == 3
+    stopped = update(make_beam(), data, parameters="E", max_iterations=200, tolerance=1e-2)
+    assert "tolerance" in stopped.stop_reason and stopped.iterations < 200
+
+
+def test_discrepancy_rule_stops_at_the_noise_level():
+    truth = soft_truth()
+    rng = np.random.default_rng(5)
+    x = np.linspace(0, 0.5, 81)
+    clean = measure(truth, x)
+    sigma = 0.01 * np.abs(clean.shapes).max(axis=1)
+    data = MeasuredModes(frequencies=clean.frequencies,
+                         shapes=clean.shapes + sigma[:, None] * rng.standard_normal((4, 81)),
+                         positions=x, noise_std=sigma)
+    result = update(make_beam(), data, parameters="E", max_iterations=100, stop="discrepancy")
+    assert "noise" in result.stop_reason
+    final = result.residuals[0]
+    assert result.history.cost[-1] <= final.expected_cost * 1.0 + 1e-12
+
+
+@pytest.mark.parametrize("regularisation", ["gcv", "lcurve", "smooth", 1e-3])
+def test_other_regularisations_run_and_improve_the_fit(regularisation):
+    truth = soft_truth()
+    data = measure(truth, np.linspace(0, 0.5, 61))
+    result = update(make_beam(), data, parameters="E", regularisation=regularisation,
+                    max_iterations=8, stop="iterations")
+    assert result.history.cost[-1] < 0.5 * result.history.cost[0]
+    assert np.all(result.history.regularisation > 0)
+    assert np.all(result.parameters["E"] > 0)
+
+
+def test_global_normalisation_is_offered():
+    truth = soft_truth()
+    data = measure(truth, np.linspace(0, 0.5, 61))
+    rel = update(make_beam(), data, parameters="E", max_iterations=1, stop="iterations")
+    glo = update(make_beam(), data, parameters="E", normalisation="global", max_iterations=1,
+                 stop="iterations")
+    z = glo.residuals[0]
+    norm = np.sqrt(np.sum((z.msf[:, None] * data.shapes) ** 2))
+    np.testing.assert_allclose(z.shape_scale, norm)
+    assert not np.allclose(rel.theta, glo.theta)
+
+
+def test_parameters_stay_physical():
+    truth = soft_truth()
+    rng = np.random.default_rng(1)
+    x = np.linspace(0, 0.5, 81)
+    clean = measure(truth, x)
+    noisy = MeasuredModes(frequencies=clean.frequencies,
+                          shapes=clean.shapes * (1 + 0.3 * rng.standard_normal((4, 81))),
+                          positions=x)
+    result = update(make_beam(), noisy, parameters="E", weighting="unitary",
+                    max_iterations=15, stop="iterations")
+    assert np.all(result.history.theta > 0)
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(parameters="density"), "parameters"),
+    (dict(weighting="cubic"), "weighting"),
+    (dict(weighting="given"), "no weights"),
+    (dict(normalisation="local"), "normalisation"),
+    (dict(regularisation="ridge"), "regularisation"),
+    (dict(regularisation=-1.0), "positive"),
+    (dict(stop="never"), "stop"),
+    (dict(stop="discrepancy"), "noise_std"),
+    (dict(sensitivities="adjoint"), "sensitivities"),
+    (dict(max_iterations=-1), "max_iterations"),
+])
+def test_bad_options_are_refused(kwargs, words):
+    data = measure(soft_truth(), np.linspace(0, 0.5, 30), n_modes=2)
+    with pytest.raises(AnalysisError, match=words):
+        update(make_beam(), data, **kwargs)
+
+
+def test_bad_measured_sets_are_refused():
+    x = np.linspace(0, 0.5, 10)
+    with pytest.raises(AnalysisError, match="shape"):
+        MeasuredModes(frequencies=[1.0, 2.0], shapes=np.ones((3, 10)), positions=x)
+    with pytest.raises(AnalysisError, match="NaN"):
+        MeasuredModes(frequencies=[1.0], shapes=np.full((1, 10), np.nan), positions=x)
+    with pytest.raises(AnalysisError, match="positive"):
+        MeasuredModes(frequencies=[-1.0], shapes=np.ones((1, 10)), positions=x)
+    data = MeasuredModes(frequencies=[300.0], shapes=np.ones((1, 10)), positions=x + 0.2)
+    with pytest.raises(AnalysisError, match="outside the beam"):
+        update(make_beam(), data)
+    a = measure(soft_truth(), x, n_modes=2)
+    with pytest.raises(AnalysisError, match="distinct labels"):
+        update(make_beam(), [a, a])
