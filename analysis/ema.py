@@ -14,7 +14,7 @@ Typical use::
              exp_decay=sigma, kind="receptance")
     stab = lscf(acc.frf, acc.freq, kind="accelerance", window_decay=acc.window_decay)
     poles = select_poles(stab)              # poles.frequencies (Hz), poles.damping
-    poles = refine_poles(poles, acc.frf, acc.freq, kind="accelerance")  # optional, less damping bias
+    poles = refine_poles(poles, acc.frf, acc.freq, kind="accelerance")  # optional: less damping bias
     fit = lsfd(cam.frf, cam.freq, poles, kind="receptance")
     shapes = modal_shapes(fit, driving_point=k)   # (n_modes, n_points)
 """

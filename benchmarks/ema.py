@@ -52,6 +52,10 @@ def main():
     refined, t_ref, _ = best_time(lambda: refine_poles(poles, t.acc, t.freq, kind="accelerance"), 3)
     rfe = np.abs(refined.frequencies / t.fn[:n_true] - 1) if found else np.array([np.nan])
     rde = np.abs(refined.damping / t.zeta[:n_true] - 1) if found else np.array([np.nan])
+    glob, t_glob, _ = best_time(lambda: refine_poles(poles, t.acc, t.freq, kind="accelerance",
+                                                     method="global"), 3)
+    gfe = np.abs(glob.frequencies / t.fn[:n_true] - 1) if found else np.array([np.nan])
+    gde = np.abs(glob.damping / t.zeta[:n_true] - 1) if found else np.array([np.nan])
 
     def hybrid(p):
         return modal_shapes(lsfd(t.cam, t.freq, p, kind="receptance"))
@@ -83,9 +87,12 @@ def main():
         "auto_lscf_max_damping_error_pct": round(100 * float(de.max()), 3),
         "auto_lscf_time_s": round(t_auto, 4),
         "auto_lscf_time_median_s": round(t_auto_med, 4),
-        "refined_max_freq_error_pct": round(100 * float(rfe.max()), 5),
-        "refined_max_damping_error_pct": round(100 * float(rde.max()), 3),
-        "refine_time_s": round(t_ref, 4),
+        "local_refined_max_freq_error_pct": round(100 * float(rfe.max()), 5),
+        "local_refined_max_damping_error_pct": round(100 * float(rde.max()), 3),
+        "local_refine_time_s": round(t_ref, 4),
+        "global_refined_max_freq_error_pct": round(100 * float(gfe.max()), 5),
+        "global_refined_max_damping_error_pct": round(100 * float(gde.max()), 3),
+        "global_refine_time_s": round(t_glob, 4),
         "lsfd_locations": int(t.cam.shape[0]),
         "lsfd_lines": int(fit.freq.size),
         "lsfd_time_s": round(t_lsfd, 4),

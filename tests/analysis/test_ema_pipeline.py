@@ -44,7 +44,10 @@ def test_hybrid_identification_from_time_signals_recovers_poles_and_constants(si
     assert np.allclose(fa.modal_constants, wa, rtol=0, atol=1e-2 * np.abs(wa).max())
     raw = lsfd(a.frf, a.freq, poles, kind="accelerance", window_decay=0.0)
     assert not np.allclose(raw.modal_constants, wa, rtol=0, atol=1e-2 * np.abs(wa).max())
-    # Refinement fits only the selected modes and two residuals: with the out-of-band mode and
-    # the sinc^2 distortion unmodelled it may move the damping a little, never far.
-    refined = refine_poles(poles, a.frf, a.freq, kind="accelerance")
-    assert np.allclose(refined.damping, ZETA[:5], rtol=0.03)
+    # Local refinement keeps the poles (each on its own band, the rest as a local background).
+    local = refine_poles(poles, a.frf, a.freq, kind="accelerance")
+    assert np.allclose(local.damping, ZETA[:5], rtol=5e-3)
+    # Global refinement fits only the selected modes and two residuals: with the out-of-band
+    # mode and the sinc^2 distortion unmodelled it moves the damping a little, never far.
+    glob = refine_poles(poles, a.frf, a.freq, kind="accelerance", method="global")
+    assert np.allclose(glob.damping, ZETA[:5], rtol=0.03)

@@ -64,11 +64,16 @@ def test_refinement_removes_the_damping_bias_of_lscf_at_higher_noise():
     poles = select_poles(lscf(t.acc, t.freq, 60, kind="accelerance"))
     assert len(poles) == 5
     lscf_err = np.abs(poles.damping / t.zeta[:5] - 1)
-    refined = refine_poles(poles, t.acc, t.freq, kind="accelerance")
-    ref_err = np.abs(refined.damping / t.zeta[:5] - 1)
     assert lscf_err[0] > 0.1  # the 0.15 % mode: LSCF's linearised fit is biased by noise
-    assert ref_err.max() < 0.02
-    assert np.abs(refined.frequencies / t.fn[:5] - 1).max() < 2e-4
+    # The data are exactly the global model (5 modes + residuals, the 6th mode aside) plus noise.
+    glob = refine_poles(poles, t.acc, t.freq, kind="accelerance", method="global")
+    assert np.abs(glob.damping / t.zeta[:5] - 1).max() < 0.02
+    assert np.abs(glob.frequencies / t.fn[:5] - 1).max() < 2e-4
+    local = refine_poles(poles, t.acc, t.freq, kind="accelerance")
+    assert np.abs(local.damping / t.zeta[:5] - 1).max() < 0.05
+    assert np.abs(local.frequencies / t.fn[:5] - 1).max() < 5e-4
+    with pytest.raises(AnalysisError, match="unknown"):
+        refine_poles(poles, t.acc, t.freq, method="newton")
 
 
 def test_approximate_frequencies_override_the_automatic_choice(noisy):
