@@ -7,7 +7,8 @@ boundaries), so that ``g`` passes exactly through every pixel value. Three kerne
 ``"bspline3"``  cubic B-spline, 4 taps.
 ``"omoms3"``    cubic OMOMS (Thevenaz, Blu & Unser 2000), 4 taps, approximation constant
                 about 1/10 of the cubic B-spline's: much less interpolation bias for the same cost.
-``"bspline5"``  quintic B-spline, 6 taps: the least bias of the three (the default).
+``"bspline5"``  quintic B-spline, 6 taps: 4-7x less bias than OMOMS3 on 3.5-5 px speckle.
+``"bspline7"``  septic B-spline, 8 taps: the least bias (the default), for ~25 % more work.
 
 For a translation-only subset every pixel shares the same fractional offset, so the
 interpolation of a subset is a separable pass with one weight vector per axis (from
@@ -22,13 +23,14 @@ import numpy as np
 
 from analysis.errors import AnalysisError
 
-__all__ = ["KERNELS", "kernel_id", "n_taps", "prefilter", "reference_gradient"]
+__all__ = ["KERNELS", "kernel_id", "n_taps", "prefilter", "reference_gradient", "weight_polynomials"]
 
 #: Interpolant names -> (id used inside the numba kernels, taps, prefilter poles).
 KERNELS: dict[str, tuple[int, int, tuple[float, ...]]] = {
     "bspline3": (0, 4, (math.sqrt(3.0) - 2.0,)),
     "omoms3": (1, 4, ((-13.0 + math.sqrt(105.0)) / 8.0,)),
     "bspline5": (2, 6, (-0.43057534709997379, -0.043096288203264653)),
+    "bspline7": (3, 8, (-0.53528043079643816554, -0.12255461519232669052, -0.0091486948096082769286)),
 }
 
 
@@ -85,6 +87,25 @@ def _bspline5(x: float) -> float:
     return 0.0
 
 
+@numba.njit(cache=True, inline="always")
+def _bspline7(x: float) -> float:
+    # truncated-power form, (1/7!) sum_k (-1)^k C(8, k) (4 - |x| - k)_+^7: its terms stay
+    # below ~230, so float64 keeps ~1e-13 of the kernel's value
+    a = abs(x)
+    if a >= 4.0:
+        return 0.0
+    s = 0.0
+    binom = 1.0
+    for k in range(8):
+        y = 4.0 - a - k
+        if y <= 0.0:
+            break
+        y2 = y * y
+        s += binom * y2 * y2 * y2 * y
+        binom *= -(8.0 - k) / (k + 1.0)
+    return s / 5040.0
+
+
 @numba.njit(cache=True)
 def weights(kind: int, t: float, out: np.ndarray) -> None:
     """Tap weights for the fractional offset ``t`` in [0, 1): ``out[j] = phi(t - j + left)``.
@@ -98,9 +119,39 @@ def weights(kind: int, t: float, out: np.ndarray) -> None:
     elif kind == 1:
         for j in range(4):
             out[j] = _omoms3(t - (j - 1))
-    else:
+    elif kind == 2:
         for j in range(6):
             out[j] = _bspline5(t - (j - 2))
+    else:
+        for j in range(8):
+            out[j] = _bspline7(t - (j - 3))
+
+
+def weight_polynomials(name: str) -> np.ndarray:
+    """Tap weights as polynomials of the fractional offset, for branch-free evaluation.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`KERNELS`.
+
+    Returns
+    -------
+    ndarray, shape (K, D), float64
+        ``weights(t)[j] = sum_m P[j, m] t**m`` for ``t`` in [0, 1) (each kernel is one
+        polynomial piece per tap over that interval; D = degree + 1).
+    """
+    kind = kernel_id(name)
+    K = KERNELS[name][1]
+    degree = 3 if K == 4 else K - 1
+    # Chebyshev-spaced samples and a least-squares fit: exact up to rounding (~1e-15)
+    t = 0.5 - 0.5 * np.cos(np.pi * (np.arange(4 * degree) + 0.5) / (4 * degree))
+    w = np.empty((t.size, K))
+    for i, ti in enumerate(t):
+        weights(kind, float(ti), w[i])
+    vander = t[:, None] ** np.arange(degree + 1)[None, :]
+    coeffs, *_ = np.linalg.lstsq(vander, w, rcond=None)
+    return np.ascontiguousarray(coeffs.T)
 
 
 @numba.njit(cache=True, fastmath={"nsz", "contract"})

@@ -23,7 +23,6 @@ import math
 import numba
 import numpy as np
 
-from analysis.dic_interp import weights
 
 # Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.
 OK = 0
@@ -130,9 +129,66 @@ def _vpass6(tmp, S, SP, w, ay, ax, fhat, i):
     return sg, sgg, sy, sx, sf
 
 
+@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+def _hpass8(coef, fi, ra, ca, P, S, SP, w, tmp):
+    w0, w1, w2, w3, w4, w5, w6, w7 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
+    for r in range(P):
+        row = coef[fi, ra + r, ca:ca + SP + 7]
+        out = tmp[r]
+        for c in range(SP):
+            out[c] = (w0 * row[c] + w1 * row[c + 1] + w2 * row[c + 2] + w3 * row[c + 3]
+                      + w4 * row[c + 4] + w5 * row[c + 5] + w6 * row[c + 6] + w7 * row[c + 7])
+        for c in range(S, SP):
+            out[c] = 0.0
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+def _vpass8(tmp, S, SP, w, ay, ax, fhat, i):
+    w0, w1, w2, w3, w4, w5, w6, w7 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
+    sg = 0.0
+    sgg = 0.0
+    sy = 0.0
+    sx = 0.0
+    sf = 0.0
+    for r in range(S):
+        t0, t1, t2, t3 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3]
+        t4, t5, t6, t7 = tmp[r + 4], tmp[r + 5], tmp[r + 6], tmp[r + 7]
+        ayr, axr, fr = ay[i, r], ax[i, r], fhat[i, r]
+        a0 = np.float32(0.0)
+        a1 = np.float32(0.0)
+        a2 = np.float32(0.0)
+        a3 = np.float32(0.0)
+        a4 = np.float32(0.0)
+        for c in range(SP):
+            g = (w0 * t0[c] + w1 * t1[c] + w2 * t2[c] + w3 * t3[c]
+                 + w4 * t4[c] + w5 * t5[c] + w6 * t6[c] + w7 * t7[c])
+            a0 += g
+            a1 += g * g
+            a2 += ayr[c] * g
+            a3 += axr[c] * g
+            a4 += fr[c] * g
+        sg += a0
+        sgg += a1
+        sy += a2
+        sx += a3
+        sf += a4
+    return sg, sgg, sy, sx, sf
+
+
+@numba.njit(cache=True, inline="always")
+def _poly_weights(wpoly, t, out):
+    """Tap weights at the fractional offset t: out[j] = sum_m wpoly[j, m] t^m (Horner)."""
+    K, D = wpoly.shape
+    for j in range(K):
+        acc = wpoly[j, D - 1]
+        for m in range(D - 2, -1, -1):
+            acc = acc * t + wpoly[j, m]
+        out[j] = acc
+
+
 @numba.njit(cache=True, fastmath=_FASTMATH)
-def _solve(raw, coef, ref, fi, pr, pc, K, kind, tol, max_iter, zncc_min, ay, ax, fhat, b, i,
-           tmp, wy, wx, wtmp, p0, p1):
+def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax, fhat, b, i,
+           tmp, wy, wx, p0, p1):
     """Gauss-Newton from (p0, p1) for point i in chunk frame fi -> (status, p0, p1, zncc, steps)."""
     S = fhat.shape[1]
     SP = fhat.shape[2]
@@ -170,21 +226,20 @@ def _solve(raw, coef, ref, fi, pr, pc, K, kind, tol, max_iter, zncc_min, ay, ax,
                 zn = 1.0
                 st = OK
                 break
-        weights(kind, ty, wtmp)
-        for k in range(K):
-            wy[k] = wtmp[k]
-        weights(kind, tx, wtmp)
-        for k in range(K):
-            wx[k] = wtmp[k]
+        _poly_weights(wpoly, ty, wy)
+        _poly_weights(wpoly, tx, wx)
         # horizontal pass over the (S+K-1) x (S+K-1) coefficient patch, then the
         # vertical pass fused with the sums the step needs (taps unrolled per kernel
         # size, so that each loop over a row is one vectorised sweep)
         if K == 4:
             _hpass4(coef, fi, r0 - left, c0 - left, P, S, SP, wx, tmp)
             sg, sgg, sy, sx, sf = _vpass4(tmp, S, SP, wy, ay, ax, fhat, i)
-        else:
+        elif K == 6:
             _hpass6(coef, fi, r0 - left, c0 - left, P, S, SP, wx, tmp)
             sg, sgg, sy, sx, sf = _vpass6(tmp, S, SP, wy, ay, ax, fhat, i)
+        else:
+            _hpass8(coef, fi, r0 - left, c0 - left, P, S, SP, wx, tmp)
+            sg, sgg, sy, sx, sf = _vpass8(tmp, S, SP, wy, ay, ax, fhat, i)
         var = sgg - sg * sg / (S * S)
         if not (var > 0.0 and math.isfinite(var) and math.isfinite(sy) and math.isfinite(sx)):
             st = NON_FINITE if not (math.isfinite(sgg) and math.isfinite(sy)) else LOW_CORRELATION
@@ -205,7 +260,7 @@ def _solve(raw, coef, ref, fi, pr, pc, K, kind, tol, max_iter, zncc_min, ay, ax,
 
 @numba.njit(cache=True, parallel=True, fastmath=_FASTMATH)
 def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
-                kind, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status):
+                wpoly, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status):
     """Track all points through the frames ``order`` of a chunk (see the module docstring).
 
     Parameters
@@ -241,7 +296,6 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
         tmp = np.empty((P, SP), dtype=np.float32)
         wy = np.empty(K, dtype=np.float32)
         wx = np.empty(K, dtype=np.float32)
-        wtmp = np.empty(K)
         pr = pts[i, 0]
         pc = pts[i, 1]
         for jj in range(q):
@@ -268,12 +322,12 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
             else:
                 p0 = 0.0
                 p1 = 0.0
-            st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, kind, tol, max_iter, zncc_min,
-                                        ay, ax, fhat, b, i, tmp, wy, wx, wtmp, p0, p1)
+            st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min,
+                                        ay, ax, fhat, b, i, tmp, wy, wx, p0, p1)
             if st != OK and nh >= 2:
                 # the extrapolation can overshoot a sudden jump: fall back to the last good result
-                st2, s0, s1, zn2, it2 = _solve(raw, coef, ref, fi, pr, pc, K, kind, tol, max_iter,
-                                               zncc_min, ay, ax, fhat, b, i, tmp, wy, wx, wtmp,
+                st2, s0, s1, zn2, it2 = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter,
+                                               zncc_min, ay, ax, fhat, b, i, tmp, wy, wx,
                                                hist[i, 0, 0], hist[i, 0, 1])
                 it += it2
                 if st2 == OK:
@@ -298,3 +352,116 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
                 disp[i, col, 1] = np.nan
                 # a gap breaks the frame spacing of the extrapolation: restart from the last good
                 nhist[i] = min(nh, 1)
+
+
+@numba.njit(cache=True, parallel=True)
+def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
+    """Per point: what the inverse-compositional steps need, computed once from the reference.
+
+    Parameters
+    ----------
+    ref, gy, gx : float64 (H, W)
+        Reference intensities and their interpolant's gradient (per px).
+    pts : int64 (n, 2)
+        Subset centres (row, col).
+    S, SP : int
+        Subset side and padded row length (SP >= S).
+    min_contrast, max_cond : float
+        Texture thresholds (see ``analysis.dic.track``).
+
+    Returns
+    -------
+    fhat, ay, ax : float32 (n, S, SP)
+        Normalised subset and zero-mean steepest-descent images (zero for refused points).
+    b : float64 (n, 2)
+    inactive : uint8 (n,)
+        0, or the refusal code (NON_FINITE, NO_TEXTURE, ONE_DIRECTION, in that priority).
+    cond, contrast, texture, noise_gain : float64 (n,)
+        Quality figures (see ``analysis.dic.DicQuality``).
+    """
+    n = pts.shape[0]
+    R = S // 2
+    N = S * S
+    fhat = np.zeros((n, S, SP), dtype=np.float32)
+    ay = np.zeros((n, S, SP), dtype=np.float32)
+    ax = np.zeros((n, S, SP), dtype=np.float32)
+    b = np.zeros((n, 2))
+    inactive = np.zeros(n, dtype=np.uint8)
+    cond = np.empty(n)
+    contrast = np.empty(n)
+    texture = np.empty(n)
+    noise_gain = np.empty(n)
+    for i in numba.prange(n):
+        r0 = pts[i, 0] - R
+        c0 = pts[i, 1] - R
+        s = 0.0
+        finite = True
+        for r in range(S):
+            for c in range(S):
+                v = ref[r0 + r, c0 + c]
+                if not math.isfinite(v):
+                    finite = False
+                s += v
+        mean = s / N
+        ss = 0.0
+        hyy = 0.0
+        hyx = 0.0
+        hxx = 0.0
+        for r in range(S):
+            for c in range(S):
+                d = ref[r0 + r, c0 + c] - mean
+                ss += d * d
+                a = gy[r0 + r, c0 + c]
+                e = gx[r0 + r, c0 + c]
+                hyy += a * a
+                hyx += a * e
+                hxx += e * e
+        df = math.sqrt(ss) if finite else np.nan
+        disc = math.sqrt(max((hyy - hxx) ** 2 / 4.0 + hyx * hyx, 0.0))
+        lmax = (hyy + hxx) / 2.0 + disc
+        lmin = max((hyy + hxx) / 2.0 - disc, 0.0)
+        cond[i] = lmax / lmin if lmin > 0.0 else np.inf
+        if abs(mean) > 0.0:
+            contrast[i] = df / math.sqrt(N) / abs(mean)
+        else:
+            contrast[i] = np.inf if df > 0.0 else 0.0
+        texture[i] = math.sqrt(lmin) / df if df > 0.0 else 0.0
+        noise_gain[i] = 1.0 / math.sqrt(lmin) if lmin > 0.0 else np.inf
+        if not finite:
+            inactive[i] = NON_FINITE
+        elif not (contrast[i] >= min_contrast and df > 0.0):
+            inactive[i] = NO_TEXTURE
+        elif not (cond[i] <= max_cond):
+            inactive[i] = ONE_DIRECTION
+        if inactive[i] != 0:
+            continue
+        det = hyy * hxx - hyx * hyx
+        # A = df H^-1 grad f per pixel, then its subset mean removed
+        my = 0.0
+        mx = 0.0
+        for r in range(S):
+            for c in range(S):
+                a = gy[r0 + r, c0 + c]
+                e = gx[r0 + r, c0 + c]
+                my += df * (hxx * a - hyx * e) / det
+                mx += df * (hyy * e - hyx * a) / det
+        my /= N
+        mx /= N
+        by = 0.0
+        bx = 0.0
+        for r in range(S):
+            for c in range(S):
+                a = gy[r0 + r, c0 + c]
+                e = gx[r0 + r, c0 + c]
+                vy = np.float32(df * (hxx * a - hyx * e) / det - my)
+                vx = np.float32(df * (hyy * e - hyx * a) / det - mx)
+                fh = np.float32((ref[r0 + r, c0 + c] - mean) / df)
+                ay[i, r, c] = vy
+                ax[i, r, c] = vx
+                fhat[i, r, c] = fh
+                # b from the float32 values the steps use, so that rounding cancels at the solution
+                by += float(vy) * float(fh)
+                bx += float(vx) * float(fh)
+        b[i, 0] = by
+        b[i, 1] = bx
+    return fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain

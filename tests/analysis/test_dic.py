@@ -8,7 +8,7 @@ from analysis.dic import STATUS, DicResult, average_rows, grid_points, to_metres
 from analysis.errors import AnalysisError
 from sim.speckle import make_pattern, render
 
-H, W = 64, 120
+H, W = 66, 120
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +43,7 @@ def test_exact_subpixel_shifts_of_rendered_speckle(pattern, points):
     assert np.all(res.quality.zncc[:, 1:] > 0.999)
 
 
-@pytest.mark.parametrize("interpolant, rms_max", [("bspline3", 3e-3), ("omoms3", 2e-3), ("bspline5", 6e-4)])
+@pytest.mark.parametrize("interpolant, rms_max", [("bspline3", 3e-3), ("omoms3", 2e-3), ("bspline5", 6e-4), ("bspline7", 3e-4)])
 def test_every_interpolant_recovers_shifts_and_quintic_is_least_biased(pattern, points, interpolant, rms_max):
     true = np.array([[0.0, 0.0]] + [[0.25 * np.sin(k), 0.25 * np.cos(k)] for k in range(1, 12)])
     res = track(_video(pattern, true), points, interpolant=interpolant)
@@ -166,7 +166,7 @@ def test_moving_points_follow_a_displacement_field(pattern):
     # averages a curved field: with these wavelengths that is < 5e-4 px)
     def field(rc):
         return np.stack([0.3 * np.sin(2 * np.pi * rc[:, 1] / 1000.0), 0.1 * np.cos(2 * np.pi * rc[:, 0] / 500.0)], 1)
-    pts = grid_points((18, 18, 27, 80), (4, 4), 31, (H, W))
+    pts = grid_points((20, 20, 25, 80), (4, 4), 31, (H, W))
     frames = np.stack([render(pattern, (H, W), shift=a * field(pattern.centres)) for a in (0.0, 0.5, 1.0)])
     res = track(frames, pts)
     err = res.displacement[:, 2] - field(pts.astype(float))

@@ -1,0 +1,92 @@
+"""Benchmark of analysis.dic.track: accuracy and throughput on an exactly rendered speckle video.
+
+Prints one JSON line. The video: 1024 x 72 px, the default speckle of sim.speckle (3.5 px
+FWHM on a 6 px jittered grid), rendered exactly (pixel-integrated erf blobs) while the whole
+pattern translates by a known two-component motion of about 0.3 px amplitude (sinusoids of
+50, 17 and 70 frames' period: a vibration sampled well above its frequencies, as in the
+paper's 100 kfps video). A uniform translation is used so that every subset's true
+displacement is exact (a strained field would add the translation-only model's own error).
+Noise: Gaussian camera noise (sigma as printed, intensities in [0, 1]) and 12-bit quantisation.
+
+Figures: RMS error (px, both components, every point and frame), gain bias (least-squares
+slope of identified against true displacement minus 1, both components together), and
+throughput in subset-frames per second of the whole ``track`` call (reference precomputation,
+prefiltering and tracking; numba compilation excluded by a warm-up call), best of ``--repeat``
+timed runs (the machine is shared: the other runs are printed too).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import numba
+import numpy as np
+
+from analysis.dic import grid_points, track
+from sim.speckle import make_pattern, render
+
+
+def motion(n_frames: int) -> np.ndarray:
+    """True (dy, dx) px per frame, shape (n_frames, 2); frame 0 is the reference (zero)."""
+    t = np.arange(n_frames)
+    dy = 0.3 * np.sin(2 * np.pi * t / 50.0) + 0.03 * np.sin(2 * np.pi * t / 17.0)
+    dx = 0.1 * np.sin(2 * np.pi * t / 70.0)
+    return np.stack([dy, dx], axis=1)
+
+
+def figures(disp: np.ndarray, true: np.ndarray) -> dict:
+    err = disp - true[None]
+    x = np.broadcast_to(true[None], disp.shape).ravel()
+    y = disp.ravel()
+    ok = np.isfinite(y)
+    slope = float(np.dot(x[ok], y[ok]) / np.dot(x[ok], x[ok]))
+    return {
+        "rms_error_px": float(np.sqrt(np.nanmean(err**2))),
+        "max_error_px": float(np.nanmax(np.abs(err))),
+        "gain_bias_pct": 100.0 * (slope - 1.0),
+        "valid_fraction": float(np.mean(ok)),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=400)
+    ap.add_argument("--step", type=int, default=4, help="grid step of the points, px")
+    ap.add_argument("--noise", type=float, default=0.005, help="camera noise sigma (intensity 0..1)")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--interpolant", default="bspline7")
+    args = ap.parse_args()
+
+    h, w = 72, 1024
+    rng = np.random.default_rng(2026)
+    pattern = make_pattern(h, w, rng=rng)
+    true = motion(args.frames)
+    clean = np.stack([render(pattern, (h, w), shift=s) for s in true]).astype(np.float32)
+    noisy = clean + rng.normal(0.0, args.noise, clean.shape).astype(np.float32)
+    noisy = (np.round(np.clip(noisy, 0.0, 1.0) * 4095.0) / 4095.0).astype(np.float32)
+    pts = grid_points((20, 20, 29, w - 42), args.step, 31, (h, w), args.interpolant)
+    n_sf = len(pts) * args.frames
+
+    track(clean[:8], pts, interpolant=args.interpolant)  # compile (or load the cache)
+    out = {"benchmark": "dic", "image": [h, w], "n_points": int(len(pts)), "n_frames": args.frames,
+           "subset": 31, "interpolant": args.interpolant, "speckle_size_px": 3.5,
+           "motion": "uniform translation, dy 0.3 px @ 50 fr + 0.03 px @ 17 fr, dx 0.1 px @ 70 fr",
+           "noise_sigma": args.noise, "threads": numba.get_num_threads(), "cpus": os.cpu_count()}
+    for name, video in (("noise_free", clean), ("noisy", noisy)):
+        rates = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            res = track(video, pts, interpolant=args.interpolant)
+            rates.append(n_sf / (time.perf_counter() - t0))
+        f = figures(res.displacement, true)
+        f["subset_frames_per_s"] = max(rates)
+        f["subset_frames_per_s_all_runs"] = [round(r) for r in rates]
+        f["mean_iterations"] = float(np.mean(res.quality.iterations[:, 1:]))
+        out[name] = f
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
