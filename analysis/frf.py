@@ -37,6 +37,7 @@ __all__ = [
     "FrfEstimate",
     "FrfKind",
     "common_duration",
+    "common_window",
     "convert",
     "correct_window_damping",
     "exponential_window",
@@ -254,6 +255,38 @@ def common_duration(available: float, rates: Sequence[float]) -> float:
         raise AnalysisError(f"no common window of <= {available:.6g} s holds a whole number of samples "
                             f"at rates {list(rates)} Hz (step {step:.6g} s); record longer")
     return float(n * step)
+
+
+def common_window(records: Sequence[tuple[float, int, int]]) -> tuple[float, float]:
+    """The longest analysis window that several records of one test share.
+
+    Use it to give :func:`h1` the same ``start`` and ``duration`` for the DAQ's and the
+    camera's channels, so that their FRFs land on the same lines.
+
+    Parameters
+    ----------
+    records : sequence of (sample_rate, n_samples, trigger_index)
+        Each record's rate (Hz), length (samples or frames) and trigger sample (or frame).
+
+    Returns
+    -------
+    start : float
+        Window start relative to the trigger, s (<= 0: the pretrigger all records hold, on the
+        first record's sample grid).
+    duration : float
+        Longest duration from ``start`` that every record holds and that is a whole number of
+        samples at every rate, s.
+    """
+    if not records:
+        raise AnalysisError("common_window needs at least one record")
+    for rate, n, trig in records:
+        if not rate > 0 or not 0 <= trig < n:
+            raise AnalysisError(f"record (rate {rate} Hz, {n} samples, trigger {trig}) is inconsistent")
+    rate0 = float(records[0][0])
+    pre = min(trig / rate for rate, _, trig in records)
+    start = -float(np.floor(pre * rate0 + 1e-9)) / rate0
+    avail = min((n - trig - int(np.round(start * rate))) / rate for rate, n, trig in records)
+    return start, common_duration(avail, [r for r, _, _ in records])
 
 
 def _as_hits(force, response, trigger, name_trigger):

@@ -99,7 +99,7 @@ def main():
         "lsfd_time_median_s": round(t_lsfd_med, 4),
         "lsfd_plus_real_modes_time_s": round(t_hyb, 4),
         "lsfd_min_mac_lscf_poles": round(mac_lscf, 6),
-        "lsfd_min_mac_refined_poles": round(mac_ref, 6),
+        "lsfd_min_mac_local_refined_poles": round(mac_ref, 6),
         "lsfd_min_mac_true_poles": round(mac_true, 6),
         "camera_only_lscf_modes_found": cam_found,
         "camera_only_lscf_modes_matching": cam_modes,

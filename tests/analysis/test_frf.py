@@ -6,7 +6,7 @@ import pytest
 from scipy import signal
 
 from analysis.errors import AnalysisError
-from analysis.frf import (FrfEstimate, common_duration, convert, correct_window_damping, exponential_window,
+from analysis.frf import (FrfEstimate, common_duration, common_window, convert, correct_window_damping, exponential_window,
                           force_window, h1, h2)
 
 FS = 51200.0
@@ -205,3 +205,19 @@ def test_bad_inputs_get_clear_errors(one_hit):
         h1(force[0], acc[0], FS, trigger_index=ti, duration=2.0)
     with pytest.raises(AnalysisError, match="zero everywhere"):
         h1(np.zeros_like(force[0]), acc[0], FS, trigger_index=ti)
+
+
+def test_common_window_of_daq_and_camera(one_hit):
+    force, _, disp, ti, tf = one_hit
+    # The camera record starts later (less pretrigger) and ends earlier than the DAQ's.
+    cam = disp[0][:, 100:-40]
+    start, duration = common_window([(FS, force.shape[1], ti), (FPS, cam.shape[1], tf - 100)])
+    assert start == pytest.approx(-(tf - 100) / FPS)
+    # The window starts at the camera's first frame and ends at its last one.
+    assert duration == pytest.approx(cam.shape[1] / FPS)
+    a = h1(force[0], np.zeros((1, force.shape[1])), FS, trigger_index=ti, start=start, duration=duration)
+    c = h1(force[0], cam, FS, response_rate=FPS, trigger_index=ti, response_trigger_index=tf - 100,
+           start=start, duration=duration, exp_decay=8.0, kind="receptance")
+    assert np.array_equal(a.freq, c.freq)
+    with pytest.raises(AnalysisError, match="inconsistent"):
+        common_window([(FS, 10, 20)])
