@@ -8,10 +8,12 @@ which removes most of LSCF's damping bias on noisy data.
 
 Typical use::
 
-    acc = h1(force, acc_signals, 51200, exp_decay=sigma, kind="accelerance")
+    start, duration = common_window([(51200, n_samples, ti), (fps, n_frames, tf)])
+    acc = h1(force, acc_signals, 51200, trigger_index=ti, start=start, duration=duration,
+             exp_decay=sigma, kind="accelerance")
     cam = h1(force, cam_disp, 51200, response_rate=fps, trigger_index=ti,
-             response_trigger_index=tf, duration=acc.duration, start=acc.start,
-             exp_decay=sigma, kind="receptance")
+             response_trigger_index=tf, start=start, duration=duration,
+             exp_decay=sigma, kind="receptance")      # same lines as acc
     stab = lscf(acc.frf, acc.freq, kind="accelerance", window_decay=acc.window_decay)
     poles = select_poles(stab)              # poles.frequencies (Hz), poles.damping
     poles = refine_poles(poles, acc.frf, acc.freq, kind="accelerance")  # optional: less damping bias
