@@ -66,11 +66,11 @@ class FrameRenderer:
         self.half_height_px = height_px / 2
         sp = c.speckle
         if pattern is None:
-            pattern = make_pattern(
+            pattern = _sticker(make_pattern(
                 height_px, length_px, grid_step=sp.grid_step, speckle_size=sp.speckle_size,
                 randomness=sp.randomness, size_variation=sp.size_variation, rng=lab.rng("speckle"),
                 origin=(self.axis - height_px / 2, self.left),
-            )
+            ), (self.axis - height_px / 2, self.left), (height_px, length_px))
         self.pattern = pattern
         length = c.beam.length
         # Beam coordinates of the speckles and of the column centres.
@@ -192,6 +192,20 @@ def _threads(n: int):
         numba.set_num_threads(previous)
 
 
+def _sticker(pattern: SpecklePattern, origin: tuple[float, float], size: tuple[float, float]) -> SpecklePattern:
+    """The speckles of the sticker on the face: those centred on it or within 3 sigma of its edges.
+
+    `make_pattern` covers two grid steps beyond the face; speckles farther out
+    than 3 sigma would add at most exp(-4.5) = 1 % of a speckle's peak density
+    inside the face, and they cost time, so the sticker is cut there.
+    """
+    margin = 3.0 * float(np.max(pattern.sigmas)) if pattern.n else 0.0
+    c = pattern.centres
+    keep = ((c[:, 0] >= origin[0] - margin) & (c[:, 0] <= origin[0] + size[0] + margin)
+            & (c[:, 1] >= origin[1] - margin) & (c[:, 1] <= origin[1] + size[1] + margin))
+    return SpecklePattern(c[keep], pattern.sigmas[keep], pattern.amplitudes[keep])
+
+
 @numba.njit(cache=True)
 def _overlap(lo, hi, a, b):
     """Length of [lo, hi] inside [a, b]."""
@@ -221,5 +235,8 @@ def _compose(density, background, contrast, top, bottom, ends, top_walls, bottom
                 cov -= f_top * _overlap(rl, rh, t, t + depth_top)
             if f_bot > 0.0:
                 cov -= f_bot * _overlap(rl, rh, b - depth_bottom, b)
-            texture = background * (1.0 - contrast * (1.0 - np.exp(-density[r, c])))
-            out[r, c] = dark + cov * (texture - dark)
+            if cov > 0.0:
+                texture = background * (1.0 - contrast * (1.0 - np.exp(-density[r, c])))
+                out[r, c] = dark + cov * (texture - dark)
+            else:
+                out[r, c] = dark

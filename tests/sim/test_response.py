@@ -17,7 +17,7 @@ def _integrate(f_hz: float, zeta: float, gain: float, t: np.ndarray) -> tuple[np
         force = gain * hammer_force(PULSES, np.array([tt]))[0]
         return [y[1], force - 2 * zeta * w * y[1] - w * w * y[0]]
 
-    sol = solve_ivp(rhs, (t[0], t[-1]), [0.0, 0.0], t_eval=t, rtol=1e-11, atol=1e-18, max_step=5e-6,
+    sol = solve_ivp(rhs, (t[0], t[-1]), [0.0, 0.0], t_eval=t, rtol=1e-11, atol=1e-18, max_step=2e-5,
                     method="DOP853")
     return sol.y[0], sol.y[1]
 
