@@ -89,17 +89,17 @@ def _main(args: argparse.Namespace) -> int:
         finally:
             bars.close()
         elapsed = time.perf_counter() - started
-        figures, html = {}, None
+        # The results first: a report that fails must not cost the computed stages.
+        write_results(out / "results.h5", {n: (result.keys[n], result.outputs[n]) for n in STAGES},
+                      result.summary, {"input": inputs.label, "settings": settings_yaml(settings)})
+        html = None
         if settings.report.enabled:
             from analysis.report import build_report  # matplotlib loads only when a report is made
 
             figures, html = build_report(inputs, settings, result)
-    write_results(out / "results.h5", {n: (result.keys[n], result.outputs[n]) for n in STAGES},
-                  result.summary, {"input": inputs.label, "settings": settings_yaml(settings)})
-    for name, png in figures.items():
-        write_bytes_atomic(out / "figures" / f"{name}.png", png)
-    if html is not None:
-        write_text_atomic(out / "report.html", html)
+            for name, png in figures.items():
+                write_bytes_atomic(out / "figures" / f"{name}.png", png)
+            write_text_atomic(out / "report.html", html)
     print(format_summary(result, elapsed))
     print(f"wrote {out / 'results.h5'}" + (f" and {out / 'report.html'}" if html else ""))
     return 0

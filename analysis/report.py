@@ -188,27 +188,29 @@ def _plot_stabilization(out: Mapping, inputs: Any):
 
 def _plot_shapes(out: Mapping, inputs: Any):
     ema, update, dic = out.get("ema", {}), out.get("update", {}), out.get("dic", {})
-    if "camera_shapes" not in ema:
+    if "camera_shapes" not in ema or "modes_used" not in update:
         return None
-    shapes = np.atleast_2d(ema["camera_shapes"])
+    used = np.atleast_1d(update["modes_used"]).astype(int)
+    shapes = np.atleast_2d(ema["camera_shapes"])[used]
+    acc_all = np.atleast_2d(ema["acc_shapes"])[used]
     x = np.asarray(dic["positions_m"])
-    n = shapes.shape[0]
-    fig, axes = plt.subplots(n, 1, figsize=(11, 1.9 * n), sharex=True, squeeze=False)
+    acc_x = np.asarray(out["frf"]["acc_positions"])
     cam = update.get("camera", {})
+    fig, axes = plt.subplots(len(used), 1, figsize=(11, 1.9 * len(used)), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
-        ax.plot(x * 1e3, shapes[i] / np.max(np.abs(shapes[i])), ".", ms=2, label="camera")
-        if "fe_shapes" in cam and i < np.atleast_2d(cam["fe_shapes"]).shape[0]:
+        peak = np.max(np.abs(shapes[i]))
+        ax.plot(x * 1e3, shapes[i] / peak, ".", ms=2, label="camera")
+        if "fe_shapes" in cam:
+            fe_x = np.asarray(cam["fe_positions"])
             fe = np.atleast_2d(cam["fe_shapes"])[i]
-            scale = np.dot(fe, shapes[i]) / np.dot(fe, fe)
-            ax.plot(np.asarray(cam["fe_positions"]) * 1e3, scale * fe / np.max(np.abs(shapes[i])), lw=1,
-                    color="tab:red", label="updated FE")
-        if "acc_shapes" in ema:
-            acc = np.atleast_2d(ema["acc_shapes"])[i]
-            pos = np.asarray(out["frf"]["acc_positions"])
-            ref = np.interp(pos, x, shapes[i])
-            s = np.dot(ref, acc) / max(np.dot(acc, acc), 1e-300)
-            ax.plot(pos * 1e3, s * acc / np.max(np.abs(shapes[i])), "s", color="tab:green", label="accelerometers")
-        ax.set_ylabel(f"mode {i + 1}")
+            at_camera = np.interp(x, fe_x, fe)
+            scale = np.dot(at_camera, shapes[i]) / np.dot(at_camera, at_camera)
+            ax.plot(fe_x * 1e3, scale * fe / peak, lw=1, color="tab:red", label="updated FE (camera route)")
+        reference = np.interp(acc_x, x, shapes[i])
+        acc = acc_all[i]
+        scale = np.dot(reference, acc) / max(np.dot(acc, acc), 1e-300)
+        ax.plot(acc_x * 1e3, scale * acc / peak, "s", color="tab:green", label="accelerometers")
+        ax.set_ylabel(f"{float(np.atleast_1d(ema['frequencies_hz'])[used[i]]):.0f} Hz")
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("position [mm]")
     return fig

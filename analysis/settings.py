@@ -44,8 +44,8 @@ class FrfSettings:
 
     band_hz: tuple[float, float] = (0.0, 2000.0)
     force_channel: str | Literal["auto"] = "auto"
-    force_window_s: float = 0.002
-    exponential_decay_s: float | None = None
+    force_window: Literal["auto", "none"] = "auto"
+    exponential_decay_s: float | None = None  # time constant of an exponential window, s
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ class EmaSettings:
 
     max_order: int = 40
     approx_frequencies_hz: list[float] | None = None
-    min_frequency_hz: float = 20.0
+    min_frequency_hz: float = 50.0  # below it: the suspension's bounce and rock modes
     residuals: bool = True
 
 

@@ -77,10 +77,14 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         if notch:
             summary[f"{route}_position_error"] = abs(position - float(notch["position"])) / spec.length
             summary[f"{route}_depth_error"] = abs(depth - float(notch["depth"])) / float(notch["depth"])
-        if "E" in truth and np.ndim(truth["E"]) == 0:
-            summary[f"{route}_E_error"] = abs(summary[f"{route}_E_global"] - float(truth["E"])) / float(truth["E"])
-    if "frequencies_hz" in truth:
-        true_f = np.asarray(truth["frequencies_hz"], float)
+        if "E_global" in truth:
+            true_e = float(truth["E_global"])
+            summary[f"{route}_E_error"] = abs(summary[f"{route}_E_global"] - true_e) / true_e
+    modes = truth.get("modes")
+    if isinstance(modes, Mapping) and "frequencies" in modes:
+        kinds = str(modes.get("kinds", "")).split(",")
+        true_f = np.asarray(modes["frequencies"], float)
+        true_f = true_f[[k == "elastic" for k in kinds]] if len(kinds) == true_f.size else true_f
         found = summary["frequencies_hz"]
         if found.size and true_f.size:
             nearest = true_f[np.argmin(np.abs(true_f[None, :] - found[:, None]), axis=1)]

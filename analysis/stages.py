@@ -1,0 +1,249 @@
+"""The stages of ``analyze``: each turns records and earlier outputs into an outputs tree.
+
+Every stage is ``run_<name>(inputs, settings, done, progress) -> dict`` where
+``done`` holds the earlier stages' outputs (as `analysis.pipeline.run` passes
+them) and the returned dict holds only arrays, scalars, text and nested dicts,
+so that it can be cached in ``results.h5`` and read back unchanged.
+
+Conventions at the stage boundaries: positions along the beam in m from its
+left end as the camera sees it; deflections in m, positive up (image rows grow
+downwards, so ``w = -dy * mm_per_px / 1000``); frequencies in Hz.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from analysis import dic, ema, frf
+from analysis.beam_face import find_face
+from analysis.correlation import mac
+from analysis.errors import AnalysisError
+from analysis.model_spec import beam_from_spec
+from analysis.residuals import MeasuredModes
+from analysis.updating import update
+
+Progress = Callable[[str, int, int], None] | None
+#: Measured modes whose shape is this close (MAC) to a rigid-body motion are suspension modes.
+RIGID_MAC = 0.9
+
+
+def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
+    """Track a grid of subsets on the beam's face; average each column; convert to m."""
+    s = settings.dic
+    video = inputs.video
+    if video.mm_per_px is None:
+        raise AnalysisError("the video has no image scale (mm/px): set it in the session or pass --mm-per-px")
+    reference = np.asarray(video.frames[s.reference], dtype=float)
+    face = find_face(reference)
+    left = face.left if s.beam_left_px == "auto" else float(s.beam_left_px)
+    half = s.subset // 2
+    if s.roi == "auto":
+        spacing = max(1, int(face.height // (s.rows + 1)))
+        centre = int(round(face.centre_row))
+        rows = centre + spacing * (np.arange(s.rows) - (s.rows - 1) / 2.0)
+        first_col = int(np.ceil(face.left + half))
+        last_col = int(np.floor(face.right - half))
+        if last_col <= first_col:
+            raise AnalysisError(f"the beam's face ({face.right - face.left:.0f} px long) is shorter than a "
+                                f"{s.subset} px subset; lower dic.subset")
+        cols = np.arange(first_col, last_col + 1, s.step)
+        points = np.stack(np.meshgrid(np.round(rows).astype(int), cols, indexing="ij"), -1).reshape(-1, 2)
+        roi = [int(rows.min()), first_col, int(rows.max() - rows.min()) + 1, last_col - first_col + 1]
+    else:
+        roi = [int(v) for v in s.roi]
+        points = dic.grid_points(roi, (max(1, roi[2] // max(s.rows, 1)), s.step), s.subset, reference.shape)
+    n_frames = video.frames.shape[0]
+    report = (lambda d, t: progress("dic", d, t)) if progress else None
+    result = dic.track(video.frames, points, s.subset, s.reference, tol=s.tolerance, max_iter=s.max_iterations,
+                       chunk_frames=s.chunk_frames, progress=report)
+    columns, averaged = dic.average_rows(result)
+    metres = dic.to_metres(averaged, video.mm_per_px)
+    deflection = -metres[:, :, 0]
+    keep = np.all(np.isfinite(deflection), axis=1)
+    if keep.sum() < max(10, 0.5 * keep.size):
+        raise AnalysisError(f"DIC lost {int((~keep).sum())} of {keep.size} locations; check the video's "
+                            f"focus and light, or the region of interest (dic.roi)")
+    positions = (columns - left) * video.mm_per_px / 1000.0
+    time = (np.arange(n_frames) - video.trigger_frame) / video.fps
+    return {
+        "points": result.points,
+        "roi": np.asarray(roi),
+        "face": np.asarray([face.top, face.bottom, face.left, face.right]),
+        "left_edge_px": left,
+        "first_frame": np.asarray(video.frames[s.reference]),
+        "positions_m": positions[keep],
+        "displacement_m": deflection[keep].astype(np.float64),
+        "horizontal_m": metres[keep, :, 1],
+        "lost_locations_m": positions[~keep],
+        "time_s": time,
+        "fps": float(video.fps),
+        "trigger_frame": int(video.trigger_frame),
+        "zncc_min": np.nanmin(result.quality.zncc, axis=1),
+        "noise_gain": result.quality.noise_gain,
+        "n_invalid_points": int((~result.valid).sum()),
+    }
+
+
+def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
+    """Accelerometer accelerances and camera receptances on the same lines of the band."""
+    s = settings.frf
+    daq = inputs.daq
+    force_rows = daq.of_kind("force")
+    if s.force_channel != "auto":
+        force_rows = [i for i, c in enumerate(daq.channels) if c.name == s.force_channel]
+    if not force_rows:
+        names = ", ".join(c.name for c in daq.channels)
+        raise AnalysisError(f"no force channel{'' if s.force_channel == 'auto' else f' named {s.force_channel!r}'}"
+                            f" in the DAQ record (channels: {names}); set frf.force_channel")
+    acc_rows = daq.of_kind("acceleration")
+    if not acc_rows:
+        raise AnalysisError("the DAQ record has no acceleration channel: the poles come from the accelerometers")
+    force = daq.data[force_rows[0]]
+    d = done["dic"]
+    band = tuple(s.band_hz)
+    cam = frf.h1(force, np.asarray(d["displacement_m"]), daq.sample_rate, response_rate=d["fps"],
+                 trigger_index=daq.trigger_index, response_trigger_index=d["trigger_frame"], band=band,
+                 force_window=_force_window(s), exp_decay=_decay(s), kind="receptance")
+    acc = frf.h1(force, daq.data[acc_rows], daq.sample_rate, trigger_index=daq.trigger_index, band=band,
+                 start=cam.start, duration=cam.duration, force_window=_force_window(s), exp_decay=_decay(s),
+                 kind="accelerance")
+    positions = [daq.channels[i].position for i in acc_rows]
+    if any(p is None for p in positions):
+        raise AnalysisError("every accelerometer channel needs its position along the beam (ChannelInfo.position)")
+    return {
+        "freq": cam.freq,
+        "cam_frf": cam.frf,
+        "acc_frf": acc.frf,
+        "acc_names": ",".join(daq.channels[i].name for i in acc_rows),
+        "acc_positions": np.asarray(positions, float),
+        "force_position": float(daq.channels[force_rows[0]].position or np.nan),
+        "window_decay": float(cam.window_decay),
+        "duration_s": float(cam.duration),
+        "start_s": float(cam.start),
+    }
+
+
+def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
+    """LSCF poles from the accelerometers; LSFD shapes, with those poles, from camera and accelerometers."""
+    s = settings.ema
+    f = done["frf"]
+    freq = np.asarray(f["freq"])
+    band = (max(s.min_frequency_hz, float(freq[1])), float(freq[-1]))
+    stability = ema.lscf(np.asarray(f["acc_frf"]), freq, max_order=s.max_order, band=band, kind="accelerance",
+                         window_decay=f["window_decay"])
+    poles = ema.select_poles(stability, approx_frequencies=s.approx_frequencies_hz)
+    if len(poles) == 0:
+        raise AnalysisError(f"no stable poles between {band[0]:.0f} and {band[1]:.0f} Hz: widen frf.band_hz, "
+                            "raise ema.max_order, or give ema.approx_frequencies_hz")
+    cam = ema.lsfd(np.asarray(f["cam_frf"]), freq, poles, kind="receptance", residuals=s.residuals, band=band,
+                   window_decay=f["window_decay"])
+    acc = ema.lsfd(np.asarray(f["acc_frf"]), freq, poles, kind="accelerance", residuals=s.residuals, band=band,
+                   window_decay=f["window_decay"])
+    acc_positions = np.asarray(f["acc_positions"])
+    driving = np.flatnonzero(np.isclose(acc_positions, f["force_position"], atol=1e-3))
+    acc_shapes = ema.modal_shapes(acc, driving_point=int(driving[0]) if driving.size else None)
+    cam_shapes = ema.modal_shapes(cam)
+    return {
+        "frequencies_hz": poles.frequencies,
+        "damping_ratio": poles.damping,
+        "lambdas": poles.lambdas,
+        "support": poles.support,
+        "camera_shapes": cam_shapes.shapes,
+        "camera_collinearity": cam_shapes.collinearity,
+        "camera_fit_rms": cam.residual_rms,
+        "acc_shapes": acc_shapes.shapes,
+        "acc_scaling": acc_shapes.scaling,
+        "stab_freq": stability.frequency,
+        "stab_order": stability.order,
+        "stab_stable": np.asarray(stability.stable_shape, bool),
+    }
+
+
+def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
+    """Update the nominal model to the camera's and (separately) the accelerometers' modes."""
+    s = settings.updating
+    e, d, f = done["ema"], done["dic"], done["frf"]
+    beam = beam_from_spec(inputs.structure, n_elements=s.n_elements, theory=s.theory)
+    freqs = np.asarray(e["frequencies_hz"])
+    cam_x = np.asarray(d["positions_m"])
+    cam_shapes = np.atleast_2d(e["camera_shapes"])
+    elastic = _elastic_modes(cam_shapes, cam_x)
+    if elastic.size < s.n_modes:
+        raise AnalysisError(f"only {elastic.size} elastic modes identified in the band (need updating.n_modes = "
+                            f"{s.n_modes}): widen frf.band_hz or lower updating.n_modes")
+    use = elastic[: s.n_modes]
+    sets = {
+        "camera": MeasuredModes(freqs[use], cam_shapes[use], cam_x, label="camera", weighting=s.weighting),
+        "accelerometer": MeasuredModes(freqs[use], np.atleast_2d(e["acc_shapes"])[use], np.asarray(f["acc_positions"]),
+                                       label="accelerometer", weighting=s.accelerometer_weighting),
+    }
+    initial = beam.modes(s.n_modes + 4)
+    out: dict[str, Any] = {
+        "modes_used": use,
+        "suspension_modes": np.setdiff1d(np.arange(freqs.size), elastic),
+        "fe_initial_frequencies": initial.frequencies,
+    }
+    for number, route in enumerate(s.routes):
+        if progress:
+            progress("update", number, len(s.routes))
+        measured = sets[route]
+        result = update(beam, measured, parameters=tuple(s.parameters), normalisation=s.normalisation,
+                        regularisation=s.regularisation, max_iterations=s.max_iterations,
+                        mac_threshold=s.mac_threshold)
+        out[route] = _route_outputs(beam, result, measured, sets["camera"], initial)
+    if progress:
+        progress("update", len(s.routes), len(s.routes))
+    return out
+
+
+def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes, initial) -> dict[str, Any]:
+    updated = result.beam
+    n = len(measured)
+    final = updated.modes(initial.frequencies.size)
+    fine = np.linspace(0.0, beam.length, 400)
+    mac0 = mac(camera.shapes, beam.deflection_at(initial, camera.positions))
+    mac1 = mac(camera.shapes, updated.deflection_at(final, camera.positions))
+    paired = np.argmax(mac1, axis=1)
+    out = {
+        "element_centres": 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1]),
+        "height": np.asarray(updated.height, float) * np.ones(beam.n_elements),
+        "E": np.asarray(updated.E, float) * np.ones(beam.n_elements),
+        "iterations": int(result.iterations),
+        "stop_reason": result.stop_reason,
+        "cost_history": result.history.cost,
+        "frequencies_updated": final.frequencies,
+        "frequencies_measured": measured.frequencies,
+        "mac_matrix_initial": mac0,
+        "mac_matrix_final": mac1,
+        "mac_initial": mac0.max(axis=1),
+        "mac_final": mac1.max(axis=1),
+        "fe_positions": fine,
+        "fe_shapes": updated.deflection_at(final, fine)[paired[:n]],
+    }
+    if "E_global" in result.parameters:
+        out["E_global"] = float(np.asarray(result.parameters["E_global"]).ravel()[0])
+        out["E_global_std"] = float(np.asarray(result.std["E_global"]).ravel()[0])
+    else:
+        out["E_global"] = float(np.mean(out["E"]))
+    if "height" in result.std:
+        out["height_std"] = np.asarray(result.std["height"])
+    return out
+
+
+def _elastic_modes(shapes: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Indices of the measured modes that are not rigid-body (suspension) motions."""
+    rigid = np.stack([np.ones_like(positions), positions - positions.mean()])
+    basis, _ = np.linalg.qr(rigid.T)
+    projected = np.linalg.norm(basis.T @ shapes.T, axis=0) ** 2
+    energy = np.sum(shapes ** 2, axis=1)
+    return np.flatnonzero(projected / energy < RIGID_MAC)
+
+
+def _force_window(s: Any) -> str | None:
+    return None if s.force_window == "none" else s.force_window
+
+
+def _decay(s: Any) -> float | None:
+    return None if s.exponential_decay_s is None else 1.0 / s.exponential_decay_s
