@@ -39,6 +39,8 @@ def test_exact_data_and_poles_give_exact_constants_and_residuals(clean):
     assert np.allclose(fit.lower, (rig * rig_k).sum(axis=0), rtol=1e-7)
     assert np.allclose(fit.upper, 0, atol=1e-9 * np.abs(fit.lower).max())
     assert np.allclose(fit.reconstruct(), clean.cam_clean[:, 1:], rtol=1e-8, atol=1e-14)
+    acc = fit.reconstruct(kind="accelerance")
+    assert np.allclose(acc, -(2 * np.pi * clean.freq[1:]) ** 2 * clean.cam_clean[:, 1:], rtol=1e-7)
 
 
 def test_upper_residual_stands_for_the_out_of_band_mode(clean):

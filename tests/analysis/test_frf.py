@@ -116,6 +116,8 @@ def test_camera_at_its_frame_rate_lands_on_the_daq_lines(one_hit):
     want = _truth(cam.freq, decay, "receptance", [2, 3, 4])
     err = np.abs(cam.frf - want) / np.abs(want).max(axis=1, keepdims=True)
     assert err[:, 1:].max() < 1e-3
+    as_acc = cam.to("accelerance")
+    assert as_acc.kind == "accelerance" and np.allclose(as_acc.frf, -(2 * np.pi * cam.freq) ** 2 * cam.frf)
 
 
 def test_a_start_between_samples_is_corrected_by_phase(one_hit):
