@@ -181,10 +181,13 @@ class VirtualLab:
         Returns
         -------
         dict
-            Plain values and arrays: the true beam (per-element E and height at
-            the element centres), the anomalies, the modes (frequencies,
-            damping, kinds, deflection at the nodes), the hammer's pulses and
-            the seed.
+            Plain values and arrays: ``E`` (= ``E_global``, the true beam's
+            modulus outside any soft zone, Pa), ``frequencies_hz`` and
+            ``damping_ratio`` of the elastic modes, ``element_centres``,
+            ``element_E`` and ``element_height`` of the fine true beam (m, Pa,
+            m), ``notch`` / ``soft_zone`` / ``suspension`` parameters, ``modes``
+            (every simulated mode: frequencies, damping, kinds, deflection at
+            the true beam's nodes), the hammer's pulses and the seed.
         """
         c = self.config
         s = self.structure
@@ -201,6 +204,10 @@ class VirtualLab:
                 "total_mass": s.beam.total_mass,
             },
             "E_global": c.beam.E,
+            "E": c.beam.E,
+            # The elastic modes alone (what the EMA must find), Hz and ratios.
+            "frequencies_hz": m.frequencies[m.elastic],
+            "damping_ratio": m.damping[m.elastic],
             "element_centres": s.element_centres,
             "element_E": s.element_E,
             "element_height": s.element_height,

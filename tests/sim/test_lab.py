@@ -73,7 +73,8 @@ def test_a_device_not_armed_at_the_hit_is_refused(lab):
 
 def test_truth_holds_the_true_structure_and_the_hit(lab):
     truth = lab.truth()
-    assert truth["E_global"] == 190e9
+    assert truth["E_global"] == truth["E"] == 190e9
+    assert truth["frequencies_hz"][0] > 300 and truth["frequencies_hz"].size == truth["damping_ratio"].size
     assert truth["element_E"].shape == truth["element_height"].shape == truth["element_centres"].shape
     assert truth["notch"]["position"] == 0.25
     assert np.min(truth["element_height"]) == pytest.approx(0.012)
