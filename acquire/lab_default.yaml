@@ -19,6 +19,7 @@ camera:
   full_well: 20000.0     # electrons at full scale
   read_noise: 20.0       # electrons rms
   offset: 64.0           # black level, DN
+  psf_sigma: 0.8         # px: the optics' Gaussian blur (lens + pixel crosstalk)
 
 daq:
   backend: sim

@@ -8,6 +8,12 @@ FASTCAM SA-Z: a 1024 x 1024 sensor, a 1024 x 72 px region of interest at
 and the 2 kHz band) and the record from 1 s to 0.4 s, so that a simulated test
 renders in well under a minute.
 
+Optics: the lens and the sensor's pixel crosstalk blur the image by a
+Gaussian point-spread function of ``psf_sigma`` px, applied as a fixed discrete
+filter to the exactly pixel-integrated scene (a linear, shift-invariant filter:
+it rounds no position). Without it the face's edges are perfect steps, which
+no real optics deliver and which bias a DIC interpolant near them.
+
 Sensor model of a pixel of intensity ``I`` (fraction of the full well): signal
 ``S = I * full_well`` electrons, photon shot noise of variance ``S`` (Gaussian:
 at thousands of electrons it is indistinguishable from Poisson), read noise
@@ -56,6 +62,8 @@ class SimCameraSettings:
         Black level, DN.
     gain : float or None
         DN per electron; None maps the full well to the top of the range.
+    psf_sigma : float
+        Standard deviation of the optics' Gaussian blur, px (0: none).
     beam_left : float or None
         Column (px, pixel-centre coordinates of the ROI) of the beam's left
         end; None centres the beam.
@@ -77,6 +85,7 @@ class SimCameraSettings:
     read_noise: float = 20.0
     offset: float = 64.0
     gain: float | None = None
+    psf_sigma: float = 0.8
     beam_left: float | None = None
     beam_axis: float | None = None
     video_path: str | None = None
@@ -107,6 +116,8 @@ class SimCameraSettings:
                 f"camera.fps {self.fps} is beyond the camera: at a {w} x {h} px ROI it reaches "
                 f"{max_fps:.0f} fps; lower fps or shrink camera.roi"
             )
+        if not 0 <= self.psf_sigma <= 5:
+            raise ConfigError(f"camera.psf_sigma must be in [0, 5] px, got {self.psf_sigma}")
         if self.gain is not None and not self.gain > 0:
             raise ConfigError(f"camera.gain must be positive, got {self.gain}")
         if self.offset >= 2**self.bits - 1:

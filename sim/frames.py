@@ -99,6 +99,7 @@ class FrameRenderer:
                 "dx_top": -z_top * rot, "dx_bottom": -z_bot * rot,
                 "depth_top": top, "depth_bottom": bottom,
             }
+        self._psf = psf_weights(settings.psf_sigma) if settings.psf_sigma > 0 else None
         self.times = (np.arange(settings.n_frames) - settings.trigger_frame) / settings.fps
         self._q: np.ndarray | None = None
 
@@ -132,7 +133,8 @@ class FrameRenderer:
         Returns
         -------
         numpy.ndarray, shape (height, width), float64
-            Intensities as fractions of the full well.
+            Intensities as fractions of the full well, blurred by the optics
+            (``psf_sigma``), before the sensor's noise.
         """
         q = np.asarray(q, dtype=float)
         ey, ex = float(extra_shift[0]), float(extra_shift[1])
@@ -157,6 +159,11 @@ class FrameRenderer:
         out = np.empty(self.shape)
         _compose(density, sp.background, sp.contrast, top, bottom, ends, top_walls, bottom_walls,
                  depths[0], depths[1], sp.dark, out)
+        if self._psf is not None:
+            # The optics: one fixed separable Gaussian filter, the same for every frame.
+            blurred = np.empty_like(out)
+            _blur(out, self._psf, np.empty_like(out), blurred)
+            out = blurred
         return out
 
     def frame_at(self, index: int) -> np.ndarray:
@@ -190,6 +197,35 @@ def _threads(n: int):
         yield
     finally:
         numba.set_num_threads(previous)
+
+
+def psf_weights(sigma: float) -> np.ndarray:
+    """Taps of the discrete Gaussian blur of `sigma` px, out to 4 sigma, summing to 1, (2 r + 1,)."""
+    radius = max(1, int(np.ceil(4.0 * sigma)))
+    k = np.arange(-radius, radius + 1, dtype=float)
+    w = np.exp(-0.5 * (k / sigma) ** 2)
+    return w / w.sum()
+
+
+@numba.njit(cache=True)
+def _blur(src, weights, tmp, out):
+    """Separable convolution of `src` with `weights` along rows then columns, edges repeated."""
+    h, w = src.shape
+    r = weights.size // 2
+    for i in range(h):
+        for j in range(w):
+            acc = 0.0
+            for k in range(-r, r + 1):
+                jj = min(max(j + k, 0), w - 1)
+                acc += weights[k + r] * src[i, jj]
+            tmp[i, j] = acc
+    for i in range(h):
+        for j in range(w):
+            acc = 0.0
+            for k in range(-r, r + 1):
+                ii = min(max(i + k, 0), h - 1)
+                acc += weights[k + r] * tmp[ii, j]
+            out[i, j] = acc
 
 
 def _sticker(pattern: SpecklePattern, origin: tuple[float, float], size: tuple[float, float]) -> SpecklePattern:

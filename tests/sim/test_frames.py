@@ -67,7 +67,7 @@ def test_the_face_s_edges_and_notch_are_drawn_exactly():
     # With a uniform face (no speckle contrast) each column's lit part is the band between
     # the deflected edges, each pixel covered by its exact overlap with the band.
     lab = _fired({"speckle": {"contrast": 0.0}})
-    r = FrameRenderer(lab, CAMERA)
+    r = FrameRenderer(lab, SimCameraSettings(duration=0.02, psf_sigma=0.0))
     sp = lab.config.speckle
     k = 120
     q = r.modal_coordinates()[:, k]
@@ -132,3 +132,17 @@ def test_same_seed_same_frames_other_seed_other_frames():
 def test_impossible_camera_settings_are_config_errors(settings, match):
     with pytest.raises(ConfigError, match=match):
         from_mapping(SimCameraSettings, settings, "camera")
+
+
+def test_the_optics_blur_is_the_same_fixed_gaussian_filter_on_every_frame():
+    from scipy import ndimage
+
+    lab = _fired()
+    sharp = FrameRenderer(lab, SimCameraSettings(duration=0.02, psf_sigma=0.0))
+    soft = FrameRenderer(lab, SimCameraSettings(duration=0.02, psf_sigma=0.8))
+    q = sharp.modal_coordinates()[:, 100]
+    expected = ndimage.gaussian_filter(sharp.image(q), 0.8, mode="nearest", truncate=4.0)
+    assert np.allclose(soft.image(q), expected, atol=2e-3)   # scipy's taps differ slightly at 4 sigma
+    assert np.isclose(soft.image(q).sum(), sharp.image(q).sum(), rtol=1e-3)
+    # The face's edges are spread over several rows: the steepest row-to-row step is lower.
+    assert np.max(np.abs(np.diff(soft.image(q), axis=0))) < 0.7 * np.max(np.abs(np.diff(sharp.image(q), axis=0)))
