@@ -26,6 +26,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from analysis import dic_kernel as _k
@@ -274,7 +275,7 @@ def track(
     max_cond : float
         Reference subsets whose Hessian is worse conditioned have ``one-directional texture``.
     chunk_frames : int, optional
-        Frames per chunk (default: about 16 MB of float32 coefficients, 4 to 64 frames).
+        Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames).
     progress : callable(frames_done, n_frames), optional
         Called after each chunk (for a progress bar in the CLI layer).
 
@@ -314,12 +315,13 @@ def track(
     status[:, reference] = inactive
 
     if chunk_frames is None:
-        # ~16 MB of coefficients: each thread's points then re-read their patches from cache
-        # across the chunk's frames (bigger chunks measured slower), and >= 4 frames per launch
-        chunk_frames = int(np.clip((16 << 20) // (4 * h * w), 4, 64))
+        # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
+        # (bigger chunks measured slower), and >= 4 frames per launch
+        chunk_frames = int(np.clip((2 << 20) // (4 * h * w), 4, 64))
     if not (isinstance(chunk_frames, (int, np.integer)) and chunk_frames >= 1):
         raise AnalysisError(f"DIC chunk_frames must be an integer >= 1, got {chunk_frames!r}")
     coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
+    work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
     done = 1
     if progress is not None:
         progress(done, n_frames)
@@ -333,12 +335,19 @@ def track(
             lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
             raw = np.ascontiguousarray(np.asarray(frames[lo:hi]), dtype=np.float32)
             m = hi - lo
-            c = prefilter(raw, interpolant, out=coef[:m])
+            c = prefilter(raw, interpolant, out=coef[:m], work=work)
             local = np.arange(m, dtype=np.int64)
             if direction < 0:
                 local = local[::-1].copy()
-            _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, b, inactive, wpoly, K,
-                           float(tol), int(max_iter), float(zncc_min), hist, nhist, disp, zncc, iters, status)
+            # small dynamic chunks of points: a thread descheduled by other load on the machine
+            # then delays its few points only, not half of the frame
+            old = numba.set_parallel_chunksize(8)
+            try:
+                _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, b, inactive, wpoly, K,
+                               float(tol), int(max_iter), float(zncc_min), hist, nhist, disp, zncc, iters,
+                               status)
+            finally:
+                numba.set_parallel_chunksize(old)
             done += m
             if progress is not None:
                 progress(done, n_frames)

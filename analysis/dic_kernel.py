@@ -176,19 +176,25 @@ def _vpass8(tmp, S, SP, w, ay, ax, fhat, i):
 
 
 @numba.njit(cache=True, inline="always")
-def _poly_weights(wpoly, t, out):
-    """Tap weights at the fractional offset t: out[j] = sum_m wpoly[j, m] t^m (Horner)."""
+def _poly_weights(wpoly, t, acc, out):
+    """Tap weights at the fractional offset t: out[j] = sum_m wpoly[j, m] t^m.
+
+    Horner's steps run over all taps at once (the taps are independent chains, so this
+    vectorises instead of waiting on one chain per tap); ``acc`` is float64 scratch (K,).
+    """
     K, D = wpoly.shape
     for j in range(K):
-        acc = wpoly[j, D - 1]
-        for m in range(D - 2, -1, -1):
-            acc = acc * t + wpoly[j, m]
-        out[j] = acc
+        acc[j] = wpoly[j, D - 1]
+    for m in range(D - 2, -1, -1):
+        for j in range(K):
+            acc[j] = acc[j] * t + wpoly[j, m]
+    for j in range(K):
+        out[j] = acc[j]
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH)
 def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax, fhat, b, i,
-           tmp, wy, wx, p0, p1):
+           tmp, wy, wx, wacc, p0, p1):
     """Gauss-Newton from (p0, p1) for point i in chunk frame fi -> (status, p0, p1, zncc, steps)."""
     S = fhat.shape[1]
     SP = fhat.shape[2]
@@ -226,8 +232,8 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
                 zn = 1.0
                 st = OK
                 break
-        _poly_weights(wpoly, ty, wy)
-        _poly_weights(wpoly, tx, wx)
+        _poly_weights(wpoly, ty, wacc, wy)
+        _poly_weights(wpoly, tx, wacc, wx)
         # horizontal pass over the (S+K-1) x (S+K-1) coefficient patch, then the
         # vertical pass fused with the sums the step needs (taps unrolled per kernel
         # size, so that each loop over a row is one vectorised sweep)
@@ -296,6 +302,7 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
         tmp = np.empty((P, SP), dtype=np.float32)
         wy = np.empty(K, dtype=np.float32)
         wx = np.empty(K, dtype=np.float32)
+        wacc = np.empty(K)
         pr = pts[i, 0]
         pc = pts[i, 1]
         for jj in range(q):
@@ -323,11 +330,11 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
                 p0 = 0.0
                 p1 = 0.0
             st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min,
-                                        ay, ax, fhat, b, i, tmp, wy, wx, p0, p1)
+                                        ay, ax, fhat, b, i, tmp, wy, wx, wacc, p0, p1)
             if st != OK and nh >= 2:
                 # the extrapolation can overshoot a sudden jump: fall back to the last good result
                 st2, s0, s1, zn2, it2 = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter,
-                                               zncc_min, ay, ax, fhat, b, i, tmp, wy, wx,
+                                               zncc_min, ay, ax, fhat, b, i, tmp, wy, wx, wacc,
                                                hist[i, 0, 0], hist[i, 0, 1])
                 it += it2
                 if st2 == OK:

@@ -12,7 +12,8 @@ Figures: RMS error (px, both components, every point and frame), gain bias (leas
 slope of identified against true displacement minus 1, both components together), and
 throughput in subset-frames per second of the whole ``track`` call (reference precomputation,
 prefiltering and tracking; numba compilation excluded by a warm-up call), best of ``--repeat``
-timed runs (the machine is shared: the other runs are printed too).
+timed runs (the machine is shared: the other runs, one single-thread run and the load
+average are printed too).
 """
 from __future__ import annotations
 
@@ -85,6 +86,12 @@ def main() -> None:
         f["subset_frames_per_s_all_runs"] = [round(r) for r in rates]
         f["mean_iterations"] = float(np.mean(res.quality.iterations[:, 1:]))
         out[name] = f
+    # per-core speed, for reading the figures above on a machine shared with other work
+    numba.set_num_threads(1)
+    t0 = time.perf_counter()
+    track(clean, pts, interpolant=args.interpolant)
+    out["noise_free"]["subset_frames_per_s_1_thread"] = n_sf / (time.perf_counter() - t0)
+    out["load_average_1min"] = os.getloadavg()[0]
     print(json.dumps(out))
 
 

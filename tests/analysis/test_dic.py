@@ -44,7 +44,7 @@ def test_exact_subpixel_shifts_of_rendered_speckle(pattern, points):
 
 
 @pytest.mark.parametrize("interpolant, rms_max", [("bspline3", 3e-3), ("omoms3", 2e-3), ("bspline5", 6e-4), ("bspline7", 3e-4)])
-def test_every_interpolant_recovers_shifts_and_quintic_is_least_biased(pattern, points, interpolant, rms_max):
+def test_every_interpolant_recovers_shifts_within_its_bias(pattern, points, interpolant, rms_max):
     true = np.array([[0.0, 0.0]] + [[0.25 * np.sin(k), 0.25 * np.cos(k)] for k in range(1, 12)])
     res = track(_video(pattern, true), points, interpolant=interpolant)
     rms = np.sqrt(np.mean((res.displacement - true[None]) ** 2))
