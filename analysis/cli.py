@@ -119,7 +119,8 @@ def _load(args: argparse.Namespace):
 def format_summary(result: RunResult, elapsed: float) -> str:
     """The summary table printed at the end of a run."""
     s = result.summary
-    lines = [f"stages run: {', '.join(result.recomputed) or 'none (all cached)'} in {elapsed:.1f} s"]
+    ran = ", ".join(f"{name} {result.seconds[name]:.1f} s" for name in result.recomputed)
+    lines = [f"stages run: {ran or 'none (all cached)'}; {elapsed:.1f} s in all"]
     freqs, damping = np.atleast_1d(s.get("frequencies_hz", [])), np.atleast_1d(s.get("damping_ratio", []))
     errors = np.atleast_1d(s.get("frequency_errors", [np.nan] * len(freqs)))
     lines.append("mode  frequency [Hz]  damping [%]  error vs truth [%]")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -46,12 +47,15 @@ class RunResult:
         The stages that ran (the others came from the cache).
     summary : dict
         The headline figures (see `analysis.summary.summarise`).
+    seconds : dict
+        Stage name -> wall time of the stages that ran, s.
     """
 
     outputs: dict[str, dict[str, Any]]
     keys: dict[str, str]
     recomputed: list[str]
     summary: dict[str, Any]
+    seconds: dict[str, float]
 
 
 def run(inputs: Inputs, settings: AnalysisSettings, *,
@@ -83,6 +87,7 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
     outputs: dict[str, dict[str, Any]] = {}
     keys: dict[str, str] = {}
     recomputed: list[str] = []
+    seconds: dict[str, float] = {}
     previous = inputs.identity
     forced = False
     for name, (section, function) in STAGES.items():
@@ -92,12 +97,14 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
         if not forced and hit is not None and hit[0] == key:
             outputs[name] = dict(hit[1])
         else:
+            started = time.perf_counter()
             outputs[name] = function(inputs, settings, outputs, progress)
+            seconds[name] = time.perf_counter() - started
             recomputed.append(name)
             forced = True  # everything downstream of a recomputed stage is stale
         keys[name] = key
         previous = key
-    return RunResult(outputs, keys, recomputed, summarise(inputs, settings, outputs))
+    return RunResult(outputs, keys, recomputed, summarise(inputs, settings, outputs), seconds)
 
 
 def _key(previous: str, section: Mapping[str, Any]) -> str:

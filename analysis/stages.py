@@ -131,12 +131,22 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     f = done["frf"]
     freq = np.asarray(f["freq"])
     band = (max(s.min_frequency_hz, float(freq[1])), float(freq[-1]))
-    stability = ema.lscf(np.asarray(f["acc_frf"]), freq, max_order=s.max_order, band=band, kind="accelerance",
+    n_lines = int(np.count_nonzero((freq >= band[0]) & (freq <= band[1])))
+    # A narrow band holds few lines: cap the order there rather than refuse to look.
+    max_order = min(s.max_order, n_lines - 2)
+    if max_order < 4:
+        raise AnalysisError(f"the band {band[0]:.0f}-{band[1]:.0f} Hz holds only {n_lines} frequency lines: "
+                            "widen frf.band_hz or record longer")
+    stability = ema.lscf(np.asarray(f["acc_frf"]), freq, max_order=max_order, band=band, kind="accelerance",
                          window_decay=f["window_decay"])
-    poles = ema.select_poles(stability, approx_frequencies=s.approx_frequencies_hz)
-    if len(poles) == 0:
-        raise AnalysisError(f"no stable poles between {band[0]:.0f} and {band[1]:.0f} Hz: widen frf.band_hz, "
-                            "raise ema.max_order, or give ema.approx_frequencies_hz")
+    try:
+        poles = ema.select_poles(stability, approx_frequencies=s.approx_frequencies_hz)
+    except AnalysisError as exc:
+        poles, reason = None, str(exc)
+    if poles is None or len(poles) == 0:
+        raise AnalysisError(f"no stable poles between {band[0]:.0f} and {band[1]:.0f} Hz in the accelerometer "
+                            "FRFs: widen frf.band_hz, raise ema.max_order, or give ema.approx_frequencies_hz"
+                            + ("" if poles is not None else f" (pole selection: {reason})"))
     cam = ema.lsfd(np.asarray(f["cam_frf"]), freq, poles, kind="receptance", residuals=s.residuals, band=band,
                    window_decay=f["window_decay"])
     acc = ema.lsfd(np.asarray(f["acc_frf"]), freq, poles, kind="accelerance", residuals=s.residuals, band=band,

@@ -1,0 +1,104 @@
+"""acquire --sim then analyze, on a short virtual-lab test: the whole chain and its errors."""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from acquire import config as lab_config
+from acquire.run import run_test
+from analysis.cli import main as analyze_main
+from analysis.results_file import read_summary
+from drivers.session import read_session, write_session
+
+pytestmark = pytest.mark.slow
+
+SHORT_LAB = {"camera": {"duration": 0.2}, "daq": {"duration": 0.2}}
+FAST = ["--set", "updating.n_elements=150", "--set", "updating.max_iterations=8", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("lab")
+    data = lab_config.merge(lab_config.load_yaml(lab_config.default_text()), SHORT_LAB)
+    config = lab_config.parse(data, yaml.safe_dump(data, sort_keys=False), "<short lab>")
+    run_test(config, folder / "session.h5")
+    return folder / "session.h5"
+
+
+def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, capsys):
+    out = tmp_path / "res"
+    assert analyze_main([str(session), "--out", str(out), *FAST]) == 0
+    printed = capsys.readouterr().out
+    assert "stages run: dic" in printed
+    summary = read_summary(out / "results.h5")
+    with read_session(session) as s:
+        modes = s.truth["modes"]
+        kinds = str(modes["kinds"]).split(",")
+        elastic = np.asarray(modes["frequencies"])[[k == "elastic" for k in kinds]]
+    found = np.asarray(summary["frequencies_hz"])
+    in_band = elastic[elastic < 2000 * 0.99]
+    assert found.size == in_band.size
+    np.testing.assert_allclose(found, in_band, rtol=2e-3)
+    assert 150e9 < summary["camera_E_global"] < 230e9
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 7
+    assert {p.stem for p in (out / "figures").iterdir()} >= {"first_frame", "stabilization", "parameters", "mac"}
+    assert (out / "figures" / "parameters.png").stat().st_size > 1000
+    # Only the update runs again when only its settings change.
+    assert analyze_main([str(session), "--out", str(out), *FAST, "--set", "updating.weighting=unitary"]) == 0
+    assert re.search(r"stages run: update [\d.]+ s;", capsys.readouterr().out)
+    assert analyze_main([str(session), "--out", str(out), *FAST, "--set", "updating.weighting=unitary",
+                         "--from", "ema"]) == 0
+    assert re.search(r"stages run: ema [\d.]+ s, update", capsys.readouterr().out)
+
+
+def _fails(args: list[str], capsys) -> str:
+    assert analyze_main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0, err
+    return err
+
+
+def test_session_without_camera_is_refused(session, tmp_path, capsys):
+    with read_session(session) as s:
+        bare = write_session(tmp_path / "bare.h5", daq=s.daq, video=None, trigger=s.trigger,
+                             structure=s.structure, config_text=s.config_text)
+    out = tmp_path / "res"
+    err = _fails([str(bare), "--out", str(out), *FAST], capsys)
+    assert "no camera data" in err and "analyze VIDEO.cihx --daq" in err
+    assert not out.exists()
+
+
+def test_band_without_modes_is_refused(session, tmp_path, capsys):
+    out = tmp_path / "res"
+    err = _fails([str(session), "--out", str(out), *FAST, "--set", "frf.band_hz=[0, 200]"], capsys)
+    assert "no stable poles" in err and "frf.band_hz" in err
+    assert not (out / "results.h5").exists() and not (out / "report.html").exists()
+
+
+def test_offline_recording_with_a_model_that_does_not_pair(session, tmp_path, capsys):
+    with read_session(session) as s:
+        structure = dict(s.structure)
+    structure.update(supports="clamped", n_elements=150)
+    model = tmp_path / "model.yaml"
+    model.write_text(yaml.safe_dump(structure))
+    out = tmp_path / "res"
+    err = _fails([str(session.with_suffix(".cihx")), "--daq", str(session), "--model", str(model),
+                  "--out", str(out), *FAST], capsys)
+    assert "pair" in err and "mode" in err
+    assert not (out / "results.h5").exists()
+
+
+def test_cli_entry_point_reports_bad_config_in_one_line(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "analysis.cli", str(tmp_path / "x.h5"), "--out", str(tmp_path),
+                           "--set", "updating.weightin=unitary"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "unknown key 'weightin' in section 'analysis.updating'" in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0
