@@ -11,6 +11,15 @@ Conventions: points are ``(row, col)`` integer pixel centres; displacements are
 ``(point, frame, 2)`` with the last axis ``(dy, dx)`` in px, positive where the image content
 moves down / right; the reference frame is exactly zero.
 
+Accuracy and speed (benchmarks/dic.py, exactly rendered 3.5 px speckle, 0.3 px motion): the
+default septic B-spline gives about 4e-5 px RMS error and 0.02 % gain bias noise-free; one
+Gauss-Newton step per frame usually suffices. Memory: the frames of one chunk (about 2 MB of
+coefficients) plus the results, ``n_points * n_frames * 22`` bytes.
+
+A NaN or inf pixel invalidates, in its frame, every subset whose interpolation patch shares
+its row or its column (the interpolant's prefilter is global along both): those subsets get
+status 6, never a number computed from it.
+
 A point (or a frame of it) that cannot be trusted is NaN with a status code and a reason;
 it is never a silent wrong number. Status codes (``DicQuality.status``, names in ``STATUS``):
 
@@ -285,6 +294,8 @@ def track(
         ``displacement`` (n_points, n_frames, 2) ``(dy, dx)`` px, NaN where not trusted, with
         the quality figures and a reason per point.
     """
+    if not hasattr(frames, "shape"):
+        frames = np.asarray(frames)  # e.g. a list of 2-D frames
     shape = getattr(frames, "shape", None)
     if shape is None or len(shape) != 3:
         raise AnalysisError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")

@@ -186,6 +186,16 @@ def test_progress_callback_and_chunks_do_not_change_results(pattern, points):
     assert calls[-1] == (9, 9) and [d for d, _ in calls] == sorted(d for d, _ in calls)
 
 
+def test_grid_points_layout_and_list_of_frames(pattern):
+    pts = grid_points((20, 30, 9, 10), (4, 5), 31, (H, W))
+    np.testing.assert_array_equal(pts, [[20, 30], [20, 35], [24, 30], [24, 35], [28, 30], [28, 35]])
+    img = render(pattern, (H, W))
+    res = track([img, img], pts)  # a plain list of frames is array-like too
+    np.testing.assert_array_equal(res.displacement, 0.0)
+    with pytest.raises(AnalysisError, match="n_frames, height, width"):
+        track(img, pts)
+
+
 def test_average_rows_and_metres():
     pts = np.array([[10, 5], [14, 5], [10, 9], [14, 9], [18, 9]])
     disp = np.arange(5 * 3 * 2, dtype=float).reshape(5, 3, 2)
