@@ -338,7 +338,7 @@ def track(
         progress(done, n_frames)
     # forwards from the reference, then backwards from it; each pass restarts the predictor
     for direction, start, stop in ((1, reference + 1, n_frames), (-1, reference - 1, -1)):
-        hist = np.zeros((n, 3, 2))
+        hist = np.zeros((n, _k.HISTORY, 2))
         nhist = np.ones(n, dtype=np.int64)
         pos = start
         while pos != stop:

@@ -34,6 +34,26 @@ LEFT_IMAGE = 5
 NON_FINITE = 6
 
 
+#: Number of past results the predictor fits.
+HISTORY = 5
+
+
+def _prediction_weights(history: int) -> np.ndarray:
+    """Row n: weights on the last n results (newest first) extrapolating one frame ahead.
+
+    Least-squares polynomial of degree min(n - 1, 2) through the samples at t = -1 .. -n,
+    evaluated at t = 0 (n = 3 gives 3, -3, 1; n = 2 gives 2, -1; n = 1 repeats).
+    """
+    w = np.zeros((history + 1, history))
+    for n in range(1, history + 1):
+        t = -np.arange(1, n + 1, dtype=np.float64)
+        vander = t[:, None] ** np.arange(min(n - 1, 2) + 1)[None, :]
+        w[n, :n] = np.linalg.pinv(vander)[0]
+    return w
+
+
+_PREDICT = _prediction_weights(HISTORY)
+
 # fast-math without the no-NaN/no-inf assumptions: NaN in a frame must be detected, not optimised away
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -286,8 +306,8 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
         ``sum(A' fhat)`` per point.
     inactive : uint8 (n,)
         Non-zero: the point is refused (that status code is written, with NaN).
-    hist : float64 (n, 3, 2), nhist : int64 (n,)
-        The last (up to 3) good displacements, newest first; updated in place.
+    hist : float64 (n, HISTORY, 2), nhist : int64 (n,)
+        The last (up to HISTORY) good displacements, newest first; updated in place.
     disp : float64 (n, F, 2), zncc : float32 (n, F), iters, status : uint8 (n, F)
         Outputs, written at the columns ``out_col``.
     """
@@ -315,20 +335,15 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
                 iters[i, col] = 0
                 status[i, col] = inactive[i]
                 continue
-            # predictor: quadratic / linear extrapolation of the last good results
+            # predictor: a quadratic fitted by least squares to the last good results (up to
+            # 5; on 5 its noise gain is 2.1 and its error on a sinusoid of 50 frames' period
+            # 0.6 % of the amplitude), extrapolated one frame
             nh = nhist[i]
-            if nh >= 3:
-                p0 = 3.0 * hist[i, 0, 0] - 3.0 * hist[i, 1, 0] + hist[i, 2, 0]
-                p1 = 3.0 * hist[i, 0, 1] - 3.0 * hist[i, 1, 1] + hist[i, 2, 1]
-            elif nh == 2:
-                p0 = 2.0 * hist[i, 0, 0] - hist[i, 1, 0]
-                p1 = 2.0 * hist[i, 0, 1] - hist[i, 1, 1]
-            elif nh == 1:
-                p0 = hist[i, 0, 0]
-                p1 = hist[i, 0, 1]
-            else:
-                p0 = 0.0
-                p1 = 0.0
+            p0 = 0.0
+            p1 = 0.0
+            for j in range(nh):
+                p0 += _PREDICT[nh, j] * hist[i, j, 0]
+                p1 += _PREDICT[nh, j] * hist[i, j, 1]
             st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min,
                                         ay, ax, fhat, b, i, tmp, wy, wx, wacc, p0, p1)
             if st != OK and nh >= 2:
@@ -347,13 +362,12 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
             if st == OK:
                 disp[i, col, 0] = p0
                 disp[i, col, 1] = p1
-                hist[i, 2, 0] = hist[i, 1, 0]
-                hist[i, 2, 1] = hist[i, 1, 1]
-                hist[i, 1, 0] = hist[i, 0, 0]
-                hist[i, 1, 1] = hist[i, 0, 1]
+                for j in range(HISTORY - 1, 0, -1):
+                    hist[i, j, 0] = hist[i, j - 1, 0]
+                    hist[i, j, 1] = hist[i, j - 1, 1]
                 hist[i, 0, 0] = p0
                 hist[i, 0, 1] = p1
-                nhist[i] = min(nh + 1, 3)
+                nhist[i] = min(nh + 1, HISTORY)
             else:
                 disp[i, col, 0] = np.nan
                 disp[i, col, 1] = np.nan
