@@ -2,7 +2,7 @@
 
 Translation-only subsets are matched to a fixed reference frame by inverse-compositional
 Gauss-Newton on the zero-normalised SSD (insensitive to uniform changes of brightness and
-contrast), with a low-bias interpolant on prefiltered coefficients (quintic B-spline by default)
+contrast), with a low-bias interpolant on prefiltered coefficients (septic B-spline by default)
 and each frame started from a prediction extrapolated from the point's previous frames.
 Frames are read in chunks, so any video length runs in bounded memory (a memory-mapped
 ``.mraw`` is never read whole); all cores are used (numba, parallel over points).
@@ -214,26 +214,29 @@ def _reference_data(ref: np.ndarray, pts: np.ndarray, subset: int, min_contrast:
 
 def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: float, max_cond: float,
              zncc_min: float) -> list[str]:
+    """One line per point: empty when valid in every frame, else why not."""
     out = []
     for i in range(status.shape[0]):
+        refused = int(status[i, reference])
+        if refused == _k.NO_TEXTURE:
+            out.append(f"no texture: contrast {quality['contrast'][i]:.3g} < min_contrast {min_contrast:g}")
+            continue
+        if refused == _k.ONE_DIRECTION:
+            out.append(f"one-directional texture: Hessian condition {quality['hessian_cond'][i]:.3g} > "
+                       f"max_cond {max_cond:g}")
+            continue
+        if refused == _k.NON_FINITE:
+            out.append("non-finite data in the reference frame, in the subset or on its rows or columns")
+            continue
         bad = np.flatnonzero(status[i] != 0)
         if bad.size == 0:
             out.append("")
             continue
-        code = int(status[i, bad[0]])
-        if code == _k.NO_TEXTURE:
-            out.append(f"no texture: contrast {quality['contrast'][i]:.3g} < min_contrast {min_contrast:g}")
-        elif code == _k.ONE_DIRECTION:
-            out.append(f"one-directional texture: Hessian condition {quality['hessian_cond'][i]:.3g} > "
-                       f"max_cond {max_cond:g}")
-        elif code == _k.NON_FINITE and bad.size == status.shape[1] - 1 + (status[i, reference] != 0):
-            out.append("non-finite data in the reference subset")
-        else:
-            counts = np.bincount(status[i, bad], minlength=len(STATUS))
-            parts = ", ".join(f"{STATUS[c]} x{counts[c]}" for c in np.flatnonzero(counts))
-            extra = f" (ZNCC threshold {zncc_min:g})" if counts[_k.LOW_CORRELATION] else ""
-            out.append(f"invalid in {bad.size} of {status.shape[1]} frames, first at frame {int(bad[0])}: "
-                       f"{parts}{extra}")
+        counts = np.bincount(status[i, bad], minlength=len(STATUS))
+        parts = ", ".join(f"{STATUS[c]} x{counts[c]}" for c in np.flatnonzero(counts))
+        extra = f" (ZNCC threshold {zncc_min:g})" if counts[_k.LOW_CORRELATION] else ""
+        out.append(f"invalid in {bad.size} of {status.shape[1]} frames, first at frame {int(bad[0])}: "
+                   f"{parts}{extra}")
     return out
 
 

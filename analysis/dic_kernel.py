@@ -420,7 +420,10 @@ def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
         for r in range(S):
             for c in range(S):
                 v = ref[r0 + r, c0 + c]
-                if not math.isfinite(v):
+                # the gradients come through the global prefilter: a NaN anywhere on the
+                # subset's rows or columns reaches them too
+                if not (math.isfinite(v) and math.isfinite(gy[r0 + r, c0 + c])
+                        and math.isfinite(gx[r0 + r, c0 + c])):
                     finite = False
                 s += v
         mean = s / N

@@ -142,6 +142,11 @@ def test_non_finite_pixels_are_flagged_not_tracked(pattern, points):
     assert np.all(res.quality.status[:, 1] == STATUS.index("non-finite data"))
     assert np.all(np.isnan(res.displacement[:, 1])) and np.all(res.quality.status[:, 2] == 0)
     assert "non-finite data x1" in res.reason[0]
+    frames[0, 20, 40] = np.inf  # in the reference: those subsets are refused outright
+    res = track(frames, np.array([[30, 40], [20, 90], [45, 90]]))
+    assert res.reason[0].startswith("non-finite data in the reference frame")
+    assert res.reason[1].startswith("non-finite data in the reference frame")  # shares row 20
+    assert np.all(np.isnan(res.displacement[:2])) and res.reason[2] == ""
 
 
 def test_noise_raises_the_error_as_predicted_by_the_hessian(pattern, rng):
