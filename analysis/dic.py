@@ -16,9 +16,10 @@ default septic B-spline gives about 4e-5 px RMS error and 0.02 % gain bias noise
 Gauss-Newton step per frame usually suffices. Memory: the frames of one chunk (about 2 MB of
 coefficients) plus the results, ``n_points * n_frames * 22`` bytes.
 
-A NaN or inf pixel invalidates, in its frame, every subset whose interpolation patch shares
-its row or its column (the interpolant's prefilter is global along both): those subsets get
-status 6, never a number computed from it.
+A NaN or inf pixel makes its whole frame's interpolant non-finite (the prefilter recurses
+along every row, then every column), so every subset gets status 6 (``non-finite data``) in
+that frame, never a number computed from it; in the reference frame it refuses every point.
+(Camera data, being integers, never has them.)
 
 A point (or a frame of it) that cannot be trusted is NaN with a status code and a reason;
 it is never a silent wrong number. Status codes (``DicQuality.status``, names in ``STATUS``):
@@ -226,7 +227,7 @@ def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: fl
                        f"max_cond {max_cond:g}")
             continue
         if refused == _k.NON_FINITE:
-            out.append("non-finite data in the reference frame, in the subset or on its rows or columns")
+            out.append("non-finite data in the reference frame")
             continue
         bad = np.flatnonzero(status[i] != 0)
         if bad.size == 0:

@@ -137,16 +137,15 @@ def test_non_finite_pixels_are_flagged_not_tracked(pattern, points):
     frames = _video(pattern, [(0, 0), (0.1, 0), (0.2, 0)])
     frames[1, 30, 40] = np.nan
     res = track(frames, points)
-    # the prefilter is global along rows and columns: every subset whose patch meets row 30 or
-    # column 40 is flagged in that frame (here all of them); the next frame is unaffected
+    # the prefilter recurses along rows then columns: the whole frame's interpolant is
+    # non-finite, so every subset is flagged in that frame; the next frame is unaffected
     assert np.all(res.quality.status[:, 1] == STATUS.index("non-finite data"))
     assert np.all(np.isnan(res.displacement[:, 1])) and np.all(res.quality.status[:, 2] == 0)
     assert "non-finite data x1" in res.reason[0]
-    frames[0, 20, 40] = np.inf  # in the reference: those subsets are refused outright
-    res = track(frames, np.array([[30, 40], [20, 90], [45, 90]]))
-    assert res.reason[0].startswith("non-finite data in the reference frame")
-    assert res.reason[1].startswith("non-finite data in the reference frame")  # shares row 20
-    assert np.all(np.isnan(res.displacement[:2])) and res.reason[2] == ""
+    frames[0, 20, 40] = np.inf  # in the reference: every point is refused, with that reason
+    res = track(frames, np.array([[30, 40], [45, 90]]))
+    assert all(r == "non-finite data in the reference frame" for r in res.reason)
+    assert np.all(np.isnan(res.displacement)) and np.all(res.quality.status == STATUS.index("non-finite data"))
 
 
 def test_noise_raises_the_error_as_predicted_by_the_hessian(pattern, rng):
