@@ -43,7 +43,10 @@ class MeasuredModes:
     positions : array_like, shape (n_locations,)
         Positions along the beam, m.
     weights : array_like, shape (n, n_locations), optional
-        Weight of each shape value for ``weighting="given"`` (e.g. reciprocal variance).
+        For ``weighting="given"``: the reciprocal variance of each measured shape value, in
+        1 / (units of ``shapes``)^2 (e.g. from the DIC noise at each point); the residual's
+        weight follows from it whatever the normalisation, so that the cost is
+        ``sum weights (phi_model / msf - shapes)^2``. See :meth:`noise_weights`.
     label : str
         Name used in messages and results (``"camera"``, ``"accelerometers"``).
     weighting : str, optional
@@ -101,6 +104,40 @@ class MeasuredModes:
             if not (np.all(np.isfinite(n)) and np.all(n > 0)):
                 raise AnalysisError(f"{where}: noise_std must be positive and finite")
             object.__setattr__(self, "noise_std", n)
+
+    def estimated_noise(self) -> np.ndarray:
+        """Noise standard deviation of each shape, estimated from the data alone.
+
+        For a shape sampled densely enough to be smooth between neighbours, the second
+        difference ``s_(j-1) - 2 s_j + s_(j+1)`` is dominated by white noise of variance
+        ``6 sigma^2``; the median absolute value (robust to the smooth part and to outliers)
+        gives ``sigma``. Meaningful only for dense, evenly spaced locations (a camera).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            In the units of ``shapes``.
+        """
+        if self.shapes.shape[1] < 10:
+            raise AnalysisError(f"MeasuredModes {self.label!r}: {self.shapes.shape[1]} locations "
+                                "are too few to estimate the noise from the data")
+        order = np.argsort(self.positions)
+        d2 = np.diff(self.shapes[:, order], n=2, axis=1)
+        return np.median(np.abs(d2), axis=1) / (0.6745 * np.sqrt(6.0))
+
+    def noise_weights(self) -> "MeasuredModes":
+        """A copy weighted ``"given"`` by the reciprocal estimated noise variance of each mode.
+
+        Returns
+        -------
+        MeasuredModes
+        """
+        sigma = self.estimated_noise()
+        w = np.broadcast_to((1.0 / sigma**2)[:, None], self.shapes.shape).copy()
+        return MeasuredModes(frequencies=self.frequencies, shapes=self.shapes,
+                             positions=self.positions, weights=w, label=self.label,
+                             weighting="given", use_frequencies=self.use_frequencies,
+                             noise_std=self.noise_std)
 
     @property
     def eigenvalues(self) -> np.ndarray:
@@ -215,7 +252,9 @@ def set_residuals(measured: MeasuredModes, model_eigenvalues: np.ndarray,
     elif weighting == "square":
         w_shape = hat**2 / norm
     else:
-        w_shape = measured.weights
+        # Given weights are reciprocal variances of the measured values (the caller's units):
+        # w z^2 = weights (phi / msf - phi_measured)^2, whatever the normalisation.
+        w_shape = measured.weights * (shape_scale / scale_f[:, None]) ** 2
     lam_hat = measured.eigenvalues
     if measured.use_frequencies:
         z_lam = (model_eigenvalues[pairs] - lam_hat) / lam_hat

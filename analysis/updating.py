@@ -47,12 +47,12 @@ import scipy.linalg as sla
 from analysis.errors import AnalysisError
 from analysis.fe import Beam
 from analysis.residuals import MeasuredModes, SetResiduals, set_residuals
-from analysis.sensitivity import modal_sensitivity
+from analysis.sensitivity import modal_sensitivities
 
 __all__ = ["MeasuredModes", "UpdateHistory", "UpdateResult", "update"]
 
 PARAMETER_KINDS = ("E", "height", "E_global")
-REGULARISATIONS = ("paper", "gcv", "lcurve", "smooth")
+REGULARISATIONS = ("paper", "gcv", "lcurve", "smooth", "tv")
 STOP_RULES = ("cost", "discrepancy", "iterations")
 
 
@@ -219,9 +219,9 @@ class _Layout:
 def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], parameters="E",
            weighting: str = "square", normalisation: str = "relative",
            regularisation: str | float = "paper", max_iterations: int = 50, stop: str = "cost",
-           tolerance: float = 1e-3, discrepancy_factor: float = 1.0, mac_threshold: float = 0.6,
+           tolerance: float = 1e-3, discrepancy_factor: float = 1.0, mac_threshold: float = 0.8,
            n_model_modes: int | None = None, sensitivities: str = "analytic",
-           smoothness: float = 100.0) -> UpdateResult:
+           smoothness: float = 100.0, tv_epsilon: float = 1e-3) -> UpdateResult:
     """Update a beam model to measured modes by weighted, regularised Gauss-Newton steps.
 
     Parameters
@@ -302,10 +302,8 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
     ev = state.evaluate(theta)
     costs, thetas, regs = [ev.cost], [theta.copy()], []
     reason = f"reached max_iterations = {max_iterations}"
+    diff = layout.difference_operator() if regularisation in ("smooth", "tv") else None
     smooth_op = None
-    if regularisation == "smooth":
-        d = layout.difference_operator()
-        smooth_op = np.eye(layout.size) + smoothness * (d.T @ d)
     for it in range(max_iterations):
         if sensitivities == "analytic":
             jac = state.jacobian(theta, ev)
@@ -315,13 +313,31 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
         a = jac * sw[:, None]
         b = ev.z * sw
         c = _regularisation_weight(regularisation, ev.w, a, b, layout.size)
-        step = _solve_step(a, b, c, smooth_op)
+        prior_grad = None
+        if diff is not None:
+            # A prior on theta's roughness along the beam (not only on the step):
+            # c s |D theta|^2 ("smooth") or c s sum sqrt((D theta)^2 + eps^2) ("tv", by
+            # iteratively reweighted least squares, which keeps sharp edges).
+            d_theta = diff @ theta
+            omega = (np.ones_like(d_theta) if regularisation == "smooth"
+                     else 1.0 / np.sqrt(d_theta**2 + tv_epsilon**2))
+            prior = smoothness * (diff.T @ (omega[:, None] * diff))
+            smooth_op = np.eye(layout.size) + prior
+            prior_grad = c * (prior @ theta)
+        step = _solve_step(a, b, c, smooth_op, prior_grad)
         if not np.all(np.isfinite(step)):
             raise AnalysisError(f"update: iteration {it + 1} gave a non-finite step; the "
                                 "sensitivities are degenerate (check the parameters and data)")
         # Keep parameters physical: never below half the current value in one step.
-        theta = np.maximum(theta + step, 0.5 * theta)
-        ev_new = state.evaluate(theta)
+        trial = np.maximum(theta + step, 0.5 * theta)
+        try:
+            ev_new = state.evaluate(trial)
+        except AnalysisError as err:
+            # The model has left the data behind (its modes no longer pair): stop on the last
+            # iterate that did pair, and say so.
+            reason = f"diverged at iteration {it + 1}: {err}"
+            break
+        theta = trial
         costs.append(ev_new.cost)
         thetas.append(theta.copy())
         regs.append(c)
@@ -396,21 +412,27 @@ class _Evaluator:
 
     def jacobian(self, theta: np.ndarray, ev: _Evaluation) -> np.ndarray:
         """Analytic d z / d theta, shape (n_res, n_parameters)."""
-        kinds = {"height"} & set(self.layout.kinds)
+        kinds = []
         if {"E", "E_global"} & set(self.layout.kinds):
-            kinds.add("E")
-        blocks = []
+            kinds.append("E")
+        if "height" in self.layout.kinds:
+            kinds.append("height")
+        jac = np.empty((len(ev.z), self.layout.size))
+        row = 0
         for s, r in zip(self.sets, ev.sets):
-            sens = {k: modal_sensitivity(ev.beam, ev.modes, s.positions, k, mode_index=r.pairs)
-                    for k in kinds}
-            d_lam = self.layout.chain(ev.beam, theta, {k: v.eigenvalues for k, v in sens.items()})
-            d_w = self.layout.chain(ev.beam, theta, {k: v.deflections for k, v in sens.items()})
-            rows = []
+            sens = modal_sensitivities(ev.beam, ev.modes, s.positions, kinds, mode_index=r.pairs)
             if s.use_frequencies:
-                rows.append(d_lam / r.scale[:, None])
-            rows.append((d_w / r.shape_scale[:, :, None]).reshape(-1, self.layout.size))
-            blocks.append(np.vstack(rows))
-        return np.vstack(blocks)
+                d_lam = self.layout.chain(ev.beam, theta,
+                                          {k: v.eigenvalues for k, v in sens.items()})
+                jac[row:row + len(r.pairs)] = d_lam / r.scale[:, None]
+                row += len(r.pairs)
+            for i in range(len(r.pairs)):
+                d_w = self.layout.chain(ev.beam, theta,
+                                        {k: v.deflections[i] for k, v in sens.items()})
+                n_loc = d_w.shape[0]
+                jac[row:row + n_loc] = d_w / r.shape_scale[i][:, None]
+                row += n_loc
+        return jac
 
     def fd_jacobian(self, theta: np.ndarray, ev: _Evaluation, step: float = 1e-6) -> np.ndarray:
         """Forward differences of the residuals, pairing, scaling and weights held fixed."""
@@ -444,7 +466,7 @@ class _Evaluator:
 def _regularisation_weight(regularisation, w, a, b, m) -> float:
     """Tikhonov weight c of the step."""
     paper = float(np.linalg.norm(w) / np.sqrt(m))
-    if regularisation in ("paper", "smooth"):
+    if regularisation in ("paper", "smooth", "tv"):
         return paper
     if not isinstance(regularisation, str):
         return float(regularisation)
@@ -484,9 +506,13 @@ def _spectrum(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.maximum(s2, 0.0), beta**2
 
 
-def _solve_step(a: np.ndarray, b: np.ndarray, c: float, smooth_op) -> np.ndarray:
-    """Minimiser of |b + a d|^2 + c d^T R d, R = I or the smoothness operator."""
+def _solve_step(a: np.ndarray, b: np.ndarray, c: float, smooth_op, prior_grad=None
+                ) -> np.ndarray:
+    """Minimiser of |b + a d|^2 + c d^T R d (+ g^T d), R = I or ``smooth_op``."""
     n, m = a.shape
+    if prior_grad is not None:
+        h = a.T @ a + c * smooth_op
+        return -sla.solve(h, a.T @ b + prior_grad, assume_a="pos")
     if smooth_op is None and m > n:
         # Dual form: (a^T a + c I)^-1 a^T = a^T (a a^T + c I)^-1, an n x n system.
         g = a @ a.T
@@ -497,20 +523,28 @@ def _solve_step(a: np.ndarray, b: np.ndarray, c: float, smooth_op) -> np.ndarray
     return -sla.solve(h, a.T @ b, assume_a="pos")
 
 
+
 def _std(a: np.ndarray, cost: float, c: float, smooth_op) -> np.ndarray:
-    """Standard deviations of theta: s^2 (a^T a + c R)^-1, s^2 = cost / (n - trace(hat))."""
+    """Standard deviations of theta: s^2 (a^T a + c R)^-1, s^2 = cost / (n - trace(hat)).
+
+    With ``R = I`` and more parameters than residuals the inverse's diagonal comes from the
+    n x n dual: ``(a^T a + c I)^-1 = (I - a^T G^-1 a) / c``, ``G = a a^T + c I = L L^T``; with
+    ``Y = L^-1 a`` the diagonal is ``(1 - |Y_:j|^2) / c`` and ``trace(hat) = |Y|_F^2``.
+    """
     n, m = a.shape
     if smooth_op is None and m > n:
         g = a @ a.T
         g[np.diag_indices(n)] += c
-        gi_a = sla.solve(g, a, assume_a="pos")                  # (a a^T + c)^-1 a
-        diag = (1.0 - np.einsum("ij,ij->j", a, gi_a)) / c
-        ev = np.linalg.eigvalsh(a @ a.T)
-        trace = float(np.sum(ev / (ev + c)))
+        low = sla.cholesky(g, lower=True)
+        y = sla.solve_triangular(low, a, lower=True)
+        col = np.einsum("ij,ij->j", y, y)
+        diag = (1.0 - col) / c
+        trace = float(col.sum())
     else:
         h = a.T @ a
         hr = h + c * (np.eye(m) if smooth_op is None else smooth_op)
-        inv = sla.inv(hr, check_finite=False)
+        factor = sla.cho_factor(hr)
+        inv = sla.cho_solve(factor, np.eye(m))
         diag = np.diag(inv)
         trace = float(np.sum(inv * h))
     s2 = cost / max(n - trace, 1.0)
