@@ -75,16 +75,16 @@ sim:
     depth: 0.003
     sides: both          # both: 1.5 mm from top and bottom; top/bottom: one-sided (as the paper's)
   soft_zone: null        # e.g. {start: 0.30, end: 0.31, E: 36.0e+9}
-  suspension:            # foam pads: bounce and rock modes at about 26 Hz
+  suspension:            # foam pads: bounce and rock modes at 36 and 38 Hz
     positions: [0.112, 0.388]
-    stiffness: 8000.0    # N/m per pad
+    stiffness: 16000.0   # N/m per pad
     damping: 0.1
   damping: 0.005         # modal damping of the elastic modes (or a list, lowest mode first)
   max_frequency: 3800.0  # Hz: the modes up to here make the response
   band: 2000.0           # Hz: the band the test must resolve
   hammer:
     position: 0.1
-    peak: 200.0          # N
+    peak: 300.0          # N: about 0.1 px of bending, 1.8 px of rigid motion
     width: 0.00025       # s (a hard tip)
     double_hit: null     # e.g. {delay: 0.002, ratio: 0.3}
   speckle:

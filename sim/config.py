@@ -1,10 +1,10 @@
 """The ``sim:`` section of a lab config: the true structure, its anomalies and the hit.
 
 Every key has a default, so an empty section is the paper's real experiment:
-a free-free steel beam 500 mm long, 15 mm high and 10 mm wide on two soft foam
+a free-free steel beam 500 mm long, 15 mm high and 10 mm wide on two foam
 pads, two 4 g accelerometers at 100 and 300 mm, a notch 3 mm deep and 5 mm
 wide in the middle (cut on both sides, so the height goes from 15 to 12 mm),
-hit at 100 mm. The paper's figure with the dimensions is not available: the
+hit at 100 mm by 300 N over 0.25 ms. The paper's figure with the dimensions is not available: the
 cross-section here is our choice; the paper's notch was one-sided (use
 ``sides: top``). The true beam is stiffer than the nominal model
 (E 190 GPa against 180 GPa) and modelled finer (2000 Timoshenko elements).
@@ -101,15 +101,16 @@ class SuspensionConfig:
     """Foam pads under the beam: vertical springs of `stiffness` N/m at `positions` m.
 
     They turn the free beam's two rigid-body modes into a bounce and a rock
-    mode of a few tens of Hz (about 26 Hz by default), with modal damping
-    `damping` (foam is lossy). Their coupling into the elastic modes is
-    neglected (it would shift the bending frequencies by at most 2e-4 relative). The default stiffness and
-    the hammer's 200 N make the camera see about 1.6 px of rigid motion and
-    0.07 px of bending (0.02-0.03 px per mode).
+    mode of a few tens of Hz (36 and 38 Hz by default: firm foam, 12 % of the
+    first bending frequency), with modal damping `damping` (foam is lossy).
+    Their coupling into the elastic modes is neglected (it would shift the
+    bending frequencies by at most 2e-4 relative). The default stiffness and
+    the hammer's 300 N make the camera see about 1.8 px of rigid motion and
+    0.1 px of bending (0.03-0.05 px per mode below 2 kHz).
     """
 
     positions: list[float] = field(default_factory=lambda: [0.112, 0.388])
-    stiffness: float = 8000.0
+    stiffness: float = 16000.0
     damping: float = 0.1
 
     def __post_init__(self) -> None:
@@ -141,7 +142,7 @@ class HammerConfig:
     """
 
     position: float = 0.1
-    peak: float = 200.0
+    peak: float = 300.0
     width: float = 0.00025
     double_hit: DoubleHitConfig | None = None
 

@@ -27,9 +27,10 @@ def test_double_hit_is_seen_by_the_trigger_scan(lab):
     hits = lab.hit_times(0.02)
     assert len(hits) == 2
     assert hits[0] == 0.0
-    # The second pulse (60 N) starts 2 ms after the first and rises through 5 N a bit later.
-    width = lab.config.hammer.width
-    expected = 0.002 + width / np.pi * (np.arcsin(5.0 / 60.0) - np.arcsin(5.0 / 200.0))
+    # The second pulse (30 % of the peak) starts 2 ms after the first and rises through 5 N
+    # a bit later.
+    h = lab.config.hammer
+    expected = 0.002 + h.width / np.pi * (np.arcsin(5.0 / (0.3 * h.peak)) - np.arcsin(5.0 / h.peak))
     assert hits[1] == pytest.approx(expected, abs=2e-6)
 
 
