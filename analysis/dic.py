@@ -16,10 +16,11 @@ default septic B-spline gives about 4e-5 px RMS error and 0.02 % gain bias noise
 Gauss-Newton step per frame usually suffices. Memory: the frames of one chunk (about 2 MB of
 coefficients) plus the results, ``n_points * n_frames * 22`` bytes.
 
-A NaN or inf pixel makes its whole frame's interpolant non-finite (the prefilter recurses
-along every row, then every column), so every subset gets status 6 (``non-finite data``) in
-that frame, never a number computed from it; in the reference frame it refuses every point.
-(Camera data, being integers, never has them.)
+A NaN or inf pixel is replaced by the frame's mean before prefiltering (the prefilter
+recurses along whole rows and columns, and would spread it over the frame), and every subset
+within its reach gets status 6 (``non-finite data``) in that frame, never a number computed
+from it. The reach is the subset, the taps, 4 px of motion and the distance beyond which the
+prefilter carries less than 1e-7 of a pixel's value (26 px for the septic B-spline).
 
 A point (or a frame of it) that cannot be trusted is NaN with a status code and a reason;
 it is never a silent wrong number. Status codes (``DicQuality.status``, names in ``STATUS``):
@@ -203,6 +204,49 @@ def _check_points(points, subset: int, shape: tuple[int, int], interpolant: str)
     return pts
 
 
+def _reach(interpolant: str) -> int:
+    """Distance in px beyond a subset's edge at which a pixel no longer affects it.
+
+    The taps, 4 px of motion, and the prefilter's decay |z_max|^d below 1e-7 (float32's
+    resolution of the coefficients).
+    """
+    k = n_taps(interpolant)
+    z = max(abs(p) for p in KERNELS[interpolant][2])
+    return k // 2 + 4 + int(np.ceil(np.log(1e-7) / np.log(z)))
+
+
+def _clean(raw: np.ndarray, pts: np.ndarray, half: int, reach: int) -> np.ndarray:
+    """Replace non-finite pixels in place; (n_points, m) uint8, 1 where a point is within reach.
+
+    Parameters
+    ----------
+    raw : float32 (m, H, W)
+        Frames; their NaN / inf pixels become the frame's finite mean (0 if none).
+    pts : int64 (n, 2)
+    half, reach : int
+        Subset half-size and reach beyond it, px.
+    """
+    bad = ~np.isfinite(raw)
+    tainted = np.zeros((len(pts), raw.shape[0]), dtype=np.uint8)
+    if not bad.any():
+        return tainted
+    m, h, w = raw.shape
+    d = half + reach
+    r0 = np.clip(pts[:, 0] - d, 0, h)
+    r1 = np.clip(pts[:, 0] + d + 1, 0, h)
+    c0 = np.clip(pts[:, 1] - d, 0, w)
+    c1 = np.clip(pts[:, 1] + d + 1, 0, w)
+    for f in np.flatnonzero(bad.any(axis=(1, 2))):
+        good = raw[f][~bad[f]]
+        raw[f][bad[f]] = good.mean() if good.size else 0.0
+        # summed-area table: bad pixels in each point's rectangle
+        sat = np.zeros((h + 1, w + 1), dtype=np.int64)
+        sat[1:, 1:] = np.cumsum(np.cumsum(bad[f], axis=0), axis=1)
+        count = sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0]
+        tainted[:, f] = count > 0
+    return tainted
+
+
 def _reference_data(ref: np.ndarray, pts: np.ndarray, subset: int, min_contrast: float, max_cond: float):
     """Per point: normalised subset, zero-mean steepest-descent images, b, refusal codes, quality."""
     ref64 = np.ascontiguousarray(ref, dtype=np.float64)
@@ -227,7 +271,7 @@ def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: fl
                        f"max_cond {max_cond:g}")
             continue
         if refused == _k.NON_FINITE:
-            out.append("non-finite data in the reference frame")
+            out.append("non-finite data in the reference frame within the subset's reach")
             continue
         bad = np.flatnonzero(status[i] != 0)
         if bad.size == 0:
@@ -318,8 +362,11 @@ def track(
     pts = _check_points(points, subset, (h, w), interpolant)
     n = len(pts)
 
-    ref = np.ascontiguousarray(np.asarray(frames[reference]), dtype=np.float32)
+    half, reach = int(subset) // 2, _reach(interpolant)
+    ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
+    ref_tainted = _clean(ref[None], pts, half, reach)[:, 0]
     fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, subset, min_contrast, max_cond)
+    inactive[ref_tainted != 0] = _k.NON_FINITE
 
     disp = np.empty((n, n_frames, 2))
     zncc = np.empty((n, n_frames), dtype=np.float32)
@@ -348,7 +395,8 @@ def track(
         while pos != stop:
             end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
             lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
-            raw = np.ascontiguousarray(np.asarray(frames[lo:hi]), dtype=np.float32)
+            raw = np.array(np.asarray(frames[lo:hi]), dtype=np.float32, order="C")
+            tainted = _clean(raw, pts, half, reach)
             m = hi - lo
             c = prefilter(raw, interpolant, out=coef[:m], work=work)
             local = np.arange(m, dtype=np.int64)
@@ -358,9 +406,9 @@ def track(
             # then delays its few points only, not half of the frame
             old = numba.set_parallel_chunksize(8)
             try:
-                _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, b, inactive, wpoly, K,
-                               float(tol), int(max_iter), float(zncc_min), hist, nhist, disp, zncc, iters,
-                               status)
+                _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, b, inactive, tainted,
+                               wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist, disp,
+                               zncc, iters, status)
             finally:
                 numba.set_parallel_chunksize(old)
             done += m

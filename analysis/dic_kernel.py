@@ -285,7 +285,7 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
 
 
 @numba.njit(cache=True, parallel=True, fastmath=_FASTMATH)
-def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
+def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, tainted,
                 wpoly, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status):
     """Track all points through the frames ``order`` of a chunk (see the module docstring).
 
@@ -306,6 +306,9 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
         ``sum(A' fhat)`` per point.
     inactive : uint8 (n,)
         Non-zero: the point is refused (that status code is written, with NaN).
+    tainted : uint8 (n, m)
+        Non-zero: a non-finite pixel of chunk frame ``j`` lies within point ``i``'s reach
+        (status NON_FINITE, NaN, and that frame is skipped).
     hist : float64 (n, HISTORY, 2), nhist : int64 (n,)
         The last (up to HISTORY) good displacements, newest first; updated in place.
     disp : float64 (n, F, 2), zncc : float32 (n, F), iters, status : uint8 (n, F)
@@ -328,12 +331,12 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive,
         for jj in range(q):
             fi = order[jj]
             col = out_col[jj]
-            if inactive[i] != 0:
+            if inactive[i] != 0 or tainted[i, fi] != 0:
                 disp[i, col, 0] = np.nan
                 disp[i, col, 1] = np.nan
                 zncc[i, col] = np.nan
                 iters[i, col] = 0
-                status[i, col] = inactive[i]
+                status[i, col] = inactive[i] if inactive[i] != 0 else NON_FINITE
                 continue
             # predictor: a quadratic fitted by least squares to the last good results (up to
             # 5; on 5 its noise gain is 2.1 and its error on a sinusoid of 50 frames' period

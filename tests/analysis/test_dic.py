@@ -134,18 +134,25 @@ def test_points_near_the_edge_are_refused_with_a_clear_message(pattern):
 
 
 def test_non_finite_pixels_are_flagged_not_tracked(pattern, points):
-    frames = _video(pattern, [(0, 0), (0.1, 0), (0.2, 0)])
+    true = np.array([(0, 0), (0.1, 0), (0.2, 0)])
+    frames = _video(pattern, true)
     frames[1, 30, 40] = np.nan
     res = track(frames, points)
-    # the prefilter recurses along rows then columns: the whole frame's interpolant is
-    # non-finite, so every subset is flagged in that frame; the next frame is unaffected
-    assert np.all(res.quality.status[:, 1] == STATUS.index("non-finite data"))
-    assert np.all(np.isnan(res.displacement[:, 1])) and np.all(res.quality.status[:, 2] == 0)
-    assert "non-finite data x1" in res.reason[0]
-    frames[0, 20, 40] = np.inf  # in the reference: every point is refused, with that reason
+    # subsets within the pixel's reach (subset + taps + 4 px + 26 px of prefilter decay for
+    # the septic B-spline: 49 px from the centre) are flagged in that frame; the others and
+    # the next frame are tracked as usual
+    hit = np.max(np.abs(points - [30, 40]), axis=1) <= 49
+    assert hit.any() and (~hit).any()
+    assert np.all(res.quality.status[hit, 1] == STATUS.index("non-finite data"))
+    assert np.all(np.isnan(res.displacement[hit, 1]))
+    assert np.all(res.quality.status[~hit, 1] == 0) and np.all(res.quality.status[:, 2] == 0)
+    np.testing.assert_allclose(res.displacement[~hit, 1], np.broadcast_to(true[1], ((~hit).sum(), 2)), atol=1e-3)
+    assert "non-finite data x1" in res.reason[int(np.flatnonzero(hit)[0])]
+    frames[0, 20, 40] = np.inf  # in the reference: the points within reach are refused
     res = track(frames, np.array([[30, 40], [45, 90]]))
-    assert all(r == "non-finite data in the reference frame" for r in res.reason)
-    assert np.all(np.isnan(res.displacement)) and np.all(res.quality.status == STATUS.index("non-finite data"))
+    assert res.reason[0] == "non-finite data in the reference frame within the subset's reach"
+    assert np.all(np.isnan(res.displacement[0])) and np.all(res.quality.status[0] == STATUS.index("non-finite data"))
+    assert res.reason[1] == "" and np.allclose(res.displacement[1], true, atol=1e-3)
 
 
 def test_noise_raises_the_error_as_predicted_by_the_hessian(pattern, rng):
