@@ -88,9 +88,12 @@ def main() -> None:
         out[name] = f
     # per-core speed, for reading the figures above on a machine shared with other work
     numba.set_num_threads(1)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     track(clean, pts, interpolant=args.interpolant)
     out["noise_free"]["subset_frames_per_s_1_thread"] = n_sf / (time.perf_counter() - t0)
+    # subset-frames per CPU-second of that single-thread run: what one core delivers when it
+    # is not shared (still inflated by other jobs' cache and memory traffic)
+    out["noise_free"]["subset_frames_per_cpu_s"] = n_sf / (time.process_time() - c0)
     out["load_average_1min"] = os.getloadavg()[0]
     print(json.dumps(out))
 
