@@ -23,12 +23,18 @@ class DicSettings:
 
     ``roi`` is ``[row0, col0, height, width]`` of the beam's face in px, or
     ``"auto"`` to find the bright face on the dark background. Points sit in
-    ``rows`` rows across the face, ``step`` px apart along it; the rows of a
-    column are averaged into one location (the paper averages 8 rows).
+    up to ``rows`` rows across the face, ``step`` px apart along it; the rows
+    of a column are averaged into one location (the paper averages 8 rows).
+    ``subset`` ``"auto"`` is the largest odd size up to 31 px (the paper's)
+    whose subsets, with the interpolant's taps and ``edge_margin`` px of
+    motion, stay inside the face: the face's edges on the dark background are
+    the strongest features of the image, and subsets that hold them follow
+    the interpolant's error at the edges rather than the speckles.
     """
 
     roi: list[int] | Literal["auto"] = "auto"
-    subset: int = 31
+    subset: int | Literal["auto"] = "auto"
+    edge_margin: int = 6
     step: int = 4
     rows: int = 3
     reference: int = 0
@@ -55,6 +61,9 @@ class EmaSettings:
     max_order: int = 40
     approx_frequencies_hz: list[float] | None = None
     min_frequency_hz: float = 50.0  # below it: the suspension's bounce and rock modes
+    # LSFD starts at this fraction of the lowest selected pole: the suspension's modes below
+    # it (lightly damped, not among the poles) would leak into the shapes.
+    lsfd_start_fraction: float = 0.5
     residuals: bool = True
 
 

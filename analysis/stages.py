@@ -38,25 +38,29 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     reference = np.asarray(video.frames[s.reference], dtype=float)
     face = find_face(reference)
     left = face.left if s.beam_left_px == "auto" else float(s.beam_left_px)
-    half = s.subset // 2
+    subset = _subset_inside(face, s) if s.subset == "auto" else int(s.subset)
+    half = subset // 2
     if s.roi == "auto":
-        spacing = max(1, int(face.height // (s.rows + 1)))
-        centre = int(round(face.centre_row))
-        rows = centre + spacing * (np.arange(s.rows) - (s.rows - 1) / 2.0)
-        first_col = int(np.ceil(face.left + half))
-        last_col = int(np.floor(face.right - half))
+        # Subset centres whose pixels and taps stay inside the face (as far as the face allows).
+        reach = half + s.edge_margin
+        low, high = face.top + reach, face.bottom - reach
+        if high < low:
+            low = high = face.centre_row
+        rows = np.unique(np.round(np.linspace(low, high, max(1, s.rows)))).astype(int)
+        first_col = int(np.ceil(face.left + reach))
+        last_col = int(np.floor(face.right - reach))
         if last_col <= first_col:
             raise AnalysisError(f"the beam's face ({face.right - face.left:.0f} px long) is shorter than a "
-                                f"{s.subset} px subset; lower dic.subset")
+                                f"{subset} px subset; lower dic.subset")
         cols = np.arange(first_col, last_col + 1, s.step)
-        points = np.stack(np.meshgrid(np.round(rows).astype(int), cols, indexing="ij"), -1).reshape(-1, 2)
+        points = np.stack(np.meshgrid(rows, cols, indexing="ij"), -1).reshape(-1, 2)
         roi = [int(rows.min()), first_col, int(rows.max() - rows.min()) + 1, last_col - first_col + 1]
     else:
         roi = [int(v) for v in s.roi]
-        points = dic.grid_points(roi, (max(1, roi[2] // max(s.rows, 1)), s.step), s.subset, reference.shape)
+        points = dic.grid_points(roi, (max(1, roi[2] // max(s.rows, 1)), s.step), subset, reference.shape)
     n_frames = video.frames.shape[0]
     report = (lambda d, t: progress("dic", d, t)) if progress else None
-    result = dic.track(video.frames, points, s.subset, s.reference, tol=s.tolerance, max_iter=s.max_iterations,
+    result = dic.track(video.frames, points, subset, s.reference, tol=s.tolerance, max_iter=s.max_iterations,
                        chunk_frames=s.chunk_frames, progress=report)
     columns, averaged = dic.average_rows(result)
     metres = dic.to_metres(averaged, video.mm_per_px)
@@ -69,6 +73,7 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     time = (np.arange(n_frames) - video.trigger_frame) / video.fps
     return {
         "points": result.points,
+        "subset": subset,
         "roi": np.asarray(roi),
         "face": np.asarray([face.top, face.bottom, face.left, face.right]),
         "left_edge_px": left,
@@ -147,16 +152,18 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         raise AnalysisError(f"no stable poles between {band[0]:.0f} and {band[1]:.0f} Hz in the accelerometer "
                             "FRFs: widen frf.band_hz, raise ema.max_order, or give ema.approx_frequencies_hz"
                             + ("" if poles is not None else f" (pole selection: {reason})"))
-    cam = ema.lsfd(np.asarray(f["cam_frf"]), freq, poles, kind="receptance", residuals=s.residuals, band=band,
-                   window_decay=f["window_decay"])
-    acc = ema.lsfd(np.asarray(f["acc_frf"]), freq, poles, kind="accelerance", residuals=s.residuals, band=band,
-                   window_decay=f["window_decay"])
+    fit_band = (max(band[0], s.lsfd_start_fraction * float(np.min(poles.frequencies))), band[1])
+    cam = ema.lsfd(np.asarray(f["cam_frf"]), freq, poles, kind="receptance", residuals=s.residuals,
+                   band=fit_band, window_decay=f["window_decay"])
+    acc = ema.lsfd(np.asarray(f["acc_frf"]), freq, poles, kind="accelerance", residuals=s.residuals,
+                   band=fit_band, window_decay=f["window_decay"])
     acc_positions = np.asarray(f["acc_positions"])
     driving = np.flatnonzero(np.isclose(acc_positions, f["force_position"], atol=1e-3))
     acc_shapes = ema.modal_shapes(acc, driving_point=int(driving[0]) if driving.size else None)
     cam_shapes = ema.modal_shapes(cam)
     return {
         "frequencies_hz": poles.frequencies,
+        "lsfd_band_hz": np.asarray(fit_band),
         "damping_ratio": poles.damping,
         "lambdas": poles.lambdas,
         "support": poles.support,
@@ -240,6 +247,16 @@ def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes,
     if "height" in result.std:
         out["height_std"] = np.asarray(result.std["height"])
     return out
+
+
+def _subset_inside(face: Any, s: Any) -> int:
+    """Largest odd subset side, at most 31 px, that fits inside the face with the margins."""
+    room = int(np.floor(face.height)) - 2 * s.edge_margin
+    side = min(31, room if room % 2 else room - 1)
+    if side < 9:
+        raise AnalysisError(f"the beam's face is only {face.height:.0f} px high: too low for subsets that stay "
+                            "inside it; set dic.subset (and dic.roi) by hand")
+    return side
 
 
 def _elastic_modes(shapes: np.ndarray, positions: np.ndarray) -> np.ndarray:
