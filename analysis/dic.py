@@ -402,13 +402,13 @@ def track(
             local = np.arange(m, dtype=np.int64)
             if direction < 0:
                 local = local[::-1].copy()
-            # small dynamic chunks of points: a thread descheduled by other load on the machine
-            # then delays its few points only, not half of the frame
-            old = numba.set_parallel_chunksize(8)
+            # small dynamic chunks (blocks of 16 points): a thread descheduled by other load on
+            # the machine then delays its few points only, not half of the frame
+            old = numba.set_parallel_chunksize(1)
             try:
                 _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, b, inactive, tainted,
                                wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist, disp,
-                               zncc, iters, status)
+                               zncc, iters, status, 16)
             finally:
                 numba.set_parallel_chunksize(old)
             done += m

@@ -1,7 +1,8 @@
 """The per-frame-chunk inverse-compositional Gauss-Newton kernel of DIC (numba).
 
-One launch tracks every point through a chunk of frames (parallel over points, sequential
-over frames, so each point's previous results predict its next starting guess). The criterion
+One launch tracks every point through a chunk of frames (parallel over blocks of neighbouring
+points, sequential over frames, so each point's previous results predict its next starting
+guess). The criterion
 is the zero-normalised SSD between the reference subset ``f`` and the current subset ``g``
 shifted by ``p``; with translation only, every pixel shares the same fractional offset, so
 ``g`` is a separable pass of ``K`` tap weights per axis over a coefficient patch.
@@ -286,7 +287,7 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
 
 @numba.njit(cache=True, parallel=True, fastmath=_FASTMATH)
 def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, tainted,
-                wpoly, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status):
+                wpoly, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status, block):
     """Track all points through the frames ``order`` of a chunk (see the module docstring).
 
     Parameters
@@ -313,6 +314,8 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, 
         The last (up to HISTORY) good displacements, newest first; updated in place.
     disp : float64 (n, F, 2), zncc : float32 (n, F), iters, status : uint8 (n, F)
         Outputs, written at the columns ``out_col``.
+    block : int
+        Points per parallel task (neighbours in ``pts`` order share cache).
     """
     n = pts.shape[0]
     q = order.shape[0]
@@ -321,61 +324,66 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, 
     # the inner loops have no scalar remainder
     SP = fhat.shape[2]
     P = S + K - 1
-    for i in numba.prange(n):
+    # blocks of neighbouring points, frame by frame within a block: their patches of one frame
+    # overlap, so the coefficients are read from L1 for all but the first point
+    n_blocks = (n + block - 1) // block
+    for blk in numba.prange(n_blocks):
         tmp = np.empty((P, SP), dtype=np.float32)
         wy = np.empty(K, dtype=np.float32)
         wx = np.empty(K, dtype=np.float32)
         wacc = np.empty(K)
-        pr = pts[i, 0]
-        pc = pts[i, 1]
         for jj in range(q):
             fi = order[jj]
             col = out_col[jj]
-            if inactive[i] != 0 or tainted[i, fi] != 0:
-                disp[i, col, 0] = np.nan
-                disp[i, col, 1] = np.nan
-                zncc[i, col] = np.nan
-                iters[i, col] = 0
-                status[i, col] = inactive[i] if inactive[i] != 0 else NON_FINITE
-                continue
-            # predictor: a quadratic fitted by least squares to the last good results (up to
-            # 5; on 5 its noise gain is 2.1 and its error on a sinusoid of 50 frames' period
-            # 0.6 % of the amplitude), extrapolated one frame
-            nh = nhist[i]
-            p0 = 0.0
-            p1 = 0.0
-            for j in range(nh):
-                p0 += _PREDICT[nh, j] * hist[i, j, 0]
-                p1 += _PREDICT[nh, j] * hist[i, j, 1]
-            st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min,
-                                        ay, ax, fhat, b, i, tmp, wy, wx, wacc, p0, p1)
-            if st != OK and nh >= 2:
-                # the extrapolation can overshoot a sudden jump: fall back to the last good result
-                st2, s0, s1, zn2, it2 = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter,
-                                               zncc_min, ay, ax, fhat, b, i, tmp, wy, wx, wacc,
-                                               hist[i, 0, 0], hist[i, 0, 1])
-                it += it2
-                if st2 == OK:
-                    st, q0, q1, zn = st2, s0, s1, zn2
-            p0 = q0
-            p1 = q1
-            zncc[i, col] = zn
-            iters[i, col] = min(it, 255)
-            status[i, col] = st
-            if st == OK:
-                disp[i, col, 0] = p0
-                disp[i, col, 1] = p1
-                for j in range(HISTORY - 1, 0, -1):
-                    hist[i, j, 0] = hist[i, j - 1, 0]
-                    hist[i, j, 1] = hist[i, j - 1, 1]
-                hist[i, 0, 0] = p0
-                hist[i, 0, 1] = p1
-                nhist[i] = min(nh + 1, HISTORY)
-            else:
-                disp[i, col, 0] = np.nan
-                disp[i, col, 1] = np.nan
-                # a gap breaks the frame spacing of the extrapolation: restart from the last good
-                nhist[i] = min(nh, 1)
+            for i in range(blk * block, min(blk * block + block, n)):
+                pr = pts[i, 0]
+                pc = pts[i, 1]
+                if inactive[i] != 0 or tainted[i, fi] != 0:
+                    disp[i, col, 0] = np.nan
+                    disp[i, col, 1] = np.nan
+                    zncc[i, col] = np.nan
+                    iters[i, col] = 0
+                    status[i, col] = inactive[i] if inactive[i] != 0 else NON_FINITE
+                    continue
+                # predictor: a quadratic fitted by least squares to the last good results
+                # (up to 5; on 5 its noise gain is 2.1 and its error on a sinusoid of 50
+                # frames' period 0.6 % of the amplitude), extrapolated one frame
+                nh = nhist[i]
+                p0 = 0.0
+                p1 = 0.0
+                for j in range(nh):
+                    p0 += _PREDICT[nh, j] * hist[i, j, 0]
+                    p1 += _PREDICT[nh, j] * hist[i, j, 1]
+                st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter,
+                                            zncc_min, ay, ax, fhat, b, i, tmp, wy, wx, wacc, p0, p1)
+                if st != OK and nh >= 2:
+                    # the extrapolation can overshoot a sudden jump: fall back to the last good
+                    st2, s0, s1, zn2, it2 = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol,
+                                                   max_iter, zncc_min, ay, ax, fhat, b, i, tmp, wy,
+                                                   wx, wacc, hist[i, 0, 0], hist[i, 0, 1])
+                    it += it2
+                    if st2 == OK:
+                        st, q0, q1, zn = st2, s0, s1, zn2
+                p0 = q0
+                p1 = q1
+                zncc[i, col] = zn
+                iters[i, col] = min(it, 255)
+                status[i, col] = st
+                if st == OK:
+                    disp[i, col, 0] = p0
+                    disp[i, col, 1] = p1
+                    for j in range(HISTORY - 1, 0, -1):
+                        hist[i, j, 0] = hist[i, j - 1, 0]
+                        hist[i, j, 1] = hist[i, j - 1, 1]
+                    hist[i, 0, 0] = p0
+                    hist[i, 0, 1] = p1
+                    nhist[i] = min(nh + 1, HISTORY)
+                else:
+                    disp[i, col, 0] = np.nan
+                    disp[i, col, 1] = np.nan
+                    # a gap breaks the frame spacing of the extrapolation: restart from the
+                    # last good result
+                    nhist[i] = min(nh, 1)
 
 
 @numba.njit(cache=True, parallel=True)
