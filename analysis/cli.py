@@ -92,6 +92,8 @@ def _main(args: argparse.Namespace) -> int:
         # The results first: a report that fails must not cost the computed stages.
         write_results(out / "results.h5", {n: (result.keys[n], result.outputs[n]) for n in STAGES},
                       result.summary, {"input": inputs.label, "settings": settings_yaml(settings)})
+        if settings.report.uff:
+            export_uff(out, result)
         html = None
         if settings.report.enabled:
             from analysis.report import build_report  # matplotlib loads only when a report is made
@@ -114,6 +116,23 @@ def _load(args: argparse.Namespace):
     if args.daq or args.model:
         raise AnalysisError("--daq and --model are for a video input; a session file holds both")
     return load_session(path)
+
+
+def export_uff(out: Path, result: RunResult) -> None:
+    """FRFs and mode shapes of camera and accelerometers as UFF files in `out`."""
+    from analysis.uff_export import write_frf_uff, write_shapes_uff
+
+    f, e = result.outputs["frf"], result.outputs["ema"]
+    freq = np.asarray(f["freq"])
+    write_frf_uff(out / "camera_frf.uff", np.asarray(f["cam_frf"]), freq, kind="receptance",
+                  response_direction=2, reference_direction=-2, description="fullfield camera FRF")
+    write_frf_uff(out / "accelerometer_frf.uff", np.asarray(f["acc_frf"]), freq, kind="accelerance",
+                  response_direction=2, reference_direction=-2, description="fullfield accelerometer FRF")
+    write_shapes_uff(out / "camera_shapes.uff", np.asarray(e["camera_shapes"]), np.asarray(e["frequencies_hz"]),
+                     np.asarray(e["damping_ratio"]), direction=2, description="fullfield camera shapes, unit-max")
+    write_shapes_uff(out / "accelerometer_shapes.uff", np.asarray(e["acc_shapes"]), np.asarray(e["frequencies_hz"]),
+                     np.asarray(e["damping_ratio"]), direction=2,
+                     description=f"fullfield accelerometer shapes, {e['acc_scaling']}")
 
 
 def format_summary(result: RunResult, elapsed: float) -> str:

@@ -90,6 +90,7 @@ class ReportSettings:
 
     enabled: bool = True
     dpi: int = 90
+    uff: bool = True  # also export FRFs (dataset 58) and shapes (dataset 55) for modal software
 
 
 @dataclass(frozen=True)

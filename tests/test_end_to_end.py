@@ -51,6 +51,11 @@ def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, cap
     assert page.count("data:image/png;base64,") >= 7
     assert {p.stem for p in (out / "figures").iterdir()} >= {"first_frame", "stabilization", "parameters", "mac"}
     assert (out / "figures" / "parameters.png").stat().st_size > 1000
+    from analysis.uff_export import read_uff
+
+    shapes = read_uff(out / "camera_shapes.uff")
+    assert len(shapes) == found.size and all(d["type"] == 55 for d in shapes)
+    assert len(read_uff(out / "accelerometer_frf.uff")) == 2
     # Only the update runs again when only its settings change.
     assert analyze_main([str(session), "--out", str(out), *FAST, "--set", "updating.weighting=unitary"]) == 0
     assert re.search(r"stages run: update [\d.]+ s;", capsys.readouterr().out)
