@@ -380,6 +380,9 @@ def track(
         # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
         # (bigger chunks measured slower), and >= 4 frames per launch
         chunk_frames = int(np.clip((2 << 20) // (4 * h * w), 4, 64))
+        # a multiple of the threads: the prefilter shares a chunk's frames among them
+        threads = numba.get_num_threads()
+        chunk_frames = -(-chunk_frames // threads) * threads
     if not (isinstance(chunk_frames, (int, np.integer)) and chunk_frames >= 1):
         raise AnalysisError(f"DIC chunk_frames must be an integer >= 1, got {chunk_frames!r}")
     coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
