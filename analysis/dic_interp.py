@@ -2,13 +2,13 @@
 
 An image is interpolated as ``g(y, x) = sum_jk c[j, k] phi(y - j) phi(x - k)`` with the
 coefficients ``c`` from the recursive prefilter (Unser's causal/anticausal IIR, mirror
-boundaries), so that ``g`` passes exactly through every pixel value. Three kernels:
+boundaries), so that ``g`` passes exactly through every pixel value. Four kernels (the bias
+figures: gain bias measured on exactly rendered 3.5 px speckle, benchmarks/dic.py's motion):
 
-``"bspline3"``  cubic B-spline, 4 taps.
-``"omoms3"``    cubic OMOMS (Thevenaz, Blu & Unser 2000), 4 taps, approximation constant
-                about 1/10 of the cubic B-spline's: much less interpolation bias for the same cost.
-``"bspline5"``  quintic B-spline, 6 taps: 4-7x less bias than OMOMS3 on 3.5-5 px speckle.
-``"bspline7"``  septic B-spline, 8 taps: the least bias (the default), for ~25 % more work.
+``"bspline3"``  cubic B-spline, 4 taps: 0.46 %.
+``"omoms3"``    cubic OMOMS (Thevenaz, Blu & Unser 2001), 4 taps: 0.29 %, for the same cost.
+``"bspline5"``  quintic B-spline, 6 taps: 0.065 %.
+``"bspline7"``  septic B-spline, 8 taps: 0.02 %, the default, for ~25 % more work than quintic.
 
 For a translation-only subset every pixel shares the same fractional offset, so the
 interpolation of a subset is a separable pass with one weight vector per axis (from
