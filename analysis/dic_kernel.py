@@ -2,9 +2,10 @@
 
 One launch tracks every point through a chunk of frames (parallel over blocks of neighbouring
 points, sequential over frames, so each point's previous results predict its next starting
-guess). The criterion is the zero-normalised SSD between the reference subset ``f`` and the current subset ``g``
-shifted by ``p``; with translation only, every pixel shares the same fractional offset, so
-``g`` is a separable pass of ``K`` tap weights per axis over a coefficient patch.
+guess). The criterion is the zero-normalised SSD between the reference subset ``f`` and the
+current subset ``g`` shifted by ``p``; with translation only, every pixel shares the same
+fractional offset, so ``g`` is a separable pass of ``K`` tap weights per axis over a
+coefficient patch.
 
 Inverse-compositional step (reference gradients and Hessian computed once per subset)::
 
