@@ -95,7 +95,8 @@ class DicResult:
     points : ndarray (n_points, 2), int64
         Subset centres ``(row, col)`` px in the reference frame.
     displacement : ndarray (n_points, n_frames, 2), float64
-        ``(dy, dx)`` px, positive down / right; NaN where the status is not ``ok``.
+        ``(dy, dx)`` px, positive down / right; exactly 0 in the reference frame; NaN where
+        the status is not ``ok`` (a refused point is NaN in every frame, the reference too).
     quality : DicQuality
         Per point and per (point, frame) figures.
     reason : list of str, length n_points
