@@ -213,7 +213,7 @@ def _poly_weights(wpoly, t, acc, out):
         out[j] = acc[j]
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH)
+@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
 def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax, fhat, b, i,
            tmp, wy, wx, wacc, p0, p1):
     """Gauss-Newton from (p0, p1) for point i in chunk frame fi -> (status, p0, p1, zncc, steps)."""
