@@ -19,9 +19,12 @@ diagonal data weights and ``W_tt`` the Tikhonov weights on the *step*:
 - a float: ``W_tt = c I`` with that ``c``;
 - ``"gcv"`` / ``"lcurve"``: ``c`` chosen at each iteration, on the linearised problem, by
   generalized cross-validation or by the corner (largest curvature) of the L-curve;
-- ``"smooth"``: a smoothness prior along the beam, ``W_tt = c (I + s D^T D)``, ``D`` the first
-  differences of each per-element parameter between neighbouring elements, ``c`` as for
-  ``"paper"`` and ``s = smoothness`` (default 100).
+- ``"smooth"`` / ``"tv"``: a prior on theta itself along the beam, beside the step penalty
+  ``step_damping * c I``: ``c s |D theta|^2`` (smoothness) or ``c s sum sqrt((D theta)^2 +
+  eps^2)`` (total variation, by iteratively reweighted least squares; keeps sharp edges),
+  ``D`` the first differences of each per-element parameter between neighbouring elements,
+  ``c`` as for ``"paper"``, ``s = smoothness``, ``eps = tv_epsilon``. Unlike the step penalty
+  these do not fade as the iteration proceeds.
 
 Parameters are kept physical: no step may take a parameter below half its current value
 (so E > 0 and h > 0 always).
@@ -221,7 +224,8 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
            regularisation: str | float = "paper", max_iterations: int = 50, stop: str = "cost",
            tolerance: float = 1e-3, discrepancy_factor: float = 1.0, mac_threshold: float = 0.8,
            n_model_modes: int | None = None, sensitivities: str = "analytic",
-           smoothness: float = 100.0, tv_epsilon: float = 1e-3) -> UpdateResult:
+           smoothness: float = 0.02, tv_epsilon: float = 0.01,
+           step_damping: float = 0.2) -> UpdateResult:
     """Update a beam model to measured modes by weighted, regularised Gauss-Newton steps.
 
     Parameters
@@ -256,7 +260,12 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
         Analytic derivatives, or forward differences of the residuals (one model solution per
         parameter, as in the paper; for checking).
     smoothness : float
-        ``s`` of the ``"smooth"`` regularisation.
+        Weight ``s`` of the prior of ``"smooth"`` and ``"tv"``, relative to ``c``.
+    tv_epsilon : float
+        Smoothing of the absolute value in ``"tv"``, in units of theta.
+    step_damping : float
+        With ``"smooth"`` and ``"tv"``, the step penalty is ``step_damping * c I`` beside the
+        prior.
 
     Returns
     -------
@@ -322,7 +331,7 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
             omega = (np.ones_like(d_theta) if regularisation == "smooth"
                      else 1.0 / np.sqrt(d_theta**2 + tv_epsilon**2))
             prior = smoothness * (diff.T @ (omega[:, None] * diff))
-            smooth_op = np.eye(layout.size) + prior
+            smooth_op = step_damping * np.eye(layout.size) + prior
             prior_grad = c * (prior @ theta)
         step = _solve_step(a, b, c, smooth_op, prior_grad)
         if not np.all(np.isfinite(step)):

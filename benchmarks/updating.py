@@ -6,7 +6,7 @@
 - speed ratio of analytic to forward finite-difference sensitivities at 999 elements (one
   Jacobian each, as one iteration of the paper's method needs);
 - time and zone errors of the whole numerical experiment (dataset B, square weighting,
-  the default stopping rule), and of the smoothness-prior option beside it.
+  the default stopping rule), and of the total-variation prior option beside it.
 
 Run: ``.venv/bin/python benchmarks/updating.py`` (about a minute or two).
 """
@@ -75,7 +75,7 @@ def main() -> None:
         "analytic_over_fd_speedup_999": round(t_fd / t_an, 1),
         "analytic_vs_fd_max_rel_diff": float(f"{diff:.2e}"),
         "experiment_paper": experiment(),
-        "experiment_smooth": experiment(regularisation="smooth"),
+        "experiment_tv": experiment(regularisation="tv", max_iterations=60, tolerance=2e-5),
         "load_average_end": round(os.getloadavg()[0], 2),
     }
     print(json.dumps(out))

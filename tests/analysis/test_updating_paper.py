@@ -65,9 +65,12 @@ def test_six_random_points_fail_to_find_the_zone():
     assert (max(zone_mean) - min(zone_mean)) / paper.E_SOFT > 0.5
 
 
-def test_smoothness_prior_beats_the_paper_inside_the_zone(dataset_b, square_result):
+def test_total_variation_prior_beats_the_paper_inside_the_zone(dataset_b, square_result):
+    # Beyond the paper: an edge-preserving prior on the moduli along the beam (total
+    # variation) instead of a penalty on the step alone; it does not fade with the
+    # iterations, so the iteration converges instead of drifting into the noise.
     result = update(paper.initial_beam(), dataset_b, parameters="E", weighting="square",
-                    regularisation="smooth")
+                    regularisation="tv", max_iterations=60, tolerance=2e-5)
     z = paper.zone_errors(result.parameters["E"])
     paper_z = paper.zone_errors(square_result.parameters["E"])
     assert abs(z["centre"] - ZONE_CENTRE) <= 5
