@@ -14,7 +14,7 @@ def test_defaults_are_the_papers_choices():
     s = parse_settings()
     assert s.updating.weighting == "square" and s.updating.accelerometer_weighting == "unitary"
     assert s.updating.n_modes == 3 and s.updating.parameters == ["height", "E_global"]
-    assert s.dic.subset == 31 and s.frf.band_hz == (0.0, 2000.0)
+    assert s.dic.subset == "auto" and s.frf.band_hz == (0.0, 2000.0)
     assert parse_settings(settings_yaml(s)) == s
 
 
