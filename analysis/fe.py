@@ -18,8 +18,13 @@ of a shift-invert of ``K - sigma M`` that grows as ``n^4`` for Euler-Bernoulli e
 (METHOD.md Sec. 7): ``lambda_1`` stays accurate at 10 000 elements.
 
 A supported or spring-mounted beam has no rigid-body modes; it is solved by shift-invert about
-zero of the assembled sparse matrices, which is accurate for the meshes used here (a few
-thousand elements) and loses accuracy like any factorisation of ``K`` beyond.
+zero of the assembled sparse matrices, refined by two block inverse iterations and a
+Rayleigh-Ritz step. That path factorises ``K`` and so carries its round-off (eigenvalues to
+about 1e-9 relative at a few hundred elements, worse on fine meshes); the free-free path does
+not.
+
+The Timoshenko element's frequencies converge as ``h^2`` (its shear strain is constant per
+element); Euler-Bernoulli's as ``h^4``.
 """
 from __future__ import annotations
 

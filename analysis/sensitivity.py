@@ -14,6 +14,14 @@ modulus or height of element ``e``), with the element derivative matrices ``dk_e
   right-hand side per *measured location* give the derivatives for every parameter; only the
   deflections at the measured positions are ever formed.
 
+Accuracy: eigenvalue derivatives are exact to round-off on any mesh (the element energies are
+summed in deformation form, free of the cancellation of ``phi^T K phi``). The shape
+derivatives use a banded factorisation of ``K - lambda M``, which inherits the Euler-Bernoulli
+round-off of short elements: against finite differences they agree to ~1e-7 at 999 elements,
+but only to ~1e-2 (mode 1, worst) at 10 000. Gauss-Newton still converges to the same
+parameters there (the residuals themselves come from the accurate free-free solution); only
+the convergence rate can suffer.
+
 The element derivative matrices come from the complex step on the element matrices, which is
 exact to round-off (no subtraction): every element depends on its own properties only, so one
 complex evaluation with all elements perturbed gives every element's derivative at once.
@@ -22,6 +30,7 @@ rotary inertia, and the attachments through the Timoshenko shape functions).
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -147,43 +156,80 @@ def modal_sensitivity(beam: Beam, modes: Modes, positions: np.ndarray, kind: str
     -------
     ModalSensitivity
     """
+    return modal_sensitivities(beam, modes, positions, (kind,), mode_index)[kind]
+
+
+def modal_sensitivities(beam: Beam, modes: Modes, positions: np.ndarray, kinds=KINDS,
+                        mode_index=None, threads: int = 2) -> dict[str, ModalSensitivity]:
+    """Analytic sensitivities for several property kinds, sharing one Nelson solve per mode.
+
+    Parameters
+    ----------
+    beam : Beam
+    modes : Modes
+    positions : ndarray, shape (n_positions,)
+    kinds : sequence of {"E", "height"}
+    mode_index : array_like of int, optional
+    threads : int
+        Modes solved concurrently (the banded solves release the interpreter lock).
+
+    Returns
+    -------
+    dict of str to ModalSensitivity
+    """
     idx = np.arange(len(modes)) if mode_index is None else np.asarray(mode_index, dtype=int)
-    der = element_derivatives(beam, kind)
-    dm = der.dm
+    kinds = tuple(kinds)
+    ders = {k: element_derivatives(beam, k) for k in kinds}
     dofs = beam.element_dofs
     held = beam.constrained_dofs
     kg, mg = beam.full_matrices()
+    positions = np.asarray(positions, dtype=float)
     # Interpolation rows of the positions, zero at held DOFs (their shape values are zero).
-    c_rows = beam.interpolation(np.asarray(positions, dtype=float)).toarray()   # (n_pos, n_dof)
+    c_rows = beam.interpolation(positions).toarray()                  # (n_pos, n_dof)
     c_rows[:, held] = 0.0
     n_e = beam.n_elements
     interp = None
-    if kind == "height" and beam.theory == "timoshenko":
+    if "height" in kinds and beam.theory == "timoshenko":
         step = _STEP * beam.height
         e_j, n_c = beam.shape_functions_at(positions, height=beam.height + 1j * step)
         interp = (e_j, n_c.imag / step[e_j][:, None])
-    d_lam = np.empty((len(idx), n_e))
-    d_w = np.empty((len(idx), c_rows.shape[0], n_e))
-    for out, r in enumerate(idx):
+    d_lam = {k: np.empty((len(idx), n_e)) for k in kinds}
+    d_w = {k: np.empty((len(idx), c_rows.shape[0], n_e)) for k in kinds}
+
+    def one(out_r):
+        out, r = out_r
         lam = modes.eigenvalues[r]
         phi = modes.shapes[r]
         pe = phi[dofs]                                                 # (n_e, 4)
-        # (dk - lam dm) phi_e and its energy, the stiffness part in deformation form.
-        wvec = der.apply(pe) - lam * np.einsum("eij,ej->ei", dm, pe)
-        q = np.einsum("ei,eij,ej->e", pe, dm, pe)
-        d_lam[out] = der.energy(pe) - lam * q
         w_at = c_rows @ phi                                            # w_r(x_j)
-        d_w[out] = _nelson_contracted(kg, mg, held, lam, phi, c_rows, wvec)
-        d_w[out] -= 0.5 * np.outer(w_at, q)
-        if interp is not None:
-            # Timoshenko: the deflection functions themselves depend on the height.
-            e_j, dn = interp
-            d_w[out][np.arange(len(e_j)), e_j] += np.einsum("jk,jk->j", dn, phi[dofs[e_j]])
-    return ModalSensitivity(eigenvalues=d_lam, deflections=d_w)
+        wvecs, qs = [], []
+        for k in kinds:
+            der = ders[k]
+            # (dk - lam dm) phi_e and its energy, the stiffness part in deformation form.
+            wvecs.append(der.apply(pe) - lam * np.einsum("eij,ej->ei", der.dm, pe))
+            qs.append(np.einsum("ei,eij,ej->e", pe, der.dm, pe))
+            d_lam[k][out] = der.energy(pe) - lam * qs[-1]
+        outs = [d_w[k][out] for k in kinds]
+        _nelson_contracted(kg, mg, held, lam, phi, c_rows, wvecs, outs)
+        for k, q, o in zip(kinds, qs, outs):
+            o -= 0.5 * np.outer(w_at, q)
+            if k == "height" and interp is not None:
+                # Timoshenko: the deflection functions themselves depend on the height.
+                e_j, dn = interp
+                o[np.arange(len(e_j)), e_j] += np.einsum("jk,jk->j", dn, phi[dofs[e_j]])
+
+    jobs = list(enumerate(idx))
+    if threads > 1 and len(jobs) > 1:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(one, jobs))
+    else:
+        for job in jobs:
+            one(job)
+    return {k: ModalSensitivity(eigenvalues=d_lam[k], deflections=d_w[k]) for k in kinds}
 
 
 def _nelson_contracted(kg: sp.csr_matrix, mg: sp.csr_matrix, held: np.ndarray, lam: float,
-                       phi: np.ndarray, c_rows: np.ndarray, wvec: np.ndarray) -> np.ndarray:
+                       phi: np.ndarray, c_rows: np.ndarray, wvecs: list, outs: list) -> None:
     """``-a_j^T w_e`` for every location j and element e, ``a_j = G_r c_j``.
 
     ``G_r c`` solves ``(K - lam M) a = P^T c`` (``P^T c = c - M phi (phi^T c)``) on the free
@@ -207,15 +253,13 @@ def _nelson_contracted(kg: sp.csr_matrix, mg: sp.csr_matrix, held: np.ndarray, l
         Mass-normalised mode, zero at held DOFs.
     c_rows : ndarray, shape (n_pos, n_dof)
         Interpolation vectors of the positions (rows), zero at held DOFs.
-    wvec : ndarray, shape (n_e, 4)
-        ``(dk_e - lam dm_e) phi_e`` of every element.
-
-    Returns
-    -------
-    ndarray, shape (n_pos, n_e)
+    wvecs : list of ndarray, shape (n_e, 4)
+        ``(dk_e - lam dm_e) phi_e`` of every element, one array per property kind.
+    outs : list of ndarray, shape (n_pos, n_e)
+        Written with the result, one per entry of ``wvecs``.
     """
     n = kg.shape[0]
-    n_e = wvec.shape[0]
+    n_e = wvecs[0].shape[0]
     a = (kg - lam * mg).tocsr()
     hold = int(np.argmax(np.abs(phi)))
     # LAPACK gbtrf storage: ab[kl + ku + i - j, j] = a[i, j] with kl = ku = 3.
@@ -249,17 +293,17 @@ def _nelson_contracted(kg: sp.csr_matrix, mg: sp.csr_matrix, held: np.ndarray, l
     sol_t = sol.T
     x_t = sol_t[:n_pos]                # row j: Nelson's particular solution for c_j
     z = sol_t[n_pos]
-    contracted = np.zeros((n_pos, n_e))
-    for k in range(4):
-        contracted += x_t[:, k:k + 2 * n_e:2] * wvec[:, k]
     w = c_rows @ phi                   # phi^T c_j
-    bz = sum(z[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4))
-    bphi = sum(phi[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4))
-    # a = X - z w^T - phi ((M phi)^T X - (M phi . z) w)^T, contracted with the w_e.
     g = x_t @ mphi - (mphi @ z) * w
-    contracted -= np.outer(w, bz)
-    contracted -= np.outer(g, bphi)
-    return -contracted
+    for wvec, out in zip(wvecs, outs):
+        out[...] = 0.0
+        for k in range(4):
+            out -= x_t[:, k:k + 2 * n_e:2] * wvec[:, k]
+        bz = sum(z[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4))
+        bphi = sum(phi[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4))
+        # a = X - z w^T - phi ((M phi)^T X - (M phi . z) w)^T, contracted with the w_e.
+        out += np.outer(w, bz)
+        out += np.outer(g, bphi)
 
 
 def finite_difference_sensitivity(beam: Beam, positions: np.ndarray, kind: str, n_modes: int,

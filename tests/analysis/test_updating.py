@@ -211,3 +211,24 @@ def test_bad_measured_sets_are_refused():
     a = measure(soft_truth(), x, n_modes=2)
     with pytest.raises(AnalysisError, match="distinct labels"):
         update(make_beam(), [a, a])
+
+
+def test_noise_estimate_and_inverse_variance_weights():
+    truth = soft_truth()
+    rng = np.random.default_rng(11)
+    x = np.linspace(0, 0.5, 400)
+    clean = measure(truth, x)
+    sigma = np.array([0.01, 0.02, 0.03, 0.05]) * np.abs(clean.shapes).max(axis=1)
+    data = MeasuredModes(frequencies=clean.frequencies,
+                         shapes=clean.shapes + sigma[:, None] * rng.standard_normal((4, 400)),
+                         positions=x)
+    np.testing.assert_allclose(data.estimated_noise(), sigma, rtol=0.15)
+    weighted = data.noise_weights()
+    assert weighted.weighting == "given"
+    result = update(make_beam(), weighted, parameters="E", max_iterations=0, stop="iterations")
+    r = result.residuals[0]
+    model = make_beam().deflection_at(make_beam().modes(7), x)[r.pairs]
+    expected = np.sum(weighted.weights * (model / r.msf[:, None] - data.shapes) ** 2)
+    assert np.sum(r.shape_weights * r.shape**2) == pytest.approx(expected, rel=1e-10)
+    with pytest.raises(AnalysisError, match="too few"):
+        MeasuredModes(frequencies=[1.0], shapes=np.ones((1, 5)), positions=x[:5]).estimated_noise()
