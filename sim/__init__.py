@@ -7,6 +7,14 @@ and its modes), `response` (exact modal response to the hit), `lab` (the
 `VirtualLab` all devices share), `daq`, `camera_model` and `frames` (what the
 devices record), `devices` (the protocol implementations), `speckle` (the
 speckle pattern and its exact renderer).
+
+Conventions of the simulated test (also in /truth of its session file):
+x runs along the beam from its left end; the hammer pushes along +y and the
+accelerometers measure along +y; image rows point down (``rows_along = -y``),
+columns along +x; pixel (r, c) covers [r - 0.5, r + 0.5] x [c - 0.5, c + 0.5],
+the beam's left end at column ``/truth/camera/beam_left_px`` and its neutral
+axis at row ``beam_axis_px``. Time 0 is the trigger (the force crossing the
+trigger level) for the camera and the DAQ alike.
 """
 from drivers.registry import register
 
