@@ -128,6 +128,17 @@ class UpdateResult:
         """Final relative parameters, shape (n_parameters,)."""
         return self.history.theta[-1]
 
+    @property
+    def parameter_history(self) -> dict[str, np.ndarray]:
+        """Physical parameters at the start and after every iteration.
+
+        Returns
+        -------
+        dict of str to ndarray, shape (n_iterations + 1, n) per parameter kind
+        """
+        steps = [self._layout.physical(t) for t in self.history.theta]
+        return {k: np.array([s[k] for s in steps]) for k in self._layout.kinds}
+
     def _physical(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         return self._layout.physical(theta)
 

@@ -120,6 +120,9 @@ def test_result_records_history_and_stop_reason():
     assert np.all(np.diff(result.history.cost) < 0)
     assert "max_iterations" in result.stop_reason
     assert result.history.parameters(0, result)["E"] == pytest.approx(np.full(N, 180e9))
+    hist = result.parameter_history["E"]
+    assert hist.shape == (6, N)
+    np.testing.assert_allclose(hist[-1], result.parameters["E"])
     assert np.all(result.std["E"] > 0)
     assert len(result.frequencies) == 7 and len(result.frequencies_unused) == 3
     stopped = update(make_beam(), data, parameters="E", max_iterations=200, tolerance=1e-2)
