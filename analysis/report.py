@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from analysis.summary import largest_reduction  # noqa: E402
+from analysis.summary import END_MARGIN, largest_reduction  # noqa: E402
 
 _STYLE = """
 body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222;line-height:1.4}
@@ -250,7 +250,8 @@ def _plot_parameters(out: Mapping, inputs: Any):
         x = np.asarray(r["element_centres"])
         h = np.asarray(r["height"])
         ax.plot(x * 1e3, h * 1e3, lw=0.9, label=f"updated ({route})")
-        pos, depth = largest_reduction(x, h, nominal)
+        span = (END_MARGIN * inputs.structure.length, (1 - END_MARGIN) * inputs.structure.length)
+        pos, depth = largest_reduction(x, h, nominal, span=span)
         ax.plot(pos * 1e3, (nominal - depth) * 1e3, "v", ms=7)
     ax.set_xlabel("position [mm]")
     ax.set_ylabel("height [mm]")

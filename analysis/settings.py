@@ -39,9 +39,9 @@ class DicSettings:
     rows: int = 3
     reference: int = 0
     max_iterations: int = 20
-    tolerance: float = 1e-5
+    tolerance: float = 1e-2  # px of the last Gauss-Newton step; the error left is of order tol^2
     beam_left_px: float | Literal["auto"] = "auto"
-    chunk_frames: int = 256
+    chunk_frames: int | None = None  # frames per read; None: about 2 MB
 
 
 @dataclass(frozen=True)

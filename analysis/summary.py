@@ -3,7 +3,9 @@
 The anomaly found by an update is read off the updated height distribution:
 its location is where the height is reduced most (after a moving average over
 `SMOOTH_ELEMENTS` elements, so that one noisy element does not decide it) and
-its depth is the reduction there, in m. Against a simulated session's
+its depth is the reduction there, in m. The `END_MARGIN` fraction of the
+length at each end is left out: at a free end the bending moment of every
+mode vanishes, so no modal data determines the height there. Against a simulated session's
 /truth, the errors are: location as a fraction of the beam's length, depth
 and global E relative to the true values.
 """
@@ -15,10 +17,11 @@ from typing import Any
 import numpy as np
 
 SMOOTH_ELEMENTS = 5
+END_MARGIN = 0.05
 
 
 def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
-                      smooth: int = SMOOTH_ELEMENTS) -> tuple[float, float]:
+                      smooth: int = SMOOTH_ELEMENTS, span: tuple[float, float] | None = None) -> tuple[float, float]:
     """Where and by how much `values` drop most below `nominal`.
 
     Parameters
@@ -31,6 +34,8 @@ def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
         The value without an anomaly.
     smooth : int
         Width of the moving average, elements.
+    span : (float, float), optional
+        Only positions inside it are searched, m (default: all).
 
     Returns
     -------
@@ -43,6 +48,8 @@ def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
     kernel = np.ones(max(1, smooth)) / max(1, smooth)
     padded = np.pad(values, (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2), mode="edge")
     averaged = np.convolve(padded, kernel, mode="valid")
+    if span is not None:
+        averaged = np.where((positions >= span[0]) & (positions <= span[1]), averaged, np.inf)
     index = int(np.argmin(averaged))
     return float(positions[index]), float(nominal - values[index])
 
@@ -67,7 +74,8 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         if not isinstance(result, Mapping) or "height" not in result:
             continue
         positions = np.asarray(result["element_centres"])
-        position, depth = largest_reduction(positions, np.asarray(result["height"]), spec.height)
+        span = (END_MARGIN * spec.length, (1.0 - END_MARGIN) * spec.length)
+        position, depth = largest_reduction(positions, np.asarray(result["height"]), spec.height, span=span)
         summary[f"{route}_E_global"] = float(result.get("E_global", np.nan))
         summary[f"{route}_anomaly_position_m"] = position
         summary[f"{route}_anomaly_depth_m"] = depth

@@ -55,3 +55,12 @@ def test_largest_reduction_finds_a_notch_not_a_spike():
     position, depth = largest_reduction(x, h, 0.015)
     assert abs(position - x[694]) < 3 * (x[1] - x[0])
     assert depth == pytest.approx(0.003)
+
+
+def test_largest_reduction_searches_only_the_span():
+    x = np.linspace(0, 0.5, 1000)
+    h = np.full(1000, 0.015)
+    h[:8] = 0.011       # an undetermined free end
+    h[300:310] = 0.013
+    position, depth = largest_reduction(x, h, 0.015, span=(0.025, 0.475))
+    assert 0.149 < position < 0.156 and depth == pytest.approx(0.002)
