@@ -252,7 +252,7 @@ def _plot_parameters(out: Mapping, inputs: Any):
         ax.plot(x * 1e3, h * 1e3, lw=0.9, label=f"updated ({route})")
         span = (END_MARGIN * inputs.structure.length, (1 - END_MARGIN) * inputs.structure.length)
         pos, depth = largest_reduction(x, h, nominal, span=span)
-        ax.plot(pos * 1e3, (nominal - depth) * 1e3, "v", ms=7)
+        ax.plot(pos * 1e3, np.interp(pos, x, h) * 1e3, "v", ms=7)
     ax.set_xlabel("position [mm]")
     ax.set_ylabel("height [mm]")
     ax.legend(fontsize=8)

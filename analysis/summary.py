@@ -3,7 +3,11 @@
 The anomaly found by an update is read off the updated height distribution:
 its location is where the height is reduced most (after a moving average over
 `SMOOTH_ELEMENTS` elements, so that one noisy element does not decide it) and
-its depth is the reduction there, in m. The `END_MARGIN` fraction of the
+its depth is the reduction there below the median updated height of the
+searched span, in m (the baseline is the updated beam's own height, not the
+nominal one: E and the height trade off, E h^2 being what the bending modes
+determine, so a global E a little off lifts or lowers every height alike and
+would otherwise read as depth). The `END_MARGIN` fraction of the
 length at each end is left out: at a free end the bending moment of every
 mode vanishes, so no modal data determines the height there. Against a simulated session's
 /truth, the errors are: location as a fraction of the beam's length, depth
@@ -42,16 +46,18 @@ def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
     position : float
         Centre of the largest reduction, m.
     depth : float
-        ``nominal - value`` there (same unit as `values`).
+        The median of `values` over the span minus the value there (same unit as
+        `values`); `nominal` is the baseline where the span holds too few elements.
     """
     values = np.asarray(values, float)
     kernel = np.ones(max(1, smooth)) / max(1, smooth)
     padded = np.pad(values, (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2), mode="edge")
     averaged = np.convolve(padded, kernel, mode="valid")
-    if span is not None:
-        averaged = np.where((positions >= span[0]) & (positions <= span[1]), averaged, np.inf)
+    inside = np.ones(values.size, bool) if span is None else (positions >= span[0]) & (positions <= span[1])
+    averaged = np.where(inside, averaged, np.inf)
     index = int(np.argmin(averaged))
-    return float(positions[index]), float(nominal - values[index])
+    baseline = float(np.median(values[inside])) if inside.sum() >= 10 else float(nominal)
+    return float(positions[index]), baseline - float(values[index])
 
 
 def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
