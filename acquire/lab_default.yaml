@@ -69,9 +69,10 @@ sim:
     point_masses:        # the two 4 g accelerometers
       - {position: 0.1, mass: 0.004}
       - {position: 0.3, mass: 0.004}
-  notch:                 # 3 mm deep, 5 mm wide, in the middle: height 15 -> 12 mm
+  notch:                 # 3 mm deep, 20 mm wide, in the middle: height 15 -> 12 mm
+                         # (three modes do not resolve the depth of a much narrower cut)
     position: 0.25
-    width: 0.005
+    width: 0.020
     depth: 0.003
     sides: both          # both: 1.5 mm from top and bottom; top/bottom: one-sided (as the paper's)
   soft_zone: null        # e.g. {start: 0.30, end: 0.31, E: 36.0e+9}

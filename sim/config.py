@@ -73,7 +73,7 @@ class NotchConfig:
     """
 
     position: float = 0.25
-    width: float = 0.005
+    width: float = 0.020
     depth: float = 0.003
     sides: Literal["both", "top", "bottom"] = "both"
 
