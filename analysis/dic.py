@@ -7,7 +7,11 @@ and each frame started from a prediction extrapolated from the point's previous 
 Frames are read in chunks, so any video length runs in bounded memory (a memory-mapped
 ``.mraw`` is never read whole); all cores are used (numba, parallel over points).
 
-Conventions: points are ``(row, col)`` integer pixel centres; displacements are
+Subsets are square (an odd side) or rectangular (odd ``(height, width)``): a wide rectangle
+such as 17 x 61 px keeps a large subset's pixel count, hence its low noise, on a face too
+low for a large square (the noise std scales as 1 / sqrt(pixels)).
+
+Conventions: points are ``(row, col)`` integer pixel centres (a subset's centre); displacements are
 ``(point, frame, 2)`` with the last axis ``(dy, dx)`` in px, positive where the image content
 moves down / right; the reference frame is exactly zero.
 
@@ -101,8 +105,8 @@ class DicResult:
         Per point and per (point, frame) figures.
     reason : list of str, length n_points
         Empty for a point valid in every frame, else why (and in how many frames) it is not.
-    subset : int
-        Subset side in px.
+    subset : int or (int, int)
+        Subset side in px as given to :func:`track`, or ``(height, width)`` px for a rectangle.
     reference : int
         Index of the reference frame (all zeros).
     interpolant : str
@@ -113,7 +117,7 @@ class DicResult:
     displacement: np.ndarray
     quality: DicQuality
     reason: list[str] = field(default_factory=list)
-    subset: int = 31
+    subset: int | tuple[int, int] = 31
     reference: int = 0
     interpolant: str = "bspline7"
 
@@ -123,28 +127,67 @@ class DicResult:
         return np.all(self.quality.status == 0, axis=1)
 
 
-def _subset_half(subset) -> int:
-    if isinstance(subset, bool) or not isinstance(subset, (int, np.integer)) or subset < 5 or subset % 2 == 0:
-        raise AnalysisError(f"DIC subset must be an odd integer >= 5 px (e.g. 31), got {subset!r}")
-    return int(subset) // 2
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
-def _padded(subset: int) -> int:
+def _subset_spec(subset) -> int | tuple[int, int]:
+    """A checked subset: an odd int >= 5 (square side), or an odd ``(height, width)`` >= 3 each.
+
+    Returns the int, or the pair as a tuple of ints (a list or an array of two is accepted).
+    """
+    if _is_int(subset):
+        if subset < 5 or subset % 2 == 0:
+            raise AnalysisError(f"DIC subset must be an odd integer >= 5 px (e.g. 31) or a (height, width) "
+                                f"pair of odd integers >= 3 px (e.g. (17, 61)), got {subset!r}")
+        return int(subset)
+    if isinstance(subset, (str, bytes)) or not hasattr(subset, "__len__"):
+        raise AnalysisError(f"DIC subset must be an odd integer side (e.g. 31) or a (height, width) pair of "
+                            f"odd integers (e.g. (17, 61)) px, got {subset!r}")
+    try:
+        sides = list(subset)
+    except TypeError:  # e.g. a 0-d array
+        sides = [subset]
+    if len(sides) != 2 or not all(_is_int(v) for v in sides):
+        raise AnalysisError(f"DIC subset (height, width) must be two odd integers px (e.g. (17, 61)), "
+                            f"got {subset!r} ({len(sides)} value(s))")
+    bad = [f"{name} {int(v)}" for name, v in zip(("height", "width"), sides) if v < 3 or v % 2 == 0]
+    if bad:
+        raise AnalysisError(f"DIC subset (height, width) = {tuple(int(v) for v in sides)}: each side must be "
+                            f"an odd integer >= 3 px (the subset is centred on its point); {', '.join(bad)} "
+                            f"is not")
+    return int(sides[0]), int(sides[1])
+
+
+def _subset_shape(subset) -> tuple[int, int]:
+    """``(height, width)`` px of a subset spec (see :func:`_subset_spec`)."""
+    spec = _subset_spec(subset)
+    return (spec, spec) if isinstance(spec, int) else spec
+
+
+def _subset_name(subset) -> str:
+    """``"31 px"`` for a square subset, ``"17 x 61 px (rows x columns)"`` for a rectangle."""
+    spec = _subset_spec(subset)
+    return f"{spec} px" if isinstance(spec, int) else f"{spec[0]} x {spec[1]} px (rows x columns)"
+
+
+def _padded(width: int) -> int:
     """Subset rows padded to a multiple of 8 columns (the kernel's SIMD width, float32 AVX)."""
-    return -(-int(subset) // 8) * 8
+    return -(-int(width) // 8) * 8
 
 
-def _border(subset: int, interpolant: str) -> tuple[int, int, int]:
-    """Pixels needed above/left, below and right of a centre for a subset and its taps."""
-    half = _subset_half(subset)
+def _border(subset, interpolant: str) -> tuple[int, int, int, int]:
+    """Pixels needed above, below, left and right of a centre for a subset and its taps."""
+    sh, sw = _subset_shape(subset)
     k = n_taps(interpolant)
     # taps at offsets -(k//2 - 1) .. k//2 around the integer part, plus one px of motion; the
     # kernel interpolates the padded columns too (with zero weight), so it reads a few more
-    before, after = half + (k // 2 - 1) + 1, half + k // 2 + 1
-    return before, after, after + _padded(subset) - subset
+    before, after = (k // 2 - 1) + 1, k // 2 + 1
+    return sh // 2 + before, sh // 2 + after, sw // 2 + before, sw // 2 + after + _padded(sw) - sw
 
 
-def grid_points(roi, step, subset: int = 31, image_shape=None, interpolant: str = "bspline7") -> np.ndarray:
+def grid_points(roi, step, subset: int | tuple[int, int] = 31, image_shape=None,
+                interpolant: str = "bspline7") -> np.ndarray:
     """Points of a regular grid over a region of interest.
 
     Parameters
@@ -154,8 +197,9 @@ def grid_points(roi, step, subset: int = 31, image_shape=None, interpolant: str 
         and likewise the columns.
     step : int or (dy, dx)
         Grid step in px (subsets may overlap).
-    subset : int
-        Subset side in px (odd); with ``image_shape``, used to check that every subset fits.
+    subset : int or (height, width)
+        Subset side in px (odd), or its rows and columns (odd each, as in :func:`track`);
+        with ``image_shape``, used to check that every subset fits.
     image_shape : (height, width), optional
         When given, a grid whose subsets do not fit in the image is refused.
     interpolant : str
@@ -177,30 +221,31 @@ def grid_points(roi, step, subset: int = 31, image_shape=None, interpolant: str 
     cols = np.arange(col0, col0 + width, dx)
     rr, cc = np.meshgrid(rows, cols, indexing="ij")
     pts = np.stack([rr.ravel(), cc.ravel()], axis=1).astype(np.int64)
+    _subset_spec(subset)
     if image_shape is not None:
         _check_points(pts, subset, tuple(int(v) for v in image_shape), interpolant)
     return pts
 
 
-def _check_points(points, subset: int, shape: tuple[int, int], interpolant: str) -> np.ndarray:
+def _check_points(points, subset, shape: tuple[int, int], interpolant: str) -> np.ndarray:
     pts = np.asarray(points)
     if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
         raise AnalysisError(f"DIC points must have shape (n_points, 2) (row, col), got {pts.shape}")
     if not np.all(np.isfinite(pts)) or not np.array_equal(pts, np.round(pts)):
         raise AnalysisError("DIC points must be integer pixel centres (row, col); round them first")
     pts = pts.astype(np.int64)
-    before, after, after_col = _border(subset, interpolant)
+    top, bottom, left, right = _border(subset, interpolant)
     h, w = shape
-    bad = ((pts[:, 0] < before) | (pts[:, 0] > h - 1 - after) | (pts[:, 1] < before)
-           | (pts[:, 1] > w - 1 - after_col))
+    bad = ((pts[:, 0] < top) | (pts[:, 0] > h - 1 - bottom) | (pts[:, 1] < left)
+           | (pts[:, 1] > w - 1 - right))
     if np.any(bad):
         idx = np.flatnonzero(bad)
         show = ", ".join(f"#{i} {tuple(int(v) for v in pts[i])}" for i in idx[:5])
         raise AnalysisError(
             f"{idx.size} DIC point(s) too close to the image edge ({show}{', ...' if idx.size > 5 else ''}): "
-            f"a {subset} px subset with the {interpolant} interpolant needs rows in [{before}, {h - 1 - after}] "
-            f"and columns in [{before}, {w - 1 - after_col}] of this {h} x {w} image; move them inward or "
-            f"use a smaller subset"
+            f"a {_subset_name(subset)} subset with the {interpolant} interpolant needs rows in "
+            f"[{top}, {h - 1 - bottom}] and columns in [{left}, {w - 1 - right}] of this {h} x {w} image; "
+            f"move them inward or use a smaller subset"
         )
     return pts
 
@@ -216,7 +261,7 @@ def _reach(interpolant: str) -> int:
     return k // 2 + 4 + int(np.ceil(np.log(1e-7) / np.log(z)))
 
 
-def _clean(raw: np.ndarray, pts: np.ndarray, half: int, reach: int) -> np.ndarray:
+def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int) -> np.ndarray:
     """Replace non-finite pixels in place; (n_points, m) uint8, 1 where a point is within reach.
 
     Parameters
@@ -224,19 +269,21 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: int, reach: int) -> np.ndarra
     raw : float32 (m, H, W)
         Frames; their NaN / inf pixels become the frame's finite mean (0 if none).
     pts : int64 (n, 2)
-    half, reach : int
-        Subset half-size and reach beyond it, px.
+    half : (int, int)
+        Subset half-height and half-width, px.
+    reach : int
+        Reach beyond the subset's edge, px.
     """
     bad = ~np.isfinite(raw)
     tainted = np.zeros((len(pts), raw.shape[0]), dtype=np.uint8)
     if not bad.any():
         return tainted
     m, h, w = raw.shape
-    d = half + reach
-    r0 = np.clip(pts[:, 0] - d, 0, h)
-    r1 = np.clip(pts[:, 0] + d + 1, 0, h)
-    c0 = np.clip(pts[:, 1] - d, 0, w)
-    c1 = np.clip(pts[:, 1] + d + 1, 0, w)
+    dr, dc = half[0] + reach, half[1] + reach
+    r0 = np.clip(pts[:, 0] - dr, 0, h)
+    r1 = np.clip(pts[:, 0] + dr + 1, 0, h)
+    c0 = np.clip(pts[:, 1] - dc, 0, w)
+    c1 = np.clip(pts[:, 1] + dc + 1, 0, w)
     for f in np.flatnonzero(bad.any(axis=(1, 2))):
         good = raw[f][~bad[f]]
         raw[f][bad[f]] = good.mean() if good.size else 0.0
@@ -248,12 +295,17 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: int, reach: int) -> np.ndarra
     return tainted
 
 
-def _reference_data(ref: np.ndarray, pts: np.ndarray, subset: int, min_contrast: float, max_cond: float):
-    """Per point: normalised subset, zero-mean steepest-descent images, b, refusal codes, quality."""
+def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], min_contrast: float,
+                    max_cond: float):
+    """Per point: normalised subset, zero-mean steepest-descent images, b, refusal codes, quality.
+
+    ``shape`` is the subset's ``(height, width)`` px; the arrays are (n, height, padded width).
+    """
     ref64 = np.ascontiguousarray(ref, dtype=np.float64)
     gy, gx = reference_gradient(ref64)
+    sh, sw = shape
     fh, ay, ax, b, inactive, cond, contrast, texture, noise_gain = _k.reference_subsets(
-        ref64, gy, gx, pts, int(subset), _padded(subset), float(min_contrast), float(max_cond))
+        ref64, gy, gx, pts, int(sh), int(sw), _padded(sw), float(min_contrast), float(max_cond))
     quality = dict(hessian_cond=cond, contrast=contrast, texture=texture, noise_gain=noise_gain)
     return fh, ay, ax, b, inactive, quality
 
@@ -289,7 +341,7 @@ def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: fl
 def track(
     frames,
     points,
-    subset: int = 31,
+    subset: int | tuple[int, int] = 31,
     reference: int = 0,
     *,
     interpolant: str = "bspline7",
@@ -311,8 +363,10 @@ def track(
     points : array_like (n_points, 2)
         Integer subset centres ``(row, col)`` px (e.g. from :func:`grid_points`). Points whose
         subset (plus the interpolant's taps) does not fit in the image are refused.
-    subset : int
-        Subset side in px (odd).
+    subset : int or (height, width)
+        Subset side in px (odd, >= 5), or a rectangle's rows and columns (odd, >= 3 each),
+        e.g. ``(17, 61)``: about the pixels (so the noise) of a 32 px square, inside a face
+        too low for one. Points are the rectangle's centre.
     reference : int
         Index of the reference frame; frames after it are tracked forwards from it, frames
         before it backwards.
@@ -355,7 +409,8 @@ def track(
         raise AnalysisError(f"DIC reference must be a frame index in [0, {n_frames - 1}], got {reference!r}")
     wpoly = weight_polynomials(interpolant)
     K = KERNELS[interpolant][1]
-    _subset_half(subset)
+    spec = _subset_spec(subset)
+    sh, sw = _subset_shape(spec)
     if not (tol > 0 and np.isfinite(tol)):
         raise AnalysisError(f"DIC tol must be a positive number of px, got {tol!r}")
     if not (isinstance(max_iter, (int, np.integer)) and 1 <= max_iter <= 255):
@@ -363,10 +418,10 @@ def track(
     pts = _check_points(points, subset, (h, w), interpolant)
     n = len(pts)
 
-    half, reach = int(subset) // 2, _reach(interpolant)
+    half, reach = (sh // 2, sw // 2), _reach(interpolant)
     ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
     ref_tainted = _clean(ref[None], pts, half, reach)[:, 0]
-    fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, subset, min_contrast, max_cond)
+    fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond)
     inactive[ref_tainted != 0] = _k.NON_FINITE
 
     disp = np.empty((n, n_frames, 2))
@@ -410,7 +465,7 @@ def track(
             # the machine then delays its few points only, not half of the frame
             old = numba.set_parallel_chunksize(1)
             try:
-                _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, b, inactive, tainted,
+                _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, sw, b, inactive, tainted,
                                wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist, disp,
                                zncc, iters, status, 16)
             finally:
@@ -421,7 +476,7 @@ def track(
             pos = end
     quality = DicQuality(zncc=zncc, iterations=iters, status=status, **qual)
     reasons = _reasons(status, qual, reference, min_contrast, max_cond, zncc_min)
-    return DicResult(points=pts, displacement=disp, quality=quality, reason=reasons, subset=int(subset),
+    return DicResult(points=pts, displacement=disp, quality=quality, reason=reasons, subset=spec,
                      reference=int(reference), interpolant=interpolant)
 
 

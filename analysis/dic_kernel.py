@@ -60,7 +60,7 @@ _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
-def _hpass4(coef, fi, ra, ca, P, S, SP, w, tmp):
+def _hpass4(coef, fi, ra, ca, P, SW, SP, w, tmp):
     w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
     for r in range(P):
         # slice first: indices from 0 are provably non-negative, so no wrap-around checks
@@ -71,12 +71,12 @@ def _hpass4(coef, fi, ra, ca, P, S, SP, w, tmp):
             out[c] = w0 * row[c] + w1 * row[c + 1] + w2 * row[c + 2] + w3 * row[c + 3]
         # the padded columns were computed in the same vector sweep; zero them so that they
         # add nothing to the subset's sums
-        for c in range(S, SP):
+        for c in range(SW, SP):
             out[c] = 0.0
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
-def _hpass6(coef, fi, ra, ca, P, S, SP, w, tmp):
+def _hpass6(coef, fi, ra, ca, P, SW, SP, w, tmp):
     w0, w1, w2, w3, w4, w5 = w[0], w[1], w[2], w[3], w[4], w[5]
     for r in range(P):
         row = coef[fi, ra + r, ca:ca + SP + 5]
@@ -84,19 +84,19 @@ def _hpass6(coef, fi, ra, ca, P, S, SP, w, tmp):
         for c in range(SP):
             out[c] = (w0 * row[c] + w1 * row[c + 1] + w2 * row[c + 2] + w3 * row[c + 3]
                       + w4 * row[c + 4] + w5 * row[c + 5])
-        for c in range(S, SP):
+        for c in range(SW, SP):
             out[c] = 0.0
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
-def _vpass4(tmp, S, SP, w, ay, ax, fhat, i):
+def _vpass4(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
     sg = 0.0
     sgg = 0.0
     sy = 0.0
     sx = 0.0
     sf = 0.0
-    for r in range(S):
+    for r in range(SH):
         t0, t1, t2, t3 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3]
         ayr, axr, fr = ay[i, r], ax[i, r], fhat[i, r]
         a0 = np.float32(0.0)
@@ -120,14 +120,14 @@ def _vpass4(tmp, S, SP, w, ay, ax, fhat, i):
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
-def _vpass6(tmp, S, SP, w, ay, ax, fhat, i):
+def _vpass6(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3, w4, w5 = w[0], w[1], w[2], w[3], w[4], w[5]
     sg = 0.0
     sgg = 0.0
     sy = 0.0
     sx = 0.0
     sf = 0.0
-    for r in range(S):
+    for r in range(SH):
         t0, t1, t2, t3, t4, t5 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3], tmp[r + 4], tmp[r + 5]
         ayr, axr, fr = ay[i, r], ax[i, r], fhat[i, r]
         a0 = np.float32(0.0)
@@ -151,7 +151,7 @@ def _vpass6(tmp, S, SP, w, ay, ax, fhat, i):
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
-def _hpass8(coef, fi, ra, ca, P, S, SP, w, tmp):
+def _hpass8(coef, fi, ra, ca, P, SW, SP, w, tmp):
     w0, w1, w2, w3, w4, w5, w6, w7 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
     for r in range(P):
         row = coef[fi, ra + r, ca:ca + SP + 7]
@@ -159,19 +159,19 @@ def _hpass8(coef, fi, ra, ca, P, S, SP, w, tmp):
         for c in range(SP):
             out[c] = (w0 * row[c] + w1 * row[c + 1] + w2 * row[c + 2] + w3 * row[c + 3]
                       + w4 * row[c + 4] + w5 * row[c + 5] + w6 * row[c + 6] + w7 * row[c + 7])
-        for c in range(S, SP):
+        for c in range(SW, SP):
             out[c] = 0.0
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
-def _vpass8(tmp, S, SP, w, ay, ax, fhat, i):
+def _vpass8(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3, w4, w5, w6, w7 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
     sg = 0.0
     sgg = 0.0
     sy = 0.0
     sx = 0.0
     sf = 0.0
-    for r in range(S):
+    for r in range(SH):
         t0, t1, t2, t3 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3]
         t4, t5, t6, t7 = tmp[r + 4], tmp[r + 5], tmp[r + 6], tmp[r + 7]
         ayr, axr, fr = ay[i, r], ax[i, r], fhat[i, r]
@@ -214,16 +214,20 @@ def _poly_weights(wpoly, t, acc, out):
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
-def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax, fhat, b, i,
+def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax, fhat, SW, b, i,
            tmp, wy, wx, wacc, p0, p1):
-    """Gauss-Newton from (p0, p1) for point i in chunk frame fi -> (status, p0, p1, zncc, steps)."""
-    S = fhat.shape[1]
+    """Gauss-Newton from (p0, p1) for point i in chunk frame fi -> (status, p0, p1, zncc, steps).
+
+    The subset is ``SH = fhat.shape[1]`` rows by ``SW`` columns (padded to ``SP``).
+    """
+    SH = fhat.shape[1]
     SP = fhat.shape[2]
-    R = S // 2
+    RH = SH // 2
+    RW = SW // 2
     H = coef.shape[1]
     W = coef.shape[2]
     left = K // 2 - 1
-    P = S + K - 1
+    P = SH + K - 1
     st = NOT_CONVERGED
     zn = np.nan
     it = 0
@@ -233,18 +237,19 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
         ix = math.floor(p1)
         ty = p0 - iy
         tx = p1 - ix
-        r0 = pr - R + int(iy)
-        c0 = pc - R + int(ix)
-        if r0 - left < 0 or r0 - left + P > H or c0 - left < 0 or c0 - left + P + SP - S > W:
+        r0 = pr - RH + int(iy)
+        c0 = pc - RW + int(ix)
+        # the patch: P rows, and the padded row's SP + K - 1 columns
+        if r0 - left < 0 or r0 - left + P > H or c0 - left < 0 or c0 - left + SP + K - 1 > W:
             st = LEFT_IMAGE
             break
         if ty == 0.0 and tx == 0.0:
             # at an integer position the interpolant is the pixels themselves: a subset
             # identical to the reference there is exactly that motion (no rounding residue)
             same = True
-            for r in range(S):
-                for c in range(S):
-                    if raw[fi, r0 + r, c0 + c] != ref[pr - R + r, pc - R + c]:
+            for r in range(SH):
+                for c in range(SW):
+                    if raw[fi, r0 + r, c0 + c] != ref[pr - RH + r, pc - RW + c]:
                         same = False
                         break
                 if not same:
@@ -255,19 +260,19 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
                 break
         _poly_weights(wpoly, ty, wacc, wy)
         _poly_weights(wpoly, tx, wacc, wx)
-        # horizontal pass over the (S+K-1) x (S+K-1) coefficient patch, then the
+        # horizontal pass over the (SH+K-1) x (SW+K-1) coefficient patch, then the
         # vertical pass fused with the sums the step needs (taps unrolled per kernel
         # size, so that each loop over a row is one vectorised sweep)
         if K == 4:
-            _hpass4(coef, fi, r0 - left, c0 - left, P, S, SP, wx, tmp)
-            sg, sgg, sy, sx, sf = _vpass4(tmp, S, SP, wy, ay, ax, fhat, i)
+            _hpass4(coef, fi, r0 - left, c0 - left, P, SW, SP, wx, tmp)
+            sg, sgg, sy, sx, sf = _vpass4(tmp, SH, SP, wy, ay, ax, fhat, i)
         elif K == 6:
-            _hpass6(coef, fi, r0 - left, c0 - left, P, S, SP, wx, tmp)
-            sg, sgg, sy, sx, sf = _vpass6(tmp, S, SP, wy, ay, ax, fhat, i)
+            _hpass6(coef, fi, r0 - left, c0 - left, P, SW, SP, wx, tmp)
+            sg, sgg, sy, sx, sf = _vpass6(tmp, SH, SP, wy, ay, ax, fhat, i)
         else:
-            _hpass8(coef, fi, r0 - left, c0 - left, P, S, SP, wx, tmp)
-            sg, sgg, sy, sx, sf = _vpass8(tmp, S, SP, wy, ay, ax, fhat, i)
-        var = sgg - sg * sg / (S * S)
+            _hpass8(coef, fi, r0 - left, c0 - left, P, SW, SP, wx, tmp)
+            sg, sgg, sy, sx, sf = _vpass8(tmp, SH, SP, wy, ay, ax, fhat, i)
+        var = sgg - sg * sg / (SH * SW)
         if not (var > 0.0 and math.isfinite(var) and math.isfinite(sy) and math.isfinite(sx)):
             st = NON_FINITE if not (math.isfinite(sgg) and math.isfinite(sy)) else LOW_CORRELATION
             break
@@ -286,7 +291,7 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
 
 
 @numba.njit(cache=True, parallel=True, fastmath=_FASTMATH)
-def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, tainted,
+def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inactive, tainted,
                 wpoly, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status, block):
     """Track all points through the frames ``order`` of a chunk (see the module docstring).
 
@@ -300,9 +305,12 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, 
         Chunk indices in tracking order, and the frame index each one writes to.
     pts : int64 (n, 2)
         Subset centres (row, col) px.
-    fhat, ay, ax : float32 (n, S, SP)
-        Normalised reference subsets and the zero-mean steepest-descent images (dy, dx), their
-        rows zero-padded to SP >= S columns (a multiple of the SIMD width).
+    fhat, ay, ax : float32 (n, SH, SP)
+        Normalised reference subsets (SH rows by SW columns) and the zero-mean steepest-descent
+        images (dy, dx), their rows zero-padded to SP >= SW columns (a multiple of the SIMD
+        width).
+    SW : int
+        Subset width, px (columns; the height SH is ``fhat.shape[1]``).
     b : float64 (n, 2)
         ``sum(A' fhat)`` per point.
     inactive : uint8 (n,)
@@ -319,11 +327,11 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, 
     """
     n = pts.shape[0]
     q = order.shape[0]
-    S = fhat.shape[1]
+    SH = fhat.shape[1]
     # rows are padded to SP columns (a multiple of the vector width), zero in the padding, so
     # the inner loops have no scalar remainder
     SP = fhat.shape[2]
-    P = S + K - 1
+    P = SH + K - 1
     # blocks of neighbouring points, frame by frame within a block: their patches of one frame
     # overlap, so the coefficients are read from L1 for all but the first point
     n_blocks = (n + block - 1) // block
@@ -355,11 +363,11 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, 
                     p0 += _PREDICT[nh, j] * hist[i, j, 0]
                     p1 += _PREDICT[nh, j] * hist[i, j, 1]
                 st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter,
-                                            zncc_min, ay, ax, fhat, b, i, tmp, wy, wx, wacc, p0, p1)
+                                            zncc_min, ay, ax, fhat, SW, b, i, tmp, wy, wx, wacc, p0, p1)
                 if st != OK and nh >= 2:
                     # the extrapolation can overshoot a sudden jump: fall back to the last good
                     st2, s0, s1, zn2, it2 = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol,
-                                                   max_iter, zncc_min, ay, ax, fhat, b, i, tmp, wy,
+                                                   max_iter, zncc_min, ay, ax, fhat, SW, b, i, tmp, wy,
                                                    wx, wacc, hist[i, 0, 0], hist[i, 0, 1])
                     it += it2
                     if st2 == OK:
@@ -387,7 +395,7 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, b, inactive, 
 
 
 @numba.njit(cache=True, parallel=True)
-def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
+def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond):
     """Per point: what the inverse-compositional steps need, computed once from the reference.
 
     Parameters
@@ -396,14 +404,14 @@ def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
         Reference intensities and their interpolant's gradient (per px).
     pts : int64 (n, 2)
         Subset centres (row, col).
-    S, SP : int
-        Subset side and padded row length (SP >= S).
+    SH, SW, SP : int
+        Subset height (rows) and width (columns), and the padded row length (SP >= SW).
     min_contrast, max_cond : float
         Texture thresholds (see ``analysis.dic.track``).
 
     Returns
     -------
-    fhat, ay, ax : float32 (n, S, SP)
+    fhat, ay, ax : float32 (n, SH, SP)
         Normalised subset and zero-mean steepest-descent images (zero for refused points).
     b : float64 (n, 2)
     inactive : uint8 (n,)
@@ -412,11 +420,12 @@ def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
         Quality figures (see ``analysis.dic.DicQuality``).
     """
     n = pts.shape[0]
-    R = S // 2
-    N = S * S
-    fhat = np.zeros((n, S, SP), dtype=np.float32)
-    ay = np.zeros((n, S, SP), dtype=np.float32)
-    ax = np.zeros((n, S, SP), dtype=np.float32)
+    RH = SH // 2
+    RW = SW // 2
+    N = SH * SW
+    fhat = np.zeros((n, SH, SP), dtype=np.float32)
+    ay = np.zeros((n, SH, SP), dtype=np.float32)
+    ax = np.zeros((n, SH, SP), dtype=np.float32)
     b = np.zeros((n, 2))
     inactive = np.zeros(n, dtype=np.uint8)
     cond = np.empty(n)
@@ -424,12 +433,12 @@ def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
     texture = np.empty(n)
     noise_gain = np.empty(n)
     for i in numba.prange(n):
-        r0 = pts[i, 0] - R
-        c0 = pts[i, 1] - R
+        r0 = pts[i, 0] - RH
+        c0 = pts[i, 1] - RW
         s = 0.0
         finite = True
-        for r in range(S):
-            for c in range(S):
+        for r in range(SH):
+            for c in range(SW):
                 v = ref[r0 + r, c0 + c]
                 # the gradients come through the global prefilter: a NaN anywhere on the
                 # subset's rows or columns reaches them too
@@ -442,8 +451,8 @@ def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
         hyy = 0.0
         hyx = 0.0
         hxx = 0.0
-        for r in range(S):
-            for c in range(S):
+        for r in range(SH):
+            for c in range(SW):
                 d = ref[r0 + r, c0 + c] - mean
                 ss += d * d
                 a = gy[r0 + r, c0 + c]
@@ -474,8 +483,8 @@ def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
         # A = df H^-1 grad f per pixel, then its subset mean removed
         my = 0.0
         mx = 0.0
-        for r in range(S):
-            for c in range(S):
+        for r in range(SH):
+            for c in range(SW):
                 a = gy[r0 + r, c0 + c]
                 e = gx[r0 + r, c0 + c]
                 my += df * (hxx * a - hyx * e) / det
@@ -484,8 +493,8 @@ def reference_subsets(ref, gy, gx, pts, S, SP, min_contrast, max_cond):
         mx /= N
         by = 0.0
         bx = 0.0
-        for r in range(S):
-            for c in range(S):
+        for r in range(SH):
+            for c in range(SW):
                 a = gy[r0 + r, c0 + c]
                 e = gx[r0 + r, c0 + c]
                 vy = np.float32(df * (hxx * a - hyx * e) / det - my)
