@@ -6,10 +6,18 @@ Usage::
     acquire --sim --preset offcentre-notch --out test.h5
     acquire --sim --config tweaks.yaml --out test.h5  # tweaks merged over the default
     acquire --config lab.yaml --out test.h5         # a complete lab config
+    acquire --sim --preset roving-hammer --out r.h5  # a roving hammer: one DAQ block per hit
     acquire config [--preset NAME]                  # print the default config (or a preset's)
+    acquire check --config lab.yaml                 # open each device, say what it found, close it
+    acquire check --sim
 
-Errors print the one-line message of the `FullfieldError` and exit with
-status 2; ``--debug`` shows the traceback instead.
+With ``session.roving`` in the config the test is a roving-hammer test
+(`acquire.roving`). Errors print the one-line message of the
+`FullfieldError` and exit with status 2; ``--debug`` shows the traceback
+instead. Ctrl-C or a device failure during a test saves what was recorded,
+marked incomplete (`acquire.partial`), and exits with 130 (Ctrl-C) or 2, the
+message saying where the partial data went. User documentation:
+``docs/acquire.md``.
 """
 from __future__ import annotations
 
@@ -18,6 +26,7 @@ import shlex
 import sys
 import time
 
+from acquire.partial import AcquisitionAborted
 from drivers.errors import FullfieldError
 
 EXIT_ERROR = 2
@@ -27,11 +36,13 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="acquire",
         description="Record one impact test (camera + DAQ, started by a trigger) into a session file.",
-        epilog="'acquire config [--preset NAME]' prints the default lab config.",
+        epilog="'acquire config [--preset NAME]' prints the default lab config; "
+               "'acquire check --config FILE' (or --sim) opens each device and says what it found.",
     )
     p.add_argument("--sim", action="store_true", help="run on the virtual lab (the embedded default config)")
     p.add_argument("--config", metavar="FILE", help="lab config (YAML); merged over the default with --sim")
-    p.add_argument("--preset", metavar="NAME", help="a preset over the default: offcentre-notch, double-hit")
+    p.add_argument("--preset", metavar="NAME",
+                   help="a preset over the default: offcentre-notch, double-hit, roving-hammer")
     p.add_argument("--out", metavar="FILE.h5", help="the session file to write")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -46,6 +57,16 @@ def _config_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="acquire check",
+                                description="Open each configured device, report what it found, close it.")
+    p.add_argument("--sim", action="store_true", help="check the virtual lab (the embedded default config)")
+    p.add_argument("--config", metavar="FILE", help="lab config (YAML); merged over the default with --sim")
+    p.add_argument("--preset", metavar="NAME", help="a preset over the default")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    return p
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acquire`` console script; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -53,7 +74,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if argv and argv[0] == "config":
             return _print_config(_config_parser().parse_args(argv[1:]))
+        if argv and argv[0] == "check":
+            return _check(_check_parser().parse_args(argv[1:]))
         return _acquire(_parser().parse_args(argv), argv)
+    except AcquisitionAborted as exc:
+        if debug:
+            raise
+        print(f"acquire: {'interrupted' if exc.interrupted else 'error'}: {exc}", file=sys.stderr)
+        return exc.exit_code
     except FullfieldError as exc:
         if debug:
             raise
@@ -83,14 +111,37 @@ def _acquire(args: argparse.Namespace, argv: list[str]) -> int:
     from acquire.run import run_test
 
     config = lab_config.load(args.config, sim=args.sim, preset=args.preset)
-    progress = None if args.quiet else _tqdm_progress
     start = time.perf_counter()
-    summary = run_test(config, args.out, progress=progress,
-                       command=shlex.join(["acquire", *argv]))
+    command = shlex.join(["acquire", *argv])
+    if config.session.roving is not None:
+        from acquire.roving import run_roving
+
+        summary = run_roving(config, args.out, announce=None if args.quiet else _announce, command=command)
+    else:
+        summary = run_test(config, args.out, progress=None if args.quiet else _tqdm_progress, command=command)
     for line in summary.lines():
         print(line)
     print(f"done in {time.perf_counter() - start:.1f} s")
     return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from acquire import config as lab_config
+    from acquire.check import check_devices
+
+    config = lab_config.load(args.config, sim=args.sim, preset=args.preset)
+    failed = 0
+    for report in check_devices(config):
+        if report.ok:
+            print(report.line(), flush=True)
+        else:
+            failed += 1
+            print(f"acquire: error: {report.role} ({report.backend}): {report.text}", file=sys.stderr, flush=True)
+    return EXIT_ERROR if failed else 0
+
+
+def _announce(index: int, n_hits: int, position: float) -> None:
+    print(f"hit {index + 1}/{n_hits}: hit the structure at x = {position:g} m", file=sys.stderr, flush=True)
 
 
 def _tqdm_progress(iterable, total: int, desc: str):

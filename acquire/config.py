@@ -18,6 +18,7 @@ over it (``lab_<name>.yaml`` beside this module).
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -29,7 +30,28 @@ from drivers.errors import ConfigError
 from sim.config import SimConfig
 
 SECTIONS = ("session", "camera", "daq", "trigger", "structure", "sim")
-PRESETS = ("default", "offcentre-notch", "double-hit")
+PRESETS = ("default", "offcentre-notch", "double-hit", "roving-hammer")
+
+
+@dataclass
+class RovingConfig:
+    """A roving-hammer test: one hit per listed position, the accelerometers fixed.
+
+    Parameters
+    ----------
+    positions : list of float
+        Where the hammer hits, in order, m from the beam's left end (the
+        paper's accelerometer experiment hits 9 points).
+    """
+
+    positions: list[float]
+
+    def __post_init__(self) -> None:
+        if not self.positions:
+            raise ConfigError("session.roving.positions is empty; list the hit positions in m")
+        if any(not (isinstance(x, (int, float)) and math.isfinite(x)) for x in self.positions):
+            raise ConfigError(f"session.roving.positions must be finite numbers (m), got {self.positions}")
+        self.positions = [float(x) for x in self.positions]
 
 
 @dataclass
@@ -43,10 +65,14 @@ class SessionConfig:
     video_mode : {"link", "copy"}
         ``link`` stores the path of the ``.cihx`` beside the session file;
         ``copy`` copies the frames into it.
+    roving : RovingConfig or None
+        A roving-hammer test (one DAQ block per hit into one session file,
+        no camera); None: one hit.
     """
 
     timeout: float = 60.0
     video_mode: Literal["link", "copy"] = "link"
+    roving: RovingConfig | None = None
 
     def __post_init__(self) -> None:
         if not self.timeout > 0:
@@ -133,7 +159,7 @@ def parse(data: Mapping[str, Any], text: str, source: str = "<config>") -> LabCo
                 raise ConfigError(f"{source}: section {role!r} has no 'backend' key naming its device")
             section = dict(section)
         devices[role] = section
-    return LabConfig(
+    config = LabConfig(
         session=from_mapping(SessionConfig, data.get("session"), "session"),
         camera=devices["camera"],
         daq=devices["daq"],
@@ -142,6 +168,24 @@ def parse(data: Mapping[str, Any], text: str, source: str = "<config>") -> LabCo
         sim=from_mapping(SimConfig, data.get("sim"), "sim"),
         text=text,
     )
+    if config.session.roving is not None:
+        _check_roving(config, source)
+    return config
+
+
+def _check_roving(config: LabConfig, source: str) -> None:
+    """A roving test records the DAQ only, at positions on the beam (the true one on the virtual lab)."""
+    if config.camera is not None:
+        raise ConfigError(
+            f"{source}: session.roving records one DAQ block per hit and no video (the accelerometer "
+            "experiment); set 'camera: null' or remove session.roving"
+        )
+    length = config.sim.beam.length if config.uses_sim() else config.structure.length
+    for i, x in enumerate(config.session.roving.positions):
+        if not 0 <= x <= length:
+            raise ConfigError(
+                f"{source}: session.roving.positions[{i}] = {x} m is off the beam (0 to {length} m)"
+            )
 
 
 def load(path: str | None = None, *, sim: bool = False, preset: str | None = None) -> LabConfig:

@@ -6,13 +6,20 @@ camera, arm the DAQ, arm the trigger, wait for the trigger and then for each
 device's data (with the session's timeout), read, and write the session file
 atomically (with ``/truth`` for a simulated test). Devices are closed whatever
 happens.
+
+From arming on, Ctrl-C or a device failure (any `FullfieldError` of a
+device) ends the test as `acquire.partial.AcquisitionAborted`: the records
+already read are written to a session file marked incomplete (see
+`acquire.partial`), the devices are closed, and the message says where the
+data went. A camera writes its video under a name no earlier recording has
+(`acquire.partial.free_video_path`).
 """
 from __future__ import annotations
 
 import contextlib
 import os
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,8 +28,12 @@ import numpy as np
 import drivers.backends  # noqa: F401  (registers the real backends)
 import sim  # noqa: F401  (registers the sim backends)
 from acquire.config import LabConfig, structure_mapping
+from acquire.partial import AcquisitionAborted, free_video_path, save_without_overwrite
+from drivers.errors import DriverError, FullfieldError
+from drivers.records import DaqRecord, TriggerEvent, VideoRecord
 from drivers.registry import create
 from drivers.session import write_session
+from drivers.session_roving import write_session_ext
 
 Progress = Callable[[Iterable, int, str], Iterable]
 
@@ -88,7 +99,8 @@ def run_test(config: LabConfig, out: str | os.PathLike, *, progress: Progress | 
         The validated lab config.
     out : path-like
         The ``.h5`` session file; a camera's video goes beside it
-        (``<stem>.cihx`` + ``<stem>.mraw``).
+        (``<stem>.cihx`` + ``<stem>.mraw``, or ``<stem>-<time>.cihx`` when
+        those exist already).
     progress : callable, optional
         ``progress(iterable, total, desc)`` wrapping the frames as they render.
     command : str, optional
@@ -103,41 +115,26 @@ def run_test(config: LabConfig, out: str | os.PathLike, *, progress: Progress | 
     ConfigError
         When a device's settings are invalid (before anything runs).
     DriverError
-        When a device fails or times out.
+        When a device fails while it is made or configured (nothing recorded).
+    AcquisitionAborted
+        On Ctrl-C or a device failure once the devices are armed; the records
+        read so far are saved, marked incomplete (``saved`` says where).
     """
     out = Path(out)
-    shared: dict[str, Any] = {"video_path": str(out.with_suffix(".cihx"))}
-    if progress is not None:
-        shared["progress"] = progress
-    if config.uses_sim():
-        shared["sim_config"] = config.sim
-    devices: dict[str, Any] = {}
+    shared = make_shared(config, out, progress)
     with contextlib.ExitStack() as stack:
-        for role in ("camera", "daq", "trigger"):
-            section = getattr(config, role)
-            if section is not None:
-                devices[role] = stack.enter_context(create(role, section, shared))
+        devices = open_devices(config, shared, stack)
         for device in devices.values():
             device.configure()
-        for role in ("camera", "daq", "trigger"):
-            if role in devices:
-                devices[role].arm()
-        timeout = config.session.timeout
-        for role in ("trigger", "daq", "camera"):
-            if role in devices:
-                devices[role].wait(timeout)
-        trigger = devices["trigger"].read()
-        daq = devices["daq"].read()
-        video = devices["camera"].read() if "camera" in devices else None
-        truth = None
-        if "sim_lab" in shared:
-            truth = shared["sim_lab"].truth()
-            camera = devices.get("camera")
-            if camera is not None and hasattr(camera, "truth"):
-                truth["camera"] = camera.truth()
-        path = write_session(out, daq=daq, video=video, trigger=trigger,
-                             structure=structure_mapping(config.structure), config_text=config.text,
-                             truth=truth, video_mode=config.session.video_mode, command=command)
+        recorded = Recorded()
+        try:
+            record_one(devices, config.session.timeout, recorded)
+        except (KeyboardInterrupt, FullfieldError) as exc:
+            close_devices(stack)
+            raise abort(exc, recorded, out, lambda path: _write(
+                path, config, recorded, sim_truth(shared, devices), command, complete=False)) from exc
+        path = _write(out, config, recorded, sim_truth(shared, devices), command)
+    daq, video, trigger = recorded.daq, recorded.video, recorded.trigger
     force_rows = daq.of_kind("force")
     peak = float(np.max(np.abs(daq.data[force_rows]))) if force_rows else None
     size = path.stat().st_size
@@ -151,3 +148,127 @@ def run_test(config: LabConfig, out: str | os.PathLike, *, progress: Progress | 
         fps=None if video is None else video.fps, trigger_time=trigger.time,
         double_hit=trigger.double_hit, file_bytes=size,
     )
+
+
+# -- the steps, shared with the roving test and the device check ---------------
+@dataclass
+class Recorded:
+    """What a test has recorded so far, and the step it is at (for the message if it stops)."""
+
+    trigger: TriggerEvent | None = None
+    daq: DaqRecord | None = None
+    video: VideoRecord | None = None
+    step: str = "arming the devices"
+    hits: list[DaqRecord] = field(default_factory=list)
+    hit_triggers: list[TriggerEvent] = field(default_factory=list)
+    hit_positions: list[float] = field(default_factory=list)
+
+    def what(self) -> list[str]:
+        """Names of the records held, e.g. ``["trigger", "DAQ"]``."""
+        held = []
+        if self.hits:
+            held.append(f"{len(self.hits)} hit{'s' if len(self.hits) > 1 else ''}")
+        else:
+            held += [name for name, r in (("trigger", self.trigger), ("DAQ", self.daq), ("video", self.video))
+                     if r is not None]
+        return held
+
+
+def make_shared(config: LabConfig, out: Path | None, progress: Progress | None = None) -> dict[str, Any]:
+    """The registry's ``shared`` dict of one test: the video's path, the progress bar, the sim lab's config."""
+    shared: dict[str, Any] = {}
+    if out is not None and config.camera is not None:
+        shared["video_path"] = str(free_video_path(out))
+    if progress is not None:
+        shared["progress"] = progress
+    if config.uses_sim():
+        shared["sim_config"] = config.sim
+    return shared
+
+
+def open_devices(config: LabConfig, shared: dict, stack: contextlib.ExitStack,
+                 sections: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Make every device of `config` (camera if any, DAQ, trigger), each closed by `stack`.
+
+    `sections` replaces some roles' sections (the roving test's per-hit DAQ).
+    """
+    devices: dict[str, Any] = {}
+    for role in ("camera", "daq", "trigger"):
+        section = (sections or {}).get(role, getattr(config, role))
+        if section is not None:
+            devices[role] = stack.enter_context(create(role, section, shared))
+    return devices
+
+
+def record_one(devices: dict[str, Any], timeout: float, recorded: Recorded) -> None:
+    """Arm, wait for and read one hit; the records land in `recorded` as they are read."""
+    for role in ("camera", "daq", "trigger"):
+        if role in devices:
+            recorded.step = f"arming the {role}"
+            devices[role].arm()
+    for role in ("trigger", "daq", "camera"):
+        if role in devices:
+            recorded.step = "waiting for the trigger" if role == "trigger" else f"waiting for the {role}'s data"
+            devices[role].wait(timeout)
+    recorded.step = "reading the trigger"
+    recorded.trigger = devices["trigger"].read()
+    recorded.step = "reading the DAQ"
+    recorded.daq = devices["daq"].read()
+    if "camera" in devices:
+        recorded.step = "reading the camera"
+        recorded.video = devices["camera"].read()
+    recorded.step = "writing the session file"
+
+
+def close_devices(stack: contextlib.ExitStack) -> None:
+    """Close the devices now (a stopped test releases the hardware before its data is saved)."""
+    # A device that fails to close must not keep the data from being saved.
+    with contextlib.suppress(FullfieldError, OSError):
+        stack.close()
+
+
+def sim_truth(shared: dict, devices: dict[str, Any]) -> dict[str, Any] | None:
+    """/truth of a simulated test (None for real devices); the camera's part once it has read."""
+    if "sim_lab" not in shared:
+        return None
+    truth = shared["sim_lab"].truth()
+    camera = devices.get("camera")
+    if camera is not None and hasattr(camera, "truth"):
+        with contextlib.suppress(DriverError):  # a camera stopped before its read knows no geometry
+            truth["camera"] = camera.truth()
+    return truth
+
+
+def abort(exc: BaseException, recorded: Recorded, out: Path,
+          write: Callable[[Path], object]) -> AcquisitionAborted:
+    """Save what `recorded` holds with `write` (never over an existing file) and say so.
+
+    Returns the `AcquisitionAborted` to raise (from `exc`).
+    """
+    interrupted = isinstance(exc, KeyboardInterrupt)
+    cause = "interrupted (Ctrl-C)" if interrupted else f"device failure: {exc}"
+    held = recorded.what()
+    if not held:
+        return AcquisitionAborted(
+            f"{cause}; stopped while {recorded.step}, before anything was recorded: no session file written",
+            interrupted=interrupted, saved=None)
+    try:
+        saved = save_without_overwrite(out, write)
+    except (KeyboardInterrupt, FullfieldError, OSError) as second:
+        return AcquisitionAborted(
+            f"{cause}; stopped while {recorded.step}; saving the partial data ({', '.join(held)}) "
+            f"failed too: {second or 'interrupted again'}", interrupted=interrupted, saved=None)
+    return AcquisitionAborted(
+        f"{cause}; stopped while {recorded.step}; the partial data ({', '.join(held)}) is saved in "
+        f"{saved}, marked incomplete", interrupted=interrupted, saved=saved)
+
+
+def _write(path: Path, config: LabConfig, recorded: Recorded, truth: dict[str, Any] | None,
+           command: str | None, complete: bool | None = None) -> Path:
+    """The session file of one test (complete=False: marked incomplete whatever its records say)."""
+    session = dict(daq=recorded.daq, video=recorded.video, trigger=recorded.trigger,
+                   structure=structure_mapping(config.structure), config_text=config.text,
+                   truth=truth, video_mode=config.session.video_mode, command=command)
+    if complete is False:
+        return write_session_ext(path, complete=False, **session)
+    return write_session(path, **session)
