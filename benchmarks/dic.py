@@ -14,6 +14,13 @@ throughput in subset-frames per second of the whole ``track`` call (reference pr
 prefiltering and tracking; numba compilation excluded by a warm-up call), best of ``--repeat``
 timed runs (the machine is shared: the other runs, one single-thread run and the load
 average are printed too).
+
+``rect_17x61``: the same videos tracked with 17 x 61 px (rows x columns) subsets, the shape
+that fits the beam's 29 px high face with about the pixel count of the 31 px square, on the
+same face rows and grid step; the same figures, plus ``pixel_frames_per_s`` (subset-frames
+per second times the subset's pixels) and, noise-free, its ratio to the 31 px square's
+(throughput per pixel) from square runs timed alternately with the rectangle's. ``square_17x17_noisy``: the noisy video with 17 x 17 px subsets at the same centres,
+the largest square that fits that face: the noise a rectangle removes.
 """
 from __future__ import annotations
 
@@ -86,6 +93,37 @@ def main() -> None:
         f["subset_frames_per_s_all_runs"] = [round(r) for r in rates]
         f["mean_iterations"] = float(np.mean(res.quality.iterations[:, 1:]))
         out[name] = f
+    # rectangular subsets on the same face rows (centres 20..48), columns as far out as allowed
+    rect = (17, 61)
+    rpts = grid_points((20, 34, 29, w - 34 - 38), args.step, rect, (h, w), args.interpolant)
+    rn_sf = len(rpts) * args.frames
+    track(clean[:8], rpts, rect, interpolant=args.interpolant)
+    rout = {"subset": list(rect), "n_points": int(len(rpts))}
+    for name, video in (("noise_free", clean), ("noisy", noisy)):
+        rates, square = [], []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            res = track(video, rpts, rect, interpolant=args.interpolant)
+            rates.append(rn_sf / (time.perf_counter() - t0))
+            if name == "noise_free":
+                # the 31 px square again, right after: the load of the shared machine drifts,
+                # so the per-pixel comparison uses runs made side by side
+                t0 = time.perf_counter()
+                track(video, pts, interpolant=args.interpolant)
+                square.append(n_sf / (time.perf_counter() - t0))
+        f = figures(res.displacement, true)
+        f["subset_frames_per_s"] = max(rates)
+        f["subset_frames_per_s_all_runs"] = [round(r) for r in rates]
+        f["pixel_frames_per_s"] = max(rates) * rect[0] * rect[1]
+        if square:
+            f["square_31_subset_frames_per_s_alongside"] = [round(r) for r in square]
+            f["pixel_rate_vs_31x31"] = f["pixel_frames_per_s"] / (max(square) * 31 * 31)
+        f["mean_iterations"] = float(np.mean(res.quality.iterations[:, 1:]))
+        rout[name] = f
+    out["rect_17x61"] = rout
+    res = track(noisy, rpts, 17, interpolant=args.interpolant)
+    out["square_17x17_noisy"] = {k: v for k, v in figures(res.displacement, true).items()
+                                 if k in ("rms_error_px", "gain_bias_pct", "valid_fraction")}
     # per-core speed, for reading the figures above on a machine shared with other work
     numba.set_num_threads(1)
     t0, c0 = time.perf_counter(), time.process_time()
