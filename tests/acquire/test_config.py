@@ -50,7 +50,8 @@ def test_a_user_file_merges_over_the_default_with_sim(tmp_path):
     path = tmp_path / "lab.yaml"
     path.write_text("sim:\n  notch: {position: 0.4}\ncamera:\n  fps: 10000.0\n")
     cfg = lab_config.load(str(path), sim=True)
-    assert cfg.sim.notch.position == 0.4 and cfg.sim.notch.width == 0.005
+    # Only the position changes; the width stays the default's.
+    assert cfg.sim.notch.position == 0.4 and cfg.sim.notch.width == lab_config.load(sim=True).sim.notch.width
     assert cfg.camera["fps"] == 10000.0 and cfg.camera["backend"] == "sim"
 
 

@@ -8,11 +8,12 @@ contract is adding one line to `CASES`.
 from __future__ import annotations
 
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 import drivers.backends  # noqa: F401  (registers the real backends)
@@ -51,6 +52,38 @@ def photron_hit(shared: dict, role: str, tmp: Path) -> None:
     """The camera software saves a recording into the watched folder."""
     for name in ("beam.cihx", "beam.mraw"):
         shutil.copy(PHOTRON_DATA / name, tmp / "incoming" / name)
+
+
+def no_shared(tmp: Path) -> dict:
+    return {}
+
+
+def box_hits_by_itself(shared: dict, role: str, tmp: Path) -> None:
+    """The simulated box's hammer hits ``hit_after`` s after ARM: nothing to do."""
+
+
+STREAM_RATE = 10000.0
+STREAM_HIT_AT = 2000  # sample of the synthetic stream where the hammer pulse starts
+
+
+def stream_shared(tmp: Path) -> dict:
+    """A short synthetic DAQ stream: force (a 200 N half-sine over 0.5 ms) and a quiet second channel."""
+    rng = np.random.default_rng(7)
+    n = 6000
+    force = 0.05 * rng.standard_normal(n)
+    width = int(0.0005 * STREAM_RATE)
+    force[STREAM_HIT_AT:STREAM_HIT_AT + width] += 200.0 * np.sin(np.pi * (np.arange(width) + 0.5) / width)
+    data = np.vstack([force, 0.01 * rng.standard_normal(n)])
+
+    def blocks() -> Iterator[np.ndarray]:
+        for start in range(0, n, 256):
+            yield data[:, start:start + 256]
+
+    return {"stream": blocks, "stream_sample_rate": STREAM_RATE, "stream_channels": ("force", "acc1")}
+
+
+def stream_hits_by_itself(shared: dict, role: str, tmp: Path) -> None:
+    """The hit is in the stream."""
 
 
 @dataclass(frozen=True)
@@ -94,6 +127,10 @@ CASES = [
     Case("camera", "photron-file",
          lambda tmp: {"folder": str(tmp / "incoming"), "settle_s": 0.0, "poll_s": 0.01},
          photron_shared, photron_hit, {"settle_s": -1.0}),
+    Case("trigger", "serial", {"url": "triggerbox://?hit_after=0.05", "double_hit_window": 0.0},
+         no_shared, box_hits_by_itself, {"baudrate": 0}),
+    Case("trigger", "software", {"channel": "force", "level": 20.0, "pretrigger_samples": 100, "n_samples": 1000},
+         stream_shared, stream_hits_by_itself, {"hysteresis": -1.0}),
 ]
 IDS = [f"{c.role}-{c.backend}" for c in CASES]
 
