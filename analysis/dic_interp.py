@@ -12,7 +12,8 @@ figures: gain bias measured on exactly rendered 3.5 px speckle, benchmarks/dic.p
 
 For a translation-only subset every pixel shares the same fractional offset, so the
 interpolation of a subset is a separable pass with one weight vector per axis (from
-:func:`weights`), applied to a ``(S + K - 1) x (S + K - 1)`` patch of coefficients.
+:func:`weights`), applied to a ``(SH + K - 1) x (SW + K - 1)`` patch of coefficients for a
+subset of SH rows by SW columns.
 """
 from __future__ import annotations
 

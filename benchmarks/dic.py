@@ -19,8 +19,9 @@ average are printed too).
 that fits the beam's 29 px high face with about the pixel count of the 31 px square, on the
 same face rows and grid step; the same figures, plus ``pixel_frames_per_s`` (subset-frames
 per second times the subset's pixels) and, noise-free, its ratio to the 31 px square's
-(throughput per pixel) from square runs timed alternately with the rectangle's. ``square_17x17_noisy``: the noisy video with 17 x 17 px subsets at the same centres,
-the largest square that fits that face: the noise a rectangle removes.
+(throughput per pixel) from square runs timed alternately with the rectangle's.
+``square_17x17_noisy``: the noisy video with 17 x 17 px subsets at the same centres, the
+largest square that fits that face: the noise a rectangle removes.
 """
 from __future__ import annotations
 
