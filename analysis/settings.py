@@ -78,7 +78,7 @@ class UpdateSettings:
     weighting: Literal["unitary", "absolute", "square"] = "square"  # of the camera shapes
     accelerometer_weighting: Literal["unitary", "absolute", "square"] = "unitary"
     normalisation: Literal["relative", "global"] = "relative"
-    regularisation: Literal["paper", "gcv", "lcurve", "smooth"] | float = "paper"
+    regularisation: Literal["paper", "gcv", "lcurve", "smooth", "tv"] | float = "paper"
     max_iterations: int = 60
     mac_threshold: float = 0.8
     routes: list[Literal["camera", "accelerometer"]] = field(default_factory=lambda: ["camera", "accelerometer"])
