@@ -13,11 +13,15 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The main job on the virtual lab: record one test, then analyse it (report in $(DEMO_DIR)/results).
 demo: $(STAMP)
-	$(BIN)/python -m acquire.demo $(DEMO_DIR)
+	$(BIN)/acquire --sim --out $(DEMO_DIR)/session.h5
+	$(BIN)/analyze $(DEMO_DIR)/session.h5 --out $(DEMO_DIR)/results
+	@echo "report: $(DEMO_DIR)/results/report.html"
 
+# One BLAS thread per process: the suite runs numba kernels beside small dense solves on 2 cores.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b; done
