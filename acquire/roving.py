@@ -127,6 +127,7 @@ def run_roving(config: LabConfig, out: str | os.PathLike, *, announce: Announce 
         shared = _hit_shared(sims[0]) if per_hit else make_shared(config, None)
         devices = _open_hit(config, shared, stack, positions[0] if per_hit else None)
         current = Recorded()
+        label = f"hit 1/{len(positions)} at x = {positions[0]:g} m"
         try:
             for i, x in enumerate(positions):
                 label = f"hit {i + 1}/{len(positions)} at x = {x:g} m"
