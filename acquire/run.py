@@ -175,7 +175,21 @@ class Recorded:
 
 
 def make_shared(config: LabConfig, out: Path | None, progress: Progress | None = None) -> dict[str, Any]:
-    """The registry's ``shared`` dict of one test: the video's path, the progress bar, the sim lab's config."""
+    """The registry's ``shared`` dict of one test.
+
+    Parameters
+    ----------
+    config : LabConfig
+    out : Path or None
+        The session file; with a camera, ``video_path`` is a free name beside it.
+    progress : callable, optional
+        Put under ``progress`` (the sim camera wraps its frames with it).
+
+    Returns
+    -------
+    dict
+        ``video_path``, ``progress`` and, for a simulated test, ``sim_config``.
+    """
     shared: dict[str, Any] = {}
     if out is not None and config.camera is not None:
         shared["video_path"] = str(free_video_path(out))
@@ -190,7 +204,25 @@ def open_devices(config: LabConfig, shared: dict, stack: contextlib.ExitStack,
                  sections: dict[str, Any] | None = None) -> dict[str, Any]:
     """Make every device of `config` (camera if any, DAQ, trigger), each closed by `stack`.
 
-    `sections` replaces some roles' sections (the roving test's per-hit DAQ).
+    Parameters
+    ----------
+    config : LabConfig
+    shared : dict
+        The registry's shared dict of the test.
+    stack : contextlib.ExitStack
+        Closes the devices.
+    sections : dict, optional
+        Replaces some roles' sections (the roving test's per-hit sim DAQ).
+
+    Returns
+    -------
+    dict
+        Role -> device, not yet configured.
+
+    Raises
+    ------
+    ConfigError
+        When a section's settings are invalid.
     """
     devices: dict[str, Any] = {}
     for role in ("camera", "daq", "trigger"):
@@ -201,7 +233,17 @@ def open_devices(config: LabConfig, shared: dict, stack: contextlib.ExitStack,
 
 
 def record_one(devices: dict[str, Any], timeout: float, recorded: Recorded) -> None:
-    """Arm, wait for and read one hit; the records land in `recorded` as they are read."""
+    """Arm, wait for and read one hit; the records land in `recorded` as they are read.
+
+    Parameters
+    ----------
+    devices : dict
+        Role -> configured device (``daq`` and ``trigger`` required).
+    timeout : float
+        Seconds each wait may take.
+    recorded : Recorded
+        Filled in; its ``step`` names what was going on if this raises.
+    """
     for role in ("camera", "daq", "trigger"):
         if role in devices:
             recorded.step = f"arming the {role}"
