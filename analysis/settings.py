@@ -25,15 +25,18 @@ class DicSettings:
     ``"auto"`` to find the bright face on the dark background. Points sit in
     up to ``rows`` rows across the face, ``step`` px apart along it; the rows
     of a column are averaged into one location (the paper averages 8 rows).
-    ``subset`` ``"auto"`` is the largest odd size up to 31 px (the paper's)
-    whose subsets, with the interpolant's taps and ``edge_margin`` px of
-    motion, stay inside the face: the face's edges on the dark background are
-    the strongest features of the image, and subsets that hold them follow
-    the interpolant's error at the edges rather than the speckles.
+    ``subset`` is a side in px (square), ``[height, width]``, or ``"auto"``:
+    subsets ``subset_width`` px long and as high as fits inside the face with
+    the interpolant's taps and ``edge_margin`` px of motion (at most 31). The
+    face's edges on the dark background are the strongest features of the
+    image, and subsets that hold them follow the interpolant's error at the
+    edges rather than the speckles; long subsets recover the pixel count
+    (the noise) of the paper's 31 x 31 that a 29 px face has no room for.
     """
 
     roi: list[int] | Literal["auto"] = "auto"
-    subset: int | Literal["auto"] = "auto"
+    subset: int | list[int] | Literal["auto"] = "auto"
+    subset_width: int = 61
     edge_margin: int = 6
     step: int = 4
     rows: int = 3

@@ -38,17 +38,19 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     reference = np.asarray(video.frames[s.reference], dtype=float)
     face = find_face(reference)
     left = face.left if s.beam_left_px == "auto" else float(s.beam_left_px)
-    subset = _subset_inside(face, s) if s.subset == "auto" else int(s.subset)
-    half = subset // 2
+    if s.subset == "auto":
+        subset: int | tuple[int, int] = (_subset_inside(face, s), s.subset_width)
+    else:
+        subset = int(s.subset) if isinstance(s.subset, int) else tuple(int(v) for v in s.subset)
+    half_h, half_w = (subset // 2, subset // 2) if isinstance(subset, int) else (subset[0] // 2, subset[1] // 2)
     if s.roi == "auto":
         # Subset centres whose pixels and taps stay inside the face (as far as the face allows).
-        reach = half + s.edge_margin
-        low, high = face.top + reach, face.bottom - reach
+        low, high = face.top + half_h + s.edge_margin, face.bottom - half_h - s.edge_margin
         if high < low:
             low = high = face.centre_row
         rows = np.unique(np.round(np.linspace(low, high, max(1, s.rows)))).astype(int)
-        first_col = int(np.ceil(face.left + reach))
-        last_col = int(np.floor(face.right - reach))
+        first_col = int(np.ceil(face.left + half_w + s.edge_margin))
+        last_col = int(np.floor(face.right - half_w - s.edge_margin))
         if last_col <= first_col:
             raise AnalysisError(f"the beam's face ({face.right - face.left:.0f} px long) is shorter than a "
                                 f"{subset} px subset; lower dic.subset")
@@ -73,7 +75,7 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     time = (np.arange(n_frames) - video.trigger_frame) / video.fps
     return {
         "points": result.points,
-        "subset": subset,
+        "subset": np.atleast_1d(subset),
         "roi": np.asarray(roi),
         "face": np.asarray([face.top, face.bottom, face.left, face.right]),
         "left_edge_px": left,
@@ -250,7 +252,7 @@ def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes,
 
 
 def _subset_inside(face: Any, s: Any) -> int:
-    """Largest odd subset side, at most 31 px, that fits inside the face with the margins."""
+    """Largest odd subset height, at most 31 px, that fits inside the face with the margins."""
     room = int(np.floor(face.height)) - 2 * s.edge_margin
     side = min(31, room if room % 2 else room - 1)
     if side < 9:
