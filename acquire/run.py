@@ -29,7 +29,7 @@ import drivers.backends  # noqa: F401  (registers the real backends)
 import sim  # noqa: F401  (registers the sim backends)
 from acquire.config import LabConfig, structure_mapping
 from acquire.partial import AcquisitionAborted, free_video_path, save_without_overwrite
-from drivers.errors import DriverError, FullfieldError
+from drivers.errors import ConfigError, DriverError, FullfieldError
 from drivers.records import DaqRecord, TriggerEvent, VideoRecord
 from drivers.registry import create
 from drivers.session import write_session
@@ -113,13 +113,16 @@ def run_test(config: LabConfig, out: str | os.PathLike, *, progress: Progress | 
     Raises
     ------
     ConfigError
-        When a device's settings are invalid (before anything runs).
+        When a device's settings are invalid (before anything runs), or the
+        config is a roving test (run it with `acquire.roving.run_roving`).
     DriverError
         When a device fails while it is made or configured (nothing recorded).
     AcquisitionAborted
         On Ctrl-C or a device failure once the devices are armed; the records
         read so far are saved, marked incomplete (``saved`` says where).
     """
+    if config.session.roving is not None:
+        raise ConfigError("the config has session.roving: record it with acquire.roving.run_roving")
     out = Path(out)
     shared = make_shared(config, out, progress)
     with contextlib.ExitStack() as stack:

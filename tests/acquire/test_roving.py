@@ -109,3 +109,12 @@ def test_reading_roving_hits_from_a_plain_session_is_a_format_error(tmp_path):
     path = write_session(tmp_path / "plain.h5", daq=daq, video=None, trigger=None, structure={})
     with pytest.raises(FormatError, match="no /roving group"):
         read_roving(path)
+
+
+def test_a_roving_config_is_not_run_as_one_test(tmp_path):
+    from acquire.run import run_test
+
+    cfg = lab_config.load(preset="roving-hammer")
+    with pytest.raises(ConfigError, match="run_roving"):
+        run_test(cfg, tmp_path / "t.h5")
+    assert not list(tmp_path.iterdir())
