@@ -80,6 +80,9 @@ def _main(args: argparse.Namespace) -> int:
     settings = parse_settings(config_text, config_name, args.set)
     out = Path(args.out)
     inputs = _load(args)
+    if not inputs.complete:
+        print(f"analyze: warning: {inputs.label} is marked incomplete (the test was interrupted); "
+              "the results rest on a partial record", file=sys.stderr)
     with inputs:
         cached = read_cached_stages(out / "results.h5")
         bars = _Bars(enabled=not args.quiet)
@@ -91,7 +94,8 @@ def _main(args: argparse.Namespace) -> int:
         elapsed = time.perf_counter() - started
         # The results first: a report that fails must not cost the computed stages.
         write_results(out / "results.h5", {n: (result.keys[n], result.outputs[n]) for n in STAGES},
-                      result.summary, {"input": inputs.label, "settings": settings_yaml(settings)})
+                      result.summary, {"input": inputs.label, "input_complete": inputs.complete,
+                                       "settings": settings_yaml(settings)})
         if settings.report.uff:
             export_uff(out, result)
         html = None

@@ -33,6 +33,8 @@ class Inputs:
         What was analysed (a path), for the report.
     identity : str
         A fingerprint of the input files: the cache key every stage starts from.
+    complete : bool
+        False when the recording was interrupted (the session says so).
     """
 
     daq: DaqRecord
@@ -41,6 +43,7 @@ class Inputs:
     truth: dict[str, Any] | None
     label: str
     identity: str
+    complete: bool = True
     _closers: list = field(default_factory=list, repr=False)
 
     def close(self) -> None:
@@ -79,8 +82,9 @@ def load_session(path: str | Path) -> Inputs:
     except Exception:
         session.close()
         raise
+    complete = session.complete and session.daq.complete and session.video.complete
     return Inputs(session.daq, session.video, spec, session.truth, str(path), _fingerprint(path),
-                  [session.close])
+                  complete, [session.close])
 
 
 def load_offline(video_path: str | Path, daq_path: str | Path, model_path: str | Path,
@@ -124,7 +128,7 @@ def load_offline(video_path: str | Path, daq_path: str | Path, model_path: str |
         header=dict(video_file.header),
     )
     identity = _fingerprint(Path(video_path), Path(daq_path), model_path)
-    return Inputs(session.daq, video, spec, None, str(video_path), identity,
+    return Inputs(session.daq, video, spec, None, str(video_path), identity, session.daq.complete,
                   [video_file.close, session.close])
 
 

@@ -130,7 +130,7 @@ def write_session(
             h5.attrs["schema_version"] = SCHEMA_VERSION
             h5.attrs["complete"] = complete
             if daq is not None:
-                _write_daq(h5.create_group("daq"), daq)
+                write_daq_group(h5.create_group("daq"), daq)
             if video is not None:
                 _write_video(h5.create_group("camera"), video, video_mode, final.parent)
             if trigger is not None:
@@ -173,7 +173,7 @@ def read_session(path: str | Path) -> Session:
         for required in ("structure", "config", "provenance"):
             if required not in h5:
                 raise FormatError(f"{path}: group /{required} is missing")
-        daq = _read_daq(h5["daq"], path) if "daq" in h5 else None
+        daq = read_daq_group(h5["daq"], path) if "daq" in h5 else None
         video = _read_video(h5["camera"], path, handles) if "camera" in h5 else None
         trigger = _read_trigger(h5["trigger"]) if "trigger" in h5 else None
         structure = yaml.safe_load(_text(h5["structure"].attrs["yaml"])) or {}
@@ -225,7 +225,8 @@ def read_tree(group: h5py.Group) -> dict[str, Any]:
 
 
 # -- groups ------------------------------------------------------------------
-def _write_daq(group: h5py.Group, daq: DaqRecord) -> None:
+def write_daq_group(group: h5py.Group, daq: DaqRecord) -> None:
+    """Store `daq` in `group` with the layout of /daq (also used for each roving hit)."""
     group.create_dataset("data", data=daq.data, chunks=(1, min(daq.n_samples, 65536)) if daq.n_samples else None)
     group.attrs["sample_rate"] = daq.sample_rate
     group.attrs["trigger_index"] = daq.trigger_index
@@ -240,7 +241,8 @@ def _write_daq(group: h5py.Group, daq: DaqRecord) -> None:
     )
 
 
-def _read_daq(group: h5py.Group, path: Path) -> DaqRecord:
+def read_daq_group(group: h5py.Group, path: Path) -> DaqRecord:
+    """The `DaqRecord` stored in `group` by `write_daq_group`; `path` names the file in errors."""
     names = [_text(n) for n in group.attrs["channel_name"]]
     kinds = [_text(n) for n in group.attrs["channel_kind"]]
     units = [_text(n) for n in group.attrs["channel_unit"]]

@@ -35,7 +35,7 @@ import numpy as np
 from drivers.atomic import atomic_path
 from drivers.errors import FormatError
 from drivers.records import DaqRecord, TriggerEvent
-from drivers.session import _read_daq, _write_daq, write_session
+from drivers.session import read_daq_group, write_daq_group, write_session
 
 ROVING_GROUP = "roving"
 
@@ -122,7 +122,7 @@ def _write_roving(group: h5py.Group, hits: list[DaqRecord], positions: np.ndarra
     group.create_dataset("planned_positions", data=planned)
     for i, (hit, x, trigger) in enumerate(zip(hits, positions, triggers)):
         sub = group.create_group(hit_name(i))
-        _write_daq(sub, hit)  # the very layout of /daq
+        write_daq_group(sub, hit)  # the very layout of /daq
         sub.attrs["position"] = float(x)
         if trigger is not None:
             sub.attrs["trigger_time"] = trigger.time
@@ -167,7 +167,7 @@ def read_roving_group(path: str | Path) -> tuple[np.ndarray, list[DaqRecord], di
         try:
             n = int(group.attrs["n_hits"])
             positions = np.asarray(group["positions"][()], float)
-            hits = [_read_daq(group[hit_name(i)], path) for i in range(n)]
+            hits = [read_daq_group(group[hit_name(i)], path) for i in range(n)]
             info = {
                 "planned_positions": np.asarray(group["planned_positions"][()], float),
                 "complete": bool(h5.attrs.get("complete", True)),
