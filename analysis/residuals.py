@@ -30,6 +30,9 @@ WEIGHTINGS = ("unitary", "absolute", "square", "given")
 NORMALISATIONS = ("relative", "global")
 
 
+#: Samples of the model deflection per measurement window (midpoint rule).
+WINDOW_SAMPLES = 8
+
 @dataclass(frozen=True, eq=False)
 class MeasuredModes:
     """A set of measured modes at positions along the beam (one sensor system).
@@ -58,6 +61,15 @@ class MeasuredModes:
     noise_std : array_like, shape (n,) or (n, n_locations), optional
         Standard deviation of the shape noise, in the units of ``shapes``; enables the
         discrepancy stopping rule.
+    eigenvalue_weight : float
+        Factor on the paper's weight of each eigenvalue residual (the Euclidean norm of its
+        shape's weights, so that an eigenvalue and its shape count the same). Measured
+        frequencies are usually far more precise than camera shapes; a factor above 1 says so.
+    window : float
+        Length along the beam, m, over which each measured value averages the deflection (a
+        DIC subset's length); 0 for point sensors. The model's deflections are averaged over
+        the same window (`WINDOW_SAMPLES` points), so that a long subset's smoothing of the
+        shapes is not mistaken for a change of the structure.
     """
 
     frequencies: np.ndarray
@@ -68,6 +80,8 @@ class MeasuredModes:
     weighting: str | None = None
     use_frequencies: bool = True
     noise_std: np.ndarray | None = None
+    eigenvalue_weight: float = 1.0
+    window: float = 0.0
 
     def __post_init__(self) -> None:
         f = np.atleast_1d(np.asarray(self.frequencies, dtype=float))
@@ -98,6 +112,10 @@ class MeasuredModes:
         if self.weighting is not None and self.weighting not in WEIGHTINGS:
             raise AnalysisError(f"{where}: weighting {self.weighting!r} unknown; use one of "
                                 f"{WEIGHTINGS}")
+        if not (np.isfinite(self.window) and self.window >= 0):
+            raise AnalysisError(f"{where}: window must be >= 0 m, got {self.window!r}")
+        if not (np.isfinite(self.eigenvalue_weight) and self.eigenvalue_weight >= 0):
+            raise AnalysisError(f"{where}: eigenvalue_weight must be >= 0, got {self.eigenvalue_weight!r}")
         if self.noise_std is not None:
             n = np.asarray(self.noise_std, dtype=float)
             n = np.broadcast_to(n[:, None] if n.ndim == 1 else n, s.shape).copy()
@@ -138,6 +156,27 @@ class MeasuredModes:
                              positions=self.positions, weights=w, label=self.label,
                              weighting="given", use_frequencies=self.use_frequencies,
                              noise_std=self.noise_std)
+
+    def sample_positions(self, length: float) -> np.ndarray:
+        """Where the model is evaluated: each position's window samples, flat, clipped to the beam.
+
+        Returns
+        -------
+        ndarray, shape (n_locations * k,)
+            ``k`` = `WINDOW_SAMPLES` (1 for point sensors), location-major.
+        """
+        if self.window == 0:
+            return self.positions
+        offsets = self.window * (np.arange(WINDOW_SAMPLES) + 0.5) / WINDOW_SAMPLES - self.window / 2
+        return np.clip(self.positions[:, None] + offsets[None, :], 0.0, length).ravel()
+
+    def window_mean(self, values: np.ndarray, axis: int) -> np.ndarray:
+        """Average model values at `sample_positions` back onto the locations, along `axis`."""
+        if self.window == 0:
+            return values
+        values = np.moveaxis(values, axis, -1)
+        averaged = values.reshape(values.shape[:-1] + (len(self.positions), WINDOW_SAMPLES)).mean(-1)
+        return np.moveaxis(averaged, -1, axis)
 
     @property
     def eigenvalues(self) -> np.ndarray:
@@ -258,7 +297,7 @@ def set_residuals(measured: MeasuredModes, model_eigenvalues: np.ndarray,
     lam_hat = measured.eigenvalues
     if measured.use_frequencies:
         z_lam = (model_eigenvalues[pairs] - lam_hat) / lam_hat
-        w_lam = np.sqrt(np.sum(w_shape**2, axis=1))
+        w_lam = measured.eigenvalue_weight * np.sqrt(np.sum(w_shape**2, axis=1))
     else:
         z_lam = np.zeros(0)
         w_lam = np.zeros(0)

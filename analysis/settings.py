@@ -82,7 +82,10 @@ class UpdateSettings:
     accelerometer_weighting: Literal["unitary", "absolute", "square"] = "unitary"
     normalisation: Literal["relative", "global"] = "relative"
     regularisation: Literal["paper", "gcv", "lcurve", "smooth", "tv"] | float = "paper"
-    max_iterations: int = 60
+    prior: float = 0.0  # weight (relative to the Tikhonov one) holding each height near nominal
+    eigenvalue_weight: float = 1.0  # factor on the paper's eigenvalue weights
+    model_subset_window: bool = True  # average the model over each DIC subset's length
+    max_iterations: int = 100  # the stop rule (relative cost change < 1e-3) usually ends it first
     mac_threshold: float = 0.8
     routes: list[Literal["camera", "accelerometer"]] = field(default_factory=lambda: ["camera", "accelerometer"])
 

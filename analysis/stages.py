@@ -193,10 +193,14 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
         raise AnalysisError(f"only {elastic.size} elastic modes identified in the band (need updating.n_modes = "
                             f"{s.n_modes}): widen frf.band_hz or lower updating.n_modes")
     use = elastic[: s.n_modes]
+    subset = np.atleast_1d(d["subset"])
+    window = float(subset[-1]) * inputs.video.mm_per_px / 1000.0 if s.model_subset_window else 0.0
     sets = {
-        "camera": MeasuredModes(freqs[use], cam_shapes[use], cam_x, label="camera", weighting=s.weighting),
+        "camera": MeasuredModes(freqs[use], cam_shapes[use], cam_x, label="camera", weighting=s.weighting,
+                                eigenvalue_weight=s.eigenvalue_weight, window=window),
         "accelerometer": MeasuredModes(freqs[use], np.atleast_2d(e["acc_shapes"])[use], np.asarray(f["acc_positions"]),
-                                       label="accelerometer", weighting=s.accelerometer_weighting),
+                                       label="accelerometer", weighting=s.accelerometer_weighting,
+                                       eigenvalue_weight=s.eigenvalue_weight),
     }
     initial = beam.modes(s.n_modes + 4)
     out: dict[str, Any] = {
@@ -210,7 +214,7 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
         measured = sets[route]
         result = update(beam, measured, parameters=tuple(s.parameters), normalisation=s.normalisation,
                         regularisation=s.regularisation, max_iterations=s.max_iterations,
-                        mac_threshold=s.mac_threshold)
+                        mac_threshold=s.mac_threshold, prior=s.prior)
         out[route] = _route_outputs(beam, result, measured, sets["camera"], initial)
     if progress:
         progress("update", len(s.routes), len(s.routes))

@@ -164,6 +164,13 @@ class _Layout:
     def theta0(self) -> np.ndarray:
         return np.ones(self.size)
 
+    def per_element_mask(self) -> np.ndarray:
+        """1 for the per-element parameters (E, height), 0 for the global ones, shape (size,)."""
+        mask = np.ones(self.size)
+        if "E_global" in self.slices:
+            mask[self.slices["E_global"]] = 0.0
+        return mask
+
     def part(self, theta, kind, default=1.0):
         return theta[self.slices[kind]] if kind in self.slices else default
 
@@ -236,7 +243,7 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
            tolerance: float = 1e-3, discrepancy_factor: float = 1.0, mac_threshold: float = 0.8,
            n_model_modes: int | None = None, sensitivities: str = "analytic",
            smoothness: float = 0.02, tv_epsilon: float = 0.01,
-           step_damping: float = 0.2) -> UpdateResult:
+           step_damping: float = 0.2, prior: float = 0.0) -> UpdateResult:
     """Update a beam model to measured modes by weighted, regularised Gauss-Newton steps.
 
     Parameters
@@ -277,6 +284,13 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
     step_damping : float
         With ``"smooth"`` and ``"tv"``, the step penalty is ``step_damping * c I`` beside the
         prior.
+
+    prior : float
+        Weight, relative to the Tikhonov weight ``c``, of a prior that holds every per-element
+        parameter near its initial value: ``c * prior * sum_e (theta_e - 1)^2`` joins the cost
+        (the global E is exempt). The step penalty alone lets the heights drift with E, since
+        the bending modes determine ``E h^2``; the prior keeps known dimensions near nominal
+        where the data says nothing (METHOD.md, Sec. 7). 0 (default) switches it off.
 
     Returns
     -------
@@ -323,6 +337,9 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
     costs, thetas, regs = [ev.cost], [theta.copy()], []
     reason = f"reached max_iterations = {max_iterations}"
     diff = layout.difference_operator() if regularisation in ("smooth", "tv") else None
+    if not (np.isfinite(prior) and prior >= 0):
+        raise AnalysisError(f"update: prior weight must be >= 0, got {prior!r}")
+    mask = layout.per_element_mask() if prior > 0 else None
     smooth_op = None
     for it in range(max_iterations):
         if sensitivities == "analytic":
@@ -341,9 +358,15 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], param
             d_theta = diff @ theta
             omega = (np.ones_like(d_theta) if regularisation == "smooth"
                      else 1.0 / np.sqrt(d_theta**2 + tv_epsilon**2))
-            prior = smoothness * (diff.T @ (omega[:, None] * diff))
-            smooth_op = step_damping * np.eye(layout.size) + prior
-            prior_grad = c * (prior @ theta)
+            roughness = smoothness * (diff.T @ (omega[:, None] * diff))
+            smooth_op = step_damping * np.eye(layout.size) + roughness
+            prior_grad = c * (roughness @ theta)
+        if mask is not None:
+            # Hold per-element parameters near their initial values (theta = 1).
+            base = np.eye(layout.size) if smooth_op is None else smooth_op
+            smooth_op = base + prior * np.diag(mask)
+            pull = c * prior * mask * (theta - 1.0)
+            prior_grad = pull if prior_grad is None else prior_grad + pull
         step = _solve_step(a, b, c, smooth_op, prior_grad)
         if not np.all(np.isfinite(step)):
             raise AnalysisError(f"update: iteration {it + 1} gave a non-finite step; the "
@@ -420,7 +443,7 @@ class _Evaluator:
         modes = beam.modes(self.n_num)
         results = []
         for s in self.sets:
-            shapes = beam.deflection_at(modes, s.positions)
+            shapes = _deflections(beam, modes, s)
             results.append(set_residuals(s, modes.eigenvalues, shapes, self.weighting,
                                          self.normalisation, self.mac_threshold))
         z = np.concatenate([r.vector() for r in results])
@@ -440,7 +463,8 @@ class _Evaluator:
         jac = np.empty((len(ev.z), self.layout.size))
         row = 0
         for s, r in zip(self.sets, ev.sets):
-            sens = modal_sensitivities(ev.beam, ev.modes, s.positions, kinds, mode_index=r.pairs)
+            sens = modal_sensitivities(ev.beam, ev.modes, s.sample_positions(ev.beam.length), kinds,
+                                       mode_index=r.pairs)
             if s.use_frequencies:
                 d_lam = self.layout.chain(ev.beam, theta,
                                           {k: v.eigenvalues for k, v in sens.items()})
@@ -448,7 +472,7 @@ class _Evaluator:
                 row += len(r.pairs)
             for i in range(len(r.pairs)):
                 d_w = self.layout.chain(ev.beam, theta,
-                                        {k: v.deflections[i] for k, v in sens.items()})
+                                        {k: s.window_mean(v.deflections[i], 0) for k, v in sens.items()})
                 n_loc = d_w.shape[0]
                 jac[row:row + n_loc] = d_w / r.shape_scale[i][:, None]
                 row += n_loc
@@ -472,7 +496,7 @@ class _Evaluator:
     def _fixed_residuals(self, beam, modes, ev, sign=None) -> np.ndarray:
         out = []
         for s, r in zip(self.sets, ev.sets):
-            shapes = beam.deflection_at(modes, s.positions)
+            shapes = _deflections(beam, modes, s)
             if sign is not None:
                 shapes = shapes * sign[:, None]
             num = shapes[r.pairs]
@@ -481,6 +505,11 @@ class _Evaluator:
                 out.append((modes.eigenvalues[r.pairs] - r.scale) / r.scale)
             out.append(((num - hat) / r.shape_scale).ravel())
         return np.concatenate(out)
+
+
+def _deflections(beam: Beam, modes, measured: MeasuredModes) -> np.ndarray:
+    """Model deflections as `measured` sees them (window-averaged), shape (n_modes, n_locations)."""
+    return measured.window_mean(beam.deflection_at(modes, measured.sample_positions(beam.length)), 1)
 
 
 def _regularisation_weight(regularisation, w, a, b, m) -> float:

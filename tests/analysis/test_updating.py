@@ -235,3 +235,49 @@ def test_noise_estimate_and_inverse_variance_weights():
     assert np.sum(r.shape_weights * r.shape**2) == pytest.approx(expected, rel=1e-10)
     with pytest.raises(AnalysisError, match="too few"):
         MeasuredModes(frequencies=[1.0], shapes=np.ones((1, 5)), positions=x[:5]).estimated_noise()
+
+
+def test_window_averaged_sensitivities_match_finite_differences():
+    # Camera values that average the deflection over a subset's length: the analytic Jacobian
+    # of the window-averaged model holds against forward differences of the same residuals.
+    rng = np.random.default_rng(5)
+    truth = make_beam(E=185e9, height=0.015 * (1 + 0.03 * rng.standard_normal(N)), theory="timoshenko")
+    data = measure(truth, np.linspace(0.02, 0.48, 25), n_modes=3, window=0.03)
+    kw = dict(parameters=("height", "E_global"), max_iterations=1, stop="iterations")
+    an = update(make_beam(theory="timoshenko"), data, sensitivities="analytic", **kw)
+    fd = update(make_beam(theory="timoshenko"), data, sensitivities="finite-difference", **kw)
+    np.testing.assert_allclose(an.theta, fd.theta, rtol=0, atol=1e-5)
+
+
+def test_modelling_the_window_removes_the_smoothing_bias():
+    # Shapes of the true beam averaged over 30 mm windows (as a long DIC subset sees them):
+    # read as point values they give meaningless moduli; with the window modelled, the
+    # noiseless data give the moduli back.
+    from analysis.residuals import WINDOW_SAMPLES
+
+    truth = soft_truth()
+    modes = truth.modes(4)
+    x = np.linspace(0.03, 0.47, 81)
+    offsets = 0.03 * (np.arange(WINDOW_SAMPLES) + 0.5) / WINDOW_SAMPLES - 0.015
+    averaged = np.stack([truth.deflection_at(modes, x + o) for o in offsets]).mean(axis=0)
+    kw = dict(parameters="E", regularisation=1e-4, max_iterations=100, stop="cost", tolerance=1e-9)
+    as_points = update(make_beam(), MeasuredModes(modes.frequencies, averaged, x), **kw)
+    windowed = update(make_beam(), MeasuredModes(modes.frequencies, averaged, x, window=0.03), **kw)
+    err_points = np.max(np.abs(as_points.beam.E / truth.E - 1))
+    err_window = np.max(np.abs(windowed.beam.E / truth.E - 1))
+    assert err_window < 0.02 and err_points > 0.5
+
+
+def test_prior_holds_per_element_parameters_but_not_the_global_modulus():
+    # Frequencies of a uniformly stiffer beam: with a strong prior on the heights, the global E
+    # takes the whole change and the heights stay at their nominal value.
+    truth = make_beam(E=190e9)
+    data = measure(truth, np.linspace(0.02, 0.48, 25), n_modes=3, eigenvalue_weight=10.0)
+    result = update(make_beam(), data, parameters=("height", "E_global"), prior=100.0,
+                    regularisation=1e-3, max_iterations=30, tolerance=1e-9)
+    assert result.parameters["E_global"][0] == pytest.approx(190e9, rel=2e-3)
+    np.testing.assert_allclose(result.parameters["height"], 0.015, rtol=2e-3)
+    with pytest.raises(AnalysisError, match="prior weight must be >= 0"):
+        update(make_beam(), data, parameters="height", prior=-1.0, max_iterations=1)
+    with pytest.raises(AnalysisError, match="window must be >= 0"):
+        measure(truth, np.linspace(0.02, 0.48, 5), window=-0.01)
