@@ -153,12 +153,7 @@ def read_session(path: str | Path) -> Session:
         version, or lacks a required group.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FormatError(f"{path}: session file not found")
-    try:
-        h5 = h5py.File(path, "r")
-    except OSError as exc:
-        raise FormatError(f"{path}: not an HDF5 session file ({exc})") from exc
+    h5 = open_h5(path)
     handles: list = [h5]
     try:
         version = h5.attrs.get("schema_version")
@@ -191,6 +186,16 @@ def read_session(path: str | Path) -> Session:
         raise FormatError(f"{path}: malformed session file ({exc})") from exc
     return Session(path, version, daq, video, trigger, structure, config_text, provenance, truth,
                    complete, handles)
+
+
+def open_h5(path: Path) -> h5py.File:
+    """Open an HDF5 file for reading, a `FormatError` naming it when missing or not HDF5."""
+    if not path.is_file():
+        raise FormatError(f"{path}: session file not found")
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise FormatError(f"{path}: not an HDF5 session file ({exc})") from exc
 
 
 # -- trees of plain values ---------------------------------------------------

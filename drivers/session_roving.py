@@ -35,7 +35,7 @@ import numpy as np
 from drivers.atomic import atomic_path
 from drivers.errors import FormatError
 from drivers.records import DaqRecord, TriggerEvent
-from drivers.session import read_daq_group, write_daq_group, write_session
+from drivers.session import open_h5, read_daq_group, write_daq_group, write_session
 
 ROVING_GROUP = "roving"
 
@@ -154,13 +154,7 @@ def read_roving_group(path: str | Path) -> tuple[np.ndarray, list[DaqRecord], di
         When the file is missing, not HDF5, or has no ``/roving`` group.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FormatError(f"{path}: session file not found")
-    try:
-        h5 = h5py.File(path, "r")
-    except OSError as exc:
-        raise FormatError(f"{path}: not an HDF5 session file ({exc})") from exc
-    with h5:
+    with open_h5(path) as h5:
         if ROVING_GROUP not in h5:
             raise FormatError(f"{path}: no /{ROVING_GROUP} group; not a roving-hammer session")
         group = h5[ROVING_GROUP]
