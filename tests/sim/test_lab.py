@@ -75,7 +75,10 @@ def test_a_device_not_armed_at_the_hit_is_refused(lab):
 def test_truth_holds_the_true_structure_and_the_hit(lab):
     truth = lab.truth()
     assert truth["E_global"] == truth["E"] == 190e9
-    assert truth["frequencies_hz"][0] > 300 and truth["frequencies_hz"].size == truth["damping_ratio"].size
+    # First free-free bending mode of the 500 x 15 mm steel beam: 4.730^2/(2 pi L^2) sqrt(EI/(rho A))
+    # = 312 Hz for Euler-Bernoulli; shear, the accelerometers and the notch all lower it a little.
+    assert 285 < truth["frequencies_hz"][0] < 312
+    assert truth["frequencies_hz"].size == truth["damping_ratio"].size
     assert truth["element_E"].shape == truth["element_height"].shape == truth["element_centres"].shape
     assert truth["notch"]["position"] == 0.25
     assert np.min(truth["element_height"]) == pytest.approx(0.012)
