@@ -97,6 +97,35 @@ def _check_kind(kind: str, what: str) -> int:
     return _KIND_POWER[kind]
 
 
+def fit_lines(frf: np.ndarray, freq: np.ndarray, band: tuple[float, float] | None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Checked FRFs and the lines a fit may use (above 0 Hz, inside `band`).
+
+    Parameters
+    ----------
+    frf : ndarray, shape (n_loc, n_freq) or (n_freq,)
+    freq : ndarray, shape (n_freq,), Hz
+    band : (float, float) or None, Hz
+
+    Returns
+    -------
+    h : ndarray, shape (n_loc, n_freq)
+    freq : ndarray, shape (n_freq,), float
+    keep : ndarray, shape (n_freq,), bool
+        The lines to fit.
+    """
+    freq = np.asarray(freq, dtype=float)
+    h = np.asarray(frf)
+    if h.ndim == 1:
+        h = h[None]
+    if h.ndim != 2 or h.shape[1] != freq.size:
+        raise AnalysisError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
+    keep = freq > 0
+    if band is not None:
+        keep &= (freq >= band[0]) & (freq <= band[1])
+    return h, freq, keep
+
+
 def convert(frf: np.ndarray, freq: np.ndarray, from_kind: FrfKind, to_kind: FrfKind) -> np.ndarray:
     """Convert FRFs between receptance, mobility and accelerance.
 

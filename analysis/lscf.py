@@ -24,7 +24,7 @@ import numpy as np
 import scipy.linalg
 
 from analysis.errors import AnalysisError
-from analysis.frf import FrfKind, _check_kind
+from analysis.frf import FrfKind, _check_kind, fit_lines
 from analysis.lsfd import _basis
 
 __all__ = ["StabilityData", "lscf", "pole_frequency_damping"]
@@ -159,15 +159,7 @@ def lscf(frf: np.ndarray, freq: np.ndarray, max_order: int = 60, *, min_order: i
     StabilityData
     """
     power = _check_kind(kind, "FRF")
-    freq = np.asarray(freq, dtype=float)
-    h = np.asarray(frf)
-    if h.ndim == 1:
-        h = h[None]
-    if h.ndim != 2 or h.shape[1] != freq.size:
-        raise AnalysisError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
-    keep = freq > 0
-    if band is not None:
-        keep &= (freq >= band[0]) & (freq <= band[1])
+    h, freq, keep = fit_lines(frf, freq, band)
     f = freq[keep]
     h = np.asarray(h[:, keep], dtype=complex)
     if not np.all(np.isfinite(h)):

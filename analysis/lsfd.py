@@ -26,7 +26,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from analysis.errors import AnalysisError
-from analysis.frf import FrfKind, _check_kind
+from analysis.frf import FrfKind, _check_kind, fit_lines
 
 __all__ = ["LsfdResult", "ModeShapes", "lsfd", "modal_shapes", "model_frf"]
 
@@ -194,15 +194,7 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     """
     power = _check_kind(kind, "FRF")
     lam = _lambdas_of(poles)
-    freq = np.asarray(freq, dtype=float)
-    h = np.asarray(frf)
-    if h.ndim == 1:
-        h = h[None]
-    if h.ndim != 2 or h.shape[1] != freq.size:
-        raise AnalysisError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
-    keep = freq > 0
-    if band is not None:
-        keep &= (freq >= band[0]) & (freq <= band[1])
+    h, freq, keep = fit_lines(frf, freq, band)
     idx = np.flatnonzero(keep)
     n_unknown = 2 * lam.size + (2 if residuals else 0)
     if 2 * idx.size < n_unknown:
