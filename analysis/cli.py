@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.errors import AnalysisError
-from analysis.inputs import load_offline, load_session
+from analysis.inputs import add_roving, load_offline, load_session
 from analysis.pipeline import STAGES, RunResult, run
 from analysis.results_file import read_cached_stages, write_results
 from analysis.settings import parse_settings, settings_yaml
@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--daq", help="offline: DAQ .h5 with a /daq group")
     parser.add_argument("--model", help="offline: nominal model YAML")
     parser.add_argument("--mm-per-px", type=float, help="offline: image scale if the header has none")
+    parser.add_argument("--roving", help="a roving-hammer session (acquire --preset roving-hammer) of the same "
+                                         "structure: the accelerometer route then uses its hit positions")
     parser.add_argument("--print-config", action="store_true", help="print the default analysis config and exit")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -80,6 +82,12 @@ def _main(args: argparse.Namespace) -> int:
     settings = parse_settings(config_text, config_name, args.set)
     out = Path(args.out)
     inputs = _load(args)
+    if args.roving:
+        try:
+            add_roving(inputs, args.roving)
+        except Exception:
+            inputs.close()
+            raise
     if not inputs.complete:
         print(f"analyze: warning: {inputs.label} is marked incomplete (the test was interrupted); "
               "the results rest on a partial record", file=sys.stderr)

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from analysis.errors import AnalysisError
@@ -13,6 +14,7 @@ from analysis.model_spec import BeamSpec, parse_spec
 from drivers.errors import ConfigError, FormatError
 from drivers.records import DaqRecord, VideoRecord
 from drivers.session import read_session
+from drivers.session_roving import read_roving_group
 
 
 @dataclass
@@ -35,6 +37,10 @@ class Inputs:
         A fingerprint of the input files: the cache key every stage starts from.
     complete : bool
         False when the recording was interrupted (the session says so).
+    roving_positions : ndarray, shape (n_hits,), or None
+        Hit positions of a roving-hammer test of the same structure, m (see `add_roving`).
+    roving_hits : list of DaqRecord, or None
+        The DAQ block of each roving hit.
     """
 
     daq: DaqRecord
@@ -44,6 +50,8 @@ class Inputs:
     label: str
     identity: str
     complete: bool = True
+    roving_positions: np.ndarray | None = None
+    roving_hits: list[DaqRecord] | None = None
     _closers: list = field(default_factory=list, repr=False)
 
     def close(self) -> None:
@@ -141,3 +149,26 @@ def _fingerprint(*paths: Path) -> str:
             raise FormatError(f"{path}: cannot read ({exc})") from exc
         digest.update(f"{path.resolve()}|{stat.st_size}|{stat.st_mtime_ns}".encode())
     return digest.hexdigest()[:16]
+
+
+def add_roving(inputs: Inputs, path: str | Path) -> Inputs:
+    """Add a roving-hammer test (``acquire --preset roving-hammer``) for the accelerometer route.
+
+    The hits' FRFs at a fixed accelerometer give, by reciprocity, the accelerometer shapes at
+    the hit positions (the paper's accelerometer experiment: 9 points).
+
+    Raises
+    ------
+    FormatError
+        When the file has no /roving group.
+    AnalysisError
+        When it holds fewer than 3 hits.
+    """
+    positions, hits, info = read_roving_group(path)
+    if len(hits) < 3:
+        raise AnalysisError(f"{path}: {len(hits)} roving hits are too few for shapes; record at least 3")
+    inputs.roving_positions = positions
+    inputs.roving_hits = hits
+    inputs.identity = hashlib.sha256((inputs.identity + _fingerprint(Path(path))).encode()).hexdigest()[:16]
+    inputs.complete = inputs.complete and info["complete"]
+    return inputs

@@ -192,9 +192,10 @@ def _plot_shapes(out: Mapping, inputs: Any):
         return None
     used = np.atleast_1d(update["modes_used"]).astype(int)
     shapes = np.atleast_2d(ema["camera_shapes"])[used]
-    acc_all = np.atleast_2d(ema["acc_shapes"])[used]
+    roving = "roving_shapes" in ema
+    acc_all = np.atleast_2d(ema["roving_shapes" if roving else "acc_shapes"])[used]
     x = np.asarray(dic["positions_m"])
-    acc_x = np.asarray(out["frf"]["acc_positions"])
+    acc_x = np.asarray(out["frf"]["roving_positions" if roving else "acc_positions"])
     cam = update.get("camera", {})
     fig, axes = plt.subplots(len(used), 1, figsize=(11, 1.9 * len(used)), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
@@ -209,7 +210,8 @@ def _plot_shapes(out: Mapping, inputs: Any):
         reference = np.interp(acc_x, x, shapes[i])
         acc = acc_all[i]
         scale = np.dot(reference, acc) / max(np.dot(acc, acc), 1e-300)
-        ax.plot(acc_x * 1e3, scale * acc / peak, "s", color="tab:green", label="accelerometers")
+        ax.plot(acc_x * 1e3, scale * acc / peak, "s", color="tab:green",
+                label="roving hammer" if roving else "accelerometers")
         ax.set_ylabel(f"{float(np.atleast_1d(ema['frequencies_hz'])[used[i]]):.0f} Hz")
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("position [mm]")

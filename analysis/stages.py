@@ -119,7 +119,14 @@ def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     positions = [daq.channels[i].position for i in acc_rows]
     if any(p is None for p in positions):
         raise AnalysisError("every accelerometer channel needs its position along the beam (ChannelInfo.position)")
+    roving = {}
+    if inputs.roving_hits is not None:
+        roving = _roving_frfs(inputs, s, band, cam.duration)
+        if not np.allclose(roving["roving_freq"], cam.freq):
+            raise AnalysisError("the roving test's frequency lines differ from the camera test's: record both "
+                                "with the same DAQ duration and sample rate")
     return {
+        **roving,
         "freq": cam.freq,
         "cam_frf": cam.frf,
         "acc_frf": acc.frf,
@@ -130,6 +137,30 @@ def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "duration_s": float(cam.duration),
         "start_s": float(cam.start),
     }
+
+
+def _roving_frfs(inputs: Any, s: Any, band: tuple, duration: float) -> dict[str, Any]:
+    """FRFs from each roving hit's force to the accelerometer nearest the first hit, (n_hits, n_freq)."""
+    hits = inputs.roving_hits
+    first = hits[0]
+    acc_rows = first.of_kind("acceleration")
+    force_rows = first.of_kind("force")
+    if not acc_rows or not force_rows:
+        raise AnalysisError("the roving test needs a force and an acceleration channel in every hit")
+    # The accelerometer the roving FRFs are read at: the first one (any fixed one will do).
+    sensor = first.channels[acc_rows[0]]
+    frfs = []
+    for k, hit in enumerate(hits):
+        try:
+            force, response = hit.channel(first.channels[force_rows[0]].name), hit.channel(sensor.name)
+        except Exception as exc:
+            raise AnalysisError(f"roving hit {k}: {exc}") from exc
+        est = frf.h1(force, response[None], hit.sample_rate, trigger_index=hit.trigger_index, band=band,
+                     duration=duration, force_window=_force_window(s), exp_decay=_decay(s), kind="accelerance")
+        frfs.append(est.frf[0])
+    return {"roving_frf": np.asarray(frfs), "roving_freq": est.freq,
+            "roving_positions": np.asarray(inputs.roving_positions, float),
+            "roving_sensor_position": float(sensor.position)}
 
 
 def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
@@ -163,7 +194,15 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     driving = np.flatnonzero(np.isclose(acc_positions, f["force_position"], atol=1e-3))
     acc_shapes = ema.modal_shapes(acc, driving_point=int(driving[0]) if driving.size else None)
     cam_shapes = ema.modal_shapes(cam)
+    roving = {}
+    if "roving_frf" in f:
+        fit = ema.lsfd(np.asarray(f["roving_frf"]), freq, poles, kind="accelerance", residuals=s.residuals,
+                       band=fit_band, window_decay=f["window_decay"])
+        hit_at = np.flatnonzero(np.isclose(f["roving_positions"], f["roving_sensor_position"], atol=1e-3))
+        roving_shapes = ema.modal_shapes(fit, driving_point=int(hit_at[0]) if hit_at.size else None)
+        roving = {"roving_shapes": roving_shapes.shapes, "roving_scaling": roving_shapes.scaling}
     return {
+        **roving,
         "frequencies_hz": poles.frequencies,
         "lsfd_band_hz": np.asarray(fit_band),
         "damping_ratio": poles.damping,
@@ -202,8 +241,14 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
                                        label="accelerometer", weighting=s.accelerometer_weighting,
                                        eigenvalue_weight=s.eigenvalue_weight),
     }
+    if "roving_shapes" in e:
+        # The paper's accelerometer route: shapes at the roving hammer's hit positions.
+        sets["accelerometer"] = MeasuredModes(
+            freqs[use], np.atleast_2d(e["roving_shapes"])[use], np.asarray(f["roving_positions"]),
+            label="accelerometer", weighting=s.accelerometer_weighting, eigenvalue_weight=s.eigenvalue_weight)
     initial = beam.modes(s.n_modes + 4)
     out: dict[str, Any] = {
+        "accelerometer_positions": sets["accelerometer"].positions,
         "modes_used": use,
         "suspension_modes": np.setdiff1d(np.arange(freqs.size), elastic),
         "fe_initial_frequencies": initial.frequencies,

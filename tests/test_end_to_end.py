@@ -107,3 +107,32 @@ def test_cli_entry_point_reports_bad_config_in_one_line(tmp_path):
     assert proc.returncode == 2
     assert "unknown key 'weightin' in section 'analysis.updating'" in proc.stderr
     assert proc.stderr.strip().count("\n") == 0
+
+
+def test_roving_hammer_session_feeds_the_accelerometer_route(session, tmp_path, capsys):
+    from acquire.roving import run_roving
+
+    data = lab_config.load_yaml(lab_config.default_text())
+    data = lab_config.merge(data, lab_config.load_yaml(lab_config.preset_text("roving-hammer")))
+    data = lab_config.merge(data, {"daq": SHORT_LAB["daq"]})
+    roving = tmp_path / "roving.h5"
+    run_roving(lab_config.parse(data, yaml.safe_dump(data, sort_keys=False), "<short roving>"), roving)
+    out = tmp_path / "res"
+    assert analyze_main([str(session), "--roving", str(roving), "--out", str(out), *FAST]) == 0
+    capsys.readouterr()
+    with h5py.File(out / "results.h5") as h5:
+        positions = h5["stages/update/accelerometer_positions"][()]
+        shapes = h5["stages/ema/roving_shapes"][()]
+        camera = h5["stages/ema/camera_shapes"][()]
+        camera_x = h5["stages/dic/positions_m"][()]
+    np.testing.assert_allclose(positions, np.arange(1, 10) * 0.05)
+    assert shapes.shape[1] == 9
+    # By reciprocity the roving shapes are the camera's shapes at the hit positions, up to scale.
+    for roving_shape, camera_shape in zip(shapes, camera):
+        at_hits = np.interp(positions, camera_x, camera_shape)
+        mac = np.dot(roving_shape, at_hits) ** 2 / (np.dot(roving_shape, roving_shape) * np.dot(at_hits, at_hits))
+        assert mac > 0.99
+    summary = read_summary(out / "results.h5")
+    assert summary["accelerometer_iterations"] >= 1
+    err = _fails([str(session), "--roving", str(session), "--out", str(tmp_path / "bad"), *FAST], capsys)
+    assert "no /roving group" in err
