@@ -23,6 +23,7 @@ from analysis.errors import AnalysisError
 from analysis.model_spec import beam_from_spec
 from analysis.residuals import MeasuredModes
 from analysis.updating import update
+from drivers.errors import FormatError
 
 Progress = Callable[[str, int, int], None] | None
 #: Measured modes whose shape is this close (MAC) to a rigid-body motion are suspension modes.
@@ -153,7 +154,7 @@ def _roving_frfs(inputs: Any, s: Any, band: tuple, duration: float) -> dict[str,
     for k, hit in enumerate(hits):
         try:
             force, response = hit.channel(first.channels[force_rows[0]].name), hit.channel(sensor.name)
-        except Exception as exc:
+        except FormatError as exc:  # a hit without the first hit's channels
             raise AnalysisError(f"roving hit {k}: {exc}") from exc
         est = frf.h1(force, response[None], hit.sample_rate, trigger_index=hit.trigger_index, band=band,
                      duration=duration, force_window=_force_window(s), exp_decay=_decay(s), kind="accelerance")
