@@ -6,7 +6,7 @@ A lab config is a YAML mapping of sections:
   from the registry and the other keys are that backend's settings, checked
   by the backend's own schema when the device is made. ``camera`` may be
   ``null`` for a DAQ-only test.
-- ``structure``: the nominal model the test is of (`analysis.model_spec.BeamSpec`),
+- ``structure``: the nominal model the test is of (`analysis.fe.BeamSpec`),
   written to the session's ``/structure``.
 - ``sim``: the virtual lab (`sim.config.SimConfig`), used by the ``sim`` backends.
 - ``session``: how `acquire` runs and writes (`SessionConfig`).
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any, Literal
 
-from analysis.model_spec import BeamSpec, parse_spec
+from analysis.fe import BeamSpec, parse_spec
 from drivers.config import from_mapping, load_yaml, to_mapping
 from drivers.errors import ConfigError
 from sim.config import SimConfig

@@ -1,7 +1,14 @@
-"""Errors of the analysis layer."""
+"""Errors of the analysis layer.
+
+`AnalysisError` says that an analysis cannot give a trustworthy answer on its data (modes
+that do not pair, a band without modes, a subset without texture) and what to change.
+A call with an unusable argument raises the family's `ArgumentError` (also a `ValueError`).
+"""
 from __future__ import annotations
 
-from drivers.errors import FullfieldError
+from drivers.errors import ArgumentError, FullfieldError
+
+__all__ = ["AnalysisError", "ArgumentError"]
 
 
 class AnalysisError(FullfieldError):

@@ -19,9 +19,10 @@ import time
 
 import numpy as np
 
-from analysis import updating_paper as paper
+from analysis.updating import paper
 from analysis.updating import update
-from analysis.updating import _Evaluator, _Layout  # noqa: PLC2701 - timing the internals
+from analysis.updating.evaluation import Evaluator
+from analysis.updating.layout import ParameterLayout
 
 
 def per_iteration(n_elements: int, iterations: int) -> float:
@@ -38,8 +39,8 @@ def per_iteration(n_elements: int, iterations: int) -> float:
 
 def sensitivity_ratio() -> tuple[float, float, float]:
     data = paper.dataset_b(np.random.default_rng(1))
-    layout = _Layout(paper.initial_beam(), "E")
-    ev = _Evaluator(layout, [data], "square", "relative", 0.6, 8)
+    layout = ParameterLayout(paper.initial_beam(), "E")
+    ev = Evaluator(layout, [data], "square", "relative", 0.6, 8)
     theta = layout.theta0()
     e = ev.evaluate(theta)
     t0 = time.perf_counter()

@@ -23,8 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis import fe_elements
-from analysis.fe import Beam, PointMass
+from analysis.fe import Beam, PointMass, elements
 from sim.config import SimConfig
 
 
@@ -98,9 +97,9 @@ class ModalModel:
         le = beam.length / beam.n_elements
         e = np.clip(np.floor(x / le).astype(int), 0, beam.n_elements - 1)
         xi = np.clip(x / le - e, 0.0, 1.0)
-        phi = fe_elements.shear_parameter(beam.height, beam.element_length, beam.theory,
+        phi = elements.shear_parameter(beam.height, beam.element_length, beam.theory,
                                           beam.poisson, beam.shear_coefficient)
-        n = fe_elements.rotation_functions(xi, np.full(x.size, le), phi[e])     # (n_x, 4)
+        n = elements.rotation_functions(xi, np.full(x.size, le), phi[e])     # (n_x, 4)
         dofs = beam.element_dofs[e]                                              # (n_x, 4)
         return np.einsum("xk,mxk->mx", n, self.shapes[:, dofs])
 

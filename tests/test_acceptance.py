@@ -14,8 +14,8 @@ import pytest
 
 from acquire import config as lab_config
 from acquire.run import run_test
-from analysis.cli import main as analyze_main
-from analysis.results_file import read_summary
+from analysis.pipeline.cli import main as analyze_main
+from analysis.pipeline import read_summary
 
 pytestmark = pytest.mark.slow
 

@@ -13,8 +13,8 @@ import yaml
 
 from acquire import config as lab_config
 from acquire.run import run_test
-from analysis.cli import main as analyze_main
-from analysis.results_file import read_summary
+from analysis.pipeline.cli import main as analyze_main
+from analysis.pipeline import read_summary
 from drivers.session import read_session, write_session
 
 pytestmark = pytest.mark.slow
@@ -51,7 +51,7 @@ def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, cap
     assert page.count("data:image/png;base64,") >= 7
     assert {p.stem for p in (out / "figures").iterdir()} >= {"first_frame", "stabilization", "parameters", "mac"}
     assert (out / "figures" / "parameters.png").stat().st_size > 1000
-    from analysis.uff_export import read_uff
+    from analysis.pipeline import read_uff
 
     shapes = read_uff(out / "camera_shapes.uff")
     assert len(shapes) == found.size and all(d["type"] == 55 for d in shapes)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.correlation import auto_mac, mac, msf, pair_modes
+from analysis.updating import auto_mac, mac, msf, pair_modes
 from analysis.errors import AnalysisError
 from analysis.fe import Beam
 

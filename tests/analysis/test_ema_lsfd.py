@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.ema import LsfdResult, lscf, lsfd, modal_shapes, model_frf, select_poles
+from analysis.modal import LsfdResult, lscf, lsfd, modal_shapes, model_frf, select_poles
 from analysis.errors import AnalysisError
-from analysis.lsfd import ModeShapes
+from analysis.modal import ModeShapes
 from tests.analysis.ema_synth import beam_shapes, synth
 
 

@@ -6,7 +6,7 @@ import pytest
 from scipy import signal
 
 from analysis.errors import AnalysisError
-from analysis.frf import (FrfEstimate, common_duration, common_window, convert, correct_window_damping, exponential_window,
+from analysis.modal.frf import (FrfEstimate, common_duration, common_window, convert, correct_window_damping, exponential_window,
                           force_window, h1, h2)
 
 FS = 51200.0

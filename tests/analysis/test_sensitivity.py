@@ -6,7 +6,7 @@ import pytest
 
 from analysis.errors import AnalysisError
 from analysis.fe import Beam, PointMass
-from analysis.sensitivity import (element_derivatives, finite_difference_sensitivity,
+from analysis.updating.sensitivity import (element_derivatives, finite_difference_sensitivity,
                                   modal_sensitivity)
 
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.results_file import read_cached_stages, read_summary, write_results
-from analysis.settings import AnalysisSettings, parse_settings, settings_yaml
-from analysis.summary import largest_reduction
+from analysis.pipeline import read_cached_stages, read_summary, write_results
+from analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
+from analysis.pipeline.summary import largest_reduction
 from drivers.errors import ConfigError
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from analysis.errors import AnalysisError
-from analysis.uff_export import read_uff, write_frf_uff, write_shapes_uff
+from analysis.pipeline import read_uff, write_frf_uff, write_shapes_uff
 
 
 def test_frfs_round_trip_through_dataset_58(tmp_path, rng):

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import Beam, PointMass
-from analysis.updating import MeasuredModes, UpdateResult, update
+from analysis.updating import MeasuredModes, UpdateOptions, UpdateResult, update
 
 N = 40
 
@@ -196,8 +196,23 @@ def test_parameters_stay_physical():
 ])
 def test_bad_options_are_refused(kwargs, words):
     data = measure(soft_truth(), np.linspace(0, 0.5, 30), n_modes=2)
-    with pytest.raises(AnalysisError, match=words):
+    # An argument error is also a ValueError, as users of numerical libraries expect.
+    with pytest.raises(ValueError, match=words) as caught:
         update(make_beam(), data, **kwargs)
+    assert isinstance(caught.value, ArgumentError)
+
+
+def test_options_object_and_keywords_combine():
+    data = measure(soft_truth(), np.linspace(0, 0.5, 30), n_modes=2)
+    options = UpdateOptions(parameters="E", max_iterations=2, stop="iterations")
+    by_object = update(make_beam(), data, options)
+    by_keywords = update(make_beam(), data, parameters="E", max_iterations=2, stop="iterations")
+    np.testing.assert_array_equal(by_object.history.theta, by_keywords.history.theta)
+    assert update(make_beam(), data, options, max_iterations=1).iterations == 1
+    with pytest.raises(ArgumentError, match=r"unknown option\(s\) max_iter \(did you mean max_iterations\?\)"):
+        update(make_beam(), data, max_iter=3)
+    with pytest.raises(ArgumentError, match="UpdateOptions"):
+        update(make_beam(), data, {"parameters": "E"})
 
 
 def test_bad_measured_sets_are_refused():
@@ -253,7 +268,7 @@ def test_modelling_the_window_removes_the_smoothing_bias():
     # Shapes of the true beam averaged over 30 mm windows (as a long DIC subset sees them):
     # read as point values they give meaningless moduli; with the window modelled, the
     # noiseless data give the moduli back.
-    from analysis.residuals import WINDOW_SAMPLES
+    from analysis.updating.residuals import WINDOW_SAMPLES
 
     truth = soft_truth()
     modes = truth.modes(4)

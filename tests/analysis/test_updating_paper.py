@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis import updating_paper as paper
+from analysis.updating import paper
 from analysis.updating import update
 
 pytestmark = pytest.mark.slow

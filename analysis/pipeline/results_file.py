@@ -25,6 +25,8 @@ from drivers.atomic import atomic_path
 from drivers.errors import FormatError
 from drivers.session import read_tree, write_tree
 
+__all__ = ["RESULTS_SCHEMA", "read_cached_stages", "read_summary", "write_results"]
+
 RESULTS_SCHEMA = "1.0"
 
 

@@ -10,6 +10,8 @@ from scipy.optimize import linear_sum_assignment
 
 from analysis.errors import AnalysisError
 
+__all__ = ["auto_mac", "mac", "msf", "pair_modes"]
+
 
 def _shapes(a, name: str) -> np.ndarray:
     arr = np.asarray(a)

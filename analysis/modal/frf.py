@@ -23,19 +23,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Literal, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from analysis.errors import AnalysisError
+from analysis.modal.lines import FrfKind, kind_power
 
-FrfKind = Literal["receptance", "mobility", "accelerance"]
-#: Power of (i omega) that turns a receptance into each kind.
-_KIND_POWER = {"receptance": 0, "mobility": 1, "accelerance": 2}
 
 __all__ = [
     "FrfEstimate",
-    "FrfKind",
     "common_duration",
     "common_window",
     "convert",
@@ -91,41 +88,6 @@ class FrfEstimate:
                            self.n_hits)
 
 
-def _check_kind(kind: str, what: str) -> int:
-    if kind not in _KIND_POWER:
-        raise AnalysisError(f"{what} FRF kind {kind!r} is unknown; use one of {sorted(_KIND_POWER)}")
-    return _KIND_POWER[kind]
-
-
-def fit_lines(frf: np.ndarray, freq: np.ndarray, band: tuple[float, float] | None
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Checked FRFs and the lines a fit may use (above 0 Hz, inside `band`).
-
-    Parameters
-    ----------
-    frf : ndarray, shape (n_loc, n_freq) or (n_freq,)
-    freq : ndarray, shape (n_freq,), Hz
-    band : (float, float) or None, Hz
-
-    Returns
-    -------
-    h : ndarray, shape (n_loc, n_freq)
-    freq : ndarray, shape (n_freq,), float
-    keep : ndarray, shape (n_freq,), bool
-        The lines to fit.
-    """
-    freq = np.asarray(freq, dtype=float)
-    h = np.asarray(frf)
-    if h.ndim == 1:
-        h = h[None]
-    if h.ndim != 2 or h.shape[1] != freq.size:
-        raise AnalysisError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
-    keep = freq > 0
-    if band is not None:
-        keep &= (freq >= band[0]) & (freq <= band[1])
-    return h, freq, keep
-
-
 def convert(frf: np.ndarray, freq: np.ndarray, from_kind: FrfKind, to_kind: FrfKind) -> np.ndarray:
     """Convert FRFs between receptance, mobility and accelerance.
 
@@ -145,7 +107,7 @@ def convert(frf: np.ndarray, freq: np.ndarray, from_kind: FrfKind, to_kind: FrfK
     -------
     ndarray, shape (..., n_freq), complex
     """
-    p = _check_kind(to_kind, "target") - _check_kind(from_kind, "source")
+    p = kind_power(to_kind, "target") - kind_power(from_kind, "source")
     freq = np.asarray(freq, dtype=float)
     frf = np.asarray(frf)
     if frf.shape[-1] != freq.shape[0]:
@@ -373,7 +335,7 @@ def _spectra(x: np.ndarray, rate: float, trig: int, start: float, n: int, decay:
 
 def _estimate(force, response, sample_rate, *, response_rate, trigger_index, response_trigger_index,
               start, duration, band, force_window_spec, exp_decay, kind, estimator) -> FrfEstimate:
-    _check_kind(kind, "response")
+    kind_power(kind, "response")
     if not sample_rate > 0:
         raise AnalysisError(f"sample_rate must be positive, got {sample_rate}")
     rrate = float(sample_rate if response_rate is None else response_rate)

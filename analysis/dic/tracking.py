@@ -44,11 +44,12 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from analysis import dic_kernel as _k
-from analysis.dic_interp import KERNELS, n_taps, prefilter, reference_gradient, weight_polynomials
+from analysis.dic import kernel
+from analysis.dic.interpolation import KERNELS, n_taps, prefilter, reference_gradient, weight_polynomials
+from analysis.dic.subsets import check_points, padded_width, subset_shape, subset_spec
 from analysis.errors import AnalysisError
 
-__all__ = ["STATUS", "DicQuality", "DicResult", "track", "grid_points", "average_rows", "to_metres"]
+__all__ = ["STATUS", "DicQuality", "DicResult", "average_rows", "to_metres", "track"]
 
 #: Names of the per (point, frame) status codes.
 STATUS: tuple[str, ...] = (
@@ -127,129 +128,6 @@ class DicResult:
         return np.all(self.quality.status == 0, axis=1)
 
 
-def _is_int(v) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
-
-
-def _subset_spec(subset) -> int | tuple[int, int]:
-    """A checked subset: an odd int >= 5 (square side), or an odd ``(height, width)`` >= 3 each.
-
-    Returns the int, or the pair as a tuple of ints (a list or an array of two is accepted).
-    """
-    if _is_int(subset):
-        if subset < 5 or subset % 2 == 0:
-            raise AnalysisError(f"DIC subset must be an odd integer >= 5 px (e.g. 31) or a (height, width) "
-                                f"pair of odd integers >= 3 px (e.g. (17, 61)), got {subset!r}")
-        return int(subset)
-    if isinstance(subset, (str, bytes)) or not hasattr(subset, "__len__"):
-        raise AnalysisError(f"DIC subset must be an odd integer side (e.g. 31) or a (height, width) pair of "
-                            f"odd integers (e.g. (17, 61)) px, got {subset!r}")
-    try:
-        sides = list(subset)
-    except TypeError:  # e.g. a 0-d array
-        sides = [subset]
-    if len(sides) != 2 or not all(_is_int(v) for v in sides):
-        raise AnalysisError(f"DIC subset (height, width) must be two odd integers px (e.g. (17, 61)), "
-                            f"got {subset!r} ({len(sides)} value(s))")
-    bad = [f"{name} {int(v)}" for name, v in zip(("height", "width"), sides) if v < 3 or v % 2 == 0]
-    if bad:
-        raise AnalysisError(f"DIC subset (height, width) = {tuple(int(v) for v in sides)}: each side must be "
-                            f"an odd integer >= 3 px (the subset is centred on its point); {', '.join(bad)} "
-                            f"is not")
-    return int(sides[0]), int(sides[1])
-
-
-def _subset_shape(subset) -> tuple[int, int]:
-    """``(height, width)`` px of a subset spec (see :func:`_subset_spec`)."""
-    spec = _subset_spec(subset)
-    return (spec, spec) if isinstance(spec, int) else spec
-
-
-def _subset_name(subset) -> str:
-    """``"31 px"`` for a square subset, ``"17 x 61 px (rows x columns)"`` for a rectangle."""
-    spec = _subset_spec(subset)
-    return f"{spec} px" if isinstance(spec, int) else f"{spec[0]} x {spec[1]} px (rows x columns)"
-
-
-def _padded(width: int) -> int:
-    """Subset rows padded to a multiple of 8 columns (the kernel's SIMD width, float32 AVX)."""
-    return -(-int(width) // 8) * 8
-
-
-def _border(subset, interpolant: str) -> tuple[int, int, int, int]:
-    """Pixels needed above, below, left and right of a centre for a subset and its taps."""
-    sh, sw = _subset_shape(subset)
-    k = n_taps(interpolant)
-    # taps at offsets -(k//2 - 1) .. k//2 around the integer part, plus one px of motion; the
-    # kernel interpolates the padded columns too (with zero weight), so it reads a few more
-    before, after = (k // 2 - 1) + 1, k // 2 + 1
-    return sh // 2 + before, sh // 2 + after, sw // 2 + before, sw // 2 + after + _padded(sw) - sw
-
-
-def grid_points(roi, step, subset: int | tuple[int, int] = 31, image_shape=None,
-                interpolant: str = "bspline7") -> np.ndarray:
-    """Points of a regular grid over a region of interest.
-
-    Parameters
-    ----------
-    roi : (row0, col0, height, width)
-        Rectangle in px holding the subset centres: rows ``row0, row0 + dy, ... < row0 + height``
-        and likewise the columns.
-    step : int or (dy, dx)
-        Grid step in px (subsets may overlap).
-    subset : int or (height, width)
-        Subset side in px (odd), or its rows and columns (odd each, as in :func:`track`);
-        with ``image_shape``, used to check that every subset fits.
-    image_shape : (height, width), optional
-        When given, a grid whose subsets do not fit in the image is refused.
-    interpolant : str
-        The interpolant ``track`` will use (its taps need a border too).
-
-    Returns
-    -------
-    ndarray (n_points, 2), int64
-        ``(row, col)`` centres, row-major (all columns of the first row first).
-    """
-    try:
-        row0, col0, height, width = (int(v) for v in roi)
-    except (TypeError, ValueError):
-        raise AnalysisError(f"grid_points: roi must be (row0, col0, height, width) px, got {roi!r}") from None
-    dy, dx = (int(step), int(step)) if np.isscalar(step) else (int(step[0]), int(step[1]))
-    if dy < 1 or dx < 1 or height < 1 or width < 1:
-        raise AnalysisError(f"grid_points: step {step!r} and roi size {roi!r} must be >= 1 px")
-    rows = np.arange(row0, row0 + height, dy)
-    cols = np.arange(col0, col0 + width, dx)
-    rr, cc = np.meshgrid(rows, cols, indexing="ij")
-    pts = np.stack([rr.ravel(), cc.ravel()], axis=1).astype(np.int64)
-    _subset_spec(subset)
-    if image_shape is not None:
-        _check_points(pts, subset, tuple(int(v) for v in image_shape), interpolant)
-    return pts
-
-
-def _check_points(points, subset, shape: tuple[int, int], interpolant: str) -> np.ndarray:
-    pts = np.asarray(points)
-    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
-        raise AnalysisError(f"DIC points must have shape (n_points, 2) (row, col), got {pts.shape}")
-    if not np.all(np.isfinite(pts)) or not np.array_equal(pts, np.round(pts)):
-        raise AnalysisError("DIC points must be integer pixel centres (row, col); round them first")
-    pts = pts.astype(np.int64)
-    top, bottom, left, right = _border(subset, interpolant)
-    h, w = shape
-    bad = ((pts[:, 0] < top) | (pts[:, 0] > h - 1 - bottom) | (pts[:, 1] < left)
-           | (pts[:, 1] > w - 1 - right))
-    if np.any(bad):
-        idx = np.flatnonzero(bad)
-        show = ", ".join(f"#{i} {tuple(int(v) for v in pts[i])}" for i in idx[:5])
-        raise AnalysisError(
-            f"{idx.size} DIC point(s) too close to the image edge ({show}{', ...' if idx.size > 5 else ''}): "
-            f"a {_subset_name(subset)} subset with the {interpolant} interpolant needs rows in "
-            f"[{top}, {h - 1 - bottom}] and columns in [{left}, {w - 1 - right}] of this {h} x {w} image; "
-            f"move them inward or use a smaller subset"
-        )
-    return pts
-
-
 def _reach(interpolant: str) -> int:
     """Distance in px beyond a subset's edge at which a pixel no longer affects it.
 
@@ -304,8 +182,8 @@ def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], mi
     ref64 = np.ascontiguousarray(ref, dtype=np.float64)
     gy, gx = reference_gradient(ref64)
     sh, sw = shape
-    fh, ay, ax, b, inactive, cond, contrast, texture, noise_gain = _k.reference_subsets(
-        ref64, gy, gx, pts, int(sh), int(sw), _padded(sw), float(min_contrast), float(max_cond))
+    fh, ay, ax, b, inactive, cond, contrast, texture, noise_gain = kernel.reference_subsets(
+        ref64, gy, gx, pts, int(sh), int(sw), padded_width(sw), float(min_contrast), float(max_cond))
     quality = dict(hessian_cond=cond, contrast=contrast, texture=texture, noise_gain=noise_gain)
     return fh, ay, ax, b, inactive, quality
 
@@ -316,14 +194,14 @@ def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: fl
     out = []
     for i in range(status.shape[0]):
         refused = int(status[i, reference])
-        if refused == _k.NO_TEXTURE:
+        if refused == kernel.NO_TEXTURE:
             out.append(f"no texture: contrast {quality['contrast'][i]:.3g} < min_contrast {min_contrast:g}")
             continue
-        if refused == _k.ONE_DIRECTION:
+        if refused == kernel.ONE_DIRECTION:
             out.append(f"one-directional texture: Hessian condition {quality['hessian_cond'][i]:.3g} > "
                        f"max_cond {max_cond:g}")
             continue
-        if refused == _k.NON_FINITE:
+        if refused == kernel.NON_FINITE:
             out.append("non-finite data in the reference frame within the subset's reach")
             continue
         bad = np.flatnonzero(status[i] != 0)
@@ -332,7 +210,7 @@ def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: fl
             continue
         counts = np.bincount(status[i, bad], minlength=len(STATUS))
         parts = ", ".join(f"{STATUS[c]} x{counts[c]}" for c in np.flatnonzero(counts))
-        extra = f" (ZNCC threshold {zncc_min:g})" if counts[_k.LOW_CORRELATION] else ""
+        extra = f" (ZNCC threshold {zncc_min:g})" if counts[kernel.LOW_CORRELATION] else ""
         out.append(f"invalid in {bad.size} of {status.shape[1]} frames, first at frame {int(bad[0])}: "
                    f"{parts}{extra}")
     return out
@@ -361,7 +239,7 @@ def track(
         The video (a numpy array, a memory map, a Photron video's ``.frames``); read in chunks
         of ``chunk_frames`` frames by slicing.
     points : array_like (n_points, 2)
-        Integer subset centres ``(row, col)`` px (e.g. from :func:`grid_points`). Points whose
+        Integer subset centres ``(row, col)`` px (e.g. from :func:`~analysis.dic.subsets.grid_points`). Points whose
         subset (plus the interpolant's taps) does not fit in the image are refused.
     subset : int or (height, width)
         Subset side in px (odd, >= 5), or a rectangle's rows and columns (odd, >= 3 each),
@@ -409,20 +287,20 @@ def track(
         raise AnalysisError(f"DIC reference must be a frame index in [0, {n_frames - 1}], got {reference!r}")
     wpoly = weight_polynomials(interpolant)
     K = KERNELS[interpolant][1]
-    spec = _subset_spec(subset)
-    sh, sw = _subset_shape(spec)
+    spec = subset_spec(subset)
+    sh, sw = subset_shape(spec)
     if not (tol > 0 and np.isfinite(tol)):
         raise AnalysisError(f"DIC tol must be a positive number of px, got {tol!r}")
     if not (isinstance(max_iter, (int, np.integer)) and 1 <= max_iter <= 255):
         raise AnalysisError(f"DIC max_iter must be an integer in [1, 255], got {max_iter!r}")
-    pts = _check_points(points, subset, (h, w), interpolant)
+    pts = check_points(points, subset, (h, w), interpolant)
     n = len(pts)
 
     half, reach = (sh // 2, sw // 2), _reach(interpolant)
     ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
     ref_tainted = _clean(ref[None], pts, half, reach)[:, 0]
     fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond)
-    inactive[ref_tainted != 0] = _k.NON_FINITE
+    inactive[ref_tainted != 0] = kernel.NON_FINITE
 
     disp = np.empty((n, n_frames, 2))
     zncc = np.empty((n, n_frames), dtype=np.float32)
@@ -448,7 +326,7 @@ def track(
         progress(done, n_frames)
     # forwards from the reference, then backwards from it; each pass restarts the predictor
     for direction, start, stop in ((1, reference + 1, n_frames), (-1, reference - 1, -1)):
-        hist = np.zeros((n, _k.HISTORY, 2))
+        hist = np.zeros((n, kernel.HISTORY, 2))
         nhist = np.ones(n, dtype=np.int64)
         pos = start
         while pos != stop:
@@ -465,7 +343,7 @@ def track(
             # the machine then delays its few points only, not half of the frame
             old = numba.set_parallel_chunksize(1)
             try:
-                _k.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, sw, b, inactive, tainted,
+                kernel.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, sw, b, inactive, tainted,
                                wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist, disp,
                                zncc, iters, status, 16)
             finally:

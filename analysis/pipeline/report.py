@@ -18,7 +18,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from analysis.summary import END_MARGIN, largest_reduction  # noqa: E402
+from analysis.pipeline.summary import END_MARGIN, largest_reduction  # noqa: E402
+
+__all__ = ["build_report"]
 
 _STYLE = """
 body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222;line-height:1.4}

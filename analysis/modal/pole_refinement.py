@@ -23,9 +23,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from analysis.errors import AnalysisError
-from analysis.frf import FrfKind, _check_kind
-from analysis.lsfd import _basis, _lambdas_of
-from analysis.pole_selection import Poles
+from analysis.modal.basis import partial_fraction_basis, pole_lambdas
+from analysis.modal.lines import FrfKind, kind_power
+from analysis.modal.pole_selection import Poles
 
 __all__ = ["refine_poles"]
 
@@ -65,8 +65,8 @@ def refine_poles(poles: Poles, frf: np.ndarray, freq: np.ndarray, *, kind: FrfKi
     Poles
         Same modes, refined ``lambdas`` (rad/s, as in the FRFs), same ``window_decay``.
     """
-    power = _check_kind(kind, "FRF")
-    lam0 = _lambdas_of(poles)
+    power = kind_power(kind, "FRF")
+    lam0 = pole_lambdas(poles)
     freq = np.asarray(freq, dtype=float)
     h = np.atleast_2d(np.asarray(frf, dtype=complex))
     if h.shape[-1] != freq.size:
@@ -154,7 +154,7 @@ def _refine_global(lam0: np.ndarray, h: np.ndarray, f: np.ndarray, power: int, r
     def residual(u):
         x = u * scale
         lam = -x[:nm] + 1j * x[nm:]
-        return _projection_residual(_basis(f, lam, power, residuals, residuals), b)
+        return _projection_residual(partial_fraction_basis(f, lam, power, residuals, residuals), b)
 
     lo = np.concatenate([np.zeros(nm), 0.5 * np.ones(nm)])
     sol = least_squares(residual, np.ones(2 * nm), bounds=(lo, np.inf), method="trf", x_scale="jac",

@@ -1,7 +1,7 @@
 """The ``analyze`` chain: DIC -> FRFs -> hybrid EMA -> updating, with stage caching.
 
 Each stage is a function ``stage(inputs, settings, done, progress) -> outputs``
-in `analysis.stages`, where ``done`` holds the outputs of the stages before it
+in `analysis.pipeline.stages`, where ``done`` holds the outputs of the stages before it
 and ``outputs`` is a tree of arrays and scalars (what ``results.h5`` stores).
 A stage's cache key hashes its own settings section and the key of the stage
 before it (the first starts from the input files' fingerprint), so changing
@@ -17,11 +17,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from analysis import stages
 from analysis.errors import AnalysisError
-from analysis.inputs import Inputs
-from analysis.settings import AnalysisSettings, section_dict
-from analysis.summary import summarise
+from analysis.pipeline import stages
+from analysis.pipeline.inputs import Inputs
+from analysis.pipeline.settings import AnalysisSettings, section_dict
+from analysis.pipeline.summary import summarise
+
+__all__ = ["STAGES", "RunResult", "run"]
 
 #: Stage name -> (settings section it depends on, function).
 STAGES: dict[str, tuple[str, Callable[..., dict[str, Any]]]] = {

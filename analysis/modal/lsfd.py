@@ -26,46 +26,10 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from analysis.errors import AnalysisError
-from analysis.frf import FrfKind, _check_kind, fit_lines
+from analysis.modal.basis import partial_fraction_basis, pole_lambdas
+from analysis.modal.lines import FrfKind, fit_lines, kind_power
 
 __all__ = ["LsfdResult", "ModeShapes", "lsfd", "modal_shapes", "model_frf"]
-
-
-def _lambdas_of(poles) -> np.ndarray:
-    lam = np.asarray(getattr(poles, "lambdas", poles), dtype=complex).ravel()
-    if lam.size == 0:
-        raise AnalysisError("no poles given: LSFD needs at least one pole (select poles first)")
-    if not np.all(np.isfinite(lam)):
-        raise AnalysisError("a pole is NaN/inf; pass finite poles (rad/s)")
-    if np.any(lam.imag <= 0):
-        raise AnalysisError("poles must be given once, with positive imaginary part (rad/s): "
-                            f"got {lam[lam.imag <= 0]}")
-    return lam
-
-
-def _basis(freq: np.ndarray, lam: np.ndarray, power: int, lower: bool, upper: bool) -> np.ndarray:
-    """Complex design matrix (n_freq, 2 n_modes + n_res) for real unknowns.
-
-    Modal columns are ``R / (i w - lambda) + conj(R) / (i w - conj(lambda))`` for (Re R, Im R):
-    ``R`` is the residue of the measured quantity (``lambda^p A`` for receptance constants A),
-    the form an exponential window leaves unchanged. The residual columns are the receptance
-    terms ``-1 / w^2`` and ``1`` times ``(i w)^p``.
-    """
-    iw = 2j * np.pi * freq
-    p = 1.0 / (iw[:, None] - lam[None, :])
-    q = 1.0 / (iw[:, None] - np.conj(lam)[None, :])
-    cols = [p + q, 1j * (p - q)]
-    # Interleave (Re A_r, Im A_r) per mode.
-    modal = np.stack(cols, axis=-1).reshape(freq.size, 2 * lam.size)
-    extra = []
-    if lower:
-        extra.append(-1.0 / (2 * np.pi * freq) ** 2)
-    if upper:
-        extra.append(np.ones(freq.size))
-    extra = np.asarray(extra, dtype=complex).T.reshape(freq.size, len(extra))
-    if power:
-        extra = extra * (iw ** power)[:, None]
-    return np.concatenate([modal, extra], axis=1)
 
 
 def model_frf(freq: np.ndarray, lambdas: np.ndarray, modal_constants: np.ndarray,
@@ -91,7 +55,7 @@ def model_frf(freq: np.ndarray, lambdas: np.ndarray, modal_constants: np.ndarray
     ndarray, shape (n_loc, n_freq), complex
     """
     freq = np.asarray(freq, dtype=float)
-    lam = _lambdas_of(lambdas)
+    lam = pole_lambdas(lambdas)
     a = np.asarray(modal_constants, dtype=complex)
     if a.ndim != 2 or a.shape[0] != lam.size:
         raise AnalysisError(f"modal_constants must be (n_modes={lam.size}, n_loc); got {a.shape}")
@@ -101,7 +65,7 @@ def model_frf(freq: np.ndarray, lambdas: np.ndarray, modal_constants: np.ndarray
         out = out - np.asarray(lower, dtype=float)[:, None] / (2 * np.pi * freq[None, :]) ** 2
     if upper is not None:
         out = out + np.asarray(upper, dtype=float)[:, None]
-    return out * iw[None, :] ** _check_kind(kind, "output")
+    return out * iw[None, :] ** kind_power(kind, "output")
 
 
 @dataclass(frozen=True)
@@ -145,8 +109,8 @@ class LsfdResult:
     def reconstruct(self, freq: np.ndarray | None = None, kind: FrfKind | None = None) -> np.ndarray:
         """The fitted model's FRFs, shape (n_loc, n_freq), on ``freq`` (default: the fitted lines)."""
         f = self.freq if freq is None else np.asarray(freq, dtype=float)
-        power = _check_kind(self.kind, "fitted")
-        d = _basis(f, self.lambdas, power, True, True)
+        power = kind_power(self.kind, "fitted")
+        d = partial_fraction_basis(f, self.lambdas, power, True, True)
         r = self.fitted_constants
         x = np.concatenate([np.stack([r.real, r.imag], axis=1).reshape(2 * r.shape[0], -1),
                             self.lower[None], self.upper[None]])
@@ -154,7 +118,7 @@ class LsfdResult:
         out = kind if kind is not None else self.kind
         if out == self.kind:
             return h
-        from analysis.frf import convert
+        from analysis.modal.frf import convert
         return convert(h, f, self.kind, out)
 
 
@@ -192,8 +156,8 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     LsfdResult
         ``modal_constants`` (n_modes, n_loc) complex, ``lower`` and ``upper`` (n_loc,).
     """
-    power = _check_kind(kind, "FRF")
-    lam = _lambdas_of(poles)
+    power = kind_power(kind, "FRF")
+    lam = pole_lambdas(poles)
     h, freq, keep = fit_lines(frf, freq, band)
     idx = np.flatnonzero(keep)
     n_unknown = 2 * lam.size + (2 if residuals else 0)
@@ -211,7 +175,7 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     hk = np.asarray(hk, dtype=np.complex128)
     if hk.strides[-1] != 16:
         hk = np.ascontiguousarray(hk)
-    dc = _basis(f, lam, power, residuals, residuals)
+    dc = partial_fraction_basis(f, lam, power, residuals, residuals)
     dr = np.empty((2 * f.size, n_unknown))
     dr[0::2] = dc.real
     dr[1::2] = dc.imag
@@ -293,12 +257,12 @@ def modal_shapes(modal_constants, lambdas=None, *, driving_point: int | None = N
         ``shapes`` (n_modes, n_loc) real, with the scaling recorded.
     """
     if isinstance(modal_constants, LsfdResult):
-        lam = modal_constants.lambdas if lambdas is None else _lambdas_of(lambdas)
+        lam = modal_constants.lambdas if lambdas is None else pole_lambdas(lambdas)
         a = modal_constants.modal_constants
     else:
         if lambdas is None:
             raise AnalysisError("modal_shapes needs the poles (lambdas) with an array of modal constants")
-        lam = _lambdas_of(lambdas)
+        lam = pole_lambdas(lambdas)
         a = np.asarray(modal_constants, dtype=complex)
     if a.ndim != 2 or a.shape[0] != lam.size:
         raise AnalysisError(f"modal constants must be (n_modes={lam.size}, n_loc); got {a.shape}")

@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from analysis.fe.beam import Beam, PointMass
 from drivers.config import from_mapping
 from drivers.errors import ConfigError
 
@@ -62,10 +63,8 @@ def beam_from_spec(spec: BeamSpec, *, n_elements: int | None = None, theory: str
 
     Returns
     -------
-    analysis.fe.Beam
+    Beam
     """
-    from analysis.fe import Beam, PointMass
-
     return Beam(
         length=spec.length,
         n_elements=n_elements or spec.n_elements,

@@ -10,11 +10,13 @@ import numpy as np
 import yaml
 
 from analysis.errors import AnalysisError
-from analysis.model_spec import BeamSpec, parse_spec
+from analysis.fe import BeamSpec, parse_spec
 from drivers.errors import ConfigError, FormatError
 from drivers.records import DaqRecord, VideoRecord
 from drivers.session import read_session
 from drivers.session_roving import read_roving_group
+
+__all__ = ["Inputs", "add_roving", "load_offline", "load_session"]
 
 
 @dataclass

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["END_MARGIN", "SMOOTH_ELEMENTS", "largest_reduction", "summarise"]
+
 SMOOTH_ELEMENTS = 5
 END_MARGIN = 0.05
 

@@ -18,12 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from analysis.errors import AnalysisError
-from analysis.inputs import add_roving, load_offline, load_session
-from analysis.pipeline import STAGES, RunResult, run
-from analysis.results_file import read_cached_stages, write_results
-from analysis.settings import parse_settings, settings_yaml
+from analysis.pipeline.inputs import add_roving, load_offline, load_session
+from analysis.pipeline.results_file import read_cached_stages, write_results
+from analysis.pipeline.runner import STAGES, RunResult, run
+from analysis.pipeline.settings import parse_settings, settings_yaml
 from drivers.atomic import write_bytes_atomic, write_text_atomic
 from drivers.errors import FullfieldError
+
+__all__ = ["build_parser", "export_uff", "format_summary", "main"]
 
 VIDEO_SUFFIXES = (".cih", ".cihx", ".mraw")
 
@@ -108,7 +110,7 @@ def _main(args: argparse.Namespace) -> int:
             export_uff(out, result)
         html = None
         if settings.report.enabled:
-            from analysis.report import build_report  # matplotlib loads only when a report is made
+            from analysis.pipeline.report import build_report  # matplotlib loads only when a report is made
 
             figures, html = build_report(inputs, settings, result)
             for name, png in figures.items():
@@ -132,7 +134,7 @@ def _load(args: argparse.Namespace):
 
 def export_uff(out: Path, result: RunResult) -> None:
     """FRFs and mode shapes of camera and accelerometers as UFF files in `out`."""
-    from analysis.uff_export import write_frf_uff, write_shapes_uff
+    from analysis.pipeline.uff_export import write_frf_uff, write_shapes_uff
 
     f, e = result.outputs["frf"], result.outputs["ema"]
     freq = np.asarray(f["freq"])

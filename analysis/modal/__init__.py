@@ -1,4 +1,7 @@
-"""Experimental modal analysis, hybrid method of the paper (Sec. 2.2, Eqs. 2-4): the stable API.
+"""Experimental modal analysis, hybrid method of the paper (Sec. 2.2, Eqs. 2-4): the public API.
+
+FRFs from impact tests (:func:`h1`, :func:`h2`: windows, several hits, multi-rate channels on
+common lines; module `frf`).
 
 Poles from the accelerometers' FRFs by LSCF (:func:`lscf`) with automatic selection
 (:func:`select_poles`); full-field shapes from the camera's FRFs by LSFD with those poles held
@@ -20,16 +23,29 @@ Typical use::
     fit = lsfd(cam.frf, cam.freq, poles, kind="receptance")
     shapes = modal_shapes(fit, driving_point=k)   # (n_modes, n_points)
 """
-from analysis.lscf import StabilityData, lscf, pole_frequency_damping
-from analysis.lsfd import LsfdResult, ModeShapes, lsfd, modal_shapes, model_frf
-from analysis.pole_refinement import refine_poles
-from analysis.pole_selection import Poles, select_poles
+from analysis.modal.frf import (FrfEstimate, common_duration, common_window, convert, correct_window_damping,
+                                exponential_window, force_window, h1, h2)
+from analysis.modal.lines import FrfKind
+from analysis.modal.lscf import StabilityData, lscf, pole_frequency_damping
+from analysis.modal.lsfd import LsfdResult, ModeShapes, lsfd, modal_shapes, model_frf
+from analysis.modal.pole_refinement import refine_poles
+from analysis.modal.pole_selection import Poles, select_poles
 
 __all__ = [
+    "FrfEstimate",
+    "FrfKind",
     "LsfdResult",
     "ModeShapes",
     "Poles",
     "StabilityData",
+    "common_duration",
+    "common_window",
+    "convert",
+    "correct_window_damping",
+    "exponential_window",
+    "force_window",
+    "h1",
+    "h2",
     "lscf",
     "lsfd",
     "modal_shapes",

@@ -23,7 +23,7 @@ from typing import Sequence
 import numpy as np
 
 from analysis.errors import AnalysisError
-from analysis.lscf import StabilityData, pole_frequency_damping
+from analysis.modal.lscf import StabilityData, pole_frequency_damping
 
 __all__ = ["Poles", "select_poles"]
 

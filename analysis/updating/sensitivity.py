@@ -37,9 +37,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg.lapack import dgbtrf as _gbtrf, dgbtrs as _gbtrs
 
-from analysis import fe_elements as el
+from analysis.fe import elements as el
 from analysis.errors import AnalysisError
 from analysis.fe import Beam, Modes
+
+__all__ = ["KINDS", "ElementDerivatives", "ModalSensitivity", "element_derivatives", "finite_difference_sensitivity", "modal_sensitivities", "modal_sensitivity"]
 
 KINDS = ("E", "height")
 _STEP = 1e-30

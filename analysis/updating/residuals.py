@@ -23,8 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.correlation import msf, pair_modes
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
+from analysis.updating.correlation import msf, pair_modes
+
+__all__ = ["NORMALISATIONS", "WEIGHTINGS", "WINDOW_SAMPLES", "MeasuredModes", "SetResiduals", "set_residuals"]
 
 WEIGHTINGS = ("unitary", "absolute", "square", "given")
 NORMALISATIONS = ("relative", "global")
@@ -263,12 +265,12 @@ def set_residuals(measured: MeasuredModes, model_eigenvalues: np.ndarray,
     """
     weighting = measured.weighting or weighting
     if weighting not in WEIGHTINGS:
-        raise AnalysisError(f"update: weighting {weighting!r} unknown; use one of {WEIGHTINGS}")
+        raise ArgumentError(f"update: weighting {weighting!r} unknown; use one of {WEIGHTINGS}")
     if normalisation not in NORMALISATIONS:
-        raise AnalysisError(f"update: normalisation {normalisation!r} unknown; use one of "
+        raise ArgumentError(f"update: normalisation {normalisation!r} unknown; use one of "
                             f"{NORMALISATIONS}")
     if weighting == "given" and measured.weights is None:
-        raise AnalysisError(f"update: weighting 'given' for set {measured.label!r}, which has no "
+        raise ArgumentError(f"update: weighting 'given' for set {measured.label!r}, which has no "
                             "weights; pass MeasuredModes(weights=...)")
     labels = [f"{measured.label} mode {i} ({f:.1f} Hz)" for i, f in
               enumerate(measured.frequencies)]

@@ -1,7 +1,7 @@
 """Finite-element model of a plane beam: assembly, elastic modes, shapes at any position.
 
 The beam lies along ``x`` in ``[0, length]`` and bends in one plane; it is divided into
-``n_elements`` equal two-node elements (see :mod:`analysis.fe_elements` for the element
+``n_elements`` equal two-node elements (see :mod:`analysis.fe.elements` for the element
 matrices and the DOF convention). Global DOFs are ``(w_0, theta_0, w_1, theta_1, ...)``, two per
 node, nodes numbered from ``x = 0``.
 
@@ -35,7 +35,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from analysis import fe_elements as el
+from analysis.fe import elements as el
 from analysis.errors import AnalysisError
 
 _END_CONDITIONS = ("free", "pinned", "clamped")

@@ -12,7 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from analysis.fe import Beam
-from analysis.residuals import MeasuredModes
+from analysis.updating.residuals import MeasuredModes
+
+__all__ = ["N_ELEMENTS", "SNR_A", "SNR_B", "SOFT_ZONE", "dataset", "dataset_a", "dataset_b", "initial_beam", "reference_beam", "zone_errors"]
 
 LENGTH, HEIGHT, WIDTH = 0.5, 0.015, 0.010
 DENSITY, E_NOMINAL, E_SOFT = 7400.0, 180e9, 36e9

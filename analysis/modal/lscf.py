@@ -24,8 +24,8 @@ import numpy as np
 import scipy.linalg
 
 from analysis.errors import AnalysisError
-from analysis.frf import FrfKind, _check_kind, fit_lines
-from analysis.lsfd import _basis
+from analysis.modal.basis import partial_fraction_basis
+from analysis.modal.lines import FrfKind, fit_lines, kind_power
 
 __all__ = ["StabilityData", "lscf", "pole_frequency_damping"]
 
@@ -118,7 +118,7 @@ def _mac_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _residues(h: np.ndarray, f: np.ndarray, lam: np.ndarray, power: int) -> np.ndarray:
     """LSFD modal constants (n_modes, n_loc) for the stability check (least squares, robust)."""
-    d = _basis(f, lam, power, True, True)
+    d = partial_fraction_basis(f, lam, power, True, True)
     dr = np.concatenate([d.real, d.imag])
     br = np.concatenate([h.real.T, h.imag.T])
     scale = np.linalg.norm(dr, axis=0)
@@ -158,7 +158,7 @@ def lscf(frf: np.ndarray, freq: np.ndarray, max_order: int = 60, *, min_order: i
     -------
     StabilityData
     """
-    power = _check_kind(kind, "FRF")
+    power = kind_power(kind, "FRF")
     h, freq, keep = fit_lines(frf, freq, band)
     f = freq[keep]
     h = np.asarray(h[:, keep], dtype=complex)

@@ -16,14 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from analysis import dic, ema, frf
-from analysis.beam_face import find_face
-from analysis.correlation import mac
+from analysis import dic, modal
 from analysis.errors import AnalysisError
-from analysis.model_spec import beam_from_spec
-from analysis.residuals import MeasuredModes
-from analysis.updating import update
+from analysis.fe import beam_from_spec
+from analysis.updating import MeasuredModes, mac, update
 from drivers.errors import FormatError
+
+__all__ = ["RIGID_MAC", "run_dic", "run_ema", "run_frf", "run_update"]
 
 Progress = Callable[[str, int, int], None] | None
 #: Measured modes whose shape is this close (MAC) to a rigid-body motion are suspension modes.
@@ -37,7 +36,7 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     if video.mm_per_px is None:
         raise AnalysisError("the video has no image scale (mm/px): set it in the session or pass --mm-per-px")
     reference = np.asarray(video.frames[s.reference], dtype=float)
-    face = find_face(reference)
+    face = dic.find_face(reference)
     left = face.left if s.beam_left_px == "auto" else float(s.beam_left_px)
     if s.subset == "auto":
         subset: int | tuple[int, int] = (_subset_inside(face, s), s.subset_width)
@@ -111,10 +110,10 @@ def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     force = daq.data[force_rows[0]]
     d = done["dic"]
     band = tuple(s.band_hz)
-    cam = frf.h1(force, np.asarray(d["displacement_m"]), daq.sample_rate, response_rate=d["fps"],
+    cam = modal.h1(force, np.asarray(d["displacement_m"]), daq.sample_rate, response_rate=d["fps"],
                  trigger_index=daq.trigger_index, response_trigger_index=d["trigger_frame"], band=band,
                  force_window=_force_window(s), exp_decay=_decay(s), kind="receptance")
-    acc = frf.h1(force, daq.data[acc_rows], daq.sample_rate, trigger_index=daq.trigger_index, band=band,
+    acc = modal.h1(force, daq.data[acc_rows], daq.sample_rate, trigger_index=daq.trigger_index, band=band,
                  start=cam.start, duration=cam.duration, force_window=_force_window(s), exp_decay=_decay(s),
                  kind="accelerance")
     positions = [daq.channels[i].position for i in acc_rows]
@@ -156,7 +155,7 @@ def _roving_frfs(inputs: Any, s: Any, band: tuple, duration: float) -> dict[str,
             force, response = hit.channel(first.channels[force_rows[0]].name), hit.channel(sensor.name)
         except FormatError as exc:  # a hit without the first hit's channels
             raise AnalysisError(f"roving hit {k}: {exc}") from exc
-        est = frf.h1(force, response[None], hit.sample_rate, trigger_index=hit.trigger_index, band=band,
+        est = modal.h1(force, response[None], hit.sample_rate, trigger_index=hit.trigger_index, band=band,
                      duration=duration, force_window=_force_window(s), exp_decay=_decay(s), kind="accelerance")
         frfs.append(est.frf[0])
     return {"roving_frf": np.asarray(frfs), "roving_freq": est.freq,
@@ -176,10 +175,10 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     if max_order < 4:
         raise AnalysisError(f"the band {band[0]:.0f}-{band[1]:.0f} Hz holds only {n_lines} frequency lines: "
                             "widen frf.band_hz or record longer")
-    stability = ema.lscf(np.asarray(f["acc_frf"]), freq, max_order=max_order, band=band, kind="accelerance",
+    stability = modal.lscf(np.asarray(f["acc_frf"]), freq, max_order=max_order, band=band, kind="accelerance",
                          window_decay=f["window_decay"])
     try:
-        poles = ema.select_poles(stability, approx_frequencies=s.approx_frequencies_hz)
+        poles = modal.select_poles(stability, approx_frequencies=s.approx_frequencies_hz)
     except AnalysisError as exc:
         poles, reason = None, str(exc)
     if poles is None or len(poles) == 0:
@@ -187,20 +186,20 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
                             "FRFs: widen frf.band_hz, raise ema.max_order, or give ema.approx_frequencies_hz"
                             + ("" if poles is not None else f" (pole selection: {reason})"))
     fit_band = (max(band[0], s.lsfd_start_fraction * float(np.min(poles.frequencies))), band[1])
-    cam = ema.lsfd(np.asarray(f["cam_frf"]), freq, poles, kind="receptance", residuals=s.residuals,
+    cam = modal.lsfd(np.asarray(f["cam_frf"]), freq, poles, kind="receptance", residuals=s.residuals,
                    band=fit_band, window_decay=f["window_decay"])
-    acc = ema.lsfd(np.asarray(f["acc_frf"]), freq, poles, kind="accelerance", residuals=s.residuals,
+    acc = modal.lsfd(np.asarray(f["acc_frf"]), freq, poles, kind="accelerance", residuals=s.residuals,
                    band=fit_band, window_decay=f["window_decay"])
     acc_positions = np.asarray(f["acc_positions"])
     driving = np.flatnonzero(np.isclose(acc_positions, f["force_position"], atol=1e-3))
-    acc_shapes = ema.modal_shapes(acc, driving_point=int(driving[0]) if driving.size else None)
-    cam_shapes = ema.modal_shapes(cam)
+    acc_shapes = modal.modal_shapes(acc, driving_point=int(driving[0]) if driving.size else None)
+    cam_shapes = modal.modal_shapes(cam)
     roving = {}
     if "roving_frf" in f:
-        fit = ema.lsfd(np.asarray(f["roving_frf"]), freq, poles, kind="accelerance", residuals=s.residuals,
+        fit = modal.lsfd(np.asarray(f["roving_frf"]), freq, poles, kind="accelerance", residuals=s.residuals,
                        band=fit_band, window_decay=f["window_decay"])
         hit_at = np.flatnonzero(np.isclose(f["roving_positions"], f["roving_sensor_position"], atol=1e-3))
-        roving_shapes = ema.modal_shapes(fit, driving_point=int(hit_at[0]) if hit_at.size else None)
+        roving_shapes = modal.modal_shapes(fit, driving_point=int(hit_at[0]) if hit_at.size else None)
         roving = {"roving_shapes": roving_shapes.shapes, "roving_scaling": roving_shapes.scaling}
     return {
         **roving,

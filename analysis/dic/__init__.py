@@ -1,0 +1,23 @@
+"""Digital image correlation: subset tracking through a video and the beam's face in the image.
+
+The public API (``from analysis.dic import track``):
+
+- :func:`track` follows subsets through the frames (translation-only inverse-compositional
+  Gauss-Newton on ZNSSD, paper Eq. 1) and returns a :class:`DicResult` whose every value is a
+  number or NaN with a reason (:data:`STATUS`);
+- :func:`grid_points` lays a grid of subset centres over a region of interest
+  ``(row0, col0, height, width)`` px;
+- :func:`average_rows` averages the points at the same column (the same position along the
+  beam), :func:`to_metres` converts px to m;
+- :func:`find_face` finds the bright face of a beam on a dark background.
+
+Modules: `tracking` (the driver), `subsets` (subset specs, borders, grids), `interpolation`
+(B-spline/OMOMS kernels and prefilter), `kernel` (the numba Gauss-Newton kernels),
+`beam_face`.
+"""
+from analysis.dic.beam_face import Face, find_face
+from analysis.dic.subsets import grid_points
+from analysis.dic.tracking import STATUS, DicQuality, DicResult, average_rows, to_metres, track
+
+__all__ = ["STATUS", "DicQuality", "DicResult", "Face", "average_rows", "find_face", "grid_points",
+           "to_metres", "track"]

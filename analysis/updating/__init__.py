@@ -1,0 +1,21 @@
+"""Sensitivity-based FE model updating: residuals, sensitivities, MAC/MSF pairing, the loop.
+
+The public API (``from analysis.updating import update``):
+
+- :class:`MeasuredModes`: one measured set (frequencies, shapes at positions, its weighting);
+- :func:`update` with :class:`UpdateOptions`, returning an :class:`UpdateResult` (updated
+  parameters and their spread, the updated beam, the history, why it stopped);
+- :func:`mac`, :func:`auto_mac`, :func:`msf`, :func:`pair_modes`: correlating test and model;
+- :func:`modal_sensitivities`: analytic eigenvalue and shape derivatives.
+
+Modules: `loop` (the update), `layout`, `evaluation`, `regularisation`, `stopping`,
+`residuals`, `sensitivity`, `correlation`, and `paper` (the paper's numerical experiment of
+Sec. 3: its beam and datasets A and B).
+"""
+from analysis.updating.correlation import auto_mac, mac, msf, pair_modes
+from analysis.updating.loop import UpdateHistory, UpdateOptions, UpdateResult, update
+from analysis.updating.residuals import MeasuredModes, SetResiduals
+from analysis.updating.sensitivity import ModalSensitivity, finite_difference_sensitivity, modal_sensitivities
+
+__all__ = ["MeasuredModes", "ModalSensitivity", "SetResiduals", "UpdateHistory", "UpdateOptions", "UpdateResult",
+           "auto_mac", "finite_difference_sensitivity", "mac", "modal_sensitivities", "msf", "pair_modes", "update"]
