@@ -1,4 +1,8 @@
-"""Shared fixtures: the real Photron recordings and seeded generators."""
+"""Shared fixtures: the real Photron recordings and seeded generators.
+
+The recordings are kept in the repository (``tests/data/photron/``, copied with their README:
+origin and licence), so that a clone with nothing beside it tests itself.
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,14 +11,14 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PHOTRON_DATA = REPO.parent / "shared" / "data" / "photron"
+PHOTRON_DATA = REPO / "tests" / "data" / "photron"
 
 
 @pytest.fixture
 def photron_dir() -> Path:
     """Folder of the real Photron recordings (read-only)."""
     if not PHOTRON_DATA.is_dir():
-        pytest.fail(f"real Photron recordings not found at {PHOTRON_DATA}")
+        pytest.fail(f"real Photron recordings not found at {PHOTRON_DATA} (they belong to the repository)")
     return PHOTRON_DATA
 
 

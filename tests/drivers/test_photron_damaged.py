@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 
 from drivers.errors import FormatError
 from drivers.photron import open_video, parse_header, read_header
+from tests.conftest import PHOTRON_DATA
 
-REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "photron"
+REAL = PHOTRON_DATA
 BEAM_CIHX = (REAL / "beam.cihx").read_bytes()
 BALL_CIHX = (REAL / "ball_12bit.cihx").read_bytes()
 SAMPLE_CIH = (REAL / "sample_60k_16bit.cih").read_bytes()
