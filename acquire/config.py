@@ -29,6 +29,8 @@ from drivers.config import from_mapping, load_yaml, to_mapping
 from drivers.errors import ConfigError
 from sim.config import SimConfig
 
+__all__ = ["PRESETS", "SECTIONS", "LabConfig", "RovingConfig", "SessionConfig", "default_text", "load", "merge", "parse", "preset_text", "structure_mapping"]
+
 SECTIONS = ("session", "camera", "daq", "trigger", "structure", "sim")
 PRESETS = ("default", "offcentre-notch", "double-hit", "roving-hammer")
 
@@ -81,7 +83,30 @@ class SessionConfig:
 
 @dataclass
 class LabConfig:
-    """A validated lab config (device sections stay mappings for their backends)."""
+    """A validated lab config (device sections stay mappings for their backends).
+
+    Made by `parse`, one attribute per section of the YAML, plus its text.
+
+    Attributes
+    ----------
+    session : SessionConfig
+        The ``session`` section: how `acquire` runs and writes (its defaults when absent).
+    camera : dict or None
+        The ``camera`` section as a plain dict, ``backend`` included, for the backend's own
+        schema; None for a DAQ-only test (``camera: null`` or no section).
+    daq : dict
+        The ``daq`` section as a plain dict, ``backend`` included (required).
+    trigger : dict
+        The ``trigger`` section as a plain dict, ``backend`` included (required).
+    structure : analysis.fe.BeamSpec
+        The ``structure`` section: the nominal model the test is of, written to the
+        session's ``/structure`` (its defaults when absent).
+    sim : SimConfig
+        The ``sim`` section: the virtual lab, used by the ``sim`` backends (the paper's
+        experiment when absent).
+    text : str
+        The YAML text of the whole (merged) config, recorded in the session file.
+    """
 
     session: SessionConfig
     camera: dict[str, Any] | None
@@ -98,6 +123,17 @@ class LabConfig:
 
 def preset_text(name: str = "default") -> str:
     """The YAML text of a preset (``default`` is the full embedded config).
+
+    Parameters
+    ----------
+    name : str
+        One of `PRESETS`; the others are small overlays to merge over the default.
+
+    Returns
+    -------
+    str
+        The preset file's text (``lab_<name>.yaml`` beside this module, dashes as
+        underscores).
 
     Raises
     ------
@@ -116,7 +152,21 @@ def default_text() -> str:
 
 
 def merge(base: Mapping[str, Any], overlay: Mapping[str, Any]) -> dict[str, Any]:
-    """`base` with `overlay` merged in: mappings merge key by key, anything else replaces."""
+    """`base` with `overlay` merged in: mappings merge key by key, anything else replaces.
+
+    Parameters
+    ----------
+    base : mapping
+        The config merged into (not modified).
+    overlay : mapping
+        The config merged in (not modified); where both hold a mapping under a key the two
+        merge recursively, otherwise its value replaces the base's.
+
+    Returns
+    -------
+    dict
+        A deep copy: changing it changes neither input.
+    """
     out = copy.deepcopy(dict(base))
     for key, value in overlay.items():
         if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
@@ -229,5 +279,16 @@ def load(path: str | None = None, *, sim: bool = False, preset: str | None = Non
 
 
 def structure_mapping(spec: BeamSpec) -> dict[str, Any]:
-    """The nominal model as the plain dict written to /structure."""
+    """The nominal model as the plain dict written to /structure.
+
+    Parameters
+    ----------
+    spec : analysis.fe.BeamSpec
+        The nominal model (``LabConfig.structure``).
+
+    Returns
+    -------
+    dict
+        Its fields, as a config section would give them.
+    """
     return to_mapping(spec)

@@ -17,13 +17,43 @@ from typing import Any, TypeVar
 
 import yaml
 
-from drivers.errors import ConfigError
+from drivers.errors import ArgumentError, ConfigError
+
+__all__ = ["FieldError", "dump_yaml", "from_mapping", "load_yaml", "to_mapping"]
 
 T = TypeVar("T")
 
 
+class FieldError(ArgumentError):
+    """A section's field has a value out of its range; `from_mapping` names it with its section.
+
+    Raised by a section dataclass's own checks, so that the same class gives a plain argument
+    error when built in Python (``height must be a positive number``) and a `ConfigError`
+    naming the key when read from a config (``structure.height must be a positive number``).
+
+    Parameters
+    ----------
+    key : str
+        The field (or ``field[i].subfield``).
+    problem : str
+        What is wrong with its value, as it reads after the key.
+    """
+
+    def __init__(self, key: str, problem: str) -> None:
+        super().__init__(f"{key} {problem}")
+        self.key = key
+        self.problem = problem
+
+
 def load_yaml(text: str, source: str = "<config>") -> dict[str, Any]:
     """Parse YAML `text` into a dict (safe loader only).
+
+    Parameters
+    ----------
+    text : str
+        YAML text whose top level is a mapping of sections; empty text gives ``{}``.
+    source : str
+        Where the text comes from (a file name), used in error messages.
 
     Raises
     ------
@@ -54,10 +84,18 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | None, section: str) -> 
         Dotted name of the section, used in error messages (``"camera"``,
         ``"sim.notch"``).
 
+    Returns
+    -------
+    cls
+        The section. A nested section given in part takes its other keys from the field's
+        default (``sim: {beam: {height: 0.012}}`` is the default true beam, 12 mm high), not
+        from the nested class's own defaults.
+
     Raises
     ------
     ConfigError
-        On an unknown key, a missing required key or a value of the wrong type.
+        On an unknown key, a missing required key, a value of the wrong type, or one its
+        section's own checks refuse (a `FieldError`, named ``section.key``).
     """
     if data is None:
         data = {}
@@ -78,19 +116,33 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | None, section: str) -> 
     values = {}
     for name, f in fields.items():
         if name in data:
-            values[name] = _coerce(data[name], hints[name], f"{section}.{name}")
+            value = data[name]
+            if isinstance(value, Mapping) and f.default_factory is not dataclasses.MISSING:
+                default = f.default_factory()
+                if dataclasses.is_dataclass(default):
+                    value = {**to_mapping(default), **value}
+            values[name] = _coerce(value, hints[name], f"{section}.{name}")
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"section {section!r} lacks the required key {name!r}")
     try:
         return cls(**values)
     except ConfigError:
         raise
+    except FieldError as exc:
+        raise ConfigError(f"{section}.{exc.key} {exc.problem}") from exc
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"section {section!r}: {exc}") from exc
 
 
 def to_mapping(obj: Any) -> Any:
-    """The plain dict/list form of a section (for YAML dumps and HDF5 attributes)."""
+    """The plain dict/list form of a section (for YAML dumps and HDF5 attributes).
+
+    Parameters
+    ----------
+    obj : dataclass instance, list, tuple, dict or plain value
+        A section (nested sections included); dataclasses become dicts of
+        their fields, tuples become lists, other values are returned as they are.
+    """
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {f.name: to_mapping(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, (list, tuple)):
@@ -101,7 +153,13 @@ def to_mapping(obj: Any) -> Any:
 
 
 def dump_yaml(obj: Any) -> str:
-    """YAML text of a section or mapping, keys in declaration order."""
+    """YAML text of a section or mapping, keys in declaration order.
+
+    Parameters
+    ----------
+    obj : dataclass instance or mapping
+        The section (converted with `to_mapping`) or plain mapping to dump.
+    """
     return yaml.safe_dump(to_mapping(obj), sort_keys=False)
 
 

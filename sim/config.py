@@ -2,11 +2,12 @@
 
 Every key has a default, so an empty section is the paper's real experiment:
 a free-free steel beam 500 mm long, 15 mm high and 10 mm wide on two foam
-pads, two 4 g accelerometers at 100 and 300 mm, a notch 3 mm deep and 5 mm
+pads, two 4 g accelerometers at 100 and 300 mm, a notch 3 mm deep and 20 mm
 wide in the middle (cut on both sides, so the height goes from 15 to 12 mm),
 hit at 100 mm by 300 N over 0.25 ms. The paper's figure with the dimensions is not available: the
 cross-section here is our choice; the paper's notch was one-sided (use
-``sides: top``). The true beam is stiffer than the nominal model
+``sides: top``). The true beam is an `analysis.fe.BeamSpec`, the same description as the
+nominal model's (``structure``), with the same keys and defaults; it is stiffer
 (E 190 GPa against 180 GPa) and modelled finer (2000 Timoshenko elements).
 
 The dataclasses validate physical sense (positive sizes, positions on the
@@ -17,59 +18,46 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from analysis.fe import BeamSpec, PointMassSpec
 from drivers.errors import ConfigError
 
-
-@dataclass
-class PointMassConfig:
-    """A mass attached to the beam (an accelerometer), at `position` m, of `mass` kg."""
-
-    position: float
-    mass: float
+__all__ = ["DoubleHitConfig", "HammerConfig", "NotchConfig", "SimConfig", "SoftZoneConfig", "SpeckleConfig", "SuspensionConfig", "default_true_beam"]
 
 
-@dataclass
-class TrueBeamConfig:
-    """The true (simulated) beam before its anomalies.
+def default_true_beam() -> BeamSpec:
+    """The virtual lab's true beam: the nominal `BeamSpec` but stiffer, finer and instrumented.
 
-    Lengths in m, E in Pa, density in kg/m^3. ``n_elements`` sets the fine mesh
-    of the true model (finer than the 999-element model that gets updated).
+    E 190 GPa (the nominal model starts from 180 GPa), 2000 Timoshenko elements (finer than the
+    999 of the model that gets updated) and the two 4 g accelerometers at 100 and 300 mm.
+
+    Returns
+    -------
+    BeamSpec
     """
-
-    length: float = 0.5
-    height: float = 0.015
-    width: float = 0.010
-    E: float = 190e9
-    density: float = 7400.0
-    poisson: float = 0.3
-    shear_coefficient: float = 5.0 / 6.0
-    theory: Literal["timoshenko", "euler"] = "timoshenko"
-    n_elements: int = 2000
-    point_masses: list[PointMassConfig] = field(
-        default_factory=lambda: [PointMassConfig(0.1, 0.004), PointMassConfig(0.3, 0.004)]
-    )
-
-    def __post_init__(self) -> None:
-        for key in ("length", "height", "width", "E", "density", "shear_coefficient"):
-            _positive(getattr(self, key), f"sim.beam.{key}")
-        if not 0 <= self.poisson < 0.5:
-            raise ConfigError(f"sim.beam.poisson must be in [0, 0.5), got {self.poisson}")
-        if self.n_elements < 10:
-            raise ConfigError(f"sim.beam.n_elements must be at least 10, got {self.n_elements}")
-        for i, pm in enumerate(self.point_masses):
-            self.point_masses[i] = pm = pm if isinstance(pm, PointMassConfig) else PointMassConfig(**pm)
-            _on_beam(pm.position, self.length, f"sim.beam.point_masses[{i}].position")
-            _positive(pm.mass, f"sim.beam.point_masses[{i}].mass")
+    return BeamSpec(E=190e9, n_elements=2000,
+                    point_masses=[PointMassSpec(0.1, 0.004), PointMassSpec(0.3, 0.004)])
 
 
 @dataclass
 class NotchConfig:
     """A rectangular notch: centre `position` (m from the left end), `width` and `depth` (m).
 
-    ``sides: both`` cuts depth/2 from the top and from the bottom (the
-    neutral axis stays in the middle, as a 1D beam model assumes); ``top`` or
-    ``bottom`` cuts the whole depth from one side, as in the paper's beam (the
-    beam model is the same: only the image differs).
+    Parameters
+    ----------
+    position : float
+        Centre of the notch, m from the beam's left end (default 0.25: the middle of the
+        500 mm beam). The whole notch, ``position +- width / 2``, must lie on the beam
+        (checked by `SimConfig`).
+    width : float
+        Length of the notch along the beam, m, > 0 (default 0.020).
+    depth : float
+        Total depth cut from the section's height, m, > 0 and less than ``sim.beam.height``
+        (checked by `SimConfig`; default 0.003: 15 to 12 mm).
+    sides : {"both", "top", "bottom"}
+        Where the depth is cut. ``both`` (default) cuts depth/2 from the top and from the
+        bottom (the neutral axis stays in the middle, as a 1D beam model assumes); ``top``
+        or ``bottom`` cuts the whole depth from one side, as in the paper's beam (the beam
+        model is the same: only the image differs).
     """
 
     position: float = 0.25
@@ -84,7 +72,17 @@ class NotchConfig:
 
 @dataclass
 class SoftZoneConfig:
-    """A zone of reduced Young's modulus from `start` to `end` (m), of modulus `E` (Pa)."""
+    """A zone of reduced Young's modulus from `start` to `end` (m), of modulus `E` (Pa).
+
+    Parameters
+    ----------
+    start, end : float
+        Ends of the zone, m from the beam's left end; `end` must be after `start`, and both
+        on the beam, 0 to ``sim.beam.length`` (checked by `SimConfig`).
+    E : float
+        Young's modulus inside the zone, Pa, > 0 (an element partly inside gets the
+        compliance-weighted mean of ``1/E``).
+    """
 
     start: float
     end: float
@@ -100,7 +98,21 @@ class SoftZoneConfig:
 class SuspensionConfig:
     """Foam pads under the beam: vertical springs of `stiffness` N/m at `positions` m.
 
-    They turn the free beam's two rigid-body modes into a bounce and a rock
+    Parameters
+    ----------
+    positions : list of float
+        Where the pads are, m from the beam's left end; at least 2 (a beam on one pad tips
+        over), each on the beam, 0 to ``sim.beam.length`` (checked by `SimConfig`; default
+        0.112 and 0.388).
+    stiffness : float
+        Vertical stiffness of each pad, N/m, > 0 (default 16000).
+    damping : float
+        Modal damping ratio of the bounce and the rock mode, in [0, 1) (default 0.1: foam
+        is lossy).
+
+    Notes
+    -----
+    The pads turn the free beam's two rigid-body modes into a bounce and a rock
     mode of a few tens of Hz (36 and 38 Hz by default: firm foam, 12 % of the
     first bending frequency), with modal damping `damping` (foam is lossy).
     Their coupling into the elastic modes is neglected (it would shift the
@@ -123,7 +135,18 @@ class SuspensionConfig:
 
 @dataclass
 class DoubleHitConfig:
-    """A second, weaker hit (the hammer bouncing back): `delay` s after the first, `ratio` of its peak."""
+    """A second, weaker hit (the hammer bouncing back): `delay` s after the first, `ratio` of its peak.
+
+    Parameters
+    ----------
+    delay : float
+        Time from the start of the first pulse to the start of the second, s, > 0; it must
+        exceed the pulse width ``sim.hammer.width`` (checked by `HammerConfig`; default
+        0.002).
+    ratio : float
+        Peak of the second pulse as a fraction of the first's ``sim.hammer.peak``, > 0
+        (default 0.3); its width is the first's.
+    """
 
     delay: float = 0.002
     ratio: float = 0.3
@@ -137,8 +160,20 @@ class DoubleHitConfig:
 class HammerConfig:
     """The hit: a half-sine force pulse of `peak` N and `width` s at `position` m, along +y.
 
-    `width` depends on the hammer's tip (about 0.1-0.3 ms for a steel tip on
-    steel, up to a few ms for a soft rubber tip).
+    Parameters
+    ----------
+    position : float
+        Where the hammer hits, m from the beam's left end, on the beam, 0 to
+        ``sim.beam.length`` (checked by `SimConfig`; default 0.1).
+    peak : float
+        Peak force of the half-sine pulse, N, > 0 (default 300); a trigger level must lie
+        strictly between 0 and it.
+    width : float
+        Duration of the pulse, s, > 0 (default 0.00025). It depends on the hammer's tip
+        (about 0.1-0.3 ms for a steel tip on steel, up to a few ms for a soft rubber tip).
+    double_hit : DoubleHitConfig or None
+        A second, weaker hit after the first (its delay must exceed `width`); None
+        (default): one hit.
     """
 
     position: float = 0.1
@@ -160,9 +195,30 @@ class HammerConfig:
 class SpeckleConfig:
     """The speckle pattern painted on the beam's face (px in the image) and its lighting.
 
-    ``background`` is the lit paint's intensity, ``contrast`` the speckles'
-    darkness, ``dark`` the black screen behind the beam (fractions of the
-    camera's full scale).
+    Sizes are in px of the camera's image; intensities are fractions of the camera's full
+    scale.
+
+    Parameters
+    ----------
+    grid_step : float
+        Distance between neighbouring nodes of the pattern's jittered grid (one speckle per
+        node), px, > 0 (default 6.0).
+    speckle_size : float
+        Mean speckle diameter, px, as the FWHM of its Gaussian, > 0 (default 3.5).
+    randomness : float
+        Position jitter of each speckle from its node, as a fraction of `grid_step` along
+        each axis, in [0, 1] (0 gives a regular grid; default 0.35).
+    size_variation : float
+        Relative spread of the speckle diameters (uniform in
+        ``speckle_size * (1 +- size_variation)``), in [0, 1) (default 0.2).
+    background : float
+        The lit paint's intensity, fraction of full scale, in [0, 1] (default 0.85).
+    contrast : float
+        The speckles' darkness: a fully dark speckle is ``background * (1 - contrast)``,
+        in [0, 1] (default 0.7).
+    dark : float
+        Intensity of the black screen behind the beam, fraction of full scale, in [0, 1]
+        (default 0.05).
     """
 
     grid_step: float = 6.0
@@ -187,15 +243,38 @@ class SpeckleConfig:
 class SimConfig:
     """The virtual lab: true beam, anomalies, suspension, damping, hammer, speckle and seed.
 
-    ``damping`` is the modal damping ratio of every elastic mode, or a list
-    (lowest mode first; the last value holds for the modes beyond it).
-    ``max_frequency`` (Hz): elastic modes up to it make up the response.
-    ``band`` (Hz): the band the test must resolve; the camera's and the DAQ's
-    Nyquist frequencies must exceed it.
+    Parameters
+    ----------
+    seed : int
+        Seed of the lab's independent random streams (speckle pattern, DAQ noise, camera
+        noise): the same seed gives the same test (default 0).
+    beam : analysis.fe.BeamSpec
+        The true beam before its anomalies, a `BeamSpec` as the nominal model is (its
+        ``supports`` must stay free-free: the pads are the ``suspension``; at least 10
+        elements); by default `default_true_beam`.
+    notch : NotchConfig or None
+        The notch (default: `NotchConfig`, 3 mm deep in the middle); None: no notch.
+    soft_zone : SoftZoneConfig or None
+        A zone of reduced Young's modulus; None (default): none.
+    suspension : SuspensionConfig or None
+        The foam pads (default: `SuspensionConfig`); None: a truly free beam, whose two
+        rigid-body modes keep zero frequency (it drifts after the hit).
+    damping : float or list of float
+        The modal damping ratio of every elastic mode, or a list (lowest mode first; the
+        last value holds for the modes beyond it); each in (0, 1) (default 0.005).
+    max_frequency : float
+        Hz, > 0: elastic modes up to it make up the response (default 3800).
+    band : float
+        Hz, > 0 and at most `max_frequency`: the band the test must resolve; the camera's
+        and the DAQ's Nyquist frequencies must exceed it (default 2000).
+    hammer : HammerConfig
+        The hit (default: `HammerConfig`, 300 N over 0.25 ms at 100 mm).
+    speckle : SpeckleConfig
+        The speckle pattern on the beam's face and its lighting (default: `SpeckleConfig`).
     """
 
     seed: int = 0
-    beam: TrueBeamConfig = field(default_factory=TrueBeamConfig)
+    beam: BeamSpec = field(default_factory=default_true_beam)
     notch: NotchConfig | None = field(default_factory=NotchConfig)
     soft_zone: SoftZoneConfig | None = None
     suspension: SuspensionConfig | None = field(default_factory=SuspensionConfig)
@@ -207,6 +286,11 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         length = self.beam.length
+        if self.beam.supports != "free-free":
+            raise ConfigError(f"sim.beam.supports must be free-free (the beam lies on the foam pads of "
+                              f"sim.suspension), got {self.beam.supports!r}")
+        if self.beam.n_elements < 10:
+            raise ConfigError(f"sim.beam.n_elements must be at least 10, got {self.beam.n_elements}")
         if self.notch is not None:
             n = self.notch
             if n.position - n.width / 2 < 0 or n.position + n.width / 2 > length:
@@ -237,7 +321,19 @@ class SimConfig:
             )
 
     def damping_of(self, n_modes: int) -> list[float]:
-        """Damping ratio of each of the `n_modes` lowest elastic modes."""
+        """Damping ratio of each of the `n_modes` lowest elastic modes.
+
+        Parameters
+        ----------
+        n_modes : int
+            Number of elastic modes, lowest first; beyond the length of a `damping` list
+            its last value repeats.
+
+        Returns
+        -------
+        list of float
+            `n_modes` damping ratios.
+        """
         zetas = self.damping if isinstance(self.damping, list) else [self.damping]
         return [zetas[min(i, len(zetas) - 1)] for i in range(n_modes)]
 

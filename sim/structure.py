@@ -1,7 +1,7 @@
 """The true structure of the virtual lab: a finely meshed beam with its anomalies, and its modes.
 
-The true beam is an `analysis.fe.Beam` on a finer mesh than the model that
-gets updated. A notch and a soft zone become per-element heights and moduli;
+The true beam is the FE model of the ``sim.beam`` `analysis.fe.BeamSpec`, on a finer mesh
+than the model that gets updated. A notch and a soft zone become per-element heights and moduli;
 an element only partly inside the anomaly gets the compliance-weighted mean
 (``1/h**3`` for the height, ``1/E`` for the modulus), which is what a bending
 element sees. The foam pads (springs to ground) turn the two rigid-body modes
@@ -23,8 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.fe import Beam, PointMass, elements
+from analysis.fe import Beam, beam_from_spec, elements
 from sim.config import SimConfig
+
+__all__ = ["ModalModel", "TrueStructure", "build_structure", "modal_model"]
 
 
 @dataclass(frozen=True)
@@ -83,7 +85,18 @@ class ModalModel:
         return np.array([k == "elastic" for k in self.kinds])
 
     def deflection(self, x: np.ndarray) -> np.ndarray:
-        """Deflection of every mode at positions `x` (m), shape (n_modes, n_x), m per unit q."""
+        """Deflection of every mode at positions `x` (m), shape (n_modes, n_x), m per unit q.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n_x,)
+            Positions along the beam, m from its left end.
+
+        Returns
+        -------
+        ndarray, shape (n_modes, n_x)
+            Deflection, m per unit modal coordinate q.
+        """
         return self.beam.deflection_at(self.shapes, np.asarray(x, dtype=float))
 
     def rotation(self, x: np.ndarray) -> np.ndarray:
@@ -91,6 +104,17 @@ class ModalModel:
 
         Uses the element's own rotation interpolation (the exact Timoshenko
         one; dw/dx of the Hermite cubics for Euler-Bernoulli).
+
+        Parameters
+        ----------
+        x : float or ndarray, shape (n_x,)
+            Positions along the beam, m from its left end (a scalar counts as n_x = 1;
+            positions off the beam get the rotation at its nearest end).
+
+        Returns
+        -------
+        ndarray, shape (n_modes, n_x)
+            Section rotation, rad per unit modal coordinate q.
         """
         x = np.atleast_1d(np.asarray(x, dtype=float))
         beam = self.beam
@@ -137,12 +161,7 @@ def build_structure(config: SimConfig) -> TrueStructure:
         z = config.soft_zone
         f = _overlap_fraction(edges, z.start, z.end)
         modulus = 1.0 / ((1 - f) / b.E + f / z.E)
-    beam = Beam(
-        length=b.length, n_elements=b.n_elements, E=modulus, height=height, width=b.width,
-        density=b.density, theory=b.theory, poisson=b.poisson, shear_coefficient=b.shear_coefficient,
-        point_masses=tuple(PointMass(position=p.position, mass=p.mass) for p in b.point_masses),
-        supports="free-free",
-    )
+    beam = beam_from_spec(b, E=modulus, height=height)
     return TrueStructure(beam, centres, np.asarray(beam.E), np.asarray(beam.height))
 
 

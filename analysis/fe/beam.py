@@ -36,9 +36,47 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from analysis.fe import elements as el
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
+
+__all__ = ["DEFAULT_POISSON", "DEFAULT_SHEAR_COEFFICIENT", "DEFAULT_SUPPORTS", "DEFAULT_THEORY", "Beam", "Modes",
+           "PointMass", "Spring", "parse_supports"]
 
 _END_CONDITIONS = ("free", "pinned", "clamped")
+
+# The defaults every description of a beam shares (`Beam` and `analysis.fe.BeamSpec`).
+DEFAULT_THEORY = "timoshenko"
+DEFAULT_POISSON = 0.3
+DEFAULT_SHEAR_COEFFICIENT = 5.0 / 6.0
+DEFAULT_SUPPORTS = "free-free"
+
+
+def parse_supports(s: str) -> str:
+    """The supports of a beam in their full ``"<left>-<right>"`` form, checked.
+
+    Parameters
+    ----------
+    s : str
+        ``"free-free"``, ``"pinned"``, ``"clamped"``, ``"free"``, or ``"<left>-<right>"`` with
+        each end ``free``, ``pinned`` or ``clamped`` (``"clamped-free"``: a cantilever clamped
+        at ``x = 0``).
+
+    Returns
+    -------
+    str
+        ``"<left>-<right>"``.
+
+    Raises
+    ------
+    ArgumentError
+        On anything else.
+    """
+    aliases = {"pinned": "pinned-pinned", "clamped": "clamped-clamped", "free": "free-free"}
+    s = aliases.get(s, s)
+    parts = s.split("-") if isinstance(s, str) else []
+    if len(parts) != 2 or any(p not in _END_CONDITIONS for p in parts):
+        raise ArgumentError(f"Beam: supports {s!r} unknown; use 'free-free', 'pinned', "
+                            "'clamped' or '<left>-<right>' with ends free/pinned/clamped")
+    return s
 
 
 @dataclass(frozen=True)
@@ -126,12 +164,14 @@ class Beam:
     E, height, width, density : float or ndarray, shape (n_elements,)
         Young's modulus (Pa), section height in the bending plane (m), width (m), density
         (kg/m^3), per element or one value for all.
-    theory : {"euler", "timoshenko"}
-        Euler-Bernoulli, or Timoshenko with shear deformation and rotary inertia.
+    theory : {"timoshenko", "euler"}
+        Timoshenko with shear deformation and rotary inertia (default), or Euler-Bernoulli.
     poisson, shear_coefficient : float
         Poisson's ratio (``G = E / (2 (1 + nu))``) and shear coefficient, Timoshenko only.
     point_masses : sequence of PointMass
+        Rigid point masses (accelerometers) attached along the beam; stored as a tuple.
     springs : sequence of Spring
+        Linear springs to ground along the beam; stored as a tuple.
     supports : str
         ``"free-free"`` (default), or ``"<left>-<right>"`` with each end ``free``, ``pinned``
         (deflection held) or ``clamped`` (deflection and rotation held), e.g. ``"clamped-free"``
@@ -140,10 +180,10 @@ class Beam:
 
     Raises
     ------
-    AnalysisError
+    ArgumentError
         On a non-positive or non-finite property, an array of the wrong shape, an attachment
-        outside the beam, an unknown support, or a model left with a mechanism other than the
-        free-free rigid-body modes.
+        outside the beam, an unknown support or theory, or supports and springs that leave a
+        mechanism other than the free-free rigid-body modes.
     """
 
     length: float
@@ -152,42 +192,42 @@ class Beam:
     height: np.ndarray | float
     width: np.ndarray | float
     density: np.ndarray | float
-    theory: str = "euler"
-    poisson: float = 0.3
-    shear_coefficient: float = 5.0 / 6.0
+    theory: str = DEFAULT_THEORY
+    poisson: float = DEFAULT_POISSON
+    shear_coefficient: float = DEFAULT_SHEAR_COEFFICIENT
     point_masses: tuple[PointMass, ...] = ()
     springs: tuple[Spring, ...] = ()
-    supports: str = "free-free"
+    supports: str = DEFAULT_SUPPORTS
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_elements, (int, np.integer)) and self.n_elements >= 1):
-            raise AnalysisError(f"Beam: n_elements must be a positive integer, got {self.n_elements!r}")
+            raise ArgumentError(f"Beam: n_elements must be a positive integer, got {self.n_elements!r}")
         if not (np.isfinite(self.length) and self.length > 0):
-            raise AnalysisError(f"Beam: length must be a positive number of metres, got {self.length!r}")
+            raise ArgumentError(f"Beam: length must be a positive number of metres, got {self.length!r}")
         if self.theory not in el.THEORIES:
-            raise AnalysisError(f"Beam: theory {self.theory!r} unknown; use one of {el.THEORIES}")
+            raise ArgumentError(f"Beam: theory {self.theory!r} unknown; use one of {el.THEORIES}")
         for name in ("E", "height", "width", "density"):
             object.__setattr__(self, name, self._per_element(name, getattr(self, name)))
         if self.theory == "timoshenko":
             if not (-1.0 < self.poisson < 0.5):
-                raise AnalysisError(f"Beam: poisson must lie in (-1, 0.5), got {self.poisson!r}")
+                raise ArgumentError(f"Beam: poisson must lie in (-1, 0.5), got {self.poisson!r}")
             if not self.shear_coefficient > 0:
-                raise AnalysisError(
+                raise ArgumentError(
                     f"Beam: shear_coefficient must be positive, got {self.shear_coefficient!r}")
         object.__setattr__(self, "point_masses", tuple(self.point_masses))
         object.__setattr__(self, "springs", tuple(self.springs))
         for pm in self.point_masses:
             self._check_position(pm.position, "point mass")
             if not (np.isfinite(pm.mass) and pm.mass >= 0):
-                raise AnalysisError(f"Beam: point mass at {pm.position} m has mass {pm.mass!r}; "
+                raise ArgumentError(f"Beam: point mass at {pm.position} m has mass {pm.mass!r}; "
                                     "give a non-negative mass in kg")
         for s in self.springs:
             self._check_position(s.position, "spring")
             if not (s.stiffness >= 0 and s.rotational_stiffness >= 0):
-                raise AnalysisError(f"Beam: spring at {s.position} m has a negative stiffness")
+                raise ArgumentError(f"Beam: spring at {s.position} m has a negative stiffness")
             if s.rotational_stiffness > 0 and self._node_at(s.position) is None:
-                raise AnalysisError(
+                raise ArgumentError(
                     f"Beam: the rotational spring at {s.position} m is not at a node; place it at "
                     f"a multiple of the element length {self.length / self.n_elements} m")
         object.__setattr__(self, "supports", self._parse_supports(self.supports))
@@ -257,7 +297,7 @@ class Beam:
             "shear_coefficient", "point_masses", "springs", "supports")}
         unknown = set(values) - set(args)
         if unknown:
-            raise AnalysisError(f"Beam.with_parameters: unknown properties {sorted(unknown)}; "
+            raise ArgumentError(f"Beam.with_parameters: unknown properties {sorted(unknown)}; "
                                 f"valid: {sorted(args)}")
         args.update(values)
         return Beam(**args)
@@ -321,7 +361,7 @@ class Beam:
     def deformation_coefficients(self, E=None, height=None) -> tuple[np.ndarray, np.ndarray]:
         """Stiffness ``(a, b)`` of each element's two deformation modes (beam part only).
 
-        See :func:`analysis.fe_elements.deformation_coefficients`.
+        See :func:`analysis.fe.elements.deformation_coefficients`.
 
         Parameters
         ----------
@@ -357,6 +397,8 @@ class Beam:
         Parameters
         ----------
         blocks : ndarray, shape (n_elements, 4, 4)
+            One block per element in its DOF order ``(w_a, theta_a, w_b, theta_b)`` (e.g. the
+            ``k`` or ``m`` of :meth:`element_matrices`); overlapping entries at shared nodes add.
 
         Returns
         -------
@@ -382,7 +424,7 @@ class Beam:
         """
         n_max = len(self.free_dofs) - (2 if self._is_free_free else 0) - 1
         if not (isinstance(n, (int, np.integer)) and 1 <= n <= n_max):
-            raise AnalysisError(f"Beam.modes: n = {n!r} modes asked of a model with room for at "
+            raise ArgumentError(f"Beam.modes: n = {n!r} modes asked of a model with room for at "
                                 f"most {n_max}; refine the mesh or ask fewer")
         key = ("modes", int(n))
         if key not in self._cache:
@@ -440,7 +482,7 @@ class Beam:
             Deflections (m) and rotations (rad).
         """
         if not self._is_free_free:
-            raise AnalysisError("Beam.flexibility: only a free-free beam without springs has "
+            raise ArgumentError("Beam.flexibility: only a free-free beam without springs has "
                                 f"this operator; this one has supports {self.supports!r} and "
                                 f"{len(self.springs)} springs")
         f = np.asarray(loads, dtype=float)
@@ -526,6 +568,8 @@ class Beam:
         Parameters
         ----------
         modes : Modes or ndarray, shape (n, n_dof)
+            Shapes as full DOF vectors ``(w_0, theta_0, w_1, ...)``: a :class:`Modes`, or an
+            array (one vector of shape (n_dof,) is taken as n = 1).
         x : array_like, shape (n_x,)
             Positions from the left end, m; need not be nodes.
 
@@ -535,7 +579,7 @@ class Beam:
         """
         shapes = modes.shapes if isinstance(modes, Modes) else np.atleast_2d(modes)
         if shapes.shape[1] != self.n_dof:
-            raise AnalysisError(f"Beam.deflection_at: shapes have {shapes.shape[1]} DOFs, the "
+            raise ArgumentError(f"Beam.deflection_at: shapes have {shapes.shape[1]} DOFs, the "
                                 f"beam has {self.n_dof}")
         return (self.interpolation(x) @ shapes.T).T
 
@@ -545,12 +589,12 @@ class Beam:
         if arr.ndim == 0:
             arr = np.full(self.n_elements, float(arr))
         if arr.shape != (self.n_elements,):
-            raise AnalysisError(f"Beam: {name} must be a scalar or have shape ({self.n_elements},), "
+            raise ArgumentError(f"Beam: {name} must be a scalar or have shape ({self.n_elements},), "
                                 f"got shape {arr.shape}")
         bad = ~(np.isfinite(arr) & (arr > 0))
         if bad.any():
             i = int(np.argmax(bad))
-            raise AnalysisError(f"Beam: {name} of element {i} is {arr[i]!r}; every element needs "
+            raise ArgumentError(f"Beam: {name} of element {i} is {arr[i]!r}; every element needs "
                                 "a positive finite value")
         arr = arr.copy()
         arr.setflags(write=False)
@@ -558,7 +602,7 @@ class Beam:
 
     def _check_position(self, x: float, what: str) -> None:
         if not (np.isfinite(x) and -1e-12 * self.length <= x <= self.length * (1 + 1e-12)):
-            raise AnalysisError(f"Beam: {what} at {x!r} m lies outside the beam [0, {self.length}] m")
+            raise ArgumentError(f"Beam: {what} at {x!r} m lies outside the beam [0, {self.length}] m")
 
     def _node_at(self, x: float) -> int | None:
         i = int(round(x / self.length * self.n_elements))
@@ -569,7 +613,7 @@ class Beam:
         tol = 1e-12 * self.length
         if np.any(~np.isfinite(x)) or np.any(x < -tol) or np.any(x > self.length + tol):
             bad = x[~(np.isfinite(x) & (x >= -tol) & (x <= self.length + tol))]
-            raise AnalysisError(f"Beam: positions {bad[:5]} m lie outside the beam "
+            raise ArgumentError(f"Beam: positions {bad[:5]} m lie outside the beam "
                                 f"[0, {self.length}] m")
         le = self.length / self.n_elements
         e = np.clip(np.floor(x / le).astype(int), 0, self.n_elements - 1)
@@ -577,13 +621,7 @@ class Beam:
         return e, el.deflection_functions(xi, np.full(len(x), le), phi[e])
 
     def _parse_supports(self, s: str) -> str:
-        aliases = {"pinned": "pinned-pinned", "clamped": "clamped-clamped", "free": "free-free"}
-        s = aliases.get(s, s)
-        parts = s.split("-") if isinstance(s, str) else []
-        if len(parts) != 2 or any(p not in _END_CONDITIONS for p in parts):
-            raise AnalysisError(f"Beam: supports {s!r} unknown; use 'free-free', 'pinned', "
-                                "'clamped' or '<left>-<right>' with ends free/pinned/clamped")
-        return s
+        return parse_supports(s)
 
     @property
     def _is_free_free(self) -> bool:
@@ -604,7 +642,7 @@ class Beam:
             if s.rotational_stiffness > 0:
                 rows.append([0.0, 1.0])
         if np.linalg.matrix_rank(np.array(rows).reshape(-1, 2), tol=1e-9 * self.length) < 2:
-            raise AnalysisError(f"Beam: supports {self.supports!r} with {len(self.springs)} "
+            raise ArgumentError(f"Beam: supports {self.supports!r} with {len(self.springs)} "
                                 "springs leave a rigid-body mechanism; hold the beam fully, or "
                                 "use 'free-free' without springs")
 

@@ -16,6 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["THEORIES", "deflection_functions", "deformation_coefficients", "deformation_operator", "deformations",
+           "element_matrices", "mass", "rotation_functions", "section_properties", "shear_parameter", "stiffness"]
+
 THEORIES = ("euler", "timoshenko")
 
 
@@ -50,6 +53,7 @@ def shear_parameter(
     height, length : ndarray, shape (n_elements,)
         Section height and element length, m.
     theory : {"euler", "timoshenko"}
+        Beam theory; ``"euler"`` gives zero (no shear deformation).
     poisson, shear_coefficient : float
         Poisson's ratio and the shear coefficient kappa.
 
@@ -135,7 +139,9 @@ def rotation_functions(xi, length, phi) -> np.ndarray:
     Parameters
     ----------
     xi : ndarray, shape (n,)
+        Local coordinate in [0, 1] of each evaluation point.
     length, phi : ndarray, shape (n,)
+        Length (m) and shear parameter of the element each point lies in.
 
     Returns
     -------
@@ -199,6 +205,7 @@ def deformation_coefficients(E, inertia, length, phi) -> tuple[np.ndarray, np.nd
     Parameters
     ----------
     E, inertia, length, phi : ndarray, shape (n_elements,)
+        Young's modulus (Pa), second moment (m^4), length (m), shear parameter (-).
 
     Returns
     -------
@@ -215,6 +222,7 @@ def deformation_operator(length) -> np.ndarray:
     Parameters
     ----------
     length : ndarray, shape (n_elements,)
+        Element lengths, m.
 
     Returns
     -------
@@ -236,7 +244,10 @@ def deformations(u_e: np.ndarray, length: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     u_e : ndarray, shape (n_elements, 4) or (n_elements, 4, k)
+        Element DOF vectors ``(w_a, theta_a, w_b, theta_b)`` (m, rad), one per element, or
+        ``k`` of them (e.g. ``k`` modes) per element.
     length : ndarray, shape (n_elements,)
+        Element lengths, m.
 
     Returns
     -------
@@ -257,7 +268,10 @@ def element_matrices(
     E, height, width, density, length : ndarray, shape (n_elements,)
         Pa, m, m, kg/m^3, m (real or complex, for the complex step).
     theory : {"euler", "timoshenko"}
+        Beam theory; ``"timoshenko"`` adds shear deformation and rotary inertia.
     poisson, shear_coefficient : float
+        Poisson's ratio (for ``G = E / (2 (1 + nu))``) and the shear coefficient kappa; used by
+        ``"timoshenko"`` only.
 
     Returns
     -------

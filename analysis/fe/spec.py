@@ -1,31 +1,95 @@
-"""The nominal model of the tested structure, as stored in a session's /structure.
+"""The one description of a beam: `BeamSpec`, as a session's /structure and a model YAML hold it.
 
-A session file (or a ``MODEL.yaml`` for offline recordings) describes the
-beam the test is of with these keys; `beam_from_spec` builds the FE model
-the updating starts from.
+A session file (or a ``MODEL.yaml`` for offline recordings) describes the nominal beam the test
+is of with these keys; `beam_from_spec` builds the FE model the updating starts from. The
+virtual lab describes its true beam with a `BeamSpec` too (plus what only a simulation has: a
+notch, a soft zone, foam pads), so every part of fullfield reads the same keys with the same
+defaults (those of `analysis.fe.Beam`).
+
+The defaults are the nominal model of the paper's real experiment on the virtual lab: a
+free-free steel beam 500 mm long, 15 mm high (the bending direction) and 10 mm wide, E 180 GPa,
+density 7400 kg/m^3, 999 Timoshenko elements (Poisson's ratio 0.3, shear coefficient 5/6).
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from analysis.fe.beam import Beam, PointMass
-from drivers.config import from_mapping
-from drivers.errors import ConfigError
+import numpy as np
+
+from analysis.fe.beam import (DEFAULT_POISSON, DEFAULT_SHEAR_COEFFICIENT, DEFAULT_SUPPORTS, DEFAULT_THEORY, Beam,
+                              PointMass, parse_supports)
+from analysis.fe.elements import THEORIES
+from drivers.config import FieldError, from_mapping
+
+__all__ = ["BeamSpec", "PointMassSpec", "beam_from_spec", "parse_spec"]
 
 
 @dataclass(frozen=True)
 class PointMassSpec:
-    """A point mass (an accelerometer) at `position` m along the beam, `mass` kg."""
+    """A point mass (an accelerometer) on the beam.
+
+    Parameters
+    ----------
+    position : float
+        Distance from the beam's left end, m.
+    mass : float
+        kg, >= 0.
+
+    Raises
+    ------
+    FieldError
+        On a non-finite value or a negative mass (an `ArgumentError`; a config names its key).
+    """
 
     position: float
     mass: float
 
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.position):
+            raise FieldError("position", f"must be a finite number of m, got {self.position!r}")
+        if not (math.isfinite(self.mass) and self.mass >= 0):
+            raise FieldError("mass", f"must be a non-negative number of kg, got {self.mass!r}")
+
 
 @dataclass(frozen=True)
 class BeamSpec:
-    """Nominal beam: geometry in m, E in Pa, density in kg/m^3."""
+    """A straight beam of rectangular section: geometry, material, mesh and attachments.
+
+    Parameters
+    ----------
+    length : float
+        m.
+    height : float
+        Section height in the bending plane, m (the camera sees it as the face's height).
+    width : float
+        Section width, m.
+    E : float
+        Young's modulus, Pa.
+    density : float
+        kg/m^3.
+    n_elements : int
+        Elements of the FE model, >= 2.
+    theory : {"timoshenko", "euler"}
+        Timoshenko (shear and rotary inertia) or Euler-Bernoulli elements.
+    poisson : float
+        Poisson's ratio, in (-1, 0.5) (Timoshenko's shear modulus).
+    shear_coefficient : float
+        Timoshenko shear coefficient, > 0.
+    point_masses : list of PointMassSpec
+        Masses attached to the beam (the accelerometers), each on the beam.
+    supports : str
+        ``"free-free"`` (default), ``"pinned"``, ``"clamped"`` or ``"<left>-<right>"`` with
+        ends ``free``, ``pinned`` or ``clamped``.
+
+    Raises
+    ------
+    FieldError
+        Naming the field, on a value out of its range (an `ArgumentError`; read from a config,
+        a `ConfigError` naming the key with its section, e.g. ``structure.height``).
+    """
 
     length: float = 0.5
     height: float = 0.015
@@ -33,33 +97,74 @@ class BeamSpec:
     E: float = 180e9
     density: float = 7400.0
     n_elements: int = 999
-    theory: Literal["euler", "timoshenko"] = "timoshenko"
-    poisson: float = 0.3
-    shear_coefficient: float = 5.0 / 6.0
+    theory: Literal["timoshenko", "euler"] = DEFAULT_THEORY
+    poisson: float = DEFAULT_POISSON
+    shear_coefficient: float = DEFAULT_SHEAR_COEFFICIENT
     point_masses: list[PointMassSpec] = field(default_factory=list)
-    supports: str = "free-free"
+    supports: str = DEFAULT_SUPPORTS
 
     def __post_init__(self) -> None:
-        for name in ("length", "height", "width", "E", "density"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"structure.{name} must be positive, got {getattr(self, name)}")
-        if self.n_elements < 2:
-            raise ConfigError(f"structure.n_elements must be at least 2, got {self.n_elements}")
-        for i, mass in enumerate(self.point_masses):
+        for name in ("length", "height", "width", "E", "density", "shear_coefficient"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise FieldError(name, f"must be a positive number, got {value!r}")
+        if not (isinstance(self.n_elements, int) and self.n_elements >= 2):
+            raise FieldError("n_elements", f"must be an integer of at least 2, got {self.n_elements!r}")
+        if self.theory not in THEORIES:
+            raise FieldError("theory", f"must be one of {', '.join(THEORIES)}, got {self.theory!r}")
+        if not -1.0 < self.poisson < 0.5:
+            raise FieldError("poisson", f"must lie in (-1, 0.5), got {self.poisson!r}")
+        try:
+            parse_supports(self.supports)
+        except ValueError as exc:
+            raise FieldError("supports", f"{self.supports!r} is not a support: {exc}") from None
+        masses = [m if isinstance(m, PointMassSpec) else PointMassSpec(**m) for m in self.point_masses]
+        object.__setattr__(self, "point_masses", masses)
+        for i, mass in enumerate(masses):
             if not 0.0 <= mass.position <= self.length:
-                raise ConfigError(
-                    f"structure.point_masses[{i}]: position {mass.position} m is off the "
-                    f"{self.length} m beam"
-                )
+                raise FieldError(f"point_masses[{i}].position",
+                                 f"= {mass.position} m is off the {self.length} m beam")
 
 
 def parse_spec(structure: Mapping[str, Any], source: str = "structure") -> BeamSpec:
-    """Validate a /structure mapping into a `BeamSpec` (unknown keys are refused)."""
+    """Validate a /structure mapping into a `BeamSpec` (unknown keys are refused).
+
+    Parameters
+    ----------
+    structure : mapping
+        The keys of `BeamSpec` (any subset; the others take their defaults).
+    source : str
+        The section's name in messages (``"structure"``, ``"sim.beam"``, a file name).
+
+    Returns
+    -------
+    BeamSpec
+
+    Raises
+    ------
+    ConfigError
+        On an unknown key, a value of the wrong type or out of its range, naming the key.
+    """
     return from_mapping(BeamSpec, dict(structure), source)
 
 
-def beam_from_spec(spec: BeamSpec, *, n_elements: int | None = None, theory: str | None = None):
-    """The FE model of `spec` (optionally with another mesh or beam theory).
+def beam_from_spec(spec: BeamSpec, *, n_elements: int | None = None, theory: str | None = None,
+                   E: np.ndarray | float | None = None, height: np.ndarray | float | None = None) -> Beam:
+    """The FE model of `spec`, optionally on another mesh, with another theory or per-element values.
+
+    Parameters
+    ----------
+    spec : BeamSpec
+        The beam.
+    n_elements : int, optional
+        Elements of the model instead of ``spec.n_elements``.
+    theory : {"timoshenko", "euler"}, optional
+        Beam theory instead of ``spec.theory``.
+    E : float or ndarray, shape (n_elements,), optional
+        Young's modulus per element (Pa) instead of the uniform ``spec.E`` (the virtual lab's
+        soft zone).
+    height : float or ndarray, shape (n_elements,), optional
+        Section height per element (m) instead of the uniform ``spec.height`` (a notch).
 
     Returns
     -------
@@ -68,8 +173,8 @@ def beam_from_spec(spec: BeamSpec, *, n_elements: int | None = None, theory: str
     return Beam(
         length=spec.length,
         n_elements=n_elements or spec.n_elements,
-        E=spec.E,
-        height=spec.height,
+        E=spec.E if E is None else E,
+        height=spec.height if height is None else height,
         width=spec.width,
         density=spec.density,
         theory=theory or spec.theory,

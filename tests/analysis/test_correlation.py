@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 
 from analysis.updating import auto_mac, mac, msf, pair_modes
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import Beam
 
 
 @pytest.fixture(scope="module")
 def shapes():
-    b = Beam(length=0.5, n_elements=100, E=180e9, height=0.015, width=0.01, density=7400.0)
+    b = Beam(length=0.5, n_elements=100, E=180e9, height=0.015, width=0.01, density=7400.0, theory="euler")
     x = np.linspace(0, 0.5, 200)
     return b.deflection_at(b.modes(6), x)
 
@@ -70,15 +70,15 @@ def test_pair_modes_names_the_mode_that_pairs_with_nothing(shapes, rng):
 
 
 def test_bad_shapes_are_refused(shapes):
-    with pytest.raises(AnalysisError, match="locations"):
+    with pytest.raises(ArgumentError, match="locations"):
         mac(shapes, shapes[:, :10])
     bad = shapes.copy()
     bad[0, 3] = np.nan
-    with pytest.raises(AnalysisError, match="NaN"):
+    with pytest.raises(ArgumentError, match="NaN"):
         mac(bad, shapes)
     with pytest.raises(AnalysisError, match="zero"):
         msf(np.zeros((1, 200)), shapes[:1])
-    with pytest.raises(AnalysisError, match="paired"):
+    with pytest.raises(ArgumentError, match="paired"):
         msf(shapes[:2], shapes[:3])
-    with pytest.raises(AnalysisError, match="threshold"):
+    with pytest.raises(ArgumentError, match="threshold"):
         pair_modes(shapes, shapes, threshold=1.5)

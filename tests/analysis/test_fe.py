@@ -6,7 +6,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 from analysis.fe import Beam, Modes, PointMass, Spring
 
 E, RHO, LENGTH, H, B = 180e9, 7400.0, 0.5, 0.015, 0.010
@@ -14,7 +14,7 @@ AREA, INERTIA = B * H, B * H**3 / 12
 
 
 def beam(n=100, **kw) -> Beam:
-    args = dict(length=LENGTH, n_elements=n, E=E, height=H, width=B, density=RHO)
+    args = dict(length=LENGTH, n_elements=n, E=E, height=H, width=B, density=RHO, theory="euler")
     args.update(kw)
     return Beam(**args)
 
@@ -187,17 +187,17 @@ def test_per_element_arrays_and_with_parameters():
     (dict(n_elements=0), "n_elements"),
 ])
 def test_bad_input_is_refused_with_a_clear_error(kwargs, words):
-    with pytest.raises(AnalysisError, match=words.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ArgumentError, match=words.replace("(", r"\(").replace(")", r"\)")):
         beam(10, **kwargs)
 
 
 def test_bad_requests_are_refused():
     b = beam(10)
-    with pytest.raises(AnalysisError, match="modes"):
+    with pytest.raises(ArgumentError, match="modes"):
         b.modes(40)
-    with pytest.raises(AnalysisError, match="outside"):
+    with pytest.raises(ArgumentError, match="outside"):
         b.deflection_at(b.modes(2), [0.1, 0.7])
-    with pytest.raises(AnalysisError, match="unknown"):
+    with pytest.raises(ArgumentError, match="unknown"):
         b.with_parameters(youngs=1.0)
-    with pytest.raises(AnalysisError, match="flexibility"):
+    with pytest.raises(ArgumentError, match="flexibility"):
         beam(10, supports="pinned").flexibility(np.zeros(22))

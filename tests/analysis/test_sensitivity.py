@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 from analysis.fe import Beam, PointMass
 from analysis.updating.sensitivity import (element_derivatives, finite_difference_sensitivity,
                                   modal_sensitivity)
@@ -43,7 +43,7 @@ def test_supported_beam_sensitivities_match_finite_differences(rng):
 
 
 def test_sensitivities_at_999_elements_match_for_sampled_elements(rng):
-    b = Beam(length=0.5, n_elements=999, E=180e9, height=0.015, width=0.01, density=7400.0)
+    b = Beam(length=0.5, n_elements=999, E=180e9, height=0.015, width=0.01, density=7400.0, theory="euler")
     x = np.linspace(0, 0.5, 1000)
     an = modal_sensitivity(b, b.modes(5), x, "E")
     elements = [3, 250, 505, 731]
@@ -73,5 +73,5 @@ def test_element_derivatives_are_exact():
     km, mm = b.element_matrices(height=b.height - h)
     np.testing.assert_allclose(dk, (kp - km) / (2 * h), rtol=1e-6, atol=1e-6 * np.abs(dk).max())
     np.testing.assert_allclose(dm, (mp - mm) / (2 * h), rtol=1e-6, atol=1e-6 * np.abs(dm).max())
-    with pytest.raises(AnalysisError, match="kind"):
+    with pytest.raises(ArgumentError, match="kind"):
         element_derivatives(b, "density")

@@ -3,7 +3,7 @@
 999 Euler-Bernoulli elements, E = 180 GPa with elements 500-520 at 36 GPa, 5 modes; dataset B
 at 1000 points with Table 1's camera noise, dataset A at 6 random points with its accelerometer
 noise; every element's E updated from a uniform 180 GPa (beam 500 x 15 x 10 mm, see
-analysis.updating_paper).
+analysis.updating.paper).
 """
 from __future__ import annotations
 
