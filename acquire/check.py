@@ -22,6 +22,8 @@ from acquire.run import make_shared
 from drivers.errors import FullfieldError
 from drivers.registry import create
 
+__all__ = ["DeviceReport", "check_devices", "describe"]
+
 
 @dataclass(frozen=True)
 class DeviceReport:
@@ -79,7 +81,28 @@ def check_devices(config: LabConfig) -> Iterator[DeviceReport]:
 
 
 def describe(backend: str, role: str, device: Any, shared: dict) -> str:
-    """One line on a configured device: what the backend found or will use."""
+    """One line on a configured device: what the backend found or will use.
+
+    Parameters
+    ----------
+    backend : str
+        The section's ``backend`` (e.g. ``sim``, ``nidaqmx``, ``serial``, ``software``,
+        ``photron-file``).
+    role : str
+        ``camera``, ``daq`` or ``trigger``.
+    device : Device
+        The device, made through the registry and configured.
+    shared : dict
+        Objects shared by the test's devices (made by `acquire.run.make_shared`, plus what
+        the devices put there, e.g. the virtual lab under ``"sim_lab"`` or the DAQ's
+        ``"stream"``). The virtual lab is described in full by the first sim device only:
+        a mark of that (``"_lab_described"``) is left here.
+
+    Returns
+    -------
+    str
+        One line; ``<device name>: configured`` for a backend without a describer.
+    """
     describer = _DESCRIBERS.get((role, backend))
     return describer(device, shared) if describer else f"{device.name}: configured"
 
@@ -99,9 +122,10 @@ def _sim_lab(shared: dict) -> str:
 
 def _sim_camera(device: Any, shared: dict) -> str:
     s = device.settings
-    col, row, w, h = s.roi
-    return (f"{_sim_lab(shared)}; camera {w} x {h} px at ({col}, {row}) of the {s.sensor[0]} x {s.sensor[1]} px "
-            f"sensor, {s.fps:g} fps, {s.n_frames} frames")
+    row, col, h, w = s.roi
+    return (f"{_sim_lab(shared)}; camera {h} x {w} px (rows x columns) at row {row}, column {col} of the "
+            f"{s.sensor[0]} x {s.sensor[1]} px sensor (width x height), "
+            f"{s.fps:g} fps, {s.n_frames} frames")
 
 
 def _sim_daq(device: Any, shared: dict) -> str:

@@ -13,8 +13,8 @@ camera:
   duration: 0.4          # s, pretrigger included (the paper: 100 kfps x 1 s)
   pretrigger: 0.01       # s
   mm_per_px: 0.515       # the beam's 500 mm are 971 px
-  sensor: [1024, 1024]   # px (Photron FASTCAM SA-Z)
-  roi: [0, 476, 1024, 72]  # col, row, width, height on the sensor
+  sensor: [1024, 1024]   # width, height px (Photron FASTCAM SA-Z)
+  roi: [476, 0, 72, 1024]  # row0, col0, height, width on the sensor (px, rows first)
   bits: 12
   full_well: 20000.0     # electrons at full scale
   read_noise: 20.0       # electrons rms

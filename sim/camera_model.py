@@ -2,8 +2,8 @@
 
 The camera looks at the beam's front face, rows pointing down (image rows run
 along -y of the beam), columns along +x. The default is the paper's Photron
-FASTCAM SA-Z: a 1024 x 1024 sensor, a 1024 x 72 px region of interest at
-0.515 mm/px, 12 bit. The frame rate is lowered from the paper's 100 000 fps to
+FASTCAM SA-Z: a 1024 x 1024 sensor, a region of interest 72 px high and 1024 px
+wide at 0.515 mm/px, 12 bit. The frame rate is lowered from the paper's 100 000 fps to
 8000 fps (Nyquist 4 kHz, above the modes up to ``sim.max_frequency`` = 3.8 kHz
 and the 2 kHz band) and the record from 1 s to 0.4 s, so that a simulated test
 renders in well under a minute.
@@ -29,9 +29,54 @@ import numpy as np
 
 from drivers.errors import ConfigError
 
+__all__ = ["MAX_FPS", "PIXEL_RATE", "SimCameraSettings", "check_beam_in_view", "expose", "old_roi_hint"]
+
 # The sensor's throughput limits of the SA-Z: 1024 x 1024 px at 21 000 fps and at most 2.1 Mfps.
 PIXEL_RATE = 1024 * 1024 * 21000.0
 MAX_FPS = 2.1e6
+
+
+def old_roi_hint(roi: list[int]) -> str:
+    """A hint for an ROI perhaps written in the old order ``[col, row, width, height]``.
+
+    Parameters
+    ----------
+    roi : list of int
+        The ROI as given, read as ``[row0, col0, height, width]`` px.
+
+    Returns
+    -------
+    str
+        ``"; an ROI is [row0, col0, height, width]: ..."`` with the same rectangle in the new order.
+    """
+    col, row, w, h = roi
+    return (f"; an ROI is [row0, col0, height, width] px (rows first, as numpy indexes an image): if "
+            f"{list(roi)} was written in the old order [col, row, width, height], write [{row}, {col}, {h}, {w}]")
+
+def check_beam_in_view(settings: "SimCameraSettings", length: float, height: float) -> None:
+    """Refuse a view that could only come from an ROI written in the old order.
+
+    Parameters
+    ----------
+    settings : SimCameraSettings
+        The camera (its ROI and scale).
+    length, height : float
+        The beam's length and height, m (it lies along the image's columns).
+
+    Raises
+    ------
+    ConfigError
+        When the view is too narrow for the beam but would hold it with its height and width
+        swapped (an ROI in the old order ``[col, row, width, height]``), naming the new order.
+    """
+    scale = settings.mm_per_px / 1000.0
+    length_px, height_px = length / scale, height / scale
+    h_px, w_px = settings.height, settings.width
+    if length_px > w_px and length_px <= h_px and height_px <= w_px:
+        raise ConfigError(
+            f"camera.roi {list(settings.roi)} is a {h_px} px high, {w_px} px wide view, which cannot hold "
+            f"the {length * 1e3:g} mm ({length_px:.0f} px) long beam lying along the columns"
+            f"{old_roi_hint(settings.roi)}")
 
 
 @dataclass
@@ -51,7 +96,9 @@ class SimCameraSettings:
     sensor : list of int
         Sensor size ``[width, height]`` px.
     roi : list of int
-        Region of interest on the sensor, ``[col, row, width, height]`` px.
+        Region of interest on the sensor, ``[row0, col0, height, width]`` px (fullfield's one
+        ROI convention, as numpy indexes an image: rows first). The beam lies along the
+        columns, so a beam test's ROI is much wider than high.
     bits : int
         Bit depth of the pixels (8, 12 or 16).
     full_well : float
@@ -79,7 +126,7 @@ class SimCameraSettings:
     pretrigger: float = 0.01
     mm_per_px: float = 0.515
     sensor: list[int] = field(default_factory=lambda: [1024, 1024])
-    roi: list[int] = field(default_factory=lambda: [0, 476, 1024, 72])
+    roi: list[int] = field(default_factory=lambda: [476, 0, 72, 1024])
     bits: int = 12
     full_well: float = 20000.0
     read_noise: float = 20.0
@@ -103,12 +150,13 @@ class SimCameraSettings:
         if len(self.sensor) != 2 or min(self.sensor) < 1:
             raise ConfigError(f"camera.sensor must be [width, height] px, got {self.sensor}")
         if len(self.roi) != 4:
-            raise ConfigError(f"camera.roi must be [col, row, width, height] px, got {self.roi}")
-        col, row, w, h = self.roi
+            raise ConfigError(f"camera.roi must be [row0, col0, height, width] px, got {self.roi}")
+        row, col, h, w = self.roi
         sw, sh = self.sensor
         if w < 1 or h < 1 or col < 0 or row < 0 or col + w > sw or row + h > sh:
             raise ConfigError(
-                f"camera.roi {self.roi} (col, row, width, height) lies outside the {sw} x {sh} px sensor"
+                f"camera.roi {self.roi} (row0, col0, height, width) lies outside the {sw} x {sh} px sensor"
+                f"{old_roi_hint(self.roi)}"
             )
         max_fps = min(MAX_FPS, PIXEL_RATE / (w * h))
         if self.fps > max_fps:
@@ -125,18 +173,22 @@ class SimCameraSettings:
 
     @property
     def width(self) -> int:
-        return int(self.roi[2])
-
-    @property
-    def height(self) -> int:
+        """Image width, px (columns)."""
         return int(self.roi[3])
 
     @property
+    def height(self) -> int:
+        """Image height, px (rows)."""
+        return int(self.roi[2])
+
+    @property
     def n_frames(self) -> int:
+        """Frames in the record, ``duration * fps``."""
         return int(round(self.duration * self.fps))
 
     @property
     def trigger_frame(self) -> int:
+        """Index of the frame recorded at the trigger, ``pretrigger * fps``."""
         return int(round(self.pretrigger * self.fps))
 
     @property
@@ -157,6 +209,7 @@ def expose(image: np.ndarray, normal: np.ndarray, settings: SimCameraSettings, o
     normal : numpy.ndarray, shape (h, w), float64
         Standard normal draws, one per pixel, from the caller's seeded generator.
     settings : SimCameraSettings
+        The sensor: full well, read noise, gain, offset and bit depth.
     out : numpy.ndarray, shape (h, w), uint16
         Where to write the frame.
 

@@ -28,10 +28,15 @@ from drivers.config import from_mapping
 from drivers.errors import ConfigError, DriverError
 from drivers.protocols import Device
 from drivers.records import DaqRecord, TriggerEvent, VideoRecord
-from sim.camera_model import SimCameraSettings
+from sim.camera_model import SimCameraSettings, check_beam_in_view
 from sim.daq import NYQUIST_MARGIN, SimDaqSettings, check_against_lab, synthesize
 from sim.frames import FrameRenderer
 from sim.lab import VirtualLab
+
+__all__ = [
+    "SimCamera", "SimDAQ", "SimTrigger", "SimTriggerSettings", "camera_factory", "daq_factory",
+    "lab_from_shared", "trigger_factory",
+]
 
 
 @dataclass
@@ -58,7 +63,16 @@ class SimTriggerSettings:
 
 
 def lab_from_shared(shared: dict) -> VirtualLab:
-    """The test's one `VirtualLab`, made from ``shared["sim_config"]`` on first use."""
+    """The test's one `VirtualLab`, made from ``shared["sim_config"]`` on first use.
+
+    Parameters
+    ----------
+    shared : dict
+        Objects shared by the devices of a test. ``"sim_lab"``, when present,
+        is the lab (it must be a `VirtualLab`); else one is made from
+        ``"sim_config"`` (a `SimConfig`, a mapping of the ``sim:`` section or
+        None for the defaults) and stored under ``"sim_lab"``.
+    """
     lab = shared.get("sim_lab")
     if lab is None:
         lab = VirtualLab(shared.get("sim_config"))
@@ -69,7 +83,17 @@ def lab_from_shared(shared: dict) -> VirtualLab:
 
 
 class SimTrigger(Device):
-    """A trigger on the hammer's line of the virtual lab: it fires on the hit."""
+    """A trigger on the hammer's line of the virtual lab: it fires on the hit.
+
+    Parameters
+    ----------
+    lab : VirtualLab
+        The test's lab, shared with its camera and DAQ; `wait` makes its
+        hammer hit.
+    settings : mapping, optional
+        The ``trigger`` section without ``backend`` (see `SimTriggerSettings`),
+        validated here: the level must be below the hit's peak force.
+    """
 
     def __init__(self, lab: VirtualLab, settings: Mapping[str, Any] | None = None) -> None:
         super().__init__("sim trigger")
@@ -106,7 +130,16 @@ class SimTrigger(Device):
 
 
 class SimDAQ(Device):
-    """The virtual lab's DAQ: the hammer's force and the accelerometers."""
+    """The virtual lab's DAQ: the hammer's force and the accelerometers.
+
+    Parameters
+    ----------
+    lab : VirtualLab
+        The test's lab, shared with its camera and trigger.
+    settings : mapping, optional
+        The ``daq`` section without ``backend`` (see `SimDaqSettings`),
+        validated here and against `lab` (`check_against_lab`).
+    """
 
     def __init__(self, lab: VirtualLab, settings: Mapping[str, Any] | None = None) -> None:
         super().__init__("sim daq")
@@ -136,7 +169,21 @@ class SimDAQ(Device):
 
 
 class SimCamera(Device):
-    """The virtual lab's high-speed camera: renders the speckled face, writes a Photron video."""
+    """The virtual lab's high-speed camera: renders the speckled face, writes a Photron video.
+
+    Parameters
+    ----------
+    lab : VirtualLab
+        The test's lab, shared with its DAQ and trigger.
+    settings : mapping, optional
+        The ``camera`` section without ``backend`` (see `SimCameraSettings`),
+        validated here: ``fps / 2`` must be at least `NYQUIST_MARGIN` times
+        ``sim.band``.
+    shared : dict, optional
+        Objects shared by the devices of a test; ``"video_path"`` (where to
+        write the video when ``camera.video_path`` is not set) and
+        ``"progress"`` (a progress-bar wrapper of the frames) are used.
+    """
 
     def __init__(self, lab: VirtualLab, settings: Mapping[str, Any] | None = None,
                  shared: dict | None = None) -> None:
@@ -148,6 +195,7 @@ class SimCamera(Device):
 
     def _validate(self, settings: Mapping[str, Any] | None) -> SimCameraSettings:
         s = from_mapping(SimCameraSettings, settings, "camera")
+        check_beam_in_view(s, self.lab.config.beam.length, self.lab.config.beam.height)
         band = self.lab.config.band
         if s.fps / 2 < NYQUIST_MARGIN * band:
             raise ConfigError(
@@ -215,15 +263,42 @@ class SimCamera(Device):
 
 
 def camera_factory(settings: Mapping[str, Any], shared: dict) -> SimCamera:
-    """Registry factory of the ``sim`` camera."""
+    """Registry factory of the ``sim`` camera.
+
+    Parameters
+    ----------
+    settings : mapping
+        The ``camera`` section without ``backend`` (see `SimCamera`).
+    shared : dict
+        Objects shared by the devices of a test: the lab is found in (or
+        made into) it by `lab_from_shared`; ``video_path`` and ``progress`` are read from it too.
+    """
     return SimCamera(lab_from_shared(shared), settings, shared)
 
 
 def daq_factory(settings: Mapping[str, Any], shared: dict) -> SimDAQ:
-    """Registry factory of the ``sim`` DAQ."""
+    """Registry factory of the ``sim`` DAQ.
+
+    Parameters
+    ----------
+    settings : mapping
+        The ``daq`` section without ``backend`` (see `SimDAQ`).
+    shared : dict
+        Objects shared by the devices of a test: the lab is found in (or
+        made into) it by `lab_from_shared`.
+    """
     return SimDAQ(lab_from_shared(shared), settings)
 
 
 def trigger_factory(settings: Mapping[str, Any], shared: dict) -> SimTrigger:
-    """Registry factory of the ``sim`` trigger."""
+    """Registry factory of the ``sim`` trigger.
+
+    Parameters
+    ----------
+    settings : mapping
+        The ``trigger`` section without ``backend`` (see `SimTrigger`).
+    shared : dict
+        Objects shared by the devices of a test: the lab is found in (or
+        made into) it by `lab_from_shared`.
+    """
     return SimTrigger(lab_from_shared(shared), settings)

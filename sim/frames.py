@@ -25,9 +25,11 @@ import contextlib
 import numba
 import numpy as np
 
-from sim.camera_model import SimCameraSettings
+from sim.camera_model import SimCameraSettings, check_beam_in_view
 from sim.lab import VirtualLab
 from sim.speckle import SpecklePattern, make_pattern, render_density
+
+__all__ = ["FrameRenderer", "psf_weights"]
 
 
 class FrameRenderer:
@@ -60,6 +62,7 @@ class FrameRenderer:
         h_px, w_px = self.shape
         length_px = c.beam.length / self.scale
         height_px = c.beam.height / self.scale
+        check_beam_in_view(settings, c.beam.length, c.beam.height)
         # Pixel (r, c) covers [r - 0.5, r + 0.5] x [c - 0.5, c + 0.5] (the renderer's convention).
         self.left = (w_px - length_px) / 2 - 0.5 if settings.beam_left is None else float(settings.beam_left)
         self.axis = (h_px - 1) / 2 if settings.beam_axis is None else float(settings.beam_axis)
@@ -105,11 +108,25 @@ class FrameRenderer:
 
     # -- displacement ----------------------------------------------------------
     def speckle_shift(self, q: np.ndarray) -> np.ndarray:
-        """Displacement (dy, dx) px of every speckle for modal coordinates `q` (n_modes,), shape (n, 2)."""
+        """Displacement (dy, dx) px of every speckle for modal coordinates `q` (n_modes,), shape (n, 2).
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (n_modes,)
+            Modal coordinates of the lab's modes (zeros: the beam at rest);
+            dy is positive down (``-w / scale``), dx is ``-z psi / scale``.
+        """
         return np.stack([self._dy_sp @ q, self._dx_sp @ q], axis=1)
 
     def column_shift(self, q: np.ndarray) -> np.ndarray:
-        """Vertical displacement dy px of the face at every column's centre, shape (width,)."""
+        """Vertical displacement dy px of the face at every column's centre, shape (width,).
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (n_modes,)
+            Modal coordinates of the lab's modes; dy is positive down
+            (``-w / scale``), columns off the beam take its nearest end's.
+        """
         return self._dy_col @ q
 
     def modal_coordinates(self) -> np.ndarray:
@@ -167,7 +184,14 @@ class FrameRenderer:
         return out
 
     def frame_at(self, index: int) -> np.ndarray:
-        """The noise-free image of frame `index` (0 .. n_frames - 1), float64 (height, width)."""
+        """The noise-free image of frame `index` (0 .. n_frames - 1), float64 (height, width).
+
+        Parameters
+        ----------
+        index : int
+            Frame index, 0 .. n_frames - 1; frame ``trigger_frame`` is at the
+            trigger (time 0).
+        """
         return self.image(self.modal_coordinates()[:, index])
 
     def frames(self, rng: np.random.Generator):
@@ -200,7 +224,14 @@ def _threads(n: int):
 
 
 def psf_weights(sigma: float) -> np.ndarray:
-    """Taps of the discrete Gaussian blur of `sigma` px, out to 4 sigma, summing to 1, (2 r + 1,)."""
+    """Taps of the discrete Gaussian blur of `sigma` px, out to 4 sigma, summing to 1, (2 r + 1,).
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation of the Gaussian, px (> 0); the radius ``r`` is
+        ``ceil(4 sigma)``, at least 1.
+    """
     radius = max(1, int(np.ceil(4.0 * sigma)))
     k = np.arange(-radius, radius + 1, dtype=float)
     w = np.exp(-0.5 * (k / sigma) ** 2)

@@ -24,7 +24,7 @@ def test_check_sim_reports_the_virtual_lab_and_each_device(tmp_path, capsys):
     assert err == "" and [line.split()[:2] for line in lines] == [["camera", "sim"], ["daq", "sim"],
                                                                    ["trigger", "sim"]]
     assert "virtual lab: 500 mm beam" in lines[0] and "hammer at 0.1 m" in lines[0]
-    assert "1024 x 72 px" in lines[0] and "8000 fps" in lines[0] and "3200 frames" in lines[0]
+    assert "72 x 1024 px (rows x columns) at row 476, column 0" in lines[0] and "8000 fps" in lines[0] and "3200 frames" in lines[0]
     assert "force (force at 0.1 m), acc1 (acceleration at 0.1 m), acc2 (acceleration at 0.3 m)" in lines[1]
     assert "51200 Hz, 20480 samples" in lines[1]
     assert "fires at 5 N" in lines[2]

@@ -19,7 +19,7 @@ def test_default_is_the_paper_s_experiment_on_the_virtual_lab():
     assert [(p.position, p.mass) for p in cfg.structure.point_masses] == [(0.1, 0.004), (0.3, 0.004)]
     assert cfg.sim.beam.E == 190e9 and cfg.sim.beam.length == 0.5
     assert cfg.sim.notch.position == 0.25 and cfg.sim.hammer.position == 0.1
-    assert cfg.camera["mm_per_px"] == 0.515 and cfg.camera["roi"][2:] == [1024, 72]
+    assert cfg.camera["mm_per_px"] == 0.515 and cfg.camera["roi"] == [476, 0, 72, 1024]
     # The recorded text is the config itself.
     assert yaml.safe_load(cfg.text)["sim"]["notch"]["depth"] == 0.003
 
@@ -88,7 +88,8 @@ def test_unknown_preset_and_missing_file():
 @pytest.mark.parametrize("tweak, match", [
     ("camera: {fps: 3000.0}", "Nyquist"),                                 # frame rate below the band
     ("camera: {fps: 400000.0}", "beyond the camera"),                     # frame rate beyond the camera
-    ("camera: {roi: [0, 990, 1024, 72]}", "outside the 1024 x 1024 px sensor"),
+    ("camera: {roi: [990, 0, 72, 1024]}", "outside the 1024 x 1024 px sensor"),
+    ("camera: {roi: [0, 476, 1024, 72]}", r"old order .* write \[476, 0, 72, 1024\]"),
     ("daq:\n  channels: [{name: a, kind: acceleration, position: 0.6}]", "off the beam"),
     ("sim: {hammer: {position: 0.7}}", "sim.hammer.position"),
 ])

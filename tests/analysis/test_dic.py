@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from analysis.dic import STATUS, DicResult, average_rows, grid_points, to_metres, track
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 from sim.speckle import make_pattern, render
 
 H, W = 66, 120
@@ -121,15 +121,15 @@ def test_subset_moving_off_the_image_is_nan_left_the_image(pattern):
 
 def test_points_near_the_edge_are_refused_with_a_clear_message(pattern):
     frames = _video(pattern, [(0, 0), (0.1, 0)])
-    with pytest.raises(AnalysisError, match=r"too close to the image edge.*#1 \(5, 60\)"):
+    with pytest.raises(ArgumentError, match=r"too close to the image edge.*#1 \(5, 60\)"):
         track(frames, np.array([[32, 60], [5, 60]]))
-    with pytest.raises(AnalysisError, match="too close to the image edge"):
+    with pytest.raises(ArgumentError, match="too close to the image edge"):
         grid_points((0, 0, 20, 20), 4, 31, (H, W))
-    with pytest.raises(AnalysisError, match="integer"):
+    with pytest.raises(ArgumentError, match="integer"):
         track(frames, np.array([[32.5, 60.0]]))
-    with pytest.raises(AnalysisError, match="odd"):
+    with pytest.raises(ArgumentError, match="odd"):
         track(frames, np.array([[32, 60]]), subset=30)
-    with pytest.raises(AnalysisError, match="reference"):
+    with pytest.raises(ArgumentError, match="reference"):
         track(frames, np.array([[32, 60]]), reference=2)
 
 
@@ -203,7 +203,7 @@ def test_grid_points_layout_and_list_of_frames(pattern):
     img = render(pattern, (H, W))
     res = track([img, img], pts)  # a plain list of frames is array-like too
     np.testing.assert_array_equal(res.displacement, 0.0)
-    with pytest.raises(AnalysisError, match="n_frames, height, width"):
+    with pytest.raises(ArgumentError, match="n_frames, height, width"):
         track(img, pts)
 
 
@@ -218,9 +218,9 @@ def test_average_rows_and_metres():
     np.testing.assert_allclose(mean[1, 0], (disp[2, 0] + disp[3, 0] + disp[4, 0]) / 3)
     np.testing.assert_allclose(to_metres(np.array([[2.0, -1.0]]), 0.05), [[1e-4, -5e-5]])
     np.testing.assert_allclose(to_metres(np.array([2.0, 2.0]), (0.05, 0.1)), [1e-4, 2e-4])
-    with pytest.raises(AnalysisError, match="mm_per_px"):
+    with pytest.raises(ArgumentError, match="mm_per_px"):
         to_metres(disp, -1.0)
-    with pytest.raises(AnalysisError, match="points"):
+    with pytest.raises(ArgumentError, match="points"):
         average_rows(disp, pts[:3])
 
 
@@ -249,3 +249,14 @@ def test_real_photron_beam_video(photron_dir):
                                    atol=1e-2)
     finally:
         video.close()
+
+
+def test_an_roi_is_rows_first_and_an_old_order_one_is_named():
+    # One ROI convention: (row0, col0, height, width). A beam image is wide: given the other way
+    # round, the rectangle leaves the image and the message says how to write it.
+    pts = grid_points((20, 40, 20, 300), (10, 50), 17, (72, 1024))
+    assert pts[:, 0].min() == 20 and pts[:, 0].max() == 30 and pts[:, 1].min() == 40 and pts[:, 1].max() == 290
+    with pytest.raises(ValueError, match=r"write \[20, 40, 20, 300\]"):
+        grid_points((40, 20, 300, 20), (10, 50), 17, (72, 1024))
+    with pytest.raises(ValueError, match=r"outside the 72 x 1024 px image"):
+        grid_points((60, 0, 20, 100), 10, 17, (72, 1024))

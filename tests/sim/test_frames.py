@@ -122,8 +122,9 @@ def test_same_seed_same_frames_other_seed_other_frames():
 
 
 @pytest.mark.parametrize("settings, match", [
-    ({"roi": [100, 0, 1024, 72]}, "outside the 1024 x 1024 px sensor"),
-    ({"roi": [0, 1000, 1024, 72]}, "outside"),
+    ({"roi": [0, 100, 72, 1024]}, "outside the 1024 x 1024 px sensor"),
+    ({"roi": [1000, 0, 72, 1024]}, "outside"),
+    ({"roi": [0, 0, 72]}, r"\[row0, col0, height, width\]"),
     ({"fps": 500000.0}, "beyond the camera"),
     ({"bits": 10}, "bits"),
     ({"pretrigger": 0.5}, "pretrigger"),
@@ -132,6 +133,19 @@ def test_same_seed_same_frames_other_seed_other_frames():
 def test_impossible_camera_settings_are_config_errors(settings, match):
     with pytest.raises(ConfigError, match=match):
         from_mapping(SimCameraSettings, settings, "camera")
+
+
+def test_an_roi_in_the_old_order_is_refused_with_the_new_order():
+    # [col, row, width, height] read as (row0, col0, height, width) is a 1024 px high, 72 px wide
+    # view: on the sensor, but no 500 mm beam fits across it; the message gives the new order.
+    old = SimCameraSettings(duration=0.02, roi=[0, 476, 1024, 72])
+    with pytest.raises(ConfigError, match=r"write \[476, 0, 72, 1024\]"):
+        FrameRenderer(_fired(), old)
+    # Off the sensor in the new reading: the same hint.
+    with pytest.raises(ConfigError, match=r"old order .* write \[990, 0, 72, 1024\]"):
+        SimCameraSettings(roi=[0, 990, 1024, 72])
+    new = FrameRenderer(_fired(), SimCameraSettings(duration=0.02, roi=[476, 0, 72, 1024]))
+    assert new.shape == (72, 1024)
 
 
 def test_the_optics_blur_is_the_same_fixed_gaussian_filter_on_every_frame():
