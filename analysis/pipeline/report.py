@@ -2,7 +2,8 @@
 
 `build_report` draws every figure from the stage outputs (so a report can be
 rebuilt from a cached ``results.h5``) and returns the PNGs and the HTML; the
-CLI writes them. Matplotlib's Agg backend is used: no screen needed.
+CLI writes them. Each figure is a `matplotlib.figure.Figure` on its own Agg canvas: no screen
+needed, and neither pyplot's global state nor the user's plotting backend is touched.
 """
 from __future__ import annotations
 
@@ -12,13 +13,11 @@ import io
 from collections.abc import Callable, Mapping
 from typing import Any
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from analysis.pipeline.summary import END_MARGIN, largest_reduction  # noqa: E402
+from analysis.pipeline.summary import END_MARGIN, largest_reduction
 
 __all__ = ["build_report"]
 
@@ -36,9 +35,12 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
 
     Parameters
     ----------
-    inputs : analysis.inputs.Inputs
-    settings : analysis.settings.AnalysisSettings
+    inputs : analysis.pipeline.Inputs
+        The records analysed (their label and video scale are shown).
+    settings : analysis.pipeline.AnalysisSettings
+        The settings of the run (``report.dpi`` sets the figures' resolution).
     result : analysis.pipeline.RunResult
+        The stages' outputs and the summary.
 
     Returns
     -------
@@ -69,7 +71,6 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
             continue
         buffer = io.BytesIO()
         fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
-        plt.close(fig)
         figures[name] = buffer.getvalue()
         data = base64.b64encode(figures[name]).decode("ascii")
         sections.append(
@@ -83,6 +84,13 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
         + "</body></html>"
     )
     return figures, page
+
+
+def _subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **kw: Any):
+    """A figure on its own Agg canvas and its axes (as ``pyplot.subplots``, without pyplot)."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 def _summary_section(inputs: Any, result: Any) -> str:
@@ -118,7 +126,7 @@ def _plot_first_frame(out: Mapping, inputs: Any):
     if "first_frame" not in dic:
         return None
     frame = np.asarray(dic["first_frame"])
-    fig, ax = plt.subplots(figsize=(11, 2.2))
+    fig, ax = _subplots(figsize=(11, 2.2))
     ax.imshow(frame, cmap="gray", aspect="equal")
     points = np.asarray(dic["points"])
     ax.plot(points[:, 1], points[:, 0], ".", ms=1.5, color="tab:orange")
@@ -135,7 +143,7 @@ def _plot_displacement(out: Mapping, inputs: Any):
     time = np.asarray(dic["time_s"])
     index = int(np.nanargmax(np.nanstd(disp, axis=1)))
     x = disp[index] * 1e6
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3))
+    fig, (a, b) = _subplots(1, 2, figsize=(11, 3))
     a.plot(time * 1e3, x, lw=0.6)
     a.set_xlabel("time from trigger [ms]")
     a.set_ylabel("displacement [µm]")
@@ -153,7 +161,7 @@ def _plot_frfs(out: Mapping, inputs: Any):
     if "freq" not in frf:
         return None
     freq = np.asarray(frf["freq"])
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.2))
+    fig, (a, b) = _subplots(1, 2, figsize=(11, 3.2))
     for i, row in enumerate(np.atleast_2d(frf["acc_frf"])):
         a.semilogy(freq, np.abs(row), lw=0.7, label=f"acc {i + 1}")
     a.set_xlabel("frequency [Hz]")
@@ -171,7 +179,7 @@ def _plot_stabilization(out: Mapping, inputs: Any):
     ema = out.get("ema", {})
     if "stab_freq" not in ema:
         return None
-    fig, ax = plt.subplots(figsize=(11, 3.5))
+    fig, ax = _subplots(figsize=(11, 3.5))
     f, order, stable = (np.asarray(ema[k]) for k in ("stab_freq", "stab_order", "stab_stable"))
     ax.plot(f[~stable], order[~stable], "x", ms=3, color="0.6", label="not stable")
     ax.plot(f[stable], order[stable], "o", ms=3, mfc="none", color="tab:green", label="stable")
@@ -199,7 +207,7 @@ def _plot_shapes(out: Mapping, inputs: Any):
     x = np.asarray(dic["positions_m"])
     acc_x = np.asarray(out["frf"]["roving_positions" if roving else "acc_positions"])
     cam = update.get("camera", {})
-    fig, axes = plt.subplots(len(used), 1, figsize=(11, 1.9 * len(used)), sharex=True, squeeze=False)
+    fig, axes = _subplots(len(used), 1, figsize=(11, 1.9 * len(used)), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
         peak = np.max(np.abs(shapes[i]))
         ax.plot(x * 1e3, shapes[i] / peak, ".", ms=2, label="camera")
@@ -224,7 +232,7 @@ def _plot_mac(out: Mapping, inputs: Any):
     cam = out.get("update", {}).get("camera", {})
     if "mac_matrix_initial" not in cam:
         return None
-    fig, axes = plt.subplots(1, 2, figsize=(8, 3.5))
+    fig, axes = _subplots(1, 2, figsize=(8, 3.5))
     for ax, key, title in zip(axes, ("mac_matrix_initial", "mac_matrix_final"), ("initial model", "updated model")):
         matrix = np.atleast_2d(cam[key])
         image = ax.imshow(matrix, vmin=0, vmax=1, cmap="viridis")
@@ -242,7 +250,7 @@ def _plot_parameters(out: Mapping, inputs: Any):
     routes = [r for r in ("camera", "accelerometer") if "height" in update.get(r, {})]
     if not routes:
         return None
-    fig, ax = plt.subplots(figsize=(11, 3.5))
+    fig, ax = _subplots(figsize=(11, 3.5))
     nominal = inputs.structure.height
     ax.axhline(nominal * 1e3, color="0.5", lw=0.8, ls="--", label="initial")
     truth = inputs.truth or {}
@@ -268,7 +276,7 @@ def _plot_convergence(out: Mapping, inputs: Any):
     routes = [r for r in ("camera", "accelerometer") if "cost_history" in update.get(r, {})]
     if not routes:
         return None
-    fig, ax = plt.subplots(figsize=(6, 3))
+    fig, ax = _subplots(figsize=(6, 3))
     for route in routes:
         cost = np.asarray(update[route]["cost_history"])
         ax.semilogy(np.arange(len(cost)), cost / cost[0], ".-", label=route)
