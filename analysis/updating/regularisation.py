@@ -84,6 +84,7 @@ class Penalty:
             The priors' gradient (None: no prior).
         """
         prior_grad = None
+        roughness_matrix = None
         if self.diff is not None:
             # A prior on theta's roughness along the beam (not only on the step):
             # c s |D theta|^2 ("smooth") or c s sum sqrt((D theta)^2 + eps^2) ("tv", by
@@ -92,11 +93,13 @@ class Penalty:
             omega = (np.ones_like(d_theta) if self.regularisation == "smooth"
                      else 1.0 / np.sqrt(d_theta**2 + self.tv_epsilon**2))
             roughness = self.smoothness * (self.diff.T @ (omega[:, None] * self.diff))
-            self.matrix = self.step_damping * np.eye(self.size) + roughness
+            roughness_matrix = self.step_damping * np.eye(self.size) + roughness
+            self.matrix = roughness_matrix
             prior_grad = c * (roughness @ theta)
         if self.mask is not None:
-            # Hold per-element parameters near their initial values (theta = 1).
-            base = np.eye(self.size) if self.matrix is None else self.matrix
+            # Hold per-element parameters near their initial values (theta = 1). The base is
+            # this step's own: the prior's curvature is the same at every iteration, as its pull.
+            base = np.eye(self.size) if roughness_matrix is None else roughness_matrix
             self.matrix = base + self.prior * np.diag(self.mask)
             pull = c * self.prior * self.mask * (theta - 1.0)
             prior_grad = pull if prior_grad is None else prior_grad + pull

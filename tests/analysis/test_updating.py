@@ -217,17 +217,17 @@ def test_options_object_and_keywords_combine():
 
 def test_bad_measured_sets_are_refused():
     x = np.linspace(0, 0.5, 10)
-    with pytest.raises(AnalysisError, match="shape"):
+    with pytest.raises(ArgumentError, match="shape"):
         MeasuredModes(frequencies=[1.0, 2.0], shapes=np.ones((3, 10)), positions=x)
-    with pytest.raises(AnalysisError, match="NaN"):
+    with pytest.raises(ArgumentError, match="NaN"):
         MeasuredModes(frequencies=[1.0], shapes=np.full((1, 10), np.nan), positions=x)
-    with pytest.raises(AnalysisError, match="positive"):
+    with pytest.raises(ArgumentError, match="positive"):
         MeasuredModes(frequencies=[-1.0], shapes=np.ones((1, 10)), positions=x)
     data = MeasuredModes(frequencies=[300.0], shapes=np.ones((1, 10)), positions=x + 0.2)
-    with pytest.raises(AnalysisError, match="outside the beam"):
+    with pytest.raises(ArgumentError, match="outside the beam"):
         update(make_beam(), data)
     a = measure(soft_truth(), x, n_modes=2)
-    with pytest.raises(AnalysisError, match="distinct labels"):
+    with pytest.raises(ArgumentError, match="distinct labels"):
         update(make_beam(), [a, a])
 
 
@@ -292,7 +292,24 @@ def test_prior_holds_per_element_parameters_but_not_the_global_modulus():
                     regularisation=1e-3, max_iterations=30, tolerance=1e-9)
     assert result.parameters["E_global"][0] == pytest.approx(190e9, rel=2e-3)
     np.testing.assert_allclose(result.parameters["height"], 0.015, rtol=2e-3)
-    with pytest.raises(AnalysisError, match="prior weight must be >= 0"):
+    with pytest.raises(ArgumentError, match="prior weight must be >= 0"):
         update(make_beam(), data, parameters="height", prior=-1.0, max_iterations=1)
-    with pytest.raises(AnalysisError, match="window must be >= 0"):
+    with pytest.raises(ArgumentError, match="window must be >= 0"):
         measure(truth, np.linspace(0.02, 0.48, 5), window=-0.01)
+
+
+def test_the_nominal_prior_weighs_the_same_at_every_iteration():
+    # The prior c * prior * sum (theta_e - 1)^2 has the curvature prior * I on the per-element
+    # parameters, whatever the iteration: its matrix must not build up step after step.
+    from analysis.updating.layout import ParameterLayout
+    from analysis.updating.regularisation import Penalty
+
+    layout = ParameterLayout(make_beam(), ("height", "E_global"))
+    penalty = Penalty(layout, "paper", smoothness=0.02, tv_epsilon=0.01, step_damping=0.2, prior=3.0)
+    theta = np.full(layout.size, 1.1)
+    first, grad = penalty.terms(theta, 2.0)
+    second, _ = penalty.terms(theta, 2.0)
+    np.testing.assert_array_equal(first, second)
+    np.testing.assert_allclose(np.diag(first)[:-1], 4.0)      # I + 3 I on the heights
+    assert first[-1, -1] == 1.0                                # the global E is exempt
+    np.testing.assert_allclose(grad[:-1], 2.0 * 3.0 * 0.1)
