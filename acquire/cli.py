@@ -29,6 +29,8 @@ import time
 from acquire.partial import AcquisitionAborted
 from drivers.errors import FullfieldError
 
+__all__ = ["EXIT_ERROR", "main"]
+
 EXIT_ERROR = 2
 
 
@@ -68,7 +70,21 @@ def _check_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``acquire`` console script; returns the exit status."""
+    """Entry point of the ``acquire`` console script; returns the exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments without the program name (``["--sim",
+        "--out", "test.h5"]``, ``["config", ...]``, ``["check", ...]``);
+        None: ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        0 on success, `EXIT_ERROR` (2) on an error, 130 on Ctrl-C (or the
+        exit code of an aborted acquisition).
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:

@@ -10,9 +10,19 @@ from pathlib import Path
 
 from acquire.cli import main as acquire_main
 
+__all__ = ["main"]
+
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the demo; returns the exit status."""
+    """Run the demo; returns the exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments without the program name: exactly one,
+        OUTDIR (created if missing), where ``session.h5`` is written; None:
+        ``sys.argv[1:]``. Anything else prints the usage and returns 2.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) != 1 or argv[0].startswith("-"):
         print("usage: python -m acquire.demo OUTDIR", file=sys.stderr)

@@ -20,6 +20,11 @@ from pathlib import Path
 
 from drivers.errors import FullfieldError
 
+__all__ = [
+    "AcquisitionAborted", "EXIT_DEVICE_FAILURE", "EXIT_INTERRUPTED", "free_video_path",
+    "incomplete_name", "save_without_overwrite",
+]
+
 #: Exit status of a test stopped by Ctrl-C (the shell's 128 + SIGINT).
 EXIT_INTERRUPTED = 130
 #: Exit status of a test stopped by a device failure (as any other error).
@@ -47,7 +52,15 @@ class AcquisitionAborted(FullfieldError):
 
 
 def incomplete_name(final: Path, when: _dt.datetime | None = None) -> Path:
-    """The name beside `final` for an incomplete session: ``<stem>.incomplete-<YYYYmmddTHHMMSSZ><suffix>``."""
+    """The name beside `final` for an incomplete session: ``<stem>.incomplete-<YYYYmmddTHHMMSSZ><suffix>``.
+
+    Parameters
+    ----------
+    final : pathlib.Path
+        The session file's intended name (``test.h5``).
+    when : datetime.datetime, optional
+        Time in the name, written as is (give it in UTC); by default now, UTC.
+    """
     when = when or _dt.datetime.now(_dt.timezone.utc)
     return final.with_name(f"{final.stem}.incomplete-{when:%Y%m%dT%H%M%SZ}{final.suffix}")
 
@@ -58,6 +71,12 @@ def free_video_path(session: Path) -> Path:
     ``<stem>.cihx`` beside the session file when neither it nor its ``.mraw``
     exists, else ``<stem>-<UTC time>.cihx`` (numbered if that is taken too),
     so a recording an earlier session links to is never replaced.
+
+    Parameters
+    ----------
+    session : pathlib.Path
+        The session file the video belongs to; the video takes its stem and
+        folder.
     """
     base = session.with_suffix(".cihx")
     if not (base.exists() or base.with_suffix(".mraw").exists()):

@@ -39,6 +39,11 @@ from drivers.session_roving import read_roving_group, write_session_ext
 from sim.config import SimConfig
 from sim.daq import SimDaqSettings
 
+__all__ = [
+    "Announce", "RovingSummary", "at_position", "hit_daq_section", "hit_sim_config", "read_roving",
+    "run_roving",
+]
+
 #: ``announce(index, n_hits, position)`` is called before each hit is waited for.
 Announce = Callable[[int, int, float], None]
 
@@ -62,6 +67,7 @@ class RovingSummary:
     double_hits : tuple of bool
         The trigger's double-hit flag of each hit.
     file_bytes : int
+        Size of the session file, bytes.
     """
 
     path: Path
@@ -193,13 +199,31 @@ def hit_sim_config(sim: SimConfig, position: float, index: int = 0) -> SimConfig
     Each hit gets its own seed, derived from ``sim.seed`` and `index`, so the
     sensor noise of two hits is independent (as on a real test) and the same
     config still gives the same file.
+
+    Parameters
+    ----------
+    sim : SimConfig
+        The ``sim:`` section of the lab config.
+    position : float
+        The hit's position along the beam, m from its left end.
+    index : int
+        0-based index of the hit, mixed with ``sim.seed`` into its seed.
     """
     seed = int(np.random.SeedSequence([sim.seed, index]).generate_state(1)[0])
     return dataclasses.replace(sim, seed=seed, hammer=dataclasses.replace(sim.hammer, position=float(position)))
 
 
 def hit_daq_section(section: dict[str, Any], position: float) -> dict[str, Any]:
-    """A ``sim`` DAQ section for a hit at `position`: its force channels measure the hammer there."""
+    """A ``sim`` DAQ section for a hit at `position`: its force channels measure the hammer there.
+
+    Parameters
+    ----------
+    section : dict
+        The ``daq`` section of the lab config (``backend: sim``), not changed;
+        without ``channels`` the default channels of `SimDaqSettings` are used.
+    position : float
+        The hit's position along the beam, m, given to every force channel.
+    """
     out = dict(section)
     channels = out.get("channels")
     if channels is None:
@@ -212,7 +236,15 @@ def hit_daq_section(section: dict[str, Any], position: float) -> dict[str, Any]:
 
 
 def at_position(record: DaqRecord, position: float) -> DaqRecord:
-    """`record` with its force channels' position set to the hit's `position` m."""
+    """`record` with its force channels' position set to the hit's `position` m.
+
+    Parameters
+    ----------
+    record : DaqRecord
+        One hit's DAQ block (not changed; a copy is returned).
+    position : float
+        The hit's position along the beam, m.
+    """
     channels = tuple(dataclasses.replace(c, position=float(position)) if c.kind == "force" else c
                      for c in record.channels)
     return dataclasses.replace(record, channels=channels)

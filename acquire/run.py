@@ -35,6 +35,11 @@ from drivers.registry import create
 from drivers.session import write_session
 from drivers.session_roving import write_session_ext
 
+__all__ = [
+    "Progress", "Recorded", "Summary", "abort", "close_devices", "make_shared", "open_devices",
+    "record_one", "run_test", "sim_truth",
+]
+
 Progress = Callable[[Iterable, int, str], Iterable]
 
 
@@ -57,11 +62,13 @@ class Summary:
     frame_shape : tuple of int
         (height, width) px.
     fps : float or None
+        Saved-frame rate of the video, Hz (None without a camera).
     trigger_time : float
         Time of the trigger on its source's clock, s.
     double_hit : bool
+        True when the trigger detected a second hit.
     file_bytes : int
-        Size of the session file and of its linked video files.
+        Size of the session file and of its linked video files, bytes.
     """
 
     path: Path
@@ -156,7 +163,27 @@ def run_test(config: LabConfig, out: str | os.PathLike, *, progress: Progress | 
 # -- the steps, shared with the roving test and the device check ---------------
 @dataclass
 class Recorded:
-    """What a test has recorded so far, and the step it is at (for the message if it stops)."""
+    """What a test has recorded so far, and the step it is at (for the message if it stops).
+
+    Parameters
+    ----------
+    trigger : TriggerEvent or None
+        The trigger's event, once read.
+    daq : DaqRecord or None
+        The DAQ's record, once read.
+    video : VideoRecord or None
+        The camera's video, once read (None without a camera).
+    step : str
+        What the test is doing, e.g. ``"waiting for the trigger"``, quoted in
+        the message of an aborted test.
+    hits : list of DaqRecord
+        A roving test's DAQ block of each hit recorded so far, the force
+        channels at the hit's position.
+    hit_triggers : list of TriggerEvent
+        The trigger event of each of `hits`.
+    hit_positions : list of float
+        The hit position of each of `hits`, m.
+    """
 
     trigger: TriggerEvent | None = None
     daq: DaqRecord | None = None
@@ -183,6 +210,8 @@ def make_shared(config: LabConfig, out: Path | None, progress: Progress | None =
     Parameters
     ----------
     config : LabConfig
+        The validated lab config: its camera section and whether it uses the
+        virtual lab (then its ``sim`` section is shared as ``sim_config``).
     out : Path or None
         The session file; with a camera, ``video_path`` is a free name beside it.
     progress : callable, optional
@@ -210,6 +239,8 @@ def open_devices(config: LabConfig, shared: dict, stack: contextlib.ExitStack,
     Parameters
     ----------
     config : LabConfig
+        The validated lab config whose ``camera``, ``daq`` and ``trigger``
+        sections (each with its ``backend``) are made.
     shared : dict
         The registry's shared dict of the test.
     stack : contextlib.ExitStack
@@ -266,14 +297,30 @@ def record_one(devices: dict[str, Any], timeout: float, recorded: Recorded) -> N
 
 
 def close_devices(stack: contextlib.ExitStack) -> None:
-    """Close the devices now (a stopped test releases the hardware before its data is saved)."""
+    """Close the devices now (a stopped test releases the hardware before its data is saved).
+
+    Parameters
+    ----------
+    stack : contextlib.ExitStack
+        The stack the devices were entered into by `open_devices`; a
+        `FullfieldError` or `OSError` while closing is ignored.
+    """
     # A device that fails to close must not keep the data from being saved.
     with contextlib.suppress(FullfieldError, OSError):
         stack.close()
 
 
 def sim_truth(shared: dict, devices: dict[str, Any]) -> dict[str, Any] | None:
-    """/truth of a simulated test (None for real devices); the camera's part once it has read."""
+    """/truth of a simulated test (None for real devices); the camera's part once it has read.
+
+    Parameters
+    ----------
+    shared : dict
+        The registry's shared dict of the test; its ``sim_lab`` (the
+        `VirtualLab`, there once a sim device was made) gives the truth.
+    devices : dict
+        Role -> device; a camera with a ``truth()`` method adds ``camera``.
+    """
     if "sim_lab" not in shared:
         return None
     truth = shared["sim_lab"].truth()
@@ -289,6 +336,26 @@ def abort(exc: BaseException, recorded: Recorded, out: Path,
     """Save what `recorded` holds with `write` (never over an existing file) and say so.
 
     Returns the `AcquisitionAborted` to raise (from `exc`).
+
+    Parameters
+    ----------
+    exc : BaseException
+        What stopped the test: a `KeyboardInterrupt` (Ctrl-C) or a
+        `FullfieldError` of a device.
+    recorded : Recorded
+        The records held so far and the step the test was at; nothing is
+        written when it holds no record.
+    out : pathlib.Path
+        The session file's intended name; the partial file goes there only if
+        it is free, else beside it (`acquire.partial.save_without_overwrite`).
+    write : callable
+        ``write(path)`` writes the partial session file to `path`.
+
+    Returns
+    -------
+    AcquisitionAborted
+        Saying what stopped the test, at which step, and where (or whether)
+        the partial data was saved.
     """
     interrupted = isinstance(exc, KeyboardInterrupt)
     cause = "interrupted (Ctrl-C)" if interrupted else f"device failure: {exc}"

@@ -11,6 +11,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+__all__ = ["atomic_path", "write_bytes_atomic", "write_text_atomic"]
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
@@ -19,6 +21,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     The caller writes the whole file to the yielded path (with any library:
     h5py, numpy, open()). On an exception the temporary file is removed and
     `path` is left as it was.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Final path of the file; its folder is created if missing and the
+        temporary file (``.<name>.<random>.part``) is made in it.
     """
     final = Path(path)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -37,11 +45,27 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
-    """Write `data` to `path` atomically."""
+    """Write `data` to `path` atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Final path of the file (replaced only once `data` is all written).
+    data : bytes
+        The whole content of the file.
+    """
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write `text` (UTF-8) to `path` atomically."""
+    """Write `text` (UTF-8) to `path` atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Final path of the file (replaced only once `text` is all written).
+    text : str
+        The whole content of the file, encoded as UTF-8.
+    """
     write_bytes_atomic(path, text.encode("utf-8"))

@@ -22,6 +22,8 @@ import numpy as np
 
 from drivers.errors import DriverError
 
+__all__ = ["Capture", "LevelDetector", "find_hits", "later_crossings", "schmitt_crossings"]
+
 _LOW, _HIGH = 0, 1  # Schmitt states: armed (beyond the re-arm threshold) and fired (at or past the level)
 
 

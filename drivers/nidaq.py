@@ -92,6 +92,11 @@ class NidaqDAQ(Device):
     ----------
     settings : mapping, optional
         Default settings (see `NidaqSettings`), applied by `configure`.
+    shared : dict, optional
+        Objects shared by the devices of a test (a new empty dict when
+        None). A continuous acquisition puts its stream there at
+        `configure` (``stream``, ``stream_sample_rate``, ``stream_channels``)
+        and reads the record the software trigger cut from ``stream_capture``.
 
     Notes
     -----

@@ -14,6 +14,11 @@ from typing import Literal
 
 from drivers.errors import ConfigError
 
+__all__ = [
+    "DEFAULT_FULL_SCALE_V", "DEFAULT_PRETRIGGER", "MIN_REFERENCE_SAMPLES", "NidaqChannelSettings",
+    "NidaqSettings", "NidaqTriggerSettings", "POUND_FORCE", "SENSITIVITY_UNITS", "STANDARD_GRAVITY",
+]
+
 STANDARD_GRAVITY = 9.80665  # m/s^2 per g, exact by definition (CGPM 1901)
 POUND_FORCE = 4.4482216152605  # N per lbf, exact by definition
 
@@ -273,11 +278,25 @@ class NidaqSettings:
         return int(round(duration * self.sample_rate))
 
     def terminal(self, name: str) -> str:
-        """Fully qualified terminal of `name`: ``"PFI0"`` -> ``"/Dev1/PFI0"``; ``"/Dev1/PFI0"`` stays."""
+        """Fully qualified terminal of `name`: ``"PFI0"`` -> ``"/Dev1/PFI0"``; ``"/Dev1/PFI0"`` stays.
+
+        Parameters
+        ----------
+        name : str
+            A terminal on `device` (``"PFI0"``), or a full one starting with
+            ``/`` (``"/Dev1/PFI0"``), returned as it is.
+        """
         return name if name.startswith("/") else f"/{self.device}/{name}"
 
     def physical(self, channel: NidaqChannelSettings) -> str:
-        """Fully qualified physical channel of `channel` (``"Dev1/ai0"``)."""
+        """Fully qualified physical channel of `channel` (``"Dev1/ai0"``).
+
+        Parameters
+        ----------
+        channel : NidaqChannelSettings
+            The sensor; its `physical_channel` is prefixed with `device`
+            unless it already names a device (contains ``/``).
+        """
         if "/" in channel.physical_channel:
             return channel.physical_channel
         return f"{self.device}/{channel.physical_channel}"

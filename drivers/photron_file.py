@@ -26,6 +26,8 @@ from drivers.photron.video import HEADER_SUFFIXES, MRAW_SUFFIX, sibling
 from drivers.protocols import Device
 from drivers.records import VideoRecord
 
+__all__ = ["PhotronFileCamera", "PhotronFileSettings", "factory"]
+
 
 @dataclass
 class PhotronFileSettings:

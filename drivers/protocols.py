@@ -14,6 +14,8 @@ from typing import Any, Protocol, runtime_checkable
 from drivers.errors import DriverError
 from drivers.records import DaqRecord, TriggerEvent, VideoRecord
 
+__all__ = ["Camera", "DAQ", "Device", "STATES", "Trigger"]
+
 STATES = ("new", "configured", "armed", "triggered", "read", "closed")
 
 
@@ -21,9 +23,27 @@ STATES = ("new", "configured", "armed", "triggered", "read", "closed")
 class Camera(Protocol):
     """A camera that records one triggered video."""
 
-    def configure(self, settings: Mapping[str, Any] | None = None) -> None: ...
+    def configure(self, settings: Mapping[str, Any] | None = None) -> None:
+        """Apply `settings` to the camera; allowed before arming.
+
+        Parameters
+        ----------
+        settings : mapping, optional
+            Keys of the backend's config section (without ``backend``); they
+            override the defaults the factory was given. None: the defaults.
+        """
+
     def arm(self) -> None: ...
-    def wait(self, timeout: float) -> None: ...
+
+    def wait(self, timeout: float) -> None:
+        """Block until the trigger has fired and the video is ready.
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait, s (> 0); a `DriverError` is raised when it passes.
+        """
+
     def read(self) -> VideoRecord: ...
     def close(self) -> None: ...
     def __enter__(self) -> "Camera": ...
@@ -34,9 +54,27 @@ class Camera(Protocol):
 class DAQ(Protocol):
     """A data-acquisition device that records one triggered block of samples."""
 
-    def configure(self, settings: Mapping[str, Any] | None = None) -> None: ...
+    def configure(self, settings: Mapping[str, Any] | None = None) -> None:
+        """Apply `settings` to the DAQ; allowed before arming.
+
+        Parameters
+        ----------
+        settings : mapping, optional
+            Keys of the backend's config section (without ``backend``); they
+            override the defaults the factory was given. None: the defaults.
+        """
+
     def arm(self) -> None: ...
-    def wait(self, timeout: float) -> None: ...
+
+    def wait(self, timeout: float) -> None:
+        """Block until the trigger has fired and the samples are ready.
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait, s (> 0); a `DriverError` is raised when it passes.
+        """
+
     def read(self) -> DaqRecord: ...
     def close(self) -> None: ...
     def __enter__(self) -> "DAQ": ...
@@ -47,9 +85,27 @@ class DAQ(Protocol):
 class Trigger(Protocol):
     """What starts the test (a hit detected on a line or a channel)."""
 
-    def configure(self, settings: Mapping[str, Any] | None = None) -> None: ...
+    def configure(self, settings: Mapping[str, Any] | None = None) -> None:
+        """Apply `settings` to the trigger; allowed before arming.
+
+        Parameters
+        ----------
+        settings : mapping, optional
+            Keys of the backend's config section (without ``backend``); they
+            override the defaults the factory was given. None: the defaults.
+        """
+
     def arm(self) -> None: ...
-    def wait(self, timeout: float) -> None: ...
+
+    def wait(self, timeout: float) -> None:
+        """Block until the trigger has fired (the event is ready).
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait, s (> 0); a `DriverError` is raised when it passes.
+        """
+
     def read(self) -> TriggerEvent: ...
     def close(self) -> None: ...
     def __enter__(self) -> "Trigger": ...
@@ -76,7 +132,15 @@ class Device:
 
     # -- life cycle -------------------------------------------------------
     def configure(self, settings: Mapping[str, Any] | None = None) -> None:
-        """Apply `settings` (or the defaults) to the device; allowed before arming."""
+        """Apply `settings` (or the defaults) to the device; allowed before arming.
+
+        Parameters
+        ----------
+        settings : mapping, optional
+            Keys of the backend's config section (without ``backend``),
+            passed as a dict to ``_configure``; None: an empty dict (the
+            defaults).
+        """
         self._require({"new", "configured", "read"}, "configure")
         self._configure(dict(settings or {}))
         self.state = "configured"
@@ -89,6 +153,11 @@ class Device:
 
     def wait(self, timeout: float) -> None:
         """Block until the trigger has fired and the data is ready.
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait, s; must be > 0.
 
         Raises
         ------

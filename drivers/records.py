@@ -13,6 +13,8 @@ import numpy as np
 
 from drivers.errors import FormatError
 
+__all__ = ["CHANNEL_KINDS", "ChannelInfo", "DaqRecord", "SI_UNITS", "TriggerEvent", "VideoRecord"]
+
 CHANNEL_KINDS = ("force", "acceleration", "velocity", "displacement", "voltage")
 SI_UNITS = {
     "force": "N",
@@ -114,7 +116,14 @@ class DaqRecord:
         return (np.arange(self.n_samples) - self.trigger_index) / self.sample_rate
 
     def channel(self, name: str) -> np.ndarray:
-        """Samples of the channel called `name`, shape (n_samples,)."""
+        """Samples of the channel called `name`, shape (n_samples,).
+
+        Parameters
+        ----------
+        name : str
+            `ChannelInfo.name` of the wanted row of `data`; a `FormatError`
+            lists the channels when none has it.
+        """
         for info, row in zip(self.channels, self.data):
             if info.name == name:
                 return row
@@ -123,7 +132,14 @@ class DaqRecord:
         )
 
     def of_kind(self, kind: str) -> list[int]:
-        """Row indices of the channels of `kind`."""
+        """Row indices of the channels of `kind`.
+
+        Parameters
+        ----------
+        kind : str
+            One of `CHANNEL_KINDS` (``"force"``, ``"acceleration"``...); an
+            unknown kind gives an empty list.
+        """
         return [i for i, c in enumerate(self.channels) if c.kind == kind]
 
 

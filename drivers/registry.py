@@ -15,7 +15,9 @@ import importlib
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from drivers.errors import ConfigError, DriverError
+from drivers.errors import ArgumentError, ConfigError, DriverError
+
+__all__ = ["Factory", "ROLES", "backends", "create", "register"]
 
 ROLES = ("camera", "daq", "trigger")
 Factory = Callable[[Mapping[str, Any], dict], Any]
@@ -36,12 +38,18 @@ def register(role: str, name: str, factory: Factory | str) -> None:
         ``"module:attribute"`` path, imported when first used.
     """
     if role not in ROLES:
-        raise ValueError(f"unknown device role {role!r}; roles: {', '.join(ROLES)}")
+        raise ArgumentError(f"unknown device role {role!r}; roles: {', '.join(ROLES)}")
     _REGISTRY[role][name] = factory
 
 
 def backends(role: str) -> list[str]:
-    """Names of the backends registered for `role`, sorted."""
+    """Names of the backends registered for `role`, sorted.
+
+    Parameters
+    ----------
+    role : str
+        One of `ROLES` (``"camera"``, ``"daq"``, ``"trigger"``).
+    """
     return sorted(_REGISTRY[role])
 
 

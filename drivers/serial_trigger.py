@@ -37,6 +37,11 @@ from drivers.errors import ConfigError, DriverError
 from drivers.protocols import Device
 from drivers.records import TriggerEvent
 
+__all__ = [
+    "CLOCK_WRAP_US", "MAX_LINE", "POLL_S", "PROTOCOL_MAJOR", "SIMULATED_URLS", "SerialTrigger",
+    "SerialTriggerSettings", "factory",
+]
+
 PROTOCOL_MAJOR = "1"
 CLOCK_WRAP_US = 2**32  # the box's microsecond counter is an unsigned 32-bit integer
 POLL_S = 0.02  # port read timeout: how often a blocked read looks at the deadline

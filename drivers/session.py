@@ -40,6 +40,11 @@ from drivers.atomic import atomic_path
 from drivers.errors import FormatError
 from drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
 
+__all__ = [
+    "SCHEMA_VERSION", "Session", "open_h5", "read_daq_group", "read_session", "read_tree",
+    "write_daq_group", "write_session", "write_tree",
+]
+
 SCHEMA_VERSION = "1.0"
 _MAJOR = SCHEMA_VERSION.split(".")[0]
 
@@ -51,6 +56,33 @@ class Session:
     ``video.frames`` reads lazily from the file (or the linked ``.mraw``), so
     keep the session open while using them: use it as a context manager or
     call `close`.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The session file read.
+    schema_version : str
+        Its ``schema_version`` attribute (``"1.0"``...).
+    daq : DaqRecord or None
+        The /daq group, None when the file has none.
+    video : VideoRecord or None
+        The /camera group: frames stored in the file, or the linked Photron
+        video opened lazily; None when the file has none.
+    trigger : TriggerEvent or None
+        The /trigger group, None when the file has none.
+    structure : dict
+        The nominal model of the tested structure (the YAML of /structure).
+    config_text : str
+        The YAML config that produced the test.
+    provenance : dict
+        The attributes of /provenance (software, version, time, host, user,
+        python, command).
+    truth : dict or None
+        True parameters of a simulated test (/truth), None for a real test.
+    complete : bool
+        False when the test was interrupted and the file holds partial records.
+    _handles : list
+        Open HDF5 file and videos that `close` closes (internal).
     """
 
     path: Path
@@ -146,6 +178,17 @@ def write_session(
 def read_session(path: str | Path) -> Session:
     """Open a session file.
 
+    Parameters
+    ----------
+    path : str or Path
+        The ``.h5`` session file; it stays open (for the lazy frames) until
+        the returned `Session` is closed.
+
+    Returns
+    -------
+    Session
+        The file's contents.
+
     Raises
     ------
     FormatError
@@ -189,7 +232,13 @@ def read_session(path: str | Path) -> Session:
 
 
 def open_h5(path: Path) -> h5py.File:
-    """Open an HDF5 file for reading, a `FormatError` naming it when missing or not HDF5."""
+    """Open an HDF5 file for reading, a `FormatError` naming it when missing or not HDF5.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file to open read-only.
+    """
     if not path.is_file():
         raise FormatError(f"{path}: session file not found")
     try:
@@ -200,7 +249,17 @@ def open_h5(path: Path) -> h5py.File:
 
 # -- trees of plain values ---------------------------------------------------
 def write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
-    """Store a mapping in `group`: scalars and text as attributes, arrays as datasets, mappings as groups."""
+    """Store a mapping in `group`: scalars and text as attributes, arrays as datasets, mappings as groups.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        Open, writable group that receives the entries.
+    tree : mapping
+        Name -> value: None (stored as the text ``"null"``), scalar, text,
+        array-like (lists of text or mappings are stored as YAML text) or
+        nested mapping; a ``/`` in a name is stored as ``|``.
+    """
     for key, value in tree.items():
         key = str(key).replace("/", "|")  # a "/" would nest groups
         if isinstance(value, Mapping):
@@ -222,7 +281,14 @@ def write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
 
 
 def read_tree(group: h5py.Group) -> dict[str, Any]:
-    """Inverse of `write_tree`."""
+    """Inverse of `write_tree`.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        Group written by `write_tree`; attributes, datasets (read whole into
+        memory) and subgroups become the entries of the returned dict.
+    """
     out: dict[str, Any] = {k: _plain(v) for k, v in group.attrs.items()}
     for key, item in group.items():
         out[key] = read_tree(item) if isinstance(item, h5py.Group) else item[()]
@@ -231,7 +297,16 @@ def read_tree(group: h5py.Group) -> dict[str, Any]:
 
 # -- groups ------------------------------------------------------------------
 def write_daq_group(group: h5py.Group, daq: DaqRecord) -> None:
-    """Store `daq` in `group` with the layout of /daq (also used for each roving hit)."""
+    """Store `daq` in `group` with the layout of /daq (also used for each roving hit).
+
+    Parameters
+    ----------
+    group : h5py.Group
+        Open, writable, empty group.
+    daq : DaqRecord
+        The record: its data (n_channels, n_samples) become dataset ``data``,
+        its rate, trigger index, completeness and channel metadata attributes.
+    """
     group.create_dataset("data", data=daq.data, chunks=(1, min(daq.n_samples, 65536)) if daq.n_samples else None)
     group.attrs["sample_rate"] = daq.sample_rate
     group.attrs["trigger_index"] = daq.trigger_index
@@ -247,7 +322,15 @@ def write_daq_group(group: h5py.Group, daq: DaqRecord) -> None:
 
 
 def read_daq_group(group: h5py.Group, path: Path) -> DaqRecord:
-    """The `DaqRecord` stored in `group` by `write_daq_group`; `path` names the file in errors."""
+    """The `DaqRecord` stored in `group` by `write_daq_group`; `path` names the file in errors.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        Group written by `write_daq_group`.
+    path : pathlib.Path
+        The file it is in, named in the `FormatError` of an invalid record.
+    """
     names = [_text(n) for n in group.attrs["channel_name"]]
     kinds = [_text(n) for n in group.attrs["channel_kind"]]
     units = [_text(n) for n in group.attrs["channel_unit"]]

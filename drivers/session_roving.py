@@ -37,11 +37,19 @@ from drivers.errors import FormatError
 from drivers.records import DaqRecord, TriggerEvent
 from drivers.session import open_h5, read_daq_group, write_daq_group, write_session
 
+__all__ = ["ROVING_GROUP", "hit_name", "read_roving_group", "write_session_ext"]
+
 ROVING_GROUP = "roving"
 
 
 def hit_name(index: int) -> str:
-    """Name of the group of hit `index` under ``/roving`` (``hit_000``, ``hit_001``...)."""
+    """Name of the group of hit `index` under ``/roving`` (``hit_000``, ``hit_001``...).
+
+    Parameters
+    ----------
+    index : int
+        0-based index of the hit in recording order.
+    """
     return f"hit_{index:03d}"
 
 

@@ -53,6 +53,8 @@ from drivers.level_detect import Capture, LevelDetector
 from drivers.protocols import Device
 from drivers.records import ChannelInfo, DaqRecord, TriggerEvent
 
+__all__ = ["SoftwareTrigger", "SoftwareTriggerSettings", "factory"]
+
 
 @dataclass
 class SoftwareTriggerSettings:
@@ -129,7 +131,14 @@ class SoftwareTriggerSettings:
             raise ConfigError(f"section 'trigger': double_hit_window must be positive, got {self.double_hit_window}")
 
     def record_length(self, sample_rate: float) -> int:
-        """Samples in the record, pretrigger included, at `sample_rate` Hz."""
+        """Samples in the record, pretrigger included, at `sample_rate` Hz.
+
+        Parameters
+        ----------
+        sample_rate : float
+            Samples per second of the stream, Hz; converts `duration` (2 s
+            when None) to samples. Unused when `n_samples` is given.
+        """
         if self.n_samples is not None:
             return self.n_samples
         return int(round((2.0 if self.duration is None else self.duration) * sample_rate))
@@ -178,7 +187,14 @@ class SoftwareTrigger(Device):
         return float(rate)
 
     def daq_record(self, channels: tuple[ChannelInfo, ...]) -> DaqRecord:
-        """The captured samples as a `DaqRecord`, with `channels` describing the rows."""
+        """The captured samples as a `DaqRecord`, with `channels` describing the rows.
+
+        Parameters
+        ----------
+        channels : tuple of ChannelInfo, length n_channels
+            Metadata of each row of the stream, in row order (the samples are
+            already in their SI units).
+        """
         capture = self.capture
         return DaqRecord(capture.data, self.sample_rate, channels, trigger_index=capture.trigger_index)
 

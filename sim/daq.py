@@ -20,6 +20,8 @@ from drivers.errors import ConfigError
 from drivers.records import SI_UNITS, ChannelInfo, DaqRecord
 from sim.lab import VirtualLab
 
+__all__ = ["NYQUIST_MARGIN", "SimChannel", "SimDaqSettings", "check_against_lab", "synthesize"]
+
 # The Nyquist frequency must exceed the band by this factor (room for the roll-off).
 NYQUIST_MARGIN = 1.2
 
@@ -77,6 +79,8 @@ class SimDaqSettings:
     adc_bits : int
         ADC resolution over the input range.
     channels : list of SimChannel
+        The sensors, at least one, names unique; by default the hammer's
+        force sensor at 0.1 m and accelerometers at 0.1 m and 0.3 m.
     """
 
     sample_rate: float = 51200.0
@@ -118,6 +122,14 @@ class SimDaqSettings:
 def check_against_lab(settings: SimDaqSettings, lab: VirtualLab) -> None:
     """Refuse settings that the virtual lab cannot honour.
 
+    Parameters
+    ----------
+    settings : SimDaqSettings
+        The simulated DAQ's settings to check.
+    lab : VirtualLab
+        The lab they are for: its beam length, hammer position and
+        ``sim.max_frequency`` bound the channels and the sample rate.
+
     Raises
     ------
     ConfigError
@@ -155,6 +167,7 @@ def synthesize(lab: VirtualLab, settings: SimDaqSettings, rng: np.random.Generat
     lab : VirtualLab
         A lab whose hammer has hit (`VirtualLab.fire`).
     settings : SimDaqSettings
+        Sample rate, record length, pretrigger, ADC and channels to record.
     rng : numpy.random.Generator
         Source of the sensor noise.
 

@@ -20,10 +20,12 @@ from typing import Any
 import numpy as np
 
 from drivers.config import from_mapping
-from drivers.errors import DriverError
+from drivers.errors import ArgumentError, DriverError
 from sim.config import SimConfig
 from sim.response import Pulse, hammer_force, modal_response
 from sim.structure import ModalModel, TrueStructure, build_structure, modal_model
+
+__all__ = ["STREAMS", "VirtualLab"]
 
 #: Independent random streams of the lab, each derived from the seed alone, so
 #: that the same seed gives the same speckle pattern, DAQ noise and camera noise
@@ -60,9 +62,16 @@ class VirtualLab:
 
     # -- randomness ----------------------------------------------------------
     def rng(self, stream: str) -> np.random.Generator:
-        """A fresh generator for `stream` (one of `STREAMS`), seeded from the lab's seed only."""
+        """A fresh generator for `stream` (one of `STREAMS`), seeded from the lab's seed only.
+
+        Parameters
+        ----------
+        stream : str
+            ``"speckle"``, ``"daq"`` or ``"camera"``; each call gives a new
+            generator at the start of that stream's sequence.
+        """
         if stream not in STREAMS:
-            raise ValueError(f"unknown random stream {stream!r}; streams: {', '.join(STREAMS)}")
+            raise ArgumentError(f"unknown random stream {stream!r}; streams: {', '.join(STREAMS)}")
         seq = np.random.SeedSequence(self.config.seed).spawn(len(STREAMS))[STREAMS.index(stream)]
         return np.random.default_rng(seq)
 
@@ -72,6 +81,11 @@ class VirtualLab:
 
         The first pulse starts before t = 0 by the time its force takes to
         reach `level`.
+
+        Parameters
+        ----------
+        level : float
+            Trigger level, N; must lie strictly between 0 and ``sim.hammer.peak``.
 
         Raises
         ------
@@ -91,15 +105,35 @@ class VirtualLab:
         return tuple(pulses)
 
     def arm(self, role: str) -> None:
-        """Note that the device of `role` is armed (it will see the next hit)."""
+        """Note that the device of `role` is armed (it will see the next hit).
+
+        Parameters
+        ----------
+        role : str
+            The device's role: ``"camera"``, ``"daq"`` or ``"trigger"``.
+        """
         self.armed.add(role)
 
     def disarm(self, role: str) -> None:
-        """Note that the device of `role` no longer waits for a hit."""
+        """Note that the device of `role` no longer waits for a hit.
+
+        Parameters
+        ----------
+        role : str
+            The device's role: ``"camera"``, ``"daq"`` or ``"trigger"``
+            (harmless when it was not armed).
+        """
         self.armed.discard(role)
 
     def fire(self, level: float) -> None:
-        """The hammer hits; the trigger fires at `level` N. Devices armed now see the hit."""
+        """The hammer hits; the trigger fires at `level` N. Devices armed now see the hit.
+
+        Parameters
+        ----------
+        level : float
+            Trigger level, N (0 < level < ``sim.hammer.peak``); t = 0 is when
+            the first pulse's force rises through it.
+        """
         self.pulses = self.hit_pulses(level)
         self.trigger_level = float(level)
         self.armed_at_hit = frozenset(self.armed)
@@ -110,6 +144,14 @@ class VirtualLab:
 
     def require_hit(self, role: str, timeout: float) -> tuple[Pulse, ...]:
         """The pulses of the hit that the device of `role` saw.
+
+        Parameters
+        ----------
+        role : str
+            The device's role (``"camera"``, ``"daq"``), named in the errors.
+        timeout : float
+            The device's wait timeout, s; only quoted in the error (the sim
+            hit is immediate, nothing waits).
 
         Raises
         ------
@@ -131,6 +173,16 @@ class VirtualLab:
 
         The trigger's double-hit check: it scans the force line for `window`
         seconds after the trigger at 1 us resolution.
+
+        Parameters
+        ----------
+        window : float
+            Time after the trigger searched for further hits, s.
+
+        Returns
+        -------
+        tuple of float
+            0.0 for the trigger, then each later rise; empty before any hit.
         """
         if self.pulses is None or self.trigger_level is None:
             return ()
@@ -143,11 +195,26 @@ class VirtualLab:
 
     # -- the response ----------------------------------------------------------
     def force(self, t: np.ndarray) -> np.ndarray:
-        """Hammer force at times `t` (s from the trigger), N, shape (n_t,)."""
+        """Hammer force at times `t` (s from the trigger), N, shape (n_t,).
+
+        Parameters
+        ----------
+        t : numpy.ndarray, shape (n_t,)
+            Times from the trigger, s.
+        """
         return hammer_force(self._pulses(), np.asarray(t, dtype=float))
 
     def modal_coordinates(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """Modal coordinates (or derivatives) at times `t`, shape (n_modes, n_t)."""
+        """Modal coordinates (or derivatives) at times `t`, shape (n_modes, n_t).
+
+        Parameters
+        ----------
+        t : numpy.ndarray, shape (n_t,)
+            Times from the trigger, s.
+        derivative : {0, 1, 2}
+            Time derivative: coordinates (0), their velocities (1) or
+            accelerations (2), per second to that power.
+        """
         m = self.modes
         return modal_response(m.frequencies, m.damping, self._gain, self._pulses(),
                               np.asarray(t, dtype=float), derivative)
@@ -162,10 +229,13 @@ class VirtualLab:
         t : numpy.ndarray, shape (n_t,)
             Times from the trigger, s.
         derivative : {0, 1, 2}
+            Time derivative: deflection (0, m), velocity (1, m/s) or
+            acceleration (2, m/s^2), along +y.
 
         Returns
         -------
         numpy.ndarray, shape (n_x, n_t)
+            The response at each position (rows) and time (columns).
         """
         return self.modes.deflection(np.asarray(x, float)).T @ self.modal_coordinates(t, derivative)
 

@@ -17,6 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drivers.errors import ArgumentError
+
+__all__ = ["Pulse", "hammer_force", "modal_response"]
+
 
 @dataclass(frozen=True)
 class Pulse:
@@ -38,7 +42,7 @@ class Pulse:
 
     def __post_init__(self) -> None:
         if not self.width > 0:
-            raise ValueError(f"pulse width must be positive, got {self.width} s")
+            raise ArgumentError(f"pulse width must be positive, got {self.width} s")
 
 
 def hammer_force(pulses: tuple[Pulse, ...] | list[Pulse], t: np.ndarray) -> np.ndarray:
@@ -97,16 +101,16 @@ def modal_response(
         q (sqrt(kg) m), q' or q'' at each time.
     """
     if derivative not in (0, 1, 2):
-        raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
+        raise ArgumentError(f"derivative must be 0, 1 or 2, got {derivative}")
     f = np.atleast_1d(np.asarray(frequencies, dtype=float))
     z = np.atleast_1d(np.asarray(damping, dtype=float))
     g = np.atleast_1d(np.asarray(modal_gain, dtype=float))
     if not (f.shape == z.shape == g.shape) or f.ndim != 1:
-        raise ValueError(
+        raise ArgumentError(
             f"frequencies, damping and modal_gain must be (n_modes,), got {f.shape}, {z.shape}, {g.shape}"
         )
     if np.any(f < 0) or np.any(z < 0) or np.any(z >= 1):
-        raise ValueError("frequencies must be >= 0 and damping ratios in [0, 1)")
+        raise ArgumentError("frequencies must be >= 0 and damping ratios in [0, 1)")
     t = np.asarray(t, dtype=float)
     out = np.zeros((f.size, t.size))
     for p in pulses:

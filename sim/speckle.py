@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from analysis.errors import AnalysisError
+from drivers.errors import ArgumentError
 
 __all__ = ["SpecklePattern", "make_pattern", "render", "render_density", "FWHM_PER_SIGMA"]
 
@@ -64,16 +64,16 @@ class SpecklePattern:
         s = np.asarray(self.sigmas, dtype=np.float64)
         a = np.asarray(self.amplitudes, dtype=np.float64)
         if c.ndim != 2 or c.shape[1] != 2:
-            raise AnalysisError(f"SpecklePattern.centres must have shape (n, 2), got {c.shape}")
+            raise ArgumentError(f"SpecklePattern.centres must have shape (n, 2), got {c.shape}")
         n = c.shape[0]
         if s.shape != (n,) or a.shape != (n,):
-            raise AnalysisError(
+            raise ArgumentError(
                 f"SpecklePattern: sigmas {s.shape} and amplitudes {a.shape} must both be ({n},)"
             )
         if not (np.all(np.isfinite(c)) and np.all(np.isfinite(s)) and np.all(np.isfinite(a))):
-            raise AnalysisError("SpecklePattern: centres, sigmas and amplitudes must be finite")
+            raise ArgumentError("SpecklePattern: centres, sigmas and amplitudes must be finite")
         if n and np.min(s) <= 0.0:
-            raise AnalysisError("SpecklePattern: every sigma must be > 0 px")
+            raise ArgumentError("SpecklePattern: every sigma must be > 0 px")
         object.__setattr__(self, "centres", c)
         object.__setattr__(self, "sigmas", s)
         object.__setattr__(self, "amplitudes", a)
@@ -127,11 +127,11 @@ def make_pattern(
     for name, value in (("height_px", height_px), ("width_px", width_px), ("grid_step", grid_step),
                         ("speckle_size", speckle_size), ("amplitude", amplitude)):
         if not (np.isfinite(value) and value > 0):
-            raise AnalysisError(f"make_pattern: {name} must be a finite number > 0, got {value!r}")
+            raise ArgumentError(f"make_pattern: {name} must be a finite number > 0, got {value!r}")
     if not (0.0 <= randomness <= 1.0):
-        raise AnalysisError(f"make_pattern: randomness must be in [0, 1], got {randomness!r}")
+        raise ArgumentError(f"make_pattern: randomness must be in [0, 1], got {randomness!r}")
     if not (0.0 <= size_variation < 1.0):
-        raise AnalysisError(f"make_pattern: size_variation must be in [0, 1), got {size_variation!r}")
+        raise ArgumentError(f"make_pattern: size_variation must be in [0, 1), got {size_variation!r}")
     if rng is None:
         rng = np.random.default_rng(0)
     rows = origin[0] + grid_step * np.arange(-2, int(np.ceil(height_px / grid_step)) + 3)
@@ -219,7 +219,7 @@ def _positions(pattern: SpecklePattern, shift) -> np.ndarray:
         return pattern.centres + s[None, :]
     if s.shape == (pattern.n, 2):
         return pattern.centres + s
-    raise AnalysisError(
+    raise ArgumentError(
         f"render: shift must be None, (2,) or ({pattern.n}, 2) (dy, dx) px, got shape {s.shape}"
     )
 
@@ -228,9 +228,9 @@ def _shape(shape) -> tuple[int, int]:
     try:
         h, w = (int(v) for v in shape)
     except (TypeError, ValueError):
-        raise AnalysisError(f"render: shape must be (height, width) in px, got {shape!r}") from None
+        raise ArgumentError(f"render: shape must be (height, width) in px, got {shape!r}") from None
     if h < 1 or w < 1:
-        raise AnalysisError(f"render: shape must be positive, got {shape!r}")
+        raise ArgumentError(f"render: shape must be positive, got {shape!r}")
     return h, w
 
 
@@ -254,7 +254,7 @@ def render_density(pattern: SpecklePattern, shape: tuple[int, int], shift=None) 
     h, w = _shape(shape)
     pos = np.ascontiguousarray(_positions(pattern, shift))
     if not np.all(np.isfinite(pos)):
-        raise AnalysisError("render: shift must be finite")
+        raise ArgumentError("render: shift must be finite")
     return _density_kernel(pos, pattern.sigmas, pattern.amplitudes, h, w, _WINDOW_SIGMAS,
                            numba.get_num_threads())
 
@@ -264,13 +264,13 @@ def _face_coverage(face, h: int, w: int) -> np.ndarray:
     try:
         top, bottom = face
     except (TypeError, ValueError):
-        raise AnalysisError("render: face must be (top_row, bottom_row), each a float or (width,)") from None
+        raise ArgumentError("render: face must be (top_row, bottom_row), each a float or (width,)") from None
     top = np.broadcast_to(np.asarray(top, dtype=np.float64), (w,))
     bottom = np.broadcast_to(np.asarray(bottom, dtype=np.float64), (w,))
     if not (np.all(np.isfinite(top)) and np.all(np.isfinite(bottom))):
-        raise AnalysisError("render: face edges must be finite")
+        raise ArgumentError("render: face edges must be finite")
     if np.any(bottom < top):
-        raise AnalysisError("render: face bottom_row must be >= top_row in every column")
+        raise ArgumentError("render: face bottom_row must be >= top_row in every column")
     r = np.arange(h, dtype=np.float64)[:, None]
     return np.clip(np.minimum(r + 0.5, bottom[None, :]) - np.maximum(r - 0.5, top[None, :]), 0.0, 1.0)
 
@@ -312,14 +312,14 @@ def render(
         Intensities in ``[0, 1]``: ``background * (1 - contrast * (1 - exp(-D)))`` on the face.
     """
     if not (0.0 < background <= 1.0):
-        raise AnalysisError(f"render: background must be in (0, 1], got {background!r}")
+        raise ArgumentError(f"render: background must be in (0, 1], got {background!r}")
     if not (0.0 <= contrast <= 1.0):
-        raise AnalysisError(f"render: contrast must be in [0, 1], got {contrast!r}")
+        raise ArgumentError(f"render: contrast must be in [0, 1], got {contrast!r}")
     density = render_density(pattern, shape, shift)
     img = background * (1.0 - contrast * (1.0 - np.exp(-density)))
     if face is not None:
         if not (0.0 <= dark <= 1.0):
-            raise AnalysisError(f"render: dark must be in [0, 1], got {dark!r}")
+            raise ArgumentError(f"render: dark must be in [0, 1], got {dark!r}")
         cov = _face_coverage(face, img.shape[0], img.shape[1])
         img = dark + cov * (img - dark)
     return img

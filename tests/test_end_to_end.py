@@ -102,7 +102,7 @@ def test_offline_recording_with_a_model_that_does_not_pair(session, tmp_path, ca
 
 
 def test_cli_entry_point_reports_bad_config_in_one_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "analysis.cli", str(tmp_path / "x.h5"), "--out", str(tmp_path),
+    proc = subprocess.run([sys.executable, "-m", "analysis.pipeline.cli", str(tmp_path / "x.h5"), "--out", str(tmp_path),
                            "--set", "updating.weightin=unitary"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "unknown key 'weightin' in section 'analysis.updating'" in proc.stderr

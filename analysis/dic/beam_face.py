@@ -11,12 +11,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
+
+__all__ = ["Face", "find_face"]
 
 
 @dataclass(frozen=True)
 class Face:
-    """Edges of the face in px; pixel ``k`` is centred on ``k`` and covers ``[k - 0.5, k + 0.5]``."""
+    """Edges of the face in px; pixel ``k`` is centred on ``k`` and covers ``[k - 0.5, k + 0.5]``.
+
+    Attributes
+    ----------
+    top, bottom : float
+        Upper and lower edges, px along the rows (``top < bottom``; an edge at 9.5 lies between
+        rows 9 and 10).
+    left, right : float
+        Left and right edges, px along the columns (``left < right``).
+    """
 
     top: float
     bottom: float
@@ -47,12 +58,14 @@ def find_face(frame: np.ndarray) -> Face:
 
     Raises
     ------
+    ArgumentError
+        When `frame` is not 2-D.
     AnalysisError
         When no face stands out from the background.
     """
     frame = np.asarray(frame, dtype=float)
     if frame.ndim != 2:
-        raise AnalysisError(f"find_face: a frame must be (height, width), got shape {frame.shape}")
+        raise ArgumentError(f"find_face: a frame must be (height, width), got shape {frame.shape}")
     dark = np.percentile(frame, 5)
     bright = np.percentile(frame, 95)
     if not bright > dark * 1.5 + 1e-12:

@@ -22,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 
 __all__ = ["KERNELS", "kernel_id", "n_taps", "prefilter", "reference_gradient", "weight_polynomials"]
 
@@ -36,14 +36,27 @@ KERNELS: dict[str, tuple[int, int, tuple[float, ...]]] = {
 
 
 def kernel_id(name: str) -> int:
-    """Numeric id of an interpolant name (for the numba kernels)."""
+    """Numeric id of an interpolant name (for the numba kernels).
+
+    Parameters
+    ----------
+    name : str
+        Interpolant name, a key of :data:`KERNELS` (``"bspline3"``, ``"omoms3"``,
+        ``"bspline5"`` or ``"bspline7"``).
+    """
     if name not in KERNELS:
-        raise AnalysisError(f"unknown interpolant {name!r}; choose one of {sorted(KERNELS)}")
+        raise ArgumentError(f"unknown interpolant {name!r}; choose one of {sorted(KERNELS)}")
     return KERNELS[name][0]
 
 
 def n_taps(name: str) -> int:
-    """Number of taps ``K`` of an interpolant; taps sit at offsets ``-(K//2 - 1) .. K//2``."""
+    """Number of taps ``K`` of an interpolant; taps sit at offsets ``-(K//2 - 1) .. K//2``.
+
+    Parameters
+    ----------
+    name : str
+        Interpolant name, a key of :data:`KERNELS`.
+    """
     kernel_id(name)
     return KERNELS[name][1]
 
@@ -244,7 +257,7 @@ def prefilter(frames: np.ndarray, interpolant: str = "bspline7", out: np.ndarray
     """
     frames = np.asarray(frames)
     if frames.ndim != 3:
-        raise AnalysisError(f"prefilter: frames must have shape (m, height, width), got {frames.shape}")
+        raise ArgumentError(f"prefilter: frames must have shape (m, height, width), got {frames.shape}")
     poles = np.array(KERNELS[interpolant][2]) if interpolant in KERNELS else None
     if poles is None:
         kernel_id(interpolant)

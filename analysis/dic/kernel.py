@@ -24,6 +24,9 @@ import math
 import numba
 import numpy as np
 
+__all__ = ["HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE", "NOT_CONVERGED", "NO_TEXTURE", "OK",
+           "ONE_DIRECTION", "reference_subsets", "track_chunk"]
+
 
 # Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.
 OK = 0
@@ -318,10 +321,28 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
     tainted : uint8 (n, m)
         Non-zero: a non-finite pixel of chunk frame ``j`` lies within point ``i``'s reach
         (status NON_FINITE, NaN, and that frame is skipped).
-    hist : float64 (n, HISTORY, 2), nhist : int64 (n,)
+    wpoly : float64 (K, D)
+        Tap weights as polynomials of the fractional offset (from
+        ``interpolation.weight_polynomials``).
+    K : int
+        Taps of the interpolant (4, 6 or 8; ``wpoly.shape[0]``).
+    tol : float
+        A Gauss-Newton step shorter than this, px, ends the iteration (status OK).
+    max_iter : int
+        Steps per point and frame before NOT_CONVERGED (a retry from the last good result may
+        take as many again; ``iters`` saturates at 255).
+    zncc_min : float
+        A converged subset whose ZNCC is below this gets LOW_CORRELATION.
+    hist : float64 (n, HISTORY, 2)
         The last (up to HISTORY) good displacements, newest first; updated in place.
-    disp : float64 (n, F, 2), zncc : float32 (n, F), iters, status : uint8 (n, F)
-        Outputs, written at the columns ``out_col``.
+    nhist : int64 (n,)
+        How many entries of ``hist`` each point holds; updated in place.
+    disp : float64 (n, F, 2)
+        Output displacements ``(dy, dx)`` px, written at the columns ``out_col``.
+    zncc : float32 (n, F)
+        Output ZNCC, written at the columns ``out_col``.
+    iters, status : uint8 (n, F)
+        Output Gauss-Newton steps and status codes, written at the columns ``out_col``.
     block : int
         Points per parallel task (neighbours in ``pts`` order share cache).
     """

@@ -47,7 +47,7 @@ import numpy as np
 from analysis.dic import kernel
 from analysis.dic.interpolation import KERNELS, n_taps, prefilter, reference_gradient, weight_polynomials
 from analysis.dic.subsets import check_points, padded_width, subset_shape, subset_spec
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 
 __all__ = ["STATUS", "DicQuality", "DicResult", "average_rows", "to_metres", "track"]
 
@@ -249,7 +249,7 @@ def track(
         Index of the reference frame; frames after it are tracked forwards from it, frames
         before it backwards.
     interpolant : {"bspline7", "bspline5", "omoms3", "bspline3"}
-        Interpolant of the current frames (see :mod:`analysis.dic_interp`); septic B-spline by
+        Interpolant of the current frames (see :mod:`analysis.dic.interpolation`); septic B-spline by
         default (the least bias: on 3.5 px speckle 0.02 % gain bias, against 0.07 % quintic,
         0.3 % cubic OMOMS, 0.46 % cubic B-spline), the others are faster.
     tol : float
@@ -279,20 +279,20 @@ def track(
         frames = np.asarray(frames)  # e.g. a list of 2-D frames
     shape = getattr(frames, "shape", None)
     if shape is None or len(shape) != 3:
-        raise AnalysisError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")
+        raise ArgumentError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")
     n_frames, h, w = (int(v) for v in shape)
     if n_frames < 1:
-        raise AnalysisError("DIC frames: the video has no frames")
+        raise ArgumentError("DIC frames: the video has no frames")
     if isinstance(reference, bool) or not isinstance(reference, (int, np.integer)) or not 0 <= reference < n_frames:
-        raise AnalysisError(f"DIC reference must be a frame index in [0, {n_frames - 1}], got {reference!r}")
+        raise ArgumentError(f"DIC reference must be a frame index in [0, {n_frames - 1}], got {reference!r}")
     wpoly = weight_polynomials(interpolant)
     K = KERNELS[interpolant][1]
     spec = subset_spec(subset)
     sh, sw = subset_shape(spec)
     if not (tol > 0 and np.isfinite(tol)):
-        raise AnalysisError(f"DIC tol must be a positive number of px, got {tol!r}")
+        raise ArgumentError(f"DIC tol must be a positive number of px, got {tol!r}")
     if not (isinstance(max_iter, (int, np.integer)) and 1 <= max_iter <= 255):
-        raise AnalysisError(f"DIC max_iter must be an integer in [1, 255], got {max_iter!r}")
+        raise ArgumentError(f"DIC max_iter must be an integer in [1, 255], got {max_iter!r}")
     pts = check_points(points, subset, (h, w), interpolant)
     n = len(pts)
 
@@ -318,7 +318,7 @@ def track(
         threads = numba.get_num_threads()
         chunk_frames = -(-chunk_frames // threads) * threads
     if not (isinstance(chunk_frames, (int, np.integer)) and chunk_frames >= 1):
-        raise AnalysisError(f"DIC chunk_frames must be an integer >= 1, got {chunk_frames!r}")
+        raise ArgumentError(f"DIC chunk_frames must be an integer >= 1, got {chunk_frames!r}")
     coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
     work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
     done = 1
@@ -382,10 +382,10 @@ def average_rows(result_or_disp, points=None) -> tuple[np.ndarray, np.ndarray]:
     else:
         disp = np.asarray(result_or_disp, dtype=np.float64)
     if points is None:
-        raise AnalysisError("average_rows: give the points (n_points, 2) with a displacement array")
+        raise ArgumentError("average_rows: give the points (n_points, 2) with a displacement array")
     pts = np.asarray(points)
     if disp.ndim != 3 or disp.shape[2] != 2 or pts.shape != (disp.shape[0], 2):
-        raise AnalysisError(f"average_rows: displacement {disp.shape} must be (n_points, n_frames, 2) "
+        raise ArgumentError(f"average_rows: displacement {disp.shape} must be (n_points, n_frames, 2) "
                             f"and points {pts.shape} (n_points, 2)")
     cols, inverse = np.unique(pts[:, 1], return_inverse=True)
     valid = np.isfinite(disp)
@@ -416,5 +416,5 @@ def to_metres(disp_px, mm_per_px) -> np.ndarray:
     """
     scale = np.asarray(mm_per_px, dtype=np.float64)
     if scale.shape not in ((), (2,)) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
-        raise AnalysisError(f"to_metres: mm_per_px must be a positive number or (dy, dx) pair, got {mm_per_px!r}")
+        raise ArgumentError(f"to_metres: mm_per_px must be a positive number or (dy, dx) pair, got {mm_per_px!r}")
     return np.asarray(disp_px, dtype=np.float64) * (scale * 1e-3)

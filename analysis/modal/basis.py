@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 
 __all__ = ["partial_fraction_basis", "pole_lambdas"]
 
@@ -27,16 +27,16 @@ def pole_lambdas(poles) -> np.ndarray:
 
     Raises
     ------
-    AnalysisError
+    ArgumentError
         On no poles, a non-finite pole, or a pole given with its conjugate.
     """
     lam = np.asarray(getattr(poles, "lambdas", poles), dtype=complex).ravel()
     if lam.size == 0:
-        raise AnalysisError("no poles given: LSFD needs at least one pole (select poles first)")
+        raise ArgumentError("no poles given: LSFD needs at least one pole (select poles first)")
     if not np.all(np.isfinite(lam)):
-        raise AnalysisError("a pole is NaN/inf; pass finite poles (rad/s)")
+        raise ArgumentError("a pole is NaN/inf; pass finite poles (rad/s)")
     if np.any(lam.imag <= 0):
-        raise AnalysisError("poles must be given once, with positive imaginary part (rad/s): "
+        raise ArgumentError("poles must be given once, with positive imaginary part (rad/s): "
                             f"got {lam[lam.imag <= 0]}")
     return lam
 

@@ -27,7 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.modal.lines import FrfKind, kind_power
 
 
@@ -82,7 +82,14 @@ class FrfEstimate:
     n_hits: int
 
     def to(self, kind: FrfKind) -> "FrfEstimate":
-        """The same estimate converted to another FRF kind (see :func:`convert`)."""
+        """The same estimate converted to another FRF kind (see :func:`convert`).
+
+        Parameters
+        ----------
+        kind : {"receptance", "mobility", "accelerance"}
+            FRF kind of the copy; lines where a division by ``i omega`` is undefined (0 Hz)
+            become NaN.
+        """
         return FrfEstimate(self.freq, convert(self.frf, self.freq, self.kind, kind), self.coherence,
                            kind, self.window_decay, self.duration, self.start, self.estimator,
                            self.n_hits)
@@ -102,6 +109,8 @@ def convert(frf: np.ndarray, freq: np.ndarray, from_kind: FrfKind, to_kind: FrfK
     freq : ndarray, shape (n_freq,)
         Frequency lines, Hz.
     from_kind, to_kind : {"receptance", "mobility", "accelerance"}
+        FRF kind of ``frf`` (displacement, velocity or acceleration per force) and the kind
+        wanted.
 
     Returns
     -------
@@ -111,7 +120,7 @@ def convert(frf: np.ndarray, freq: np.ndarray, from_kind: FrfKind, to_kind: FrfK
     freq = np.asarray(freq, dtype=float)
     frf = np.asarray(frf)
     if frf.shape[-1] != freq.shape[0]:
-        raise AnalysisError(f"FRF has {frf.shape[-1]} lines but freq has {freq.shape[0]}; "
+        raise ArgumentError(f"FRF has {frf.shape[-1]} lines but freq has {freq.shape[0]}; "
                             "pass the frequency vector of this FRF")
     if p == 0:
         return frf.astype(complex, copy=True)
@@ -167,9 +176,9 @@ def force_window(force: np.ndarray, sample_rate: float, *, threshold: float = 0.
     """
     force = np.asarray(force, dtype=float)
     if force.ndim != 1 or force.size < 4:
-        raise AnalysisError(f"force_window needs one force signal of >= 4 samples, got shape {force.shape}")
+        raise ArgumentError(f"force_window needs one force signal of >= 4 samples, got shape {force.shape}")
     if not sample_rate > 0:
-        raise AnalysisError(f"sample_rate must be positive, got {sample_rate}")
+        raise ArgumentError(f"sample_rate must be positive, got {sample_rate}")
     # Measured from the median, so that a small offset of the force channel does not count as pulse.
     mag = np.abs(force - np.median(force))
     peak_i = int(np.argmax(mag))
@@ -200,6 +209,7 @@ def exponential_window(n_samples: int, sample_rate: float, decay: float,
     Parameters
     ----------
     n_samples : int
+        Window length, samples.
     sample_rate : float
         Hz.
     decay : float
@@ -212,7 +222,7 @@ def exponential_window(n_samples: int, sample_rate: float, decay: float,
     ndarray, shape (n_samples,)
     """
     if decay < 0:
-        raise AnalysisError(f"exponential window decay must be >= 0 1/s, got {decay}")
+        raise ArgumentError(f"exponential window decay must be >= 0 1/s, got {decay}")
     t = t0 + np.arange(n_samples) / sample_rate
     return np.exp(-decay * t)
 
@@ -269,10 +279,10 @@ def common_window(records: Sequence[tuple[float, int, int]]) -> tuple[float, flo
         samples at every rate, s.
     """
     if not records:
-        raise AnalysisError("common_window needs at least one record")
+        raise ArgumentError("common_window needs at least one record")
     for rate, n, trig in records:
         if not rate > 0 or not 0 <= trig < n:
-            raise AnalysisError(f"record (rate {rate} Hz, {n} samples, trigger {trig}) is inconsistent")
+            raise ArgumentError(f"record (rate {rate} Hz, {n} samples, trigger {trig}) is inconsistent")
     rate0 = float(records[0][0])
     pre = min(trig / rate for rate, _, trig in records)
     start = -float(np.floor(pre * rate0 + 1e-9)) / rate0
@@ -288,20 +298,20 @@ def _as_hits(force, response, trigger, name_trigger):
         if response.ndim == 1:
             response = response[None]
         if response.ndim != 2:
-            raise AnalysisError(f"for one hit, response must be (n_channels, n_samples); got {response.shape}")
+            raise ArgumentError(f"for one hit, response must be (n_channels, n_samples); got {response.shape}")
         response = response[None]
     elif force.ndim == 2:
         if response.ndim != 3 or response.shape[0] != force.shape[0]:
-            raise AnalysisError(f"for {force.shape[0]} hits, response must be (n_hits, n_channels, n_samples); "
+            raise ArgumentError(f"for {force.shape[0]} hits, response must be (n_hits, n_channels, n_samples); "
                                 f"got {response.shape}")
     else:
-        raise AnalysisError(f"force must be (n_samples,) or (n_hits, n_samples); got {force.shape}")
+        raise ArgumentError(f"force must be (n_samples,) or (n_hits, n_samples); got {force.shape}")
     if not np.all(np.isfinite(force)):
         bad = np.flatnonzero(~np.all(np.isfinite(force), axis=-1))
-        raise AnalysisError(f"force of hits {bad[:10].tolist()} contains NaN/inf; clean or drop those hits")
+        raise ArgumentError(f"force of hits {bad[:10].tolist()} contains NaN/inf; clean or drop those hits")
     if not np.all(np.isfinite(response)):
         bad = np.flatnonzero(~np.all(np.isfinite(response), axis=(0, 2)))
-        raise AnalysisError(f"response channels {bad[:10].tolist()} contain NaN/inf (e.g. points DIC lost); "
+        raise ArgumentError(f"response channels {bad[:10].tolist()} contain NaN/inf (e.g. points DIC lost); "
                             "drop or repair those channels")
     return force, response, _per_hit(trigger, force.shape[0], name_trigger)
 
@@ -309,9 +319,9 @@ def _as_hits(force, response, trigger, name_trigger):
 def _per_hit(trigger, n_hits: int, name: str) -> np.ndarray:
     trig = np.atleast_1d(np.asarray(trigger))
     if trig.ndim != 1 or trig.size not in (1, n_hits) or not np.issubdtype(trig.dtype, np.integer):
-        raise AnalysisError(f"{name} must be one int or one int per hit ({n_hits}); got {trigger!r}")
+        raise ArgumentError(f"{name} must be one int or one int per hit ({n_hits}); got {trigger!r}")
     if np.any(trig < 0):
-        raise AnalysisError(f"{name} must be >= 0; got {trigger!r}")
+        raise ArgumentError(f"{name} must be >= 0; got {trigger!r}")
     return np.broadcast_to(trig.astype(int), (n_hits,))
 
 
@@ -320,7 +330,7 @@ def _spectra(x: np.ndarray, rate: float, trig: int, start: float, n: int, decay:
     """Spectra of x[..., window] referenced to time ``start`` after the trigger, first n_lines."""
     i0 = trig + int(np.round(start * rate))
     if i0 < 0 or i0 + n > x.shape[-1]:
-        raise AnalysisError(f"{name}: the window [{start:.6g}, {start + n / rate:.6g}] s around the trigger "
+        raise ArgumentError(f"{name}: the window [{start:.6g}, {start + n / rate:.6g}] s around the trigger "
                             f"(sample {trig}) needs samples {i0}..{i0 + n - 1} but the record has "
                             f"{x.shape[-1]}; shorten the duration or the pretrigger")
     t0 = (i0 - trig) / rate - start  # offset of the first sample from the window origin, |t0| <= 1/(2 rate)
@@ -337,14 +347,14 @@ def _estimate(force, response, sample_rate, *, response_rate, trigger_index, res
               start, duration, band, force_window_spec, exp_decay, kind, estimator) -> FrfEstimate:
     kind_power(kind, "response")
     if not sample_rate > 0:
-        raise AnalysisError(f"sample_rate must be positive, got {sample_rate}")
+        raise ArgumentError(f"sample_rate must be positive, got {sample_rate}")
     rrate = float(sample_rate if response_rate is None else response_rate)
     if not rrate > 0:
-        raise AnalysisError(f"response_rate must be positive, got {response_rate}")
+        raise ArgumentError(f"response_rate must be positive, got {response_rate}")
     force, response, ftrig = _as_hits(force, response, trigger_index, "trigger_index")
     if response_trigger_index is None:
         if response_rate is not None and rrate != sample_rate:
-            raise AnalysisError("responses at another rate need their own response_trigger_index "
+            raise ArgumentError("responses at another rate need their own response_trigger_index "
                                 "(e.g. the video's trigger_frame) to align the time bases")
         response_trigger_index = trigger_index
     rtrig = _per_hit(response_trigger_index, force.shape[0], "response_trigger_index")
@@ -362,16 +372,16 @@ def _estimate(force, response, sample_rate, *, response_rate, trigger_index, res
     nf = duration * sample_rate
     nr = duration * rrate
     if abs(nf - round(nf)) > 1e-6 * nf or abs(nr - round(nr)) > 1e-6 * nr:
-        raise AnalysisError(f"duration {duration} s is not a whole number of samples at {sample_rate} Hz "
+        raise ArgumentError(f"duration {duration} s is not a whole number of samples at {sample_rate} Hz "
                             f"and {rrate} Hz, so the spectra would not share lines; use e.g. "
                             f"{common_duration(duration, [sample_rate, rrate])} s")
     nf, nr = int(round(nf)), int(round(nr))
     lo, hi = float(band[0]), float(band[1])
     nyq = 0.5 * min(sample_rate, rrate)
     if not 0 <= lo < hi:
-        raise AnalysisError(f"band {band} Hz must satisfy 0 <= low < high")
+        raise ArgumentError(f"band {band} Hz must satisfy 0 <= low < high")
     if hi > nyq:
-        raise AnalysisError(f"band upper limit {hi} Hz is above the Nyquist frequency {nyq} Hz of the slowest "
+        raise ArgumentError(f"band upper limit {hi} Hz is above the Nyquist frequency {nyq} Hz of the slowest "
                             "channel; lower the band or sample faster")
     df = 1.0 / duration
     n_lines = int(np.floor(hi / df + 1e-9)) + 1
@@ -464,7 +474,8 @@ def h1(force, response, sample_rate: float, *, response_rate: float | None = Non
        start: float | None = None, duration: float | None = None, band: tuple[float, float] = (0.0, 2000.0),
        force_window: str | tuple[float, float] | None = "auto", exp_decay: float | None = None,
        kind: FrfKind = "accelerance") -> FrfEstimate:
-    """H1 estimate ``G_fx / G_ff`` averaged over hits (noise on the response averages out)."""
+    """H1 estimate ``G_fx / G_ff`` averaged over hits (noise on the response averages out).
+    """
     return _estimate(force, response, sample_rate, response_rate=response_rate, trigger_index=trigger_index,
                      response_trigger_index=response_trigger_index, start=start, duration=duration, band=band,
                      force_window_spec=force_window, exp_decay=exp_decay, kind=kind, estimator="H1")
@@ -475,11 +486,12 @@ def h2(force, response, sample_rate: float, *, response_rate: float | None = Non
        start: float | None = None, duration: float | None = None, band: tuple[float, float] = (0.0, 2000.0),
        force_window: str | tuple[float, float] | None = "auto", exp_decay: float | None = None,
        kind: FrfKind = "accelerance") -> FrfEstimate:
-    """H2 estimate ``G_xx / G_xf`` averaged over hits (noise on the force averages out)."""
+    """H2 estimate ``G_xx / G_xf`` averaged over hits (noise on the force averages out).
+    """
     return _estimate(force, response, sample_rate, response_rate=response_rate, trigger_index=trigger_index,
                      response_trigger_index=response_trigger_index, start=start, duration=duration, band=band,
                      force_window_spec=force_window, exp_decay=exp_decay, kind=kind, estimator="H2")
 
 
-h1.__doc__ += _DOC_PARAMS
-h2.__doc__ += _DOC_PARAMS
+h1.__doc__ = (h1.__doc__ or "") + _DOC_PARAMS  # None under python -OO
+h2.__doc__ = (h2.__doc__ or "") + _DOC_PARAMS

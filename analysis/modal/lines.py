@@ -9,7 +9,7 @@ from typing import Literal
 
 import numpy as np
 
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 
 __all__ = ["FrfKind", "KIND_POWER", "fit_lines", "kind_power"]
 
@@ -35,11 +35,11 @@ def kind_power(kind: str, what: str) -> int:
 
     Raises
     ------
-    AnalysisError
+    ArgumentError
         When `kind` is not one of the three.
     """
     if kind not in KIND_POWER:
-        raise AnalysisError(f"{what} FRF kind {kind!r} is unknown; use one of {sorted(KIND_POWER)}")
+        raise ArgumentError(f"{what} FRF kind {kind!r} is unknown; use one of {sorted(KIND_POWER)}")
     return KIND_POWER[kind]
 
 
@@ -65,7 +65,7 @@ def fit_lines(frf: np.ndarray, freq: np.ndarray, band: tuple[float, float] | Non
     if h.ndim == 1:
         h = h[None]
     if h.ndim != 2 or h.shape[1] != freq.size:
-        raise AnalysisError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
+        raise ArgumentError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
     keep = freq > 0
     if band is not None:
         keep &= (freq >= band[0]) & (freq <= band[1])

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.modal.basis import partial_fraction_basis
 from analysis.modal.lines import FrfKind, fit_lines, kind_power
 
@@ -105,7 +105,13 @@ class StabilityData:
     mac_min: float
 
     def at_order(self, n: int) -> np.ndarray:
-        """Indices (into the per-pole arrays) of the poles of model order ``n``."""
+        """Indices (into the per-pole arrays) of the poles of model order ``n``.
+
+        Parameters
+        ----------
+        n : int
+            Model order, one of :attr:`orders` (any other gives no indices).
+        """
         return np.flatnonzero(self.order == n)
 
 
@@ -163,12 +169,12 @@ def lscf(frf: np.ndarray, freq: np.ndarray, max_order: int = 60, *, min_order: i
     f = freq[keep]
     h = np.asarray(h[:, keep], dtype=complex)
     if not np.all(np.isfinite(h)):
-        raise AnalysisError("FRFs contain NaN/inf inside the band; repair them or narrow the band")
+        raise ArgumentError("FRFs contain NaN/inf inside the band; repair them or narrow the band")
     if min_order < 1 or step < 1 or max_order < min_order:
-        raise AnalysisError(f"orders must satisfy 1 <= min_order <= max_order, step >= 1; got "
+        raise ArgumentError(f"orders must satisfy 1 <= min_order <= max_order, step >= 1; got "
                             f"{min_order}, {max_order}, {step}")
     if f.size < max_order + 2:
-        raise AnalysisError(f"{f.size} lines are too few for model order {max_order}; lower max_order")
+        raise ArgumentError(f"{f.size} lines are too few for model order {max_order}; lower max_order")
     rms = np.sqrt(np.mean(np.abs(h) ** 2, axis=1))
     if np.any(rms == 0):
         raise AnalysisError(f"FRFs at locations {np.flatnonzero(rms == 0).tolist()} are zero")

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.modal.basis import partial_fraction_basis, pole_lambdas
 from analysis.modal.lines import FrfKind, fit_lines, kind_power
 
@@ -58,7 +58,7 @@ def model_frf(freq: np.ndarray, lambdas: np.ndarray, modal_constants: np.ndarray
     lam = pole_lambdas(lambdas)
     a = np.asarray(modal_constants, dtype=complex)
     if a.ndim != 2 or a.shape[0] != lam.size:
-        raise AnalysisError(f"modal_constants must be (n_modes={lam.size}, n_loc); got {a.shape}")
+        raise ArgumentError(f"modal_constants must be (n_modes={lam.size}, n_loc); got {a.shape}")
     iw = 2j * np.pi * freq
     out = (a.T @ (1.0 / (iw[None, :] - lam[:, None]))) + (np.conj(a).T @ (1.0 / (iw[None, :] - np.conj(lam)[:, None])))
     if lower is not None:
@@ -107,7 +107,16 @@ class LsfdResult:
     fitted_constants: np.ndarray | None = field(default=None, repr=False)
 
     def reconstruct(self, freq: np.ndarray | None = None, kind: FrfKind | None = None) -> np.ndarray:
-        """The fitted model's FRFs, shape (n_loc, n_freq), on ``freq`` (default: the fitted lines)."""
+        """The fitted model's FRFs, shape (n_loc, n_freq), on ``freq`` (default: the fitted lines).
+
+        Parameters
+        ----------
+        freq : ndarray, shape (n_freq,), optional
+            Lines to evaluate the model on, Hz; default :attr:`freq`, the lines fitted.
+        kind : {"receptance", "mobility", "accelerance"}, optional
+            FRF kind of the result; default :attr:`kind`, the kind fitted (the poles are the
+            fitted ones, so any exponential window's damping is in the result).
+        """
         f = self.freq if freq is None else np.asarray(freq, dtype=float)
         power = kind_power(self.kind, "fitted")
         d = partial_fraction_basis(f, self.lambdas, power, True, True)
@@ -162,7 +171,7 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     idx = np.flatnonzero(keep)
     n_unknown = 2 * lam.size + (2 if residuals else 0)
     if 2 * idx.size < n_unknown:
-        raise AnalysisError(f"{idx.size} lines cannot determine {n_unknown} unknowns per location; "
+        raise ArgumentError(f"{idx.size} lines cannot determine {n_unknown} unknowns per location; "
                             "widen the band or use fewer poles")
     # A contiguous run of lines lets the complex data be read as interleaved reals without a copy.
     if idx.size and idx[-1] - idx[0] + 1 == idx.size:
@@ -194,7 +203,7 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     finite = np.isfinite(qtb).all(axis=0)
     if not finite.all():
         bad = np.flatnonzero(~finite)
-        raise AnalysisError(f"FRFs at locations {bad[:10].tolist()} contain NaN/inf; drop or repair them")
+        raise ArgumentError(f"FRFs at locations {bad[:10].tolist()} contain NaN/inf; drop or repair them")
     x = solve_triangular(r, qtb) / scale[:, None]  # (n_unknown, n_loc)
     nm = lam.size
     res = x[0:2 * nm:2] + 1j * x[1:2 * nm:2]  # residues of the fitted quantity
@@ -261,15 +270,15 @@ def modal_shapes(modal_constants, lambdas=None, *, driving_point: int | None = N
         a = modal_constants.modal_constants
     else:
         if lambdas is None:
-            raise AnalysisError("modal_shapes needs the poles (lambdas) with an array of modal constants")
+            raise ArgumentError("modal_shapes needs the poles (lambdas) with an array of modal constants")
         lam = pole_lambdas(lambdas)
         a = np.asarray(modal_constants, dtype=complex)
     if a.ndim != 2 or a.shape[0] != lam.size:
-        raise AnalysisError(f"modal constants must be (n_modes={lam.size}, n_loc); got {a.shape}")
+        raise ArgumentError(f"modal constants must be (n_modes={lam.size}, n_loc); got {a.shape}")
     if scaling is None:
         scaling = "mass-normalised" if driving_point is not None else "unit-max"
     if scaling not in ("mass-normalised", "unit-max"):
-        raise AnalysisError(f"scaling {scaling!r} is unknown; use 'mass-normalised' or 'unit-max'")
+        raise ArgumentError(f"scaling {scaling!r} is unknown; use 'mass-normalised' or 'unit-max'")
     v = 2j * lam.imag[:, None] * a  # phi_j phi_k, real up to noise and non-proportional damping
     s2 = np.sum(v * v, axis=1)
     power = np.sum(np.abs(v) ** 2, axis=1)
@@ -283,10 +292,10 @@ def modal_shapes(modal_constants, lambdas=None, *, driving_point: int | None = N
         shapes = psi / np.max(np.abs(psi), axis=1, keepdims=True)
         return ModeShapes(shapes, "unit-max", collinearity, driving_point)
     if driving_point is None:
-        raise AnalysisError("mass-normalised shapes need the driving point's location index")
+        raise ArgumentError("mass-normalised shapes need the driving point's location index")
     k = int(driving_point)
     if not 0 <= k < a.shape[1]:
-        raise AnalysisError(f"driving_point {k} is outside the {a.shape[1]} locations")
+        raise ArgumentError(f"driving_point {k} is outside the {a.shape[1]} locations")
     pk = psi[:, k]
     bad = np.flatnonzero(pk <= 0)
     if bad.size:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.modal.basis import partial_fraction_basis, pole_lambdas
 from analysis.modal.lines import FrfKind, kind_power
 from analysis.modal.pole_selection import Poles
@@ -38,7 +38,7 @@ def refine_poles(poles: Poles, frf: np.ndarray, freq: np.ndarray, *, kind: FrfKi
     Parameters
     ----------
     poles : Poles
-        Starting poles (e.g. from :func:`analysis.pole_selection.select_poles`), as in the FRFs.
+        Starting poles (e.g. from :func:`analysis.modal.select_poles`), as in the FRFs.
     frf : ndarray, shape (n_loc, n_freq), complex
         The FRFs the poles came from (e.g. the accelerometers'); each location is normalised by
         its RMS so that every location weighs the same.
@@ -70,21 +70,21 @@ def refine_poles(poles: Poles, frf: np.ndarray, freq: np.ndarray, *, kind: FrfKi
     freq = np.asarray(freq, dtype=float)
     h = np.atleast_2d(np.asarray(frf, dtype=complex))
     if h.shape[-1] != freq.size:
-        raise AnalysisError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
+        raise ArgumentError(f"frf must be (n_loc, n_freq={freq.size}); got {np.shape(frf)}")
     keep = freq > 0
     if band is not None:
         keep &= (freq >= band[0]) & (freq <= band[1])
     f = freq[keep]
     h = h[:, keep]
     if not np.all(np.isfinite(h)):
-        raise AnalysisError("FRFs contain NaN/inf inside the band; repair them or narrow the band")
+        raise ArgumentError("FRFs contain NaN/inf inside the band; repair them or narrow the band")
     if method == "local":
         lam = np.array([_refine_local(lam0, r, h, f, bandwidths, min_lines, max_iterations)
                         for r in range(lam0.size)])
     elif method == "global":
         lam = _refine_global(lam0, h, f, power, residuals, max_iterations)
     else:
-        raise AnalysisError(f"refinement method {method!r} is unknown; use 'local' or 'global'")
+        raise ArgumentError(f"refinement method {method!r} is unknown; use 'local' or 'global'")
     if np.any(np.abs(lam.imag / lam0.imag - 1) > 0.05):
         raise AnalysisError("pole refinement moved a pole by more than 5 % in frequency: the start was "
                             "not a physical pole of these FRFs; check the selection")

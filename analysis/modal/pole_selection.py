@@ -22,7 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.modal.lscf import StabilityData, pole_frequency_damping
 
 __all__ = ["Poles", "select_poles"]
@@ -36,7 +36,7 @@ class Poles:
     ----------
     lambdas : ndarray, shape (n_modes,), complex
         Poles as they appear in the FRFs they came from, rad/s (including an exponential
-        window's damping): the ones to hold fixed in :func:`analysis.lsfd.lsfd` on FRFs
+        window's damping): the ones to hold fixed in :func:`analysis.modal.lsfd` on FRFs
         computed with the same window.
     window_decay : float
         The window's decay rate, 1/s (0 if none).
@@ -105,7 +105,7 @@ def select_poles(stability: StabilityData, approx_frequencies: Sequence[float] |
     Parameters
     ----------
     stability : StabilityData
-        From :func:`analysis.lscf.lscf`.
+        From :func:`analysis.modal.lscf`.
     approx_frequencies : sequence of float, optional
         Approximate natural frequencies, Hz, to override the automatic choice: one pole per
         frequency, the nearest stable cluster within ``approx_tol`` (relative).
@@ -134,7 +134,7 @@ def select_poles(stability: StabilityData, approx_frequencies: Sequence[float] |
     flags = {"frequency": stability.stable_freq, "damping": stability.stable_damping,
              "shape": stability.stable_shape}
     if criteria not in flags:
-        raise AnalysisError(f"criteria {criteria!r} is unknown; use one of {sorted(flags)}")
+        raise ArgumentError(f"criteria {criteria!r} is unknown; use one of {sorted(flags)}")
     lo, hi = stability.band
     margin = edge * (hi - lo)
     fn, zeta = stability.frequency, stability.damping

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.pipeline.inputs import add_roving, load_offline, load_session
 from analysis.pipeline.results_file import read_cached_stages, write_results
 from analysis.pipeline.runner import STAGES, RunResult, run
@@ -54,6 +54,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``analyze``; returns the exit status (0 done, 2 on an error, 130 when interrupted).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments, without the program name; default ``sys.argv[1:]``.
+    """
     args = build_parser().parse_args(argv)
     try:
         return _main(args)
@@ -72,7 +79,7 @@ def _main(args: argparse.Namespace) -> int:
         print(settings_yaml(parse_settings()), end="")
         return 0
     if not args.input or not args.out:
-        raise AnalysisError("give the input and --out DIR, e.g. `analyze test.h5 --out results`")
+        raise ArgumentError("give the input and --out DIR, e.g. `analyze test.h5 --out results`")
     config_text, config_name = "", "<defaults>"
     if args.config:
         config_path = Path(args.config)
@@ -125,15 +132,24 @@ def _load(args: argparse.Namespace):
     path = Path(args.input)
     if path.suffix.lower() in VIDEO_SUFFIXES:
         if not args.daq or not args.model:
-            raise AnalysisError(f"{path} is a video: also give --daq DAQ.h5 and --model MODEL.yaml")
+            raise ArgumentError(f"{path} is a video: also give --daq DAQ.h5 and --model MODEL.yaml")
         return load_offline(path, args.daq, args.model, args.mm_per_px)
     if args.daq or args.model:
-        raise AnalysisError("--daq and --model are for a video input; a session file holds both")
+        raise ArgumentError("--daq and --model are for a video input; a session file holds both")
     return load_session(path)
 
 
 def export_uff(out: Path, result: RunResult) -> None:
-    """FRFs and mode shapes of camera and accelerometers as UFF files in `out`."""
+    """FRFs and mode shapes of camera and accelerometers as UFF files in `out`.
+
+    Parameters
+    ----------
+    out : Path
+        Folder written to: ``camera_frf.uff``, ``accelerometer_frf.uff``,
+        ``camera_shapes.uff`` and ``accelerometer_shapes.uff``.
+    result : RunResult
+        The run whose ``"frf"`` and ``"ema"`` outputs are exported.
+    """
     from analysis.pipeline.uff_export import write_frf_uff, write_shapes_uff
 
     f, e = result.outputs["frf"], result.outputs["ema"]
@@ -150,7 +166,15 @@ def export_uff(out: Path, result: RunResult) -> None:
 
 
 def format_summary(result: RunResult, elapsed: float) -> str:
-    """The summary table printed at the end of a run."""
+    """The summary table printed at the end of a run.
+
+    Parameters
+    ----------
+    result : RunResult
+        The run: its summary, the stages it ran with their times, and the update's MACs.
+    elapsed : float
+        Wall time of the whole run, s.
+    """
     s = result.summary
     ran = ", ".join(f"{name} {result.seconds[name]:.1f} s" for name in result.recomputed)
     lines = [f"stages run: {ran or 'none (all cached)'}; {elapsed:.1f} s in all"]

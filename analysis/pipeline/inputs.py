@@ -43,6 +43,9 @@ class Inputs:
         Hit positions of a roving-hammer test of the same structure, m (see `add_roving`).
     roving_hits : list of DaqRecord, or None
         The DAQ block of each roving hit.
+    _closers : list of callable
+        Called, without arguments, by :meth:`close` (and on leaving a ``with`` block): they
+        close the files the records read from lazily.
     """
 
     daq: DaqRecord
@@ -70,6 +73,13 @@ class Inputs:
 
 def load_session(path: str | Path) -> Inputs:
     """Inputs from a session file written by ``acquire``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The session's HDF5 file; it needs ``/camera``, ``/daq`` and ``/structure`` (``/truth``
+        is read when present). It stays open, for the video's frames, until the `Inputs`
+        are closed.
 
     Raises
     ------
@@ -158,6 +168,14 @@ def add_roving(inputs: Inputs, path: str | Path) -> Inputs:
 
     The hits' FRFs at a fixed accelerometer give, by reciprocity, the accelerometer shapes at
     the hit positions (the paper's accelerometer experiment: 9 points).
+
+    Parameters
+    ----------
+    inputs : Inputs
+        The camera test's inputs; updated in place (``roving_positions``, ``roving_hits``,
+        ``identity`` and ``complete``) and returned.
+    path : str or Path
+        The roving-hammer session file (its ``/roving`` group, at least 3 hits).
 
     Raises
     ------

@@ -2,7 +2,8 @@
 
 Layout::
 
-    /                 attrs: schema_version, session (the analysed input), settings (YAML)
+    /                 attrs: schema_version, input (the analysed session or video), input_complete,
+                      settings (YAML)
     /stages/<name>    one group per stage (dic, frf, ema, update); attr ``key`` is the
                       stage's cache key: a hash of its settings and of every upstream key
     /summary          attrs: the headline figures (identified frequencies and damping,
@@ -35,6 +36,12 @@ def read_cached_stages(path: Path) -> dict[str, tuple[str, dict[str, Any]]]:
 
     A missing file gives an empty dict; a damaged one too (it is rewritten),
     since the cache is only a shortcut and never the source of truth.
+
+    Parameters
+    ----------
+    path : Path
+        The ``results.h5`` of an earlier run (it need not exist); one of another major
+        schema version gives an empty dict too.
     """
     if not path.is_file():
         return {}
@@ -83,7 +90,13 @@ def write_results(path: Path, stages: Mapping[str, tuple[str, Mapping[str, Any]]
 
 
 def read_summary(path: Path) -> dict[str, Any]:
-    """The /summary attributes of a ``results.h5``."""
+    """The /summary attributes of a ``results.h5``.
+
+    Parameters
+    ----------
+    path : Path
+        A ``results.h5`` written by :func:`write_results`.
+    """
     try:
         with h5py.File(path, "r") as h5:
             return dict(read_tree(h5["summary"]))

@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 from analysis.pipeline import stages
 from analysis.pipeline.inputs import Inputs
 from analysis.pipeline.settings import AnalysisSettings, section_dict
@@ -48,7 +48,7 @@ class RunResult:
     recomputed : list of str
         The stages that ran (the others came from the cache).
     summary : dict
-        The headline figures (see `analysis.summary.summarise`).
+        The headline figures (see `analysis.pipeline.summary.summarise`).
     seconds : dict
         Stage name -> wall time of the stages that ran, s.
     """
@@ -80,11 +80,13 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
 
     Raises
     ------
+    ArgumentError
+        When `start_from` names no stage.
     AnalysisError
-        When `start_from` names no stage, or a stage cannot give an answer.
+        When a stage cannot give an answer.
     """
     if start_from is not None and start_from not in STAGES:
-        raise AnalysisError(f"--from {start_from!r}: no such stage; stages: {', '.join(STAGES)}")
+        raise ArgumentError(f"--from {start_from!r}: no such stage; stages: {', '.join(STAGES)}")
     cached = cached or {}
     outputs: dict[str, dict[str, Any]] = {}
     keys: dict[str, str] = {}

@@ -8,13 +8,18 @@ command line.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import yaml
 
 from drivers.config import dump_yaml, from_mapping, load_yaml, to_mapping
 from drivers.errors import ConfigError
+
+__all__ = [
+    "AnalysisSettings", "DicSettings", "EmaSettings", "FrfSettings", "ReportSettings", "UpdateSettings",
+    "parse_settings", "section_dict", "settings_yaml",
+]
 
 
 @dataclass(frozen=True)
@@ -32,6 +37,36 @@ class DicSettings:
     image, and subsets that hold them follow the interpolant's error at the
     edges rather than the speckles; long subsets recover the pixel count
     (the noise) of the paper's 31 x 31 that a 29 px face has no room for.
+
+    Attributes
+    ----------
+    roi : [row0, col0, height, width] or "auto"
+        Region of the subset centres, px; ``"auto"``: centres inside the face that
+        ``analysis.dic.find_face`` finds, ``edge_margin`` px in from its edges.
+    subset : int, [height, width] or "auto"
+        Subset side in px (odd), a rectangle's rows and columns (odd each), or ``"auto"``
+        (see above).
+    subset_width : int
+        Columns (px, odd) of an ``"auto"`` subset.
+    edge_margin : int
+        Motion allowance, px, between an ``"auto"`` subset (and, with ``roi`` ``"auto"``, every
+        subset) and the face's edges.
+    step : int
+        Spacing of the points along the beam, px (columns).
+    rows : int
+        Rows of points across the face; with a given ``roi``, its height divided by ``rows``
+        is the row step.
+    reference : int
+        Index of the reference frame (zero displacement).
+    max_iterations : int
+        Gauss-Newton steps per point and frame (``track``'s ``max_iter``, 1 to 255).
+    tolerance : float
+        Gauss-Newton step, px, that ends the iteration (``track``'s ``tol``).
+    beam_left_px : float or "auto"
+        Image column of the beam's left end, px: positions along the beam are measured from
+        it; ``"auto"``: the face's left edge.
+    chunk_frames : int or None
+        Frames read and tracked per chunk; None: about 2 MB of coefficients.
     """
 
     roi: list[int] | Literal["auto"] = "auto"
@@ -49,7 +84,23 @@ class DicSettings:
 
 @dataclass(frozen=True)
 class FrfSettings:
-    """FRF estimation: band, windows and which channel is the force."""
+    """FRF estimation: band, windows and which channel is the force.
+
+    Attributes
+    ----------
+    band_hz : (float, float)
+        Lines kept, Hz (inclusive); the upper limit must lie below the camera's Nyquist
+        frequency.
+    force_channel : str or "auto"
+        Name of the DAQ channel that holds the force; ``"auto"``: the first channel of kind
+        ``"force"``.
+    force_window : {"auto", "none"}
+        ``"auto"``: a tapered rectangular window around the hammer pulse
+        (``analysis.modal.force_window``); ``"none"``: the force as recorded.
+    exponential_decay_s : float or None
+        Time constant ``tau`` of an exponential window on force and responses, s (decay rate
+        ``1 / tau``, removed again from the identified damping); None: no window.
+    """
 
     band_hz: tuple[float, float] = (0.0, 2000.0)
     force_channel: str | Literal["auto"] = "auto"
@@ -59,7 +110,23 @@ class FrfSettings:
 
 @dataclass(frozen=True)
 class EmaSettings:
-    """LSCF pole estimation and automatic selection; LSFD shapes."""
+    """LSCF pole estimation and automatic selection; LSFD shapes.
+
+    Attributes
+    ----------
+    max_order : int
+        Highest LSCF model order of the stabilisation chart (capped at the band's lines
+        minus 2).
+    approx_frequencies_hz : list of float or None
+        Where to pick poles, Hz (``analysis.modal.select_poles``' ``approx_frequencies``);
+        None: the automatic selection.
+    min_frequency_hz : float
+        Lower end of the band searched for poles, Hz.
+    lsfd_start_fraction : float
+        LSFD fits from this fraction of the lowest selected pole's frequency up.
+    residuals : bool
+        Fit the LSFD's lower and upper residuals.
+    """
 
     max_order: int = 40
     approx_frequencies_hz: list[float] | None = None
@@ -72,7 +139,41 @@ class EmaSettings:
 
 @dataclass(frozen=True)
 class UpdateSettings:
-    """Sensitivity-based updating of the nominal model."""
+    """Sensitivity-based updating of the nominal model.
+
+    Attributes
+    ----------
+    n_modes : int
+        Elastic measured modes used, the lowest (suspension modes left out).
+    parameters : list of {"E", "height", "E_global"}
+        What is updated (``analysis.updating.update``'s ``parameters``).
+    n_elements : int or None
+        Elements of the FE model; None: the structure's own (``beam_from_spec``).
+    theory : {"euler", "timoshenko"} or None
+        Beam theory of the FE model; None: the structure's own.
+    weighting : {"unitary", "absolute", "square"}
+        Weighting of the camera's shape residuals.
+    accelerometer_weighting : {"unitary", "absolute", "square"}
+        Weighting of the accelerometers' (or the roving hits') shape residuals.
+    normalisation : {"relative", "global"}
+        Shape residual normalisation (``UpdateOptions.normalisation``).
+    regularisation : {"paper", "gcv", "lcurve", "smooth", "tv"} or float
+        Tikhonov weight of the steps (``UpdateOptions.regularisation``).
+    prior : float
+        Weight, relative to the Tikhonov one, of the prior holding each element's parameter
+        near nominal (``UpdateOptions.prior``).
+    eigenvalue_weight : float
+        Factor on the paper's eigenvalue weights (``MeasuredModes.eigenvalue_weight``).
+    model_subset_window : bool
+        Average the model's deflections over each DIC subset's length along the beam
+        (``MeasuredModes.window``) for the camera route.
+    max_iterations : int
+        Most update steps.
+    mac_threshold : float
+        Smallest MAC of a measured-numerical pair.
+    routes : list of {"camera", "accelerometer"}
+        The measured sets updated to, each separately, in this order.
+    """
 
     n_modes: int = 3
     parameters: list[Literal["E", "height", "E_global"]] = field(default_factory=lambda: ["height", "E_global"])
@@ -92,7 +193,17 @@ class UpdateSettings:
 
 @dataclass(frozen=True)
 class ReportSettings:
-    """What the report shows."""
+    """What the report shows.
+
+    Attributes
+    ----------
+    enabled : bool
+        Write ``report.html`` and its figures.
+    dpi : int
+        Resolution of the report's PNG figures, dots per inch.
+    uff : bool
+        Also write the camera's and accelerometers' FRFs and shapes as UFF files.
+    """
 
     enabled: bool = True
     dpi: int = 90
@@ -101,7 +212,21 @@ class ReportSettings:
 
 @dataclass(frozen=True)
 class AnalysisSettings:
-    """All stages' settings."""
+    """All stages' settings.
+
+    Attributes
+    ----------
+    dic : DicSettings
+        Subset tracking (stage ``dic``).
+    frf : FrfSettings
+        FRF estimation (stage ``frf``).
+    ema : EmaSettings
+        Pole estimation and shapes (stage ``ema``).
+    updating : UpdateSettings
+        Model updating (stage ``update``).
+    report : ReportSettings
+        Report and UFF export (after the stages).
+    """
 
     dic: DicSettings = field(default_factory=DicSettings)
     frf: FrfSettings = field(default_factory=FrfSettings)
@@ -113,6 +238,17 @@ class AnalysisSettings:
 def parse_settings(text: str = "", source: str = "<analysis config>",
                    overrides: list[str] | None = None) -> AnalysisSettings:
     """Settings from YAML `text` plus ``section.key=value`` `overrides`.
+
+    Parameters
+    ----------
+    text : str
+        YAML of an analysis config (sections ``dic``, ``frf``, ``ema``, ``updating``,
+        ``report``); empty: the defaults.
+    source : str
+        Name of the config (its path) for error messages.
+    overrides : list of str, optional
+        ``section.key=value`` items (``--set``), the value parsed as YAML, applied after
+        ``text``.
 
     Raises
     ------
@@ -137,16 +273,24 @@ def parse_settings(text: str = "", source: str = "<analysis config>",
 
 
 def settings_yaml(settings: AnalysisSettings) -> str:
-    """The YAML text of `settings` (what ``analyze --print-config`` shows)."""
+    """The YAML text of `settings` (what ``analyze --print-config`` shows).
+
+    Parameters
+    ----------
+    settings : AnalysisSettings
+        The settings to write; :func:`parse_settings` reads the text back to equal ones.
+    """
     return dump_yaml(settings)
 
 
 def section_dict(settings: AnalysisSettings, name: str) -> dict[str, Any]:
-    """One section as a plain dict (the input of a stage's cache key)."""
+    """One section as a plain dict (the input of a stage's cache key).
+
+    Parameters
+    ----------
+    settings : AnalysisSettings
+        The settings.
+    name : {"dic", "frf", "ema", "updating", "report"}
+        Section (attribute of `settings`).
+    """
     return to_mapping(getattr(settings, name))
-
-
-__all__ = [
-    "AnalysisSettings", "DicSettings", "EmaSettings", "FrfSettings", "ReportSettings", "UpdateSettings",
-    "parse_settings", "replace", "section_dict", "settings_yaml",
-]

@@ -30,7 +30,22 @@ RIGID_MAC = 0.9
 
 
 def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
-    """Track a grid of subsets on the beam's face; average each column; convert to m."""
+    """Track a grid of subsets on the beam's face; average each column; convert to m.
+
+    Parameters
+    ----------
+    inputs : Inputs
+        The records analysed (`analysis.pipeline.inputs.Inputs`): its video (frames,
+        ``mm_per_px``, ``fps``, ``trigger_frame``).
+    settings : AnalysisSettings
+        Every stage's settings; this stage reads ``settings.dic``.
+    done : mapping
+        Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
+        passes them); not used (DIC is the first stage).
+    progress : callable or None
+        ``progress(stage, done, total)``, called with stage ``"dic"`` and the frames tracked
+        of the video's after each chunk; None: no reports.
+    """
     s = settings.dic
     video = inputs.video
     if video.mm_per_px is None:
@@ -94,7 +109,21 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
 
 
 def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
-    """Accelerometer accelerances and camera receptances on the same lines of the band."""
+    """Accelerometer accelerances and camera receptances on the same lines of the band.
+
+    Parameters
+    ----------
+    inputs : Inputs
+        The records analysed (`analysis.pipeline.inputs.Inputs`): its DAQ record (force and
+        accelerometer channels) and any roving hits.
+    settings : AnalysisSettings
+        Every stage's settings; this stage reads ``settings.frf``.
+    done : mapping
+        Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
+        passes them); reads ``done["dic"]``.
+    progress : callable or None
+        ``progress(stage, done, total)`` callback; this stage does not call it.
+    """
     s = settings.frf
     daq = inputs.daq
     force_rows = daq.of_kind("force")
@@ -164,7 +193,21 @@ def _roving_frfs(inputs: Any, s: Any, band: tuple, duration: float) -> dict[str,
 
 
 def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
-    """LSCF poles from the accelerometers; LSFD shapes, with those poles, from camera and accelerometers."""
+    """LSCF poles from the accelerometers; LSFD shapes, with those poles, from camera and accelerometers.
+
+    Parameters
+    ----------
+    inputs : Inputs
+        The records analysed (`analysis.pipeline.inputs.Inputs`); not used (everything
+        comes from the FRF stage).
+    settings : AnalysisSettings
+        Every stage's settings; this stage reads ``settings.ema``.
+    done : mapping
+        Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
+        passes them); reads ``done["frf"]``.
+    progress : callable or None
+        ``progress(stage, done, total)`` callback; this stage does not call it.
+    """
     s = settings.ema
     f = done["frf"]
     freq = np.asarray(f["freq"])
@@ -220,7 +263,23 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
 
 
 def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
-    """Update the nominal model to the camera's and (separately) the accelerometers' modes."""
+    """Update the nominal model to the camera's and (separately) the accelerometers' modes.
+
+    Parameters
+    ----------
+    inputs : Inputs
+        The records analysed (`analysis.pipeline.inputs.Inputs`): its nominal structure and
+        the video's ``mm_per_px`` (for the subset's length along the beam).
+    settings : AnalysisSettings
+        Every stage's settings; this stage reads ``settings.updating``.
+    done : mapping
+        Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
+        passes them); reads ``done["dic"]``, ``done["frf"]`` and ``done["ema"]``.
+    progress : callable or None
+        ``progress(stage, done, total)``, called with stage ``"update"`` and the routes
+        updated of ``settings.updating.routes`` before each route and at the end; None: no
+        reports.
+    """
     s = settings.updating
     e, d, f = done["ema"], done["dic"], done["frf"]
     beam = beam_from_spec(inputs.structure, n_elements=s.n_elements, theory=s.theory)

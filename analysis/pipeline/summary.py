@@ -65,6 +65,17 @@ def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
 def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """Headline figures from the stage outputs (and /truth when the session has it).
 
+    Parameters
+    ----------
+    inputs : Inputs
+        The records analysed: their ``structure`` (length and nominal height, m) and
+        ``truth`` (a simulated session's true ``notch``, ``E_global`` and ``modes``, or None).
+    settings : AnalysisSettings
+        The run's settings (not read: the figures depend on the outputs alone).
+    outputs : mapping
+        Stage name -> outputs tree; the ``"ema"`` and ``"update"`` trees are read, either
+        may be missing.
+
     Returns
     -------
     dict

@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 import pyuff
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from drivers.atomic import atomic_path
 
 __all__ = ["read_uff", "write_frf_uff", "write_shapes_uff"]
@@ -31,15 +31,15 @@ def _nodes(nodes: Sequence[int] | None, n: int, what: str) -> np.ndarray:
         return np.arange(1, n + 1)
     nodes = np.asarray(nodes, dtype=int)
     if nodes.shape != (n,):
-        raise AnalysisError(f"{what}: {nodes.size} node numbers given for {n} locations")
+        raise ArgumentError(f"{what}: {nodes.size} node numbers given for {n} locations")
     if np.any(nodes < 1):
-        raise AnalysisError(f"{what}: UFF node numbers must be >= 1")
+        raise ArgumentError(f"{what}: UFF node numbers must be >= 1")
     return nodes
 
 
 def _check_dir(direction: int) -> int:
     if direction not in (1, 2, 3, -1, -2, -3):
-        raise AnalysisError(f"direction {direction} must be +-1, +-2 or +-3 (UFF x, y, z)")
+        raise ArgumentError(f"direction {direction} must be +-1, +-2 or +-3 (UFF x, y, z)")
     return direction
 
 
@@ -68,16 +68,16 @@ def write_frf_uff(path: str | os.PathLike, frf: np.ndarray, freq: np.ndarray, *,
         Written in the records' first ID line.
     """
     if kind not in _SPEC:
-        raise AnalysisError(f"FRF kind {kind!r} is unknown; use one of {sorted(_SPEC)}")
+        raise ArgumentError(f"FRF kind {kind!r} is unknown; use one of {sorted(_SPEC)}")
     frf = np.atleast_2d(np.asarray(frf))
     freq = np.asarray(freq, dtype=float)
     if frf.ndim != 2 or frf.shape[1] != freq.size or freq.size < 2:
-        raise AnalysisError(f"frf must be (n_loc, n_freq={freq.size}) with >= 2 lines; got {frf.shape}")
+        raise ArgumentError(f"frf must be (n_loc, n_freq={freq.size}) with >= 2 lines; got {frf.shape}")
     d = np.diff(freq)
     if not np.allclose(d, d[0], rtol=1e-9, atol=0):
-        raise AnalysisError("UFF 58 export needs equally spaced lines")
+        raise ArgumentError("UFF 58 export needs equally spaced lines")
     if not np.all(np.isfinite(frf)):
-        raise AnalysisError("FRFs contain NaN/inf (e.g. 0 Hz after a conversion); crop the band first")
+        raise ArgumentError("FRFs contain NaN/inf (e.g. 0 Hz after a conversion); crop the band first")
     nodes = _nodes(response_nodes, frf.shape[0], "write_frf_uff")
     sets = []
     for j, node in enumerate(nodes):
@@ -121,17 +121,17 @@ def write_shapes_uff(path: str | os.PathLike, shapes: np.ndarray, frequencies: n
     """
     shapes = np.atleast_2d(np.asarray(shapes))
     if np.iscomplexobj(shapes):
-        raise AnalysisError("write_shapes_uff writes real normal modes; convert with modal_shapes first")
+        raise ArgumentError("write_shapes_uff writes real normal modes; convert with modal_shapes first")
     n_modes, n_loc = shapes.shape
     frequencies = np.asarray(frequencies, dtype=float)
     if frequencies.shape != (n_modes,):
-        raise AnalysisError(f"{frequencies.size} frequencies given for {n_modes} shapes")
+        raise ArgumentError(f"{frequencies.size} frequencies given for {n_modes} shapes")
     damping = np.zeros(n_modes) if damping is None else np.asarray(damping, dtype=float)
     modal_mass = np.zeros(n_modes) if modal_mass is None else np.asarray(modal_mass, dtype=float)
     if damping.shape != (n_modes,) or modal_mass.shape != (n_modes,):
-        raise AnalysisError("damping and modal_mass need one value per mode")
+        raise ArgumentError("damping and modal_mass need one value per mode")
     if not np.all(np.isfinite(shapes)):
-        raise AnalysisError("mode shapes contain NaN/inf")
+        raise ArgumentError("mode shapes contain NaN/inf")
     direction = _check_dir(direction)
     nodes = _nodes(nodes, n_loc, "write_shapes_uff")
     sets = []
@@ -154,7 +154,13 @@ def _write(path, sets) -> None:
 
 
 def read_uff(path: str | os.PathLike) -> list[dict]:
-    """Read every dataset of a UFF file (pyuff's dictionaries), e.g. to check an export."""
+    """Read every dataset of a UFF file (pyuff's dictionaries), e.g. to check an export.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.uff`` file (e.g. from :func:`write_frf_uff` or :func:`write_shapes_uff`).
+    """
     try:
         sets = pyuff.UFF(str(path)).read_sets()
     except Exception as exc:  # pyuff raises bare Exceptions on bad files

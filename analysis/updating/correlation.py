@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 
 __all__ = ["auto_mac", "mac", "msf", "pair_modes"]
 
@@ -18,10 +18,10 @@ def _shapes(a, name: str) -> np.ndarray:
     if arr.ndim == 1:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] == 0:
-        raise AnalysisError(f"{name}: mode shapes must be an array (mode, location), got shape "
+        raise ArgumentError(f"{name}: mode shapes must be an array (mode, location), got shape "
                             f"{np.shape(a)}")
     if not np.all(np.isfinite(arr)):
-        raise AnalysisError(f"{name}: mode shapes contain NaN or infinity; drop or repair those "
+        raise ArgumentError(f"{name}: mode shapes contain NaN or infinity; drop or repair those "
                             "locations first")
     norms = np.sum(np.abs(arr) ** 2, axis=1)
     if np.any(norms == 0):
@@ -31,7 +31,7 @@ def _shapes(a, name: str) -> np.ndarray:
 
 def _same_locations(a: np.ndarray, b: np.ndarray, where: str) -> None:
     if a.shape[1] != b.shape[1]:
-        raise AnalysisError(f"{where}: the two sets of shapes have {a.shape[1]} and {b.shape[1]} "
+        raise ArgumentError(f"{where}: the two sets of shapes have {a.shape[1]} and {b.shape[1]} "
                             "locations; evaluate them at the same locations")
 
 
@@ -93,7 +93,7 @@ def msf(measured, numerical) -> np.ndarray:
     m, n = _shapes(measured, "msf"), _shapes(numerical, "msf")
     _same_locations(m, n, "msf")
     if m.shape[0] != n.shape[0]:
-        raise AnalysisError(f"msf: {m.shape[0]} measured and {n.shape[0]} numerical shapes; "
+        raise ArgumentError(f"msf: {m.shape[0]} measured and {n.shape[0]} numerical shapes; "
                             "pass paired shapes (use pair_modes first)")
     # Least squares for a scalar s in s m ~ n: s = (m^H n) / (m^H m).
     return np.sum(np.conj(m) * n, axis=1) / np.sum(np.abs(m) ** 2, axis=1)
@@ -124,12 +124,15 @@ def pair_modes(measured, numerical, threshold: float = 0.8, labels=None
 
     Raises
     ------
+    ArgumentError
+        On a threshold outside (0, 1], or shapes that are not (mode, location) arrays of finite
+        values at the same locations.
     AnalysisError
         Naming the measured mode that pairs with no numerical mode at the threshold, with its
         best MAC and the numerical mode that gave it.
     """
     if not (0.0 < threshold <= 1.0):
-        raise AnalysisError(f"pair_modes: threshold must lie in (0, 1], got {threshold!r}")
+        raise ArgumentError(f"pair_modes: threshold must lie in (0, 1], got {threshold!r}")
     m = mac(measured, numerical)
     n_meas, n_num = m.shape
     names = list(labels) if labels is not None else [f"measured mode {i}" for i in range(n_meas)]

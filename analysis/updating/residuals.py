@@ -93,12 +93,12 @@ class MeasuredModes:
         x = np.atleast_1d(np.asarray(self.positions, dtype=float))
         where = f"MeasuredModes {self.label!r}"
         if s.ndim != 2 or s.shape != (len(f), len(x)):
-            raise AnalysisError(f"{where}: shapes must have shape (n_modes, n_locations) = "
+            raise ArgumentError(f"{where}: shapes must have shape (n_modes, n_locations) = "
                                 f"({len(f)}, {len(x)}), got {s.shape}")
         if not (np.all(np.isfinite(f)) and np.all(f > 0)):
-            raise AnalysisError(f"{where}: frequencies must be positive and finite, got {f}")
+            raise ArgumentError(f"{where}: frequencies must be positive and finite, got {f}")
         if not (np.all(np.isfinite(s)) and np.all(np.isfinite(x))):
-            raise AnalysisError(f"{where}: shapes or positions contain NaN or infinity")
+            raise ArgumentError(f"{where}: shapes or positions contain NaN or infinity")
         if np.any(np.all(s == 0, axis=1)):
             raise AnalysisError(f"{where}: mode {int(np.argmax(np.all(s == 0, axis=1)))} is zero "
                                 "everywhere")
@@ -108,21 +108,21 @@ class MeasuredModes:
         if self.weights is not None:
             w = np.asarray(self.weights, dtype=float)
             if w.shape != s.shape or not np.all(np.isfinite(w)) or np.any(w < 0):
-                raise AnalysisError(f"{where}: weights must be non-negative, finite and of shape "
+                raise ArgumentError(f"{where}: weights must be non-negative, finite and of shape "
                                     f"{s.shape}, got shape {w.shape}")
             object.__setattr__(self, "weights", w)
         if self.weighting is not None and self.weighting not in WEIGHTINGS:
-            raise AnalysisError(f"{where}: weighting {self.weighting!r} unknown; use one of "
+            raise ArgumentError(f"{where}: weighting {self.weighting!r} unknown; use one of "
                                 f"{WEIGHTINGS}")
         if not (np.isfinite(self.window) and self.window >= 0):
-            raise AnalysisError(f"{where}: window must be >= 0 m, got {self.window!r}")
+            raise ArgumentError(f"{where}: window must be >= 0 m, got {self.window!r}")
         if not (np.isfinite(self.eigenvalue_weight) and self.eigenvalue_weight >= 0):
-            raise AnalysisError(f"{where}: eigenvalue_weight must be >= 0, got {self.eigenvalue_weight!r}")
+            raise ArgumentError(f"{where}: eigenvalue_weight must be >= 0, got {self.eigenvalue_weight!r}")
         if self.noise_std is not None:
             n = np.asarray(self.noise_std, dtype=float)
             n = np.broadcast_to(n[:, None] if n.ndim == 1 else n, s.shape).copy()
             if not (np.all(np.isfinite(n)) and np.all(n > 0)):
-                raise AnalysisError(f"{where}: noise_std must be positive and finite")
+                raise ArgumentError(f"{where}: noise_std must be positive and finite")
             object.__setattr__(self, "noise_std", n)
 
     def estimated_noise(self) -> np.ndarray:
@@ -162,6 +162,11 @@ class MeasuredModes:
     def sample_positions(self, length: float) -> np.ndarray:
         """Where the model is evaluated: each position's window samples, flat, clipped to the beam.
 
+        Parameters
+        ----------
+        length : float
+            Length of the model beam, m; the samples are clipped to ``[0, length]``.
+
         Returns
         -------
         ndarray, shape (n_locations * k,)
@@ -173,7 +178,17 @@ class MeasuredModes:
         return np.clip(self.positions[:, None] + offsets[None, :], 0.0, length).ravel()
 
     def window_mean(self, values: np.ndarray, axis: int) -> np.ndarray:
-        """Average model values at `sample_positions` back onto the locations, along `axis`."""
+        """Average model values at `sample_positions` back onto the locations, along `axis`.
+
+        Parameters
+        ----------
+        values : ndarray
+            Model values (e.g. deflections or their derivatives) whose axis ``axis`` runs over
+            the flat, location-major `sample_positions`, length ``n_locations * k``.
+        axis : int
+            That axis; it becomes length ``n_locations`` (``values`` is returned as it is for
+            point sensors, ``window == 0``).
+        """
         if self.window == 0:
             return values
         values = np.moveaxis(values, axis, -1)

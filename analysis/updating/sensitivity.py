@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from scipy.linalg.lapack import dgbtrf as _gbtrf, dgbtrs as _gbtrs
 
 from analysis.fe import elements as el
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import Beam, Modes
 
 __all__ = ["KINDS", "ElementDerivatives", "ModalSensitivity", "element_derivatives", "finite_difference_sensitivity", "modal_sensitivities", "modal_sensitivity"]
@@ -79,12 +79,26 @@ class ElementDerivatives:
                 + self.dk_attached)
 
     def apply(self, u_e: np.ndarray) -> np.ndarray:
-        """``dk_e u_e`` for element vectors, shape (n_elements, 4) -> (n_elements, 4)."""
+        """``dk_e u_e`` for element vectors, shape (n_elements, 4) -> (n_elements, 4).
+
+        Parameters
+        ----------
+        u_e : ndarray, shape (n_elements, 4)
+            One DOF vector ``(w_a, theta_a, w_b, theta_b)`` per element (e.g. a mode's
+            entries at each element's DOFs, ``shape[beam.element_dofs]``).
+        """
         d = np.einsum("eai,ei->ea", self.b, u_e) * np.stack([self.da, self.db], 1)
         return np.einsum("eai,ea->ei", self.b, d) + np.einsum("eij,ej->ei", self.dk_attached, u_e)
 
     def energy(self, u_e: np.ndarray) -> np.ndarray:
-        """``u_e^T dk_e u_e`` per element, shape (n_elements,)."""
+        """``u_e^T dk_e u_e`` per element, shape (n_elements,).
+
+        Parameters
+        ----------
+        u_e : ndarray, shape (n_elements, 4)
+            One DOF vector ``(w_a, theta_a, w_b, theta_b)`` per element; evaluated in
+            deformation form, without the cancellation of the assembled product.
+        """
         d = np.einsum("eai,ei->ea", self.b, u_e)
         return (self.da * d[:, 0] ** 2 + self.db * d[:, 1] ** 2
                 + np.einsum("ei,eij,ej->e", u_e, self.dk_attached, u_e))
@@ -96,7 +110,10 @@ def element_derivatives(beam: Beam, kind: str) -> ElementDerivatives:
     Parameters
     ----------
     beam : Beam
+        The model, differentiated at its own properties.
     kind : {"E", "height"}
+        Property each element's matrices are differentiated with respect to (its Young's
+        modulus, Pa, or its section height, m), by the complex step.
 
     Returns
     -------
@@ -110,7 +127,7 @@ def element_derivatives(beam: Beam, kind: str) -> ElementDerivatives:
         scale = _STEP * beam.height
         args = {"height": beam.height + 1j * scale}
     else:
-        raise AnalysisError(f"sensitivity: parameter kind {kind!r} unknown; use one of {KINDS}")
+        raise ArgumentError(f"sensitivity: parameter kind {kind!r} unknown; use one of {KINDS}")
     a, b = beam.deformation_coefficients(**args)
     _, m = beam.element_matrices(**args)
     if kind == "height" and (beam.point_masses or beam.springs):
@@ -146,11 +163,14 @@ def modal_sensitivity(beam: Beam, modes: Modes, positions: np.ndarray, kind: str
     Parameters
     ----------
     beam : Beam
+        The model, differentiated at its own properties.
     modes : Modes
         The beam's mass-normalised modes (from ``beam.modes``).
     positions : ndarray, shape (n_positions,)
         m; where the deflection derivatives are wanted (need not be nodes).
     kind : {"E", "height"}
+        Property of each element differentiated with respect to: Young's modulus (per Pa) or
+        section height (per m).
     mode_index : array_like of int, optional
         Which of ``modes`` to differentiate (default all).
 
@@ -168,10 +188,15 @@ def modal_sensitivities(beam: Beam, modes: Modes, positions: np.ndarray, kinds=K
     Parameters
     ----------
     beam : Beam
+        The model, differentiated at its own properties.
     modes : Modes
+        The beam's mass-normalised modes (from ``beam.modes``).
     positions : ndarray, shape (n_positions,)
+        m; where the deflection derivatives are wanted (need not be nodes).
     kinds : sequence of {"E", "height"}
+        Properties differentiated with respect to (per Pa, per m); one result each.
     mode_index : array_like of int, optional
+        Which of ``modes`` to differentiate (default all).
     threads : int
         Modes solved concurrently (the banded solves release the interpreter lock).
 
@@ -320,9 +345,14 @@ def finite_difference_sensitivity(beam: Beam, positions: np.ndarray, kind: str, 
     Parameters
     ----------
     beam : Beam
+        The model, differentiated at its own properties.
     positions : ndarray, shape (n_positions,)
+        m; where the deflection derivatives are wanted (need not be nodes).
     kind : {"E", "height"}
+        Property of each element differentiated with respect to: Young's modulus (per Pa) or
+        section height (per m).
     n_modes : int
+        Lowest elastic modes differentiated.
     elements : array_like of int, optional
         Elements to perturb (default all); other columns are left NaN.
     relative_step : float
@@ -335,7 +365,7 @@ def finite_difference_sensitivity(beam: Beam, positions: np.ndarray, kind: str, 
     ModalSensitivity
     """
     if kind not in KINDS:
-        raise AnalysisError(f"sensitivity: parameter kind {kind!r} unknown; use one of {KINDS}")
+        raise ArgumentError(f"sensitivity: parameter kind {kind!r} unknown; use one of {KINDS}")
     positions = np.asarray(positions, dtype=float)
     elements = np.arange(beam.n_elements) if elements is None else np.asarray(elements)
     base = beam.modes(n_modes)

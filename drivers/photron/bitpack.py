@@ -10,6 +10,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from drivers.errors import ArgumentError
+
+__all__ = ["pack12", "unpack12"]
+
 
 @numba.njit(cache=True, nogil=True)
 def _unpack_kernel(src: np.ndarray, dst: np.ndarray, shift: int) -> None:  # pragma: no cover - compiled
@@ -52,7 +56,7 @@ def unpack12(packed: np.ndarray, shift: int = 0) -> np.ndarray:
         lead, pairs = packed.shape[:-2], packed.shape[-2]
     else:
         if packed.ndim == 0 or packed.shape[-1] % 3:
-            raise ValueError(f"12-bit packed data must hold whole 3-byte pixel pairs, got shape {packed.shape}")
+            raise ArgumentError(f"12-bit packed data must hold whole 3-byte pixel pairs, got shape {packed.shape}")
         lead, pairs = packed.shape[:-1], packed.shape[-1] // 3
     out = np.empty(lead + (2 * pairs,), dtype=np.uint16)
     if out.size:
@@ -75,7 +79,7 @@ def pack12(pixels: np.ndarray) -> np.ndarray:
     """
     flat = np.ascontiguousarray(pixels, dtype=np.uint16).reshape(-1)
     if flat.size % 2:
-        raise ValueError(f"12-bit packing needs an even number of pixels, got {flat.size}")
+        raise ArgumentError(f"12-bit packing needs an even number of pixels, got {flat.size}")
     out = np.empty(3 * (flat.size // 2), dtype=np.uint8)
     if out.size:
         _pack_kernel(flat, out)

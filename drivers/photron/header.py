@@ -33,6 +33,11 @@ from typing import Any
 from drivers.errors import FormatError
 from drivers.photron.meta import PhotronMeta
 
+__all__ = [
+    "CIHX_MAGIC", "CIHX_TEXT", "CIHX_TEXT_BYTES", "CIHX_XML_BLOCK", "CIH_MAGIC", "MAX_HEADER_BYTES",
+    "parse_header", "read_header",
+]
+
 CIH_MAGIC = b"#Camera Information Header"
 CIHX_MAGIC = b"CIHX"
 CIHX_TEXT = b"!!! This file can not be edited. !!!"

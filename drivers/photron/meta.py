@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 from drivers.errors import FormatError
 
+__all__ = ["PhotronMeta", "SIDES", "SUPPORTED_BITS"]
+
 #: Container bit depths of an ``.mraw`` file: bytes, 12-bit packed, words.
 SUPPORTED_BITS = (8, 12, 16)
 #: Where the effective bits sit inside each container word.

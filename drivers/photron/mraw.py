@@ -25,6 +25,8 @@ from drivers.errors import FormatError
 from drivers.photron.bitpack import unpack12
 from drivers.photron.meta import PhotronMeta
 
+__all__ = ["MrawFrames", "RELEASE_BYTES"]
+
 #: Bytes read between two hand-backs of mapped pages to the kernel.
 RELEASE_BYTES = 64 << 20
 

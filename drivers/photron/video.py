@@ -11,12 +11,26 @@ from drivers.photron.meta import PhotronMeta
 from drivers.photron.mraw import MrawFrames
 from drivers.records import VideoRecord
 
+__all__ = [
+    "HEADER_SUFFIXES", "MRAW_SUFFIX", "PhotronVideo", "open_video", "resolve_paths", "sibling",
+    "video_meta",
+]
+
 HEADER_SUFFIXES = (".cihx", ".cih")  # looked for in this order beside an .mraw
 MRAW_SUFFIX = ".mraw"
 
 
 def sibling(path: Path, suffix: str) -> Path:
-    """`path` with `suffix`, in lower or upper case, whichever exists."""
+    """`path` with `suffix`, in lower or upper case, whichever exists.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A file of the recording; only its suffix is replaced.
+    suffix : str
+        The wanted suffix in lower case with its dot (``".mraw"``); the
+        lower-case file is returned when neither exists.
+    """
     for candidate in (path.with_suffix(suffix), path.with_suffix(suffix.upper())):
         if candidate.exists():
             return candidate
@@ -173,6 +187,13 @@ def open_video(path: str | os.PathLike) -> PhotronVideo:
 
 
 def video_meta(path: str | os.PathLike) -> tuple[dict[str, Any], PhotronMeta]:
-    """Raw and typed header of the recording at `path`, without opening its ``.mraw``."""
+    """Raw and typed header of the recording at `path`, without opening its ``.mraw``.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.cih``, ``.cihx`` or ``.mraw`` file of the recording (see
+        `resolve_paths`).
+    """
     header, _ = resolve_paths(path)
     return read_header(header)

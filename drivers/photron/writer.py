@@ -29,6 +29,8 @@ from drivers.photron.bitpack import pack12
 from drivers.photron.header import CIHX_MAGIC, CIHX_TEXT, CIHX_TEXT_BYTES, CIHX_XML_BLOCK
 from drivers.photron.meta import SUPPORTED_BITS, PhotronMeta
 
+__all__ = ["CHUNK_BYTES", "cihx_bytes", "cihx_xml", "output_paths", "save_video"]
+
 #: Bytes of decoded frames gathered before each write.
 CHUNK_BYTES = 32 << 20
 _THUMBNAIL_BLOCK = 4  # PFV's second block; written empty
@@ -36,7 +38,15 @@ _WRITER = "fullfield"
 
 
 def output_paths(path: str | os.PathLike) -> tuple[Path, Path]:
-    """The ``.cihx`` and ``.mraw`` paths that `save_video` writes for `path`."""
+    """The ``.cihx`` and ``.mraw`` paths that `save_video` writes for `path`.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.cihx`` or ``.mraw`` path (its suffix is replaced), or a path
+        with any other suffix, to which ``.cihx`` / ``.mraw`` is appended;
+        a ``.cih`` is refused with a `FormatError`.
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".cih":
@@ -243,6 +253,14 @@ def cihx_bytes(meta: PhotronMeta, comment: str = "") -> bytes:
     Layout: the 256-byte text area, ``CIHX``, version 1, two blocks (the
     XML, and an empty thumbnail block as PFV writes when it has none), the
     XML itself (UTF-8, CRLF lines).
+
+    Parameters
+    ----------
+    meta : PhotronMeta
+        The recording's typed fields (geometry, bits, rates, frame numbering,
+        scale) to write.
+    comment : str
+        Free text stored in ``basicInfo/comment``.
     """
     xml = cihx_xml(meta, comment)
     table_end = CIHX_TEXT_BYTES + 12 + 2 * 24
@@ -253,7 +271,21 @@ def cihx_bytes(meta: PhotronMeta, comment: str = "") -> bytes:
 
 
 def cihx_xml(meta: PhotronMeta, comment: str = "") -> bytes:
-    """The XML header of `meta`, with Photron's element names."""
+    """The XML header of `meta`, with Photron's element names.
+
+    Parameters
+    ----------
+    meta : PhotronMeta
+        The recording's typed fields to write; a missing `shutter_s` is
+        written as one period of `record_rate`.
+    comment : str
+        Free text stored in ``basicInfo/comment``.
+
+    Returns
+    -------
+    bytes
+        UTF-8 XML with CRLF line ends, date and time of now in ``fileInfo``.
+    """
     now = datetime.datetime.now()
     shutter = meta.shutter_s if meta.shutter_s is not None else 1.0 / meta.record_rate
     side = meta.effective_side.capitalize()

@@ -24,6 +24,8 @@ import urllib.parse
 
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
+__all__ = ["CLOCK_WRAP_US", "IDENTITY", "Serial", "TriggerBoxFirmware"]
+
 CLOCK_WRAP_US = 2**32
 IDENTITY = "fullfield-triggerbox-sim 1.0 P1"
 
@@ -53,11 +55,32 @@ class TriggerBoxFirmware:
         self._pending: list[float] = []  # host times of the hits to come
 
     def micros(self, now: float) -> int:
-        """The box's clock at host time `now`, us (wraps at 2**32 like Arduino's micros())."""
+        """The box's clock at host time `now`, us (wraps at 2**32 like Arduino's micros()).
+
+        Parameters
+        ----------
+        now : float
+            Host time, s, on the clock of `start` (``time.monotonic()``).
+        """
         return (self.clock_us + int(round((now - self.start) * 1e6))) % CLOCK_WRAP_US
 
     def receive(self, line: str, now: float) -> list[str]:
-        """Lines the box sends in answer to the host's `line` at time `now`."""
+        """Lines the box sends in answer to the host's `line` at time `now`.
+
+        Parameters
+        ----------
+        line : str
+            One command line from the host (``ID?``, ``ARM``, ``DISARM``,
+            ``STATUS?``, ``FIRE``), surrounding whitespace and CR/LF ignored.
+        now : float
+            Host time of its arrival, s (``time.monotonic()``); ``ARM``
+            schedules the simulated hits from it.
+
+        Returns
+        -------
+        list of str
+            The answer lines, without line ends.
+        """
         command = line.strip()
         if command == "ID?":
             return [f"ID {IDENTITY}"]
@@ -85,7 +108,14 @@ class TriggerBoxFirmware:
         return ["ERR 1 unknown command"]
 
     def due(self, now: float) -> list[str]:
-        """``HIT`` lines of the simulated hits whose time has come by `now`."""
+        """``HIT`` lines of the simulated hits whose time has come by `now`.
+
+        Parameters
+        ----------
+        now : float
+            Host time, s (``time.monotonic()``); hits due at or before it are
+            reported once and dropped from the pending list.
+        """
         if self.state == "IDLE":
             return []
         lines = [f"HIT {self.micros(t)}" for t in self._pending if t <= now]
@@ -157,7 +187,15 @@ class Serial(SerialBase):
         return len(self._incoming)
 
     def read(self, size: int = 1) -> bytes:
-        """Up to `size` bytes from the box, waiting at most the port's timeout (s) for them."""
+        """Up to `size` bytes from the box, waiting at most the port's timeout (s) for them.
+
+        Parameters
+        ----------
+        size : int
+            Most bytes to return. With a timeout set, whatever the box has sent
+            is returned at once (b"" after the timeout if nothing); with
+            ``timeout=None`` it blocks until `size` bytes are there.
+        """
         if not self.is_open:
             raise PortNotOpenError()
         deadline = None if self._timeout is None else time.monotonic() + self._timeout
@@ -172,7 +210,14 @@ class Serial(SerialBase):
             time.sleep(0.0005)  # the simulated hammer comes on the host's clock
 
     def write(self, data: bytes) -> int:
-        """Send `data` to the box, which answers each complete line at once; returns len(data)."""
+        """Send `data` to the box, which answers each complete line at once; returns len(data).
+
+        Parameters
+        ----------
+        data : bytes
+            ASCII bytes to the box; each line ending in LF is a command,
+            an unfinished tail is kept until its line end arrives.
+        """
         if not self.is_open:
             raise PortNotOpenError()
         self._outgoing += bytes(data)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from analysis.dic import STATUS, grid_points, track
-from analysis.errors import AnalysisError
+from analysis.errors import ArgumentError
 from sim.speckle import make_pattern, render
 
 H, W = 96, 200
@@ -89,13 +89,13 @@ def test_border_refusal_names_each_axis_margin(pattern):
     # 1 px of motion): rows need 8 + 4 above and 8 + 5 below, columns 30 + 4 left and
     # 30 + 5 + 3 padded columns (61 -> 64) right
     frames = _video(pattern, [(0, 0), (0.1, 0)])
-    with pytest.raises(AnalysisError, match=r"17 x 61 px \(rows x columns\) subset .* rows in \[12, 82\] "
+    with pytest.raises(ArgumentError, match=r"17 x 61 px \(rows x columns\) subset .* rows in \[12, 82\] "
                                             r"and columns in \[34, 161\] of this 96 x 200 image"):
         track(frames, np.array([[40, 100], [40, 33]]), WIDE)
     # 61 x 17: rows 30 + 4 / 30 + 5, columns 8 + 4 / 8 + 5 + 7 (17 -> 24)
-    with pytest.raises(AnalysisError, match=r"#0 \(33, 100\).*rows in \[34, 60\] and columns in \[12, 179\]"):
+    with pytest.raises(ArgumentError, match=r"#0 \(33, 100\).*rows in \[34, 60\] and columns in \[12, 179\]"):
         track(frames, np.array([[33, 100]]), TALL)
-    with pytest.raises(AnalysisError, match="too close to the image edge"):
+    with pytest.raises(ArgumentError, match="too close to the image edge"):
         grid_points((30, 50, 40, 100), 4, TALL, (H, W))
     # the limits themselves are accepted, and the kernel can read everything there
     res = track(frames, np.array([[12, 34], [82, 161], [12, 161], [82, 34]]), WIDE)
@@ -157,17 +157,17 @@ def test_noise_std_scales_with_the_pixel_count(pattern, rng):
                                  (True, 61), "17x61", 4, 30, None])
 def test_bad_subset_specs_are_refused(pattern, bad):
     frames = np.stack([render(pattern, (H, W))] * 2)
-    with pytest.raises(AnalysisError, match="DIC subset"):
+    with pytest.raises(ArgumentError, match="DIC subset"):
         track(frames, np.array([[48, 100]]), bad)
-    with pytest.raises(AnalysisError, match="DIC subset"):
+    with pytest.raises(ArgumentError, match="DIC subset"):
         grid_points((40, 90, 10, 10), 5, bad)
 
 
 def test_bad_side_is_named(pattern):
     frames = np.stack([render(pattern, (H, W))] * 2)
-    with pytest.raises(AnalysisError, match=r"width 60 is not"):
+    with pytest.raises(ArgumentError, match=r"width 60 is not"):
         track(frames, np.array([[48, 100]]), (17, 60))
-    with pytest.raises(AnalysisError, match=r"height 1 is not"):
+    with pytest.raises(ArgumentError, match=r"height 1 is not"):
         track(frames, np.array([[48, 100]]), (1, 61))
-    with pytest.raises(AnalysisError, match=r"3 value\(s\)"):
+    with pytest.raises(ArgumentError, match=r"3 value\(s\)"):
         track(frames, np.array([[48, 100]]), (17, 61, 3))

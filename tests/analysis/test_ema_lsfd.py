@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from analysis.modal import LsfdResult, lscf, lsfd, modal_shapes, model_frf, select_poles
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.modal import ModeShapes
 from tests.analysis.ema_synth import beam_shapes, synth
 
@@ -136,13 +136,13 @@ def test_plain_lscf_on_camera_receptance_is_worse_than_the_hybrid_route(noisy):
 
 
 def test_lsfd_refuses_bad_input(clean):
-    with pytest.raises(AnalysisError, match="positive imaginary"):
+    with pytest.raises(ArgumentError, match="positive imaginary"):
         lsfd(clean.cam, clean.freq, np.conj(clean.lambdas))
-    with pytest.raises(AnalysisError, match="n_loc, n_freq"):
+    with pytest.raises(ArgumentError, match="n_loc, n_freq"):
         lsfd(clean.cam[:, :-1], clean.freq, clean.lambdas)
     bad = clean.cam.copy()
     bad[7, 50] = np.inf
-    with pytest.raises(AnalysisError, match=r"locations \[7\]"):
+    with pytest.raises(ArgumentError, match=r"locations \[7\]"):
         lsfd(bad, clean.freq, clean.lambdas)
     with pytest.raises(AnalysisError, match="singular"):
         lsfd(clean.cam, clean.freq, np.r_[clean.lambdas[:2], clean.lambdas[1]])
@@ -151,5 +151,5 @@ def test_lsfd_refuses_bad_input(clean):
     wrong = int(np.argmin(clean.phi_cam[4] * np.sign(clean.phi_cam[4, clean.drive_cam])))
     with pytest.raises(AnalysisError, match="driving point"):
         modal_shapes(fit, driving_point=wrong)
-    with pytest.raises(AnalysisError, match="scaling"):
+    with pytest.raises(ArgumentError, match="scaling"):
         modal_shapes(fit, scaling="unit-norm")

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from analysis.modal import Poles, StabilityData, lscf, pole_frequency_damping, refine_poles, select_poles
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from tests.analysis.ema_synth import synth
 
 
@@ -72,7 +72,7 @@ def test_refinement_removes_the_damping_bias_of_lscf_at_higher_noise():
     local = refine_poles(poles, t.acc, t.freq, kind="accelerance")
     assert np.abs(local.damping / t.zeta[:5] - 1).max() < 0.05
     assert np.abs(local.frequencies / t.fn[:5] - 1).max() < 5e-4
-    with pytest.raises(AnalysisError, match="unknown"):
+    with pytest.raises(ArgumentError, match="unknown"):
         refine_poles(poles, t.acc, t.freq, method="newton")
 
 
@@ -101,13 +101,13 @@ def test_window_decay_is_removed_from_reported_damping(clean):
 
 
 def test_bad_input_is_refused(noisy):
-    with pytest.raises(AnalysisError, match="too few"):
+    with pytest.raises(ArgumentError, match="too few"):
         lscf(noisy.acc[:, :20], noisy.freq[:20], 60)
     bad = noisy.acc.copy()
     bad[0, 100] = np.nan
-    with pytest.raises(AnalysisError, match="NaN"):
+    with pytest.raises(ArgumentError, match="NaN"):
         lscf(bad, noisy.freq)
-    with pytest.raises(AnalysisError, match="unknown"):
+    with pytest.raises(ArgumentError, match="unknown"):
         lscf(noisy.acc, noisy.freq, kind="compliance")
     rng = np.random.default_rng(0)
     pure_noise = rng.standard_normal((3, 2001)) + 1j * rng.standard_normal((3, 2001))

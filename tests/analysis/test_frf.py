@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.modal.frf import (FrfEstimate, common_duration, common_window, convert, correct_window_damping, exponential_window,
                           force_window, h1, h2)
 
@@ -179,7 +179,7 @@ def test_convert_between_kinds_round_trips():
     assert np.isnan(mob[0, 0]) and np.allclose(mob[:, 1:], (2j * np.pi * freq * h)[:, 1:])
     back = convert(mob, freq, "mobility", "receptance")
     assert np.allclose(back[:, 1:], h[:, 1:])
-    with pytest.raises(AnalysisError, match="unknown"):
+    with pytest.raises(ArgumentError, match="unknown"):
         convert(h, freq, "receptance", "compliance")
 
 
@@ -192,18 +192,18 @@ def test_common_duration():
 
 def test_bad_inputs_get_clear_errors(one_hit):
     force, acc, disp, ti, tf = one_hit
-    with pytest.raises(AnalysisError, match="Nyquist"):
+    with pytest.raises(ArgumentError, match="Nyquist"):
         h1(force[0], disp[0], FS, response_rate=3000.0, response_trigger_index=tf, trigger_index=ti)
-    with pytest.raises(AnalysisError, match="whole number"):
+    with pytest.raises(ArgumentError, match="whole number"):
         h1(force[0], disp[0], FS, response_rate=FPS, trigger_index=ti, response_trigger_index=tf,
            duration=0.99999)
-    with pytest.raises(AnalysisError, match="response_trigger_index"):
+    with pytest.raises(ArgumentError, match="response_trigger_index"):
         h1(force[0], disp[0], FS, response_rate=FPS, trigger_index=ti)
     bad = acc[0].copy()
     bad[1, 100] = np.nan
-    with pytest.raises(AnalysisError, match=r"response channels \[1\] contain NaN"):
+    with pytest.raises(ArgumentError, match=r"response channels \[1\] contain NaN"):
         h1(force[0], bad, FS, trigger_index=ti)
-    with pytest.raises(AnalysisError, match="needs samples"):
+    with pytest.raises(ArgumentError, match="needs samples"):
         h1(force[0], acc[0], FS, trigger_index=ti, duration=2.0)
     with pytest.raises(AnalysisError, match="zero everywhere"):
         h1(np.zeros_like(force[0]), acc[0], FS, trigger_index=ti)
@@ -221,5 +221,5 @@ def test_common_window_of_daq_and_camera(one_hit):
     c = h1(force[0], cam, FS, response_rate=FPS, trigger_index=ti, response_trigger_index=tf - 100,
            start=start, duration=duration, exp_decay=8.0, kind="receptance")
     assert np.array_equal(a.freq, c.freq)
-    with pytest.raises(AnalysisError, match="inconsistent"):
+    with pytest.raises(ArgumentError, match="inconsistent"):
         common_window([(FS, 10, 20)])

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.pipeline import read_uff, write_frf_uff, write_shapes_uff
 
 
@@ -44,15 +44,15 @@ def test_shapes_round_trip_through_dataset_55(tmp_path, rng):
 
 def test_export_refuses_what_it_cannot_write(tmp_path):
     freq = np.array([0.0, 1.0, 3.0])
-    with pytest.raises(AnalysisError, match="equally spaced"):
+    with pytest.raises(ArgumentError, match="equally spaced"):
         write_frf_uff(tmp_path / "a.uff", np.ones((1, 3), complex), freq, kind="receptance")
-    with pytest.raises(AnalysisError, match="NaN"):
+    with pytest.raises(ArgumentError, match="NaN"):
         write_frf_uff(tmp_path / "a.uff", np.full((1, 3), np.nan, complex), np.arange(3.0), kind="receptance")
-    with pytest.raises(AnalysisError, match="kind"):
+    with pytest.raises(ArgumentError, match="kind"):
         write_frf_uff(tmp_path / "a.uff", np.ones((1, 3), complex), np.arange(3.0), kind="compliance")
-    with pytest.raises(AnalysisError, match="real normal modes"):
+    with pytest.raises(ArgumentError, match="real normal modes"):
         write_shapes_uff(tmp_path / "b.uff", np.ones((1, 3), complex), np.array([1.0]))
-    with pytest.raises(AnalysisError, match="node numbers"):
+    with pytest.raises(ArgumentError, match="node numbers"):
         write_shapes_uff(tmp_path / "b.uff", np.ones((1, 3)), np.array([1.0]), nodes=[1, 2])
     assert not any(tmp_path.iterdir())
     with pytest.raises(AnalysisError, match="cannot read"):

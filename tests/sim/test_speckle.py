@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.special import erf
 
-from analysis.errors import AnalysisError
+from drivers.errors import ArgumentError
 from sim.speckle import FWHM_PER_SIGMA, SpecklePattern, make_pattern, render, render_density
 
 
@@ -97,11 +97,11 @@ def test_render_range_and_face_outline(small_pattern):
 
 
 def test_bad_input_is_refused(small_pattern):
-    with pytest.raises(AnalysisError, match="shift"):
+    with pytest.raises(ArgumentError, match="shift"):
         render(small_pattern, (10, 10), shift=np.zeros((3, 2)))
-    with pytest.raises(AnalysisError, match="shape"):
+    with pytest.raises(ArgumentError, match="shape"):
         render(small_pattern, (0, 10))
-    with pytest.raises(AnalysisError, match="randomness"):
+    with pytest.raises(ArgumentError, match="randomness"):
         make_pattern(10, 10, randomness=2.0)
-    with pytest.raises(AnalysisError, match="bottom_row"):
+    with pytest.raises(ArgumentError, match="bottom_row"):
         render(small_pattern, (10, 10), face=(5.0, 4.0))

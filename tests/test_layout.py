@@ -1,0 +1,126 @@
+"""The layers of DESIGN.md hold: imports only point down, and no module takes another's private names.
+
+Read from the source (every import statement, at any depth, including those inside functions),
+so that a lazy import up the layers is caught as well as a top-level one.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGES = ("drivers", "analysis", "sim", "acquire")
+
+# What each part may import of fullfield (besides itself). `analysis.errors` is the layer's
+# exception module, shared by its sub-packages.
+ALLOWED = {
+    "drivers": {"drivers"},
+    "analysis.errors": {"drivers"},
+    "analysis.dic": {"drivers", "analysis.errors", "analysis.dic"},
+    "analysis.modal": {"drivers", "analysis.errors", "analysis.modal"},
+    "analysis.fe": {"drivers", "analysis.errors", "analysis.fe"},
+    "analysis.updating": {"drivers", "analysis.errors", "analysis.fe", "analysis.updating"},
+    "analysis.pipeline": {"drivers", "analysis"},
+    "analysis": {"drivers", "analysis"},          # the package's own __init__
+    "sim": {"drivers", "analysis.fe", "sim"},
+    "acquire": {"drivers", "analysis", "sim", "acquire"},
+}
+
+
+def _modules() -> list[tuple[str, Path]]:
+    out = []
+    for package in PACKAGES:
+        for path in sorted((REPO / package).rglob("*.py")):
+            parts = path.relative_to(REPO).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out.append((name, path))
+    return out
+
+
+MODULES = _modules()
+
+
+def _part(module: str) -> str:
+    """The most specific key of ALLOWED that `module` belongs to."""
+    keys = sorted((k for k in ALLOWED if module == k or module.startswith(k + ".")), key=len)
+    return keys[-1]
+
+
+def _imports(path: Path, module: str) -> list[tuple[int, str, list[str]]]:
+    """(line, imported module, imported names) of every import in the file, relative ones resolved."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, alias.name, []) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            out.append((node.lineno, base, [alias.name for alias in node.names]))
+    return out
+
+
+def _ours(name: str) -> bool:
+    return name.split(".")[0] in PACKAGES
+
+
+@pytest.mark.parametrize("module, path", MODULES, ids=[m for m, _ in MODULES])
+def test_imports_point_down_the_layers(module, path):
+    allowed = ALLOWED[_part(module)]
+    wrong = []
+    for line, target, names in _imports(path, module):
+        if not _ours(target):
+            continue
+        # "from analysis import dic" imports the sub-package analysis.dic.
+        targets = [f"{target}.{n}" for n in names] if target in PACKAGES and names else [target]
+        for t in targets:
+            if not any(t == a or t.startswith(a + ".") for a in allowed):
+                wrong.append(f"line {line}: {t}")
+    assert not wrong, f"{module} imports up or across the layers ({', '.join(sorted(allowed))} allowed): {wrong}"
+
+
+@pytest.mark.parametrize("module, path", MODULES, ids=[m for m, _ in MODULES])
+def test_no_module_takes_another_modules_private_names(module, path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    wrong = []
+    aliases = set()
+    for line, target, names in _imports(path, module):
+        if _ours(target):
+            wrong += [f"line {line}: from {target} import {n}" for n in names
+                      if n.startswith("_") and not n.startswith("__")]
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            base = node.module if isinstance(node, ast.ImportFrom) else None
+            for alias in node.names:
+                full = f"{base}.{alias.name}" if base else alias.name
+                if _ours(full):
+                    aliases.add(alias.asname or alias.name.split(".")[0])
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
+                and node.attr.startswith("_") and not node.attr.startswith("__")):
+            wrong.append(f"line {node.lineno}: {node.value.id}.{node.attr}")
+    assert not wrong, f"{module} uses private names of other modules: {wrong}"
+
+
+def test_analysis_is_sub_packages_by_concept():
+    top = sorted(p.stem for p in (REPO / "analysis").glob("*.py"))
+    assert top == ["__init__", "errors"], f"analysis/ holds modules beside its sub-packages: {top}"
+    subs = sorted(p.parent.name for p in (REPO / "analysis").glob("*/__init__.py"))
+    assert subs == ["dic", "fe", "modal", "pipeline", "updating"]
+
+
+def test_the_tests_read_nothing_outside_the_repository():
+    # A clone with nothing beside it must pass: no test reaches for ../shared or above the repository.
+    suspicious = ("../shared", '"shared"', "'shared'", ".parent.parent.parent", "parents[2].parent")
+    found = []
+    for path in sorted((REPO / "tests").rglob("*.py")):
+        if path.name == Path(__file__).name:
+            continue
+        text = path.read_text(encoding="utf-8")
+        found += [f"{path.relative_to(REPO)}: {s}" for s in suspicious if s in text]
+    assert not found, found
