@@ -10,8 +10,8 @@ The public API (``from analysis.fe import Beam``):
 - :class:`Beam`: Euler-Bernoulli or Timoshenko elements, per-element properties, point masses,
   springs and supports; its :class:`Modes` (mass-normalised) and shapes at any position.
 
-Modules: `beam` (assembly, modes, shapes), `elements` (element matrices and shape functions),
-`spec` (`BeamSpec`).
+Modules: `beam` (assembly, shapes, the modes' cache), `eigen` (the eigen-solvers), `elements`
+(element matrices and shape functions), `spec` (`BeamSpec`).
 """
 from analysis.fe.beam import Beam, Modes, PointMass, Spring
 from analysis.fe.spec import BeamSpec, PointMassSpec, beam_from_spec, parse_spec

@@ -5,38 +5,20 @@ The beam lies along ``x`` in ``[0, length]`` and bends in one plane; it is divid
 matrices and the DOF convention). Global DOFs are ``(w_0, theta_0, w_1, theta_1, ...)``, two per
 node, nodes numbered from ``x = 0``.
 
-Eigen-solution
---------------
-A free-free beam (the default, and the one of both experiments of the paper) is solved with its
-*flexibility operator* on the elastic subspace: for loads orthogonal to the rigid-body modes the
-static deflection follows from cumulative sums of the loads (shear force, bending moment,
-curvature, rotation, deflection), which for these elements gives the exact finite-element
-solution. The rigid-body modes are removed by projection, mass-orthogonally, on both sides, and
-the lowest elastic modes are the largest eigenvalues of the symmetric operator
-``U F U^T`` (``M = U^T U``). No stiffness matrix is factorised, so there is none of the round-off
-of a shift-invert of ``K - sigma M`` that grows as ``n^4`` for Euler-Bernoulli elements
-(METHOD.md Sec. 7): ``lambda_1`` stays accurate at 10 000 elements.
-
-A supported or spring-mounted beam has no rigid-body modes; it is solved by shift-invert about
-zero of the assembled sparse matrices, refined by two block inverse iterations and a
-Rayleigh-Ritz step. That path factorises ``K`` and so carries its round-off (eigenvalues to
-about 1e-9 relative at a few hundred elements, worse on fine meshes); the free-free path does
-not.
-
-The Timoshenko element's frequencies converge as ``h^2`` (its shear strain is constant per
-element); Euler-Bernoulli's as ``h^4``.
+The elastic modes come from `analysis.fe.eigen` (a free-free beam's exact flexibility operator,
+or shift-invert for a supported one). The Timoshenko element's frequencies converge as ``h^2``
+(its shear strain is constant per element); Euler-Bernoulli's as ``h^4``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from analysis.fe import eigen
 from analysis.fe import elements as el
-from analysis.errors import AnalysisError, ArgumentError
+from analysis.errors import ArgumentError
 
 __all__ = ["DEFAULT_POISSON", "DEFAULT_SHEAR_COEFFICIENT", "DEFAULT_SUPPORTS", "DEFAULT_THEORY", "Beam", "Modes",
            "PointMass", "Spring", "parse_supports"]
@@ -429,9 +411,9 @@ class Beam:
         key = ("modes", int(n))
         if key not in self._cache:
             if self._is_free_free:
-                lam, shapes = self._modes_flexibility(int(n))
+                lam, shapes = eigen.free_free_modes(self, int(n))
             else:
-                lam, shapes = self._modes_shift_invert(int(n))
+                lam, shapes = eigen.supported_modes(self, int(n))
             # Deterministic sign, the same on any mesh: the first deflection (from x = 0) that
             # exceeds a tenth of the shape's largest is positive.
             w = shapes[:, 0::2]
@@ -449,18 +431,7 @@ class Beam:
         ndarray, shape (n_dof, 2)
         """
         if "rigid" not in self._cache:
-            x = self.node_positions
-            r = np.zeros((self.n_dof, 2))
-            r[0::2, 0] = 1.0
-            r[0::2, 1] = x - 0.5 * self.length
-            r[1::2, 1] = 1.0
-            m = self._assembled()[1]
-            # Mass-orthonormalise (Gram-Schmidt in the M inner product, twice for accuracy).
-            for _ in range(2):
-                g = r.T @ (m @ r)
-                c = np.linalg.cholesky(g)
-                r = np.linalg.solve(c, r.T).T
-            self._cache["rigid"] = r
+            self._cache["rigid"] = eigen.rigid_body_modes(self)
         return self._cache["rigid"]
 
     def flexibility(self, loads: np.ndarray) -> np.ndarray:
@@ -485,38 +456,9 @@ class Beam:
             raise ArgumentError("Beam.flexibility: only a free-free beam without springs has "
                                 f"this operator; this one has supports {self.supports!r} and "
                                 f"{len(self.springs)} springs")
-        f = np.asarray(loads, dtype=float)
-        vec = f.ndim == 1
-        if vec:
-            f = f[:, None]
         r = self.rigid_body_modes()
         mr = self._cache.setdefault("mr", self._assembled()[1] @ r)
-        f = f - mr @ (r.T @ f)
-        L = self.element_length[:, None]
-        _, inertia = el.section_properties(self.height, self.width)
-        ei = (self.E * inertia)[:, None]
-        force, moment = f[0::2], f[1::2]
-        shear = np.cumsum(force, axis=0)[:-1]                  # sum of forces left of element e
-        vl = shear * L
-        m_left = np.zeros_like(shear)
-        np.cumsum(vl[:-1], axis=0, out=m_left[1:])
-        m_left -= np.cumsum(moment[:-1], axis=0)              # bending moment EI w'' at node e+
-        k_a = m_left / ei
-        k_b = (m_left + vl) / ei
-        theta = np.zeros((self.n_nodes, f.shape[1]))
-        np.cumsum(0.5 * L * (k_a + k_b), axis=0, out=theta[1:])
-        dw = theta[:-1] * L + L**2 * (2.0 * k_a + k_b) / 6.0
-        if self.theory == "timoshenko":
-            area, _ = el.section_properties(self.height, self.width)
-            g_mod = self.E / (2.0 * (1.0 + self.poisson))
-            dw -= vl / (self.shear_coefficient * g_mod * area)[:, None]
-        w = np.zeros_like(theta)
-        np.cumsum(dw, axis=0, out=w[1:])
-        u = np.empty_like(f)
-        u[0::2] = w
-        u[1::2] = theta
-        u -= r @ (mr.T @ u)
-        return u[:, 0] if vec else u
+        return eigen.flexibility(self, loads, r, mr)
 
     # ------------------------------------------------------------------ shapes anywhere
     def interpolation(self, x: np.ndarray) -> sp.csr_matrix:
@@ -661,61 +603,3 @@ class Beam:
     def _free(self, a: sp.csr_matrix) -> sp.csr_matrix:
         f = self.free_dofs
         return a[f][:, f].tocsr()
-
-    def _modes_flexibility(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        m = self._assembled()[1]
-        ab = np.zeros((4, self.n_dof))
-        for k in range(4):
-            ab[3 - k, k:] = m.diagonal(k)
-        u_chol = sla.cholesky_banded(ab, lower=False)           # M = U^T U
-
-        def u_mul(y):       # U y
-            out = u_chol[3][:, None] * y
-            for k in range(1, 4):
-                out[:-k] += u_chol[3 - k, k:][:, None] * y[k:]
-            return out
-
-        def ut_mul(y):      # U^T y
-            out = u_chol[3][:, None] * y
-            for k in range(1, 4):
-                out[k:] += u_chol[3 - k, k:][:, None] * y[:-k]
-            return out
-
-        def matmat(y):
-            y = np.asarray(y).reshape(self.n_dof, -1)
-            return u_mul(self.flexibility(ut_mul(y)))
-
-        op = spla.LinearOperator((self.n_dof, self.n_dof), matvec=matmat, matmat=matmat,
-                                 rmatvec=matmat, dtype=float)
-        ncv = min(self.n_dof - 1, max(2 * n + 8, 24))
-        v0 = np.random.default_rng(0).standard_normal(self.n_dof)   # fixed start: repeatable
-        theta, y = spla.eigsh(op, k=n, which="LA", ncv=ncv, tol=0.0, v0=v0)
-        order = np.argsort(theta)[::-1]
-        theta, y = theta[order], y[:, order]
-        if np.any(theta <= 0):
-            raise AnalysisError("Beam.modes: the flexibility operator has non-positive "
-                                "eigenvalues; the model is not a proper free-free beam")
-        shapes = sla.solve_banded((0, 3), u_chol, y)
-        # Re-project: keeps the shapes exactly mass-orthogonal to the rigid-body modes.
-        r = self.rigid_body_modes()
-        shapes -= r @ (r.T @ (m @ shapes))
-        shapes /= np.sqrt(np.einsum("ij,ij->j", shapes, m @ shapes))
-        return 1.0 / theta, shapes.T
-
-    def _modes_shift_invert(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        k, m = self.stiffness_matrix().tocsc(), self.mass_matrix().tocsc()
-        lu = spla.splu(k)
-        op = spla.LinearOperator(k.shape, matvec=lu.solve, dtype=float)
-        p = min(n + 3, k.shape[0] - 2)
-        _, v = spla.eigsh(k, k=p, M=m, sigma=0.0, which="LM", OPinv=op)
-        # ARPACK's Ritz values are only good to ~1e-9 here; block inverse iterations on a
-        # slightly larger subspace and a Rayleigh-Ritz make them accurate to round-off.
-        for _ in range(2):
-            v = lu.solve(np.asarray(m @ v))
-            v, _ = np.linalg.qr(v)
-        lam, y = sla.eigh(v.T @ (k @ v), v.T @ (m @ v))
-        lam, v = lam[:n], v @ y[:, :n]
-        v /= np.sqrt(np.einsum("ij,ij->j", v, m @ v))
-        shapes = np.zeros((n, self.n_dof))
-        shapes[:, self.free_dofs] = v.T
-        return lam, shapes
