@@ -435,12 +435,7 @@ class Beam:
         return self._cache["rigid"]
 
     def flexibility(self, loads: np.ndarray) -> np.ndarray:
-        """Apply the free-free flexibility operator on the elastic subspace.
-
-        ``u = P G P^T f`` with ``P = I - R R^T M`` the mass-orthogonal projector off the
-        rigid-body modes ``R`` and ``G`` the static solution by cumulative sums: the
-        pseudo-inverse of ``K`` that is symmetric and maps into the elastic subspace
-        (``K u = P^T f``).
+        """Apply the free-free flexibility operator on the elastic subspace (`eigen.flexibility`).
 
         Parameters
         ----------
@@ -451,6 +446,11 @@ class Beam:
         -------
         ndarray, same shape as ``loads``
             Deflections (m) and rotations (rad).
+
+        Raises
+        ------
+        ArgumentError
+            On a supported or spring-mounted beam (it has no such operator).
         """
         if not self._is_free_free:
             raise ArgumentError("Beam.flexibility: only a free-free beam without springs has "
