@@ -157,7 +157,8 @@ class MeasuredModes:
         return MeasuredModes(frequencies=self.frequencies, shapes=self.shapes,
                              positions=self.positions, weights=w, label=self.label,
                              weighting="given", use_frequencies=self.use_frequencies,
-                             noise_std=self.noise_std)
+                             noise_std=self.noise_std, eigenvalue_weight=self.eigenvalue_weight,
+                             window=self.window)
 
     def sample_positions(self, length: float) -> np.ndarray:
         """Where the model is evaluated: each position's window samples, flat, clipped to the beam.

@@ -313,3 +313,14 @@ def test_the_nominal_prior_weighs_the_same_at_every_iteration():
     np.testing.assert_allclose(np.diag(first)[:-1], 4.0)      # I + 3 I on the heights
     assert first[-1, -1] == 1.0                                # the global E is exempt
     np.testing.assert_allclose(grad[:-1], 2.0 * 3.0 * 0.1)
+
+
+def test_noise_weights_keep_the_sets_other_choices():
+    x = np.linspace(0, 0.5, 60)
+    clean = measure(soft_truth(), x, n_modes=2)
+    noisy = clean.shapes + 1e-3 * np.random.default_rng(5).standard_normal(clean.shapes.shape)
+    data = MeasuredModes(frequencies=clean.frequencies, shapes=noisy, positions=x, label="camera",
+                         eigenvalue_weight=3.0, window=0.01, use_frequencies=False)
+    weighted = data.noise_weights()
+    assert (weighted.eigenvalue_weight, weighted.window, weighted.use_frequencies, weighted.label) == \
+        (3.0, 0.01, False, "camera")
