@@ -116,7 +116,19 @@ class LsfdResult:
         kind : {"receptance", "mobility", "accelerance"}, optional
             FRF kind of the result; default :attr:`kind`, the kind fitted (the poles are the
             fitted ones, so any exponential window's damping is in the result).
+
+        Returns
+        -------
+        ndarray, shape (n_loc, n_freq), complex
+
+        Raises
+        ------
+        ArgumentError
+            On a result built without its fitted constants (not by :func:`lsfd`).
         """
+        if self.fitted_constants is None:
+            raise ArgumentError("LsfdResult.reconstruct needs the fitted constants; this result was built "
+                                "without them (use the one lsfd returns)")
         f = self.freq if freq is None else np.asarray(freq, dtype=float)
         power = kind_power(self.kind, "fitted")
         d = partial_fraction_basis(f, self.lambdas, power, True, True)
