@@ -90,7 +90,7 @@ class Summary:
                    f"{self.sample_rate:g} Hz; peak force {force}")
         if self.n_frames:
             h, w = self.frame_shape
-            out.append(f"camera   {self.n_frames} frames of {w} x {h} px at {self.fps:g} fps")
+            out.append(f"camera   {self.n_frames} frames of {h} x {w} px (rows x columns) at {self.fps:g} fps")
         hit = "  DOUBLE HIT" if self.double_hit else ""
         out.append(f"trigger  at t = {self.trigger_time:g} s{hit}")
         return out

@@ -28,7 +28,7 @@ def _acquire(tmp_path: Path, name: str, extra: str = "") -> Path:
 def test_session_file_is_complete_and_readable(tmp_path, capsys):
     out = _acquire(tmp_path, "test")
     printed = capsys.readouterr().out
-    assert "3 channels (force, acc1, acc2)" in printed and "80 frames of 1024 x 72 px" in printed
+    assert "3 channels (force, acc1, acc2)" in printed and "80 frames of 72 x 1024 px (rows x columns)" in printed
     assert "peak force" in printed and "trigger  at t = 0 s" in printed and "MB" in printed
     with read_session(out) as s:
         assert [c.name for c in s.daq.channels] == ["force", "acc1", "acc2"]
