@@ -196,6 +196,18 @@ def format_summary(result: RunResult, elapsed: float) -> str:
             f"{1000 * s[f'{route}_anomaly_depth_m']:.2f} mm at {1000 * s[f'{route}_anomaly_position_m']:.1f} mm, "
             f"{s[f'{route}_iterations']} iterations ({s[f'{route}_stop_reason']})"
         )
+        if f"{route}_element_dip_depth_m" in s:
+            second = s[f"{route}_second_dip_depth_m"]
+            flag = "  AMBIGUOUS: two dips of nearly the same depth" if s.get(f"{route}_ambiguous") else ""
+            lines.append(
+                f"{'':>15}deepest element {1000 * s[f'{route}_element_dip_depth_m']:.2f} mm at "
+                f"{1000 * s[f'{route}_element_dip_position_m']:.1f} mm; next dip "
+                + ("none" if np.isnan(second) else
+                   f"{1000 * second:.2f} mm at {1000 * s[f'{route}_second_dip_position_m']:.1f} mm") + flag)
+        if f"{route}_model_frequency_errors" in s:
+            errors_model = 100 * np.atleast_1d(s[f"{route}_model_frequency_errors"])
+            lines.append(f"{'':>15}updated model vs measured frequencies [%]: "
+                         f"{np.array2string(errors_model, precision=3, sign='+')}")
         if mac0.size:
             lines.append(f"{'':>15}MAC before {np.array2string(mac0, precision=4)}, after {np.array2string(mac1, precision=4)}")
         if f"{route}_position_error" in s:

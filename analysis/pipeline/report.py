@@ -17,7 +17,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from analysis.pipeline.summary import END_MARGIN, largest_reduction
+from analysis.pipeline.summary import (AMBIGUOUS_RATIO, END_MARGIN, SECOND_DIP_SEPARATION, largest_reduction,
+                                       second_reduction)
 
 __all__ = ["build_report"]
 
@@ -62,7 +63,8 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
          _plot_stabilization),
         ("shapes", "Measured shapes (camera and accelerometers) against the updated FE shapes.", _plot_shapes),
         ("mac", "MAC of the measured camera shapes against the FE model, before and after updating.", _plot_mac),
-        ("parameters", "Updated height along the beam, with the truth where known.", _plot_parameters),
+        ("parameters", "Updated height along the beam with its +-2 standard deviation band, the largest "
+         "reduction and the next dip elsewhere, and the truth where known.", _plot_parameters),
         ("convergence", "Cost of the update per iteration.", _plot_convergence),
     ]
     for name, caption, plot in plots:
@@ -109,14 +111,23 @@ def _summary_section(inputs: Any, result: Any) -> str:
     for route in ("camera", "accelerometer"):
         if f"{route}_E_global" not in s:
             continue
+        second = s.get(f"{route}_second_dip_depth_m", np.nan)
         cells = [route, f"{s[f'{route}_E_global'] / 1e9:.1f}", f"{1000 * s[f'{route}_anomaly_position_m']:.1f}",
-                 f"{1000 * s[f'{route}_anomaly_depth_m']:.2f}", str(s[f'{route}_iterations'])]
+                 f"{1000 * s[f'{route}_anomaly_depth_m']:.2f}",
+                 f"{1000 * s.get(f'{route}_element_dip_depth_m', np.nan):.2f} at "
+                 f"{1000 * s.get(f'{route}_element_dip_position_m', np.nan):.1f}",
+                 "none" if not np.isfinite(second) else
+                 f"{1000 * second:.2f} at {1000 * s[f'{route}_second_dip_position_m']:.1f}"
+                 + (" (ambiguous)" if s.get(f"{route}_ambiguous") else ""),
+                 f"{100 * np.max(np.abs(np.atleast_1d(s.get(f'{route}_model_frequency_errors', np.nan)))):.3f}",
+                 f"{s[f'{route}_iterations']} ({s.get(f'{route}_stop_reason', '')})"]
         for key in ("position_error", "depth_error", "E_error"):
             value = s.get(f"{route}_{key}")
             cells.append("" if value is None else f"{100 * value:.2f}")
         route_rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     routes = ("<h2>Updated model</h2><table><tr><th>route</th><th>E [GPa]</th><th>anomaly at [mm]</th>"
-              "<th>depth [mm]</th><th>iterations</th><th>location error [% L]</th><th>depth error [%]</th>"
+              "<th>depth [mm]</th><th>deepest element [mm at mm]</th><th>next dip [mm at mm]</th>"
+              "<th>model vs measured frequencies, max [%]</th><th>iterations (stop)</th><th>location error [% L]</th><th>depth error [%]</th>"
               "<th>E error [%]</th></tr>" + "".join(route_rows) + "</table>")
     return table + routes
 
@@ -257,14 +268,25 @@ def _plot_parameters(out: Mapping, inputs: Any):
     if "element_height" in truth and "element_centres" in truth:
         ax.plot(np.asarray(truth["element_centres"]) * 1e3, np.asarray(truth["element_height"]) * 1e3,
                 color="k", lw=1.2, label="true")
+    span = (END_MARGIN * inputs.structure.length, (1 - END_MARGIN) * inputs.structure.length)
     for route in routes:
         r = update[route]
         x = np.asarray(r["element_centres"])
         h = np.asarray(r["height"])
-        ax.plot(x * 1e3, h * 1e3, lw=0.9, label=f"updated ({route})")
-        span = (END_MARGIN * inputs.structure.length, (1 - END_MARGIN) * inputs.structure.length)
+        (line,) = ax.plot(x * 1e3, h * 1e3, lw=0.9, label=f"updated ({route})")
+        if "height_std" in r:
+            # The parameters' spread from the final Gauss-Newton matrix: +-2 standard deviations.
+            std = np.asarray(r["height_std"])
+            ax.fill_between(x * 1e3, (h - 2 * std) * 1e3, (h + 2 * std) * 1e3, color=line.get_color(),
+                            alpha=0.2, lw=0, label=f"+-2 std ({route})")
         pos, depth = largest_reduction(x, h, nominal, span=span)
-        ax.plot(pos * 1e3, np.interp(pos, x, h) * 1e3, "v", ms=7)
+        ax.plot(pos * 1e3, np.interp(pos, x, h) * 1e3, "v", ms=7, color=line.get_color(),
+                label=f"largest reduction ({route})")
+        second, second_depth = second_reduction(x, h, nominal, pos, SECOND_DIP_SEPARATION * inputs.structure.length,
+                                                span=span)
+        if np.isfinite(second) and second_depth > 0:
+            ax.plot(second * 1e3, np.interp(second, x, h) * 1e3, "v", ms=6, mfc="none", color=line.get_color(),
+                    label=f"next dip ({route}{', ambiguous' if second_depth >= AMBIGUOUS_RATIO * depth else ''})")
     ax.set_xlabel("position [mm]")
     ax.set_ylabel("height [mm]")
     ax.legend(fontsize=8)

@@ -20,10 +20,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["END_MARGIN", "SMOOTH_ELEMENTS", "largest_reduction", "summarise"]
+__all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS", "largest_reduction",
+           "second_reduction", "summarise"]
 
 SMOOTH_ELEMENTS = 5
 END_MARGIN = 0.05
+#: A second dip counts as another answer when it lies this far (fraction of the length) from the first.
+SECOND_DIP_SEPARATION = 0.05
+#: The answer is flagged ambiguous when the second dip is at least this fraction of the first.
+AMBIGUOUS_RATIO = 0.8
 
 
 def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
@@ -62,6 +67,50 @@ def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
     return float(positions[index]), baseline - float(values[index])
 
 
+def second_reduction(positions: np.ndarray, values: np.ndarray, nominal: float, first: float,
+                     separation: float, smooth: int = SMOOTH_ELEMENTS,
+                     span: tuple[float, float] | None = None) -> tuple[float, float]:
+    """The largest reduction of `values` farther than `separation` from the one at `first`.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n,)
+        Element centres, m.
+    values : ndarray, shape (n,)
+        Updated per-element values (heights in m).
+    nominal : float
+        The value without an anomaly.
+    first : float
+        Position of the largest reduction (from :func:`largest_reduction`), m.
+    separation : float
+        Distance from `first` within which the same dip continues, m.
+    smooth : int
+        Width of the moving average, elements.
+    span : (float, float), optional
+        Only positions inside it are searched, m (default: all).
+
+    Returns
+    -------
+    position : float
+        Centre of the second reduction, m (NaN when no element is left to search).
+    depth : float
+        Its depth below the same baseline as :func:`largest_reduction`'s.
+    """
+    positions = np.asarray(positions, float)
+    lo, hi = span if span is not None else (-np.inf, np.inf)
+    away = (np.abs(positions - first) > separation) & (positions >= lo) & (positions <= hi)
+    if not away.any():
+        return float("nan"), float("nan")
+    values = np.asarray(values, float)
+    kernel = np.ones(max(1, smooth)) / max(1, smooth)
+    padded = np.pad(values, (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2), mode="edge")
+    averaged = np.where(away, np.convolve(padded, kernel, mode="valid"), np.inf)
+    inside = (positions >= lo) & (positions <= hi)
+    baseline = float(np.median(values[inside])) if inside.sum() >= 10 else float(nominal)
+    index = int(np.argmin(averaged))
+    return float(positions[index]), baseline - float(averaged[index])
+
+
 def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """Headline figures from the stage outputs (and /truth when the session has it).
 
@@ -79,7 +128,17 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
     Returns
     -------
     dict
-        Flat mapping of names to scalars or 1-D arrays.
+        Flat mapping of names to scalars or 1-D arrays: ``frequencies_hz``, ``damping_ratio``
+        and, per updated route (``camera``, ``accelerometer``), ``<route>_E_global`` (Pa),
+        ``<route>_anomaly_position_m`` / ``_anomaly_depth_m`` (the largest smoothed height
+        reduction, :func:`largest_reduction`), ``<route>_element_dip_position_m`` /
+        ``_element_dip_depth_m`` (the deepest single element), ``<route>_second_dip_position_m``
+        / ``_second_dip_depth_m`` (the largest smoothed dip farther than
+        ``SECOND_DIP_SEPARATION`` of the length from the first), ``<route>_ambiguous`` (the
+        second dip is at least ``AMBIGUOUS_RATIO`` of the first), ``<route>_model_frequency_errors``
+        (the updated model's paired frequencies relative to the measured ones, minus 1),
+        ``<route>_iterations``, ``<route>_stop_reason``; against /truth when it is known,
+        ``<route>_position_error``, ``_depth_error``, ``_E_error`` and ``frequency_errors``.
     """
     ema = outputs.get("ema", {})
     update = outputs.get("update", {})
@@ -94,10 +153,25 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
             continue
         positions = np.asarray(result["element_centres"])
         span = (END_MARGIN * spec.length, (1.0 - END_MARGIN) * spec.length)
-        position, depth = largest_reduction(positions, np.asarray(result["height"]), spec.height, span=span)
+        height = np.asarray(result["height"])
+        position, depth = largest_reduction(positions, height, spec.height, span=span)
+        element_position, element_depth = largest_reduction(positions, height, spec.height, smooth=1, span=span)
+        second_position, second_depth = second_reduction(positions, height, spec.height, position,
+                                                         SECOND_DIP_SEPARATION * spec.length, span=span)
         summary[f"{route}_E_global"] = float(result.get("E_global", np.nan))
         summary[f"{route}_anomaly_position_m"] = position
         summary[f"{route}_anomaly_depth_m"] = depth
+        # Nothing hidden by the smoothing: the deepest single element, and the next dip elsewhere.
+        summary[f"{route}_element_dip_position_m"] = element_position
+        summary[f"{route}_element_dip_depth_m"] = element_depth
+        summary[f"{route}_second_dip_position_m"] = second_position
+        summary[f"{route}_second_dip_depth_m"] = second_depth
+        summary[f"{route}_ambiguous"] = bool(depth > 0 and second_depth >= AMBIGUOUS_RATIO * depth)
+        if "frequencies_updated" in result and "frequencies_measured" in result and "mac_matrix_final" in result:
+            paired = np.argmax(np.asarray(result["mac_matrix_final"]), axis=1)
+            measured = np.asarray(result["frequencies_measured"], float)
+            summary[f"{route}_model_frequency_errors"] = (
+                np.asarray(result["frequencies_updated"], float)[paired] / measured - 1.0)
         summary[f"{route}_iterations"] = int(result.get("iterations", 0))
         summary[f"{route}_stop_reason"] = str(result.get("stop_reason", ""))
         notch = truth.get("notch") if isinstance(truth.get("notch"), Mapping) else None

@@ -6,7 +6,7 @@ import pytest
 
 from analysis.pipeline import read_cached_stages, read_summary, write_results
 from analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
-from analysis.pipeline.summary import largest_reduction
+from analysis.pipeline.summary import largest_reduction, second_reduction
 from drivers.errors import ConfigError
 
 
@@ -64,3 +64,21 @@ def test_largest_reduction_searches_only_the_span():
     h[300:310] = 0.013
     position, depth = largest_reduction(x, h, 0.015, span=(0.025, 0.475))
     assert 0.149 < position < 0.156 and depth == pytest.approx(0.002)
+
+
+def test_the_single_element_dip_and_the_second_dip_are_not_hidden():
+    x = np.linspace(0, 0.5, 1000)
+    h = np.full(1000, 0.015)
+    h[690:700] = 0.012          # the notch
+    h[200] = 0.010              # one element, deeper than the notch: the smoothing hides it
+    position, depth = largest_reduction(x, h, 0.015)
+    element_position, element_depth = largest_reduction(x, h, 0.015, smooth=1)
+    assert element_position == pytest.approx(x[200]) and element_depth == pytest.approx(0.005)
+    # The next dip farther than 25 mm from the notch is the spike's, smoothed over 5 elements.
+    second_position, second_depth = second_reduction(x, h, 0.015, position, 0.025)
+    assert second_position == pytest.approx(x[200]) and second_depth == pytest.approx(0.001)
+    assert second_depth < 0.8 * depth                   # not ambiguous
+    h[300:310] = 0.0122                                  # a second notch almost as deep: ambiguous
+    second_position, second_depth = second_reduction(x, h, 0.015, position, 0.025)
+    assert abs(second_position - x[304]) < 3 * (x[1] - x[0]) and second_depth >= 0.8 * depth
+    assert np.isnan(second_reduction(x, h, 0.015, 0.25, 1.0)[0])   # nothing left to search
