@@ -1,0 +1,215 @@
+"""Robustness of the whole chain over a matrix of virtual-lab scenarios (issue 12's acceptance).
+
+Each scenario is a lab-config overlay on the default virtual lab (``robustness_scenarios.yaml``
+beside this script): suspension on or off, the hammer at a sensor or away from it, notches of
+several widths and places, two notches, a smooth soft zone, realistic DAQ noise, camera
+settings. Every scenario is recorded with ``acquire --sim`` and analysed with ``analyze`` as a
+user runs them (subprocesses); its figures are compared with the truth the session keeps.
+
+Prints one JSON line: per scenario the camera route's notch position error (fraction of the
+length), depth error, E error, the updated model's largest frequency error against the measured
+frequencies, whether a rule (not the iteration cap) stopped it, the largest spurious dip (height
+reduction far from every true notch, as a fraction of the true depth) and the height rms error
+there; the accelerometer route's depth error beside it (the peer the camera must beat); which
+acceptance criteria failed; and the worst of each figure over the matrix.
+
+    python benchmarks/robustness.py                 # the whole matrix
+    python benchmarks/robustness.py --only fast     # the scenarios tagged fast
+    python benchmarks/robustness.py --only default,notch5_at_sensor --keep out/
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve().parent
+SCENARIOS = HERE / "robustness_scenarios.yaml"
+
+# Acceptance (issue 12), camera route, in every scenario.
+POSITION_TOL = 0.02            # fraction of the length
+DEPTH_TOL_WIDE = 0.20          # notches >= 10 mm wide
+DEPTH_TOL_NARROW = 0.35        # 5 mm notches
+E_TOL = 0.03
+FREQUENCY_TOL = 0.002          # updated model against the measured frequencies
+SPURIOUS_FRACTION = 1.0 / 3.0  # of the true notch depth, farther than 3 widths from a notch
+HEIGHT_RMS_TOL = 0.03          # elsewhere, relative to the nominal height
+
+
+def load_scenarios() -> list[dict]:
+    """The scenario matrix: name, tags, lab-config overlay, analysis overrides."""
+    return yaml.safe_load(SCENARIOS.read_text(encoding="utf-8"))["scenarios"]
+
+
+def run_scenario(folder: Path, scenario: dict) -> dict:
+    """Acquire and analyse one scenario in `folder`; return its figures."""
+    bin_dir = Path(sys.executable).parent
+    lab = folder / "lab.yaml"
+    lab.write_text(yaml.safe_dump(scenario.get("lab") or {}), encoding="utf-8")
+    session = folder / "session.h5"
+    start = time.perf_counter()
+    subprocess.run([str(bin_dir / "acquire"), "--sim", "--config", str(lab), "--out", str(session), "--quiet"],
+                   check=True, stdout=subprocess.DEVNULL)
+    acquired = time.perf_counter()
+    command = [str(bin_dir / "analyze"), str(session), "--out", str(folder / "res"), "--quiet"]
+    for item in scenario.get("analysis") or []:
+        command += ["--set", item]
+    proc = subprocess.run(command, capture_output=True, text=True)
+    done = time.perf_counter()
+    out = {"acquire_s": round(acquired - start, 1), "analyze_s": round(done - acquired, 1)}
+    if proc.returncode != 0:
+        out["error"] = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
+        return out
+    out.update(figures(session, folder / "res" / "results.h5"))
+    return out
+
+
+def _truth_notches(truth: h5py.Group) -> list[dict]:
+    """The true notches of a session: /truth/notches (several) or /truth/notch (one)."""
+    if "notches" in truth:
+        group = truth["notches"]
+        return [dict(group[k].attrs) for k in sorted(group, key=int)]
+    if "notch" in truth:
+        return [dict(truth["notch"].attrs)]
+    return []
+
+
+def figures(session_path: Path, results_path: Path) -> dict:
+    """Every figure of one analysed scenario, from its session (the truth) and its results."""
+    with h5py.File(session_path, "r") as s, h5py.File(results_path, "r") as r:
+        truth = s["truth"]
+        notches = _truth_notches(truth)
+        true_x = truth["element_centres"][()]
+        true_h = truth["element_height"][()]
+        true_e = float(truth.attrs["E_global"])
+        length = float(truth["beam"].attrs["length"])
+        nominal_h = float(truth["beam"].attrs["height"])
+        summary = dict(r["summary"].attrs)
+        out: dict = {}
+        for route in ("camera", "accelerometer"):
+            if f"stages/update/{route}" not in r:
+                continue
+            g = r[f"stages/update/{route}"]
+            x = g["element_centres"][()]
+            h = g["height"][()]
+            route_out = {
+                "E_error": round(abs(float(g.attrs.get("E_global", summary.get(f"{route}_E_global", np.nan)))
+                                     - true_e) / true_e, 4),
+                "iterations": int(summary[f"{route}_iterations"]),
+                "stopped_by_rule": not str(summary[f"{route}_stop_reason"]).startswith("reached max_iterations"),
+                "frequency_error": round(_frequency_error(g), 5),
+            }
+            if notches:
+                route_out.update(_notch_figures(x, h, notches, true_x, true_h, nominal_h, length))
+            out[route] = route_out
+        return out
+
+
+def _frequency_error(g: h5py.Group) -> float:
+    """Largest relative difference between the updated model's paired frequencies and the measured ones."""
+    measured = g["frequencies_measured"][()]
+    updated = g["frequencies_updated"][()]
+    paired = np.argmax(g["mac_matrix_final"][()], axis=1)
+    return float(np.max(np.abs(updated[paired] / measured - 1.0)))
+
+
+def _notch_figures(x: np.ndarray, h: np.ndarray, notches: list[dict], true_x: np.ndarray, true_h: np.ndarray,
+                   nominal_h: float, length: float) -> dict:
+    """Position and depth of each true notch as found, and the dips far from every notch."""
+    baseline = float(np.median(h))
+    truth_on_model = np.interp(x, true_x, true_h)
+    far = np.ones(x.size, bool)
+    position_errors, depth_errors = [], []
+    for n in notches:
+        centre, width, depth = float(n["position"]), float(n["width"]), float(n["depth"])
+        near = np.abs(x - centre) <= max(1.5 * width, 0.01)
+        far &= np.abs(x - centre) > 3 * width
+        # The deepest smoothed dip near this notch (a 5-element moving average, as the summary's).
+        smooth = np.convolve(np.pad(h, 2, mode="edge"), np.ones(5) / 5, mode="valid")
+        i = np.flatnonzero(near)[np.argmin(smooth[near])]
+        position_errors.append(abs(float(x[i]) - centre) / length)
+        depth_errors.append(abs((baseline - float(smooth[i])) - depth) / depth)
+    min_depth = min(float(n["depth"]) for n in notches)
+    reduction = baseline - h
+    spurious = float(np.max(reduction[far])) / min_depth if far.any() else 0.0
+    rms = float(np.sqrt(np.mean(((h - truth_on_model)[far] / nominal_h) ** 2))) if far.any() else 0.0
+    return {"position_error": round(max(position_errors), 4), "depth_error": round(max(depth_errors), 4),
+            "spurious_dip": round(spurious, 3), "height_rms_far": round(rms, 4)}
+
+
+def failures(scenario: dict, result: dict) -> list[str]:
+    """The acceptance criteria the camera route misses in one scenario."""
+    if "error" in result:
+        return ["error"]
+    cam, acc = result.get("camera", {}), result.get("accelerometer", {})
+    narrow = scenario.get("narrowest_notch_mm", 20) < 10
+    failed = []
+    if "position_error" in cam:
+        if cam["position_error"] > POSITION_TOL:
+            failed.append("position")
+        if cam["depth_error"] > (DEPTH_TOL_NARROW if narrow else DEPTH_TOL_WIDE):
+            failed.append("depth")
+        if cam["spurious_dip"] > SPURIOUS_FRACTION:
+            failed.append("spurious_dip")
+        if cam["height_rms_far"] > HEIGHT_RMS_TOL:
+            failed.append("height_rms")
+        if "depth_error" in acc and not cam["depth_error"] < acc["depth_error"]:
+            failed.append("camera_not_better_on_depth")
+    if cam.get("E_error", 1.0) > E_TOL:
+        failed.append("E")
+    if cam.get("frequency_error", 1.0) > FREQUENCY_TOL:
+        failed.append("frequencies")
+    if not cam.get("stopped_by_rule", False):
+        failed.append("iteration_cap")
+    return failed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", help="comma-separated scenario names or tags (default: all)")
+    parser.add_argument("--keep", help="keep each scenario's session and results in this folder")
+    args = parser.parse_args()
+    scenarios = load_scenarios()
+    if args.only:
+        wanted = set(args.only.split(","))
+        scenarios = [s for s in scenarios if s["name"] in wanted or wanted & set(s.get("tags", []))]
+    result: dict = {"benchmark": "robustness", "cpus": os.cpu_count(),
+                    "load_avg_1min": round(os.getloadavg()[0], 2), "scenarios": {}}
+    tmp = tempfile.mkdtemp()
+    try:
+        for scenario in scenarios:
+            folder = Path(args.keep or tmp) / scenario["name"]
+            if folder.exists():
+                shutil.rmtree(folder)
+            folder.mkdir(parents=True)
+            figures_ = run_scenario(folder, scenario)
+            figures_["failed"] = failures(scenario, figures_)
+            result["scenarios"][scenario["name"]] = figures_
+            print(f"{scenario['name']}: {json.dumps(figures_)}", file=sys.stderr, flush=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    runs = [r for r in result["scenarios"].values() if "error" not in r]
+    worst: dict = {}
+    for key in ("position_error", "depth_error", "E_error", "frequency_error", "spurious_dip", "height_rms_far"):
+        values = [r["camera"][key] for r in runs if key in r.get("camera", {})]
+        worst[key] = max(values) if values else None
+    worst["stopped_by_rule"] = all(r["camera"]["stopped_by_rule"] for r in runs) if runs else None
+    result["worst_camera"] = worst
+    result["scenarios_passing"] = sum(1 for r in result["scenarios"].values() if not r["failed"])
+    result["scenarios_run"] = len(result["scenarios"])
+    result["load_avg_1min_end"] = round(os.getloadavg()[0], 2)
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
