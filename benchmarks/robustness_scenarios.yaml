@@ -32,11 +32,11 @@ scenarios:
     narrowest_notch_mm: 5
     lab: {sim: {notch: {position: 0.185, width: 0.005, depth: 0.00525}, suspension: *pendulum}}
 
-  - name: notch10_free_hammer_away
+  - name: notch10_foam_hammer_away
     tags: [core, fast]
     narrowest_notch_mm: 10
     lab:
-      sim: {notch: {position: 0.32, width: 0.010}, suspension: null, hammer: {position: 0.2}}
+      sim: {notch: {position: 0.32, width: 0.010}, hammer: {position: 0.2}}
       daq: {channels: *hammer_02}
 
   - name: notch10_near_sensor

@@ -167,6 +167,20 @@ class UpdateSettings:
     model_subset_window : bool
         Average the model's deflections over each DIC subset's length along the beam
         (``MeasuredModes.window``) for the camera route.
+    rigid_free : bool
+        Compare the camera's shapes with the model's orthogonally to rigid-body motion
+        (``MeasuredModes.rigid_free``): suspension motion leaking into the shapes is ignored.
+    stop : {"cost", "discrepancy", "iterations"}
+        Stopping rule (``UpdateOptions.stop``); ``"discrepancy"`` uses the shapes' noise
+        estimated from the data (``MeasuredModes.estimated_noise``, the camera route only; the
+        accelerometer route then stops by ``"cost"``).
+    tolerance : float
+        Relative cost decrease below which ``"cost"`` stops.
+    discrepancy_factor : float
+        ``"discrepancy"`` stops when the cost is at most this times the noise's expected cost.
+    smoothness : float
+        Weight of the ``"smooth"`` and ``"tv"`` priors relative to the Tikhonov weight
+        (``UpdateOptions.smoothness``).
     max_iterations : int
         Most update steps.
     mac_threshold : float
@@ -186,7 +200,12 @@ class UpdateSettings:
     prior: float = 0.0  # weight (relative to the Tikhonov one) holding each height near nominal
     eigenvalue_weight: float = 1.0  # factor on the paper's eigenvalue weights
     model_subset_window: bool = True  # average the model over each DIC subset's length
-    max_iterations: int = 100  # the stop rule (relative cost change < 1e-3) usually ends it first
+    rigid_free: bool = False
+    stop: Literal["cost", "discrepancy", "iterations"] = "cost"
+    tolerance: float = 1e-3
+    discrepancy_factor: float = 1.0
+    smoothness: float = 0.02
+    max_iterations: int = 100
     mac_threshold: float = 0.8
     routes: list[Literal["camera", "accelerometer"]] = field(default_factory=lambda: ["camera", "accelerometer"])
 

@@ -11,6 +11,8 @@ downwards, so ``w = -dy * mm_per_px / 1000``); frequencies in Hz.
 """
 from __future__ import annotations
 
+import dataclasses
+
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -293,9 +295,12 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
     use = elastic[: s.n_modes]
     subset = np.atleast_1d(d["subset"])
     window = float(subset[-1]) * inputs.video.mm_per_px / 1000.0 if s.model_subset_window else 0.0
+    camera = MeasuredModes(freqs[use], cam_shapes[use], cam_x, label="camera", weighting=s.weighting,
+                           eigenvalue_weight=s.eigenvalue_weight, window=window, rigid_free=s.rigid_free)
+    if s.stop == "discrepancy":
+        camera = dataclasses.replace(camera, noise_std=camera.estimated_noise())
     sets = {
-        "camera": MeasuredModes(freqs[use], cam_shapes[use], cam_x, label="camera", weighting=s.weighting,
-                                eigenvalue_weight=s.eigenvalue_weight, window=window),
+        "camera": camera,
         "accelerometer": MeasuredModes(freqs[use], np.atleast_2d(e["acc_shapes"])[use], np.asarray(f["acc_positions"]),
                                        label="accelerometer", weighting=s.accelerometer_weighting,
                                        eigenvalue_weight=s.eigenvalue_weight),
@@ -316,9 +321,11 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
         if progress:
             progress("update", number, len(s.routes))
         measured = sets[route]
+        stop = s.stop if measured.noise_std is not None or s.stop != "discrepancy" else "cost"
         result = update(beam, measured, parameters=tuple(s.parameters), normalisation=s.normalisation,
                         regularisation=s.regularisation, max_iterations=s.max_iterations,
-                        mac_threshold=s.mac_threshold, prior=s.prior)
+                        mac_threshold=s.mac_threshold, prior=s.prior, stop=stop, tolerance=s.tolerance,
+                        discrepancy_factor=s.discrepancy_factor, smoothness=s.smoothness)
         out[route] = _route_outputs(beam, result, measured, sets["camera"], initial)
     if progress:
         progress("update", len(s.routes), len(s.routes))

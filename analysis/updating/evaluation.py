@@ -53,7 +53,7 @@ class Evaluation:
 
 
 def model_deflections(beam: Beam, modes: Modes, measured: MeasuredModes) -> np.ndarray:
-    """Model deflections as `measured` sees them (averaged over its window).
+    """Model deflections as `measured` compares them (averaged over its window, see `model_view`).
 
     Parameters
     ----------
@@ -69,7 +69,7 @@ def model_deflections(beam: Beam, modes: Modes, measured: MeasuredModes) -> np.n
     ndarray, shape (n_modes, n_locations)
         Deflection of each mode at each measured location, m per unit modal coordinate.
     """
-    return measured.window_mean(beam.deflection_at(modes, measured.sample_positions(beam.length)), 1)
+    return measured.model_view(beam.deflection_at(modes, measured.sample_positions(beam.length)), 1)
 
 
 class Evaluator:
@@ -161,7 +161,7 @@ class Evaluator:
                 jac[row:row + len(r.pairs)] = d_lam / r.scale[:, None]
                 row += len(r.pairs)
             for i in range(len(r.pairs)):
-                d_w = self.layout.chain(theta, {k: s.window_mean(v.deflections[i], 0) for k, v in sens.items()})
+                d_w = self.layout.chain(theta, {k: s.model_view(v.deflections[i], 0) for k, v in sens.items()})
                 n_loc = d_w.shape[0]
                 jac[row:row + n_loc] = d_w / r.shape_scale[i][:, None]
                 row += n_loc
@@ -204,7 +204,7 @@ class Evaluator:
             if sign is not None:
                 shapes = shapes * sign[:, None]
             num = shapes[r.pairs]
-            hat = r.msf[:, None] * s.shapes
+            hat = r.msf[:, None] * s.compared_shapes
             if s.use_frequencies:
                 out.append((modes.eigenvalues[r.pairs] - r.scale) / r.scale)
             out.append(((num - hat) / r.shape_scale).ravel())

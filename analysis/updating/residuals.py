@@ -72,6 +72,14 @@ class MeasuredModes:
         DIC subset's length); 0 for point sensors. The model's deflections are averaged over
         the same window (`WINDOW_SAMPLES` points), so that a long subset's smoothing of the
         shapes is not mistaken for a change of the structure.
+    rigid_free : bool
+        Compare the shapes orthogonally to rigid-body motion: the least-squares straight line
+        ``a + b x`` over the locations is removed from the measured shapes and from the model's
+        deflections alike (:meth:`compared`) before pairing, scaling and residuals. Rigid and
+        suspension motion leaking into measured shapes (a lightly damped pendulum ringing
+        through the record) is then ignored, and the elastic content is compared unbiased,
+        since the model's values lose the same two components. Needs at least 6 locations
+        (a camera, not two accelerometers).
     """
 
     frequencies: np.ndarray
@@ -84,6 +92,7 @@ class MeasuredModes:
     noise_std: np.ndarray | None = None
     eigenvalue_weight: float = 1.0
     window: float = 0.0
+    rigid_free: bool = False
 
     def __post_init__(self) -> None:
         f = np.atleast_1d(np.asarray(self.frequencies, dtype=float))
@@ -118,6 +127,9 @@ class MeasuredModes:
             raise ArgumentError(f"{where}: window must be >= 0 m, got {self.window!r}")
         if not (np.isfinite(self.eigenvalue_weight) and self.eigenvalue_weight >= 0):
             raise ArgumentError(f"{where}: eigenvalue_weight must be >= 0, got {self.eigenvalue_weight!r}")
+        if self.rigid_free and len(x) < 6:
+            raise ArgumentError(f"{where}: rigid_free needs at least 6 locations (2 are spent on the "
+                                f"rigid-body line), got {len(x)}")
         if self.noise_std is not None:
             n = np.asarray(self.noise_std, dtype=float)
             n = np.broadcast_to(n[:, None] if n.ndim == 1 else n, s.shape).copy()
@@ -158,7 +170,7 @@ class MeasuredModes:
                              positions=self.positions, weights=w, label=self.label,
                              weighting="given", use_frequencies=self.use_frequencies,
                              noise_std=self.noise_std, eigenvalue_weight=self.eigenvalue_weight,
-                             window=self.window)
+                             window=self.window, rigid_free=self.rigid_free)
 
     def sample_positions(self, length: float) -> np.ndarray:
         """Where the model is evaluated: each position's window samples, flat, clipped to the beam.
@@ -195,6 +207,57 @@ class MeasuredModes:
         values = np.moveaxis(values, axis, -1)
         averaged = values.reshape(values.shape[:-1] + (len(self.positions), WINDOW_SAMPLES)).mean(-1)
         return np.moveaxis(averaged, -1, axis)
+
+    def compared(self, values: np.ndarray, axis: int = -1) -> np.ndarray:
+        """Values at the locations as the residuals compare them (rigid-body line removed if asked).
+
+        Parameters
+        ----------
+        values : ndarray
+            Values whose axis `axis` runs over the locations (measured shapes, model
+            deflections or their derivatives after :meth:`window_mean`).
+        axis : int
+            The locations' axis.
+
+        Returns
+        -------
+        ndarray, same shape
+            `values` itself, or with ``rigid_free`` their least-squares line ``a + b x`` over the
+            locations removed (the projection is linear, so derivatives go through it too).
+        """
+        if not self.rigid_free:
+            return values
+        basis = self._rigid_basis()
+        values = np.moveaxis(np.asarray(values, dtype=float), axis, -1)
+        return np.moveaxis(values - (values @ basis) @ basis.T, -1, axis)
+
+    def model_view(self, values: np.ndarray, axis: int) -> np.ndarray:
+        """Model values at `sample_positions` as compared with the measured shapes.
+
+        Parameters
+        ----------
+        values : ndarray
+            Model values whose axis `axis` runs over the flat `sample_positions`.
+        axis : int
+            That axis; it becomes length ``n_locations``.
+
+        Returns
+        -------
+        ndarray
+            ``compared(window_mean(values, axis), axis)``.
+        """
+        return self.compared(self.window_mean(values, axis), axis)
+
+    @property
+    def compared_shapes(self) -> np.ndarray:
+        """The measured shapes as the residuals compare them, shape (n, n_locations)."""
+        return self.compared(self.shapes)
+
+    def _rigid_basis(self) -> np.ndarray:
+        """Orthonormal basis of the straight lines over the locations, shape (n_locations, 2)."""
+        x = self.positions
+        q, _ = np.linalg.qr(np.stack([np.ones_like(x), x - x.mean()], axis=1))
+        return q
 
     @property
     def eigenvalues(self) -> np.ndarray:
@@ -269,7 +332,8 @@ def set_residuals(measured: MeasuredModes, model_eigenvalues: np.ndarray,
     model_eigenvalues : ndarray, shape (n_num,)
         (rad/s)^2.
     model_shapes : ndarray, shape (n_num, n_locations)
-        Numerical deflections at the measured positions.
+        Numerical deflections at the measured positions, as `MeasuredModes.model_view` gives
+        them (window-averaged, and without their rigid-body line for a ``rigid_free`` set).
     weighting : {"unitary", "absolute", "square", "given"}
         Used unless the set names its own.
     normalisation : {"relative", "global"}
@@ -290,10 +354,11 @@ def set_residuals(measured: MeasuredModes, model_eigenvalues: np.ndarray,
                             "weights; pass MeasuredModes(weights=...)")
     labels = [f"{measured.label} mode {i} ({f:.1f} Hz)" for i, f in
               enumerate(measured.frequencies)]
-    _, pairs = pair_modes(measured.shapes, model_shapes, threshold=mac_threshold, labels=labels)
+    shapes = measured.compared_shapes
+    _, pairs = pair_modes(shapes, model_shapes, threshold=mac_threshold, labels=labels)
     num = model_shapes[pairs]
-    scale_f = msf(measured.shapes, num)
-    hat = scale_f[:, None] * measured.shapes
+    scale_f = msf(shapes, num)
+    hat = scale_f[:, None] * shapes
     norm = np.sqrt(np.sum(hat**2))
     if normalisation == "relative":
         # Guard against exact zeros only (a node hit exactly); the weighting decides the rest.
@@ -323,8 +388,7 @@ def set_residuals(measured: MeasuredModes, model_eigenvalues: np.ndarray,
     if measured.noise_std is not None:
         sigma = np.abs(scale_f)[:, None] * measured.noise_std / np.abs(shape_scale)
         expected = float(np.sum(w_shape * sigma**2))
-    mac_pairs = np.sum(num * measured.shapes, axis=1) ** 2 / (
-        np.sum(num**2, axis=1) * np.sum(measured.shapes**2, axis=1))
+    mac_pairs = np.sum(num * shapes, axis=1) ** 2 / (np.sum(num**2, axis=1) * np.sum(shapes**2, axis=1))
     return SetResiduals(label=measured.label, pairs=pairs, eigenvalue=z_lam, shape=z_shape,
                         eigenvalue_weights=w_lam, shape_weights=w_shape, scale=lam_hat,
                         shape_scale=shape_scale, msf=scale_f, mac=mac_pairs,

@@ -324,3 +324,41 @@ def test_noise_weights_keep_the_sets_other_choices():
     weighted = data.noise_weights()
     assert (weighted.eigenvalue_weight, weighted.window, weighted.use_frequencies, weighted.label) == \
         (3.0, 0.01, False, "camera")
+
+
+def test_rigid_free_shapes_ignore_rigid_motion_leaking_into_the_measurement():
+    # A suspension ringing through the record adds a straight line a + b x to every measured
+    # shape. Compared orthogonally to rigid-body motion, the update does not see it at all.
+    x = np.linspace(0, 0.5, 81)
+    clean = measure(soft_truth(), x)
+    line = np.outer([0.4, -0.3, 0.2, 0.5], np.ones_like(x)) + np.outer([0.8, 0.5, -1.0, 0.3], x - 0.2)
+    leaky = np.abs(clean.shapes).max(axis=1, keepdims=True) * line + clean.shapes
+    kw = dict(parameters="E", regularisation=1e-4, max_iterations=40, tolerance=1e-6)
+    sets = [MeasuredModes(clean.frequencies, s, x, rigid_free=True) for s in (clean.shapes, leaky)]
+    a, b = (update(make_beam(), s, **kw) for s in sets)
+    np.testing.assert_allclose(a.parameters["E"], b.parameters["E"], rtol=1e-9)
+    np.testing.assert_allclose(a.parameters["E"], soft_truth().E, rtol=0.02)
+    # Without it the leaky shapes do not even pair with the model's, and a tenth of the leak
+    # biases the moduli.
+    with pytest.raises(AnalysisError, match="pairs with no numerical mode"):
+        update(make_beam(), MeasuredModes(clean.frequencies, leaky, x), **kw)
+    small = clean.shapes + 0.1 * (leaky - clean.shapes)
+    plain = update(make_beam(), MeasuredModes(clean.frequencies, small, x), **kw)
+    assert np.max(np.abs(plain.parameters["E"] / soft_truth().E - 1)) > 0.05
+    with pytest.raises(ArgumentError, match="at least 6 locations"):
+        MeasuredModes(clean.frequencies[:1], clean.shapes[:1, :2], x[:2], rigid_free=True)
+
+
+def test_rigid_free_jacobian_matches_finite_differences():
+    from analysis.updating.evaluation import Evaluator
+    from analysis.updating.layout import ParameterLayout
+
+    x = np.linspace(0, 0.5, 41)
+    data = MeasuredModes(*(lambda m: (m.frequencies, m.shapes, x))(measure(soft_truth(), x, n_modes=3)),
+                         rigid_free=True, window=0.01)
+    layout = ParameterLayout(make_beam(), ("height", "E_global"))
+    evaluator = Evaluator(layout, [data], "square", "relative", 0.8, 6)
+    theta = np.linspace(0.95, 1.05, layout.size)
+    ev = evaluator.evaluate(theta)
+    np.testing.assert_allclose(evaluator.jacobian(theta, ev), evaluator.fd_jacobian(theta, ev, step=1e-7),
+                               rtol=2e-4, atol=2e-4 * np.abs(evaluator.jacobian(theta, ev)).max())
