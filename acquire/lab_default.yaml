@@ -20,6 +20,8 @@ camera:
   read_noise: 20.0       # electrons rms
   offset: 64.0           # black level, DN
   psf_sigma: 0.8         # px: the optics' Gaussian blur (lens + pixel crosstalk)
+  vignetting: 0.0        # relative loss of light at the image's corners (0 to 0.8)
+  tilt_deg: 0.0          # the beam's axis in the image, degrees (+: right end higher; |t| <= 3)
 
 daq:
   backend: sim
@@ -27,6 +29,7 @@ daq:
   duration: 0.4
   pretrigger: 0.01
   adc_bits: 24
+  anti_alias: false      # true: a DSA card's linear-phase FIR (flat to 0.45 fs, -120 dB from 0.55 fs)
   channels:              # sensitivity in V per SI unit; noise rms in the SI unit
     - {name: force, kind: force, position: 0.1, sensitivity: 0.00225, noise: 0.02, range: 5.0}
     - {name: acc1, kind: acceleration, position: 0.1, sensitivity: 0.00051, noise: 0.03, range: 5.0}
@@ -75,7 +78,8 @@ sim:
     width: 0.020
     depth: 0.003
     sides: both          # both: 1.5 mm from top and bottom; top/bottom: one-sided (as the paper's)
-  soft_zone: null        # e.g. {start: 0.30, end: 0.31, E: 36.0e+9}
+                         # several: a list, e.g. [{position: 0.15}, {position: 0.35, width: 0.01}]
+  soft_zone: null        # e.g. {start: 0.30, end: 0.31, E: 36.0e+9, profile: sharp}  (or smooth: a raised cosine)
   suspension:            # foam pads: bounce and rock modes at 36 and 38 Hz
     positions: [0.112, 0.388]
     stiffness: 16000.0   # N/m per pad

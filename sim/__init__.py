@@ -13,8 +13,17 @@ x runs along the beam from its left end; the hammer pushes along +y and the
 accelerometers measure along +y; image rows point down (``rows_along = -y``),
 columns along +x; pixel (r, c) covers [r - 0.5, r + 0.5] x [c - 0.5, c + 0.5],
 the beam's left end at column ``/truth/camera/beam_left_px`` and its neutral
-axis at row ``beam_axis_px``. Time 0 is the trigger (the force crossing the
+axis at row ``beam_axis_px`` (with ``camera.tilt_deg`` the point of the left
+end on the axis, the axis turned by ``tilt_deg``, right end up: see
+`sim.frames`). Time 0 is the trigger (the force crossing the
 trigger level) for the camera and the DAQ alike.
+
+Options for robustness studies, all off by default (the default lab's frames
+and samples do not change): several notches (``sim.notch`` as a list), a
+smooth soft zone (``sim.soft_zone.profile``), a soft pendulum-like
+suspension (``sim.suspension``), a DSA anti-alias filter in the DAQ
+(``daq.anti_alias``), lens vignetting (``camera.vignetting``) and a beam
+tilted in the image (``camera.tilt_deg``).
 """
 from drivers.registry import register
 

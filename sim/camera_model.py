@@ -19,9 +19,17 @@ Sensor model of a pixel of intensity ``I`` (fraction of the full well): signal
 at thousands of electrons it is indistinguishable from Poisson), read noise
 ``read_noise`` electrons rms, then ``DN = offset + gain * electrons`` rounded and
 clipped to ``[0, 2**bits - 1]``.
+
+Two imperfections of a real set-up, off by default: ``vignetting``, the lens's
+radial fall-off of illumination, ``1 - vignetting (rho / rho_corner)**2``
+(rho the distance of a pixel's centre from the image's centre, rho_corner
+that of a corner pixel's centre), multiplying the optics' image before the
+sensor; and ``tilt_deg``, the beam's axis turned in the image (the camera not
+quite square to the beam), see `sim.frames`.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numba
@@ -29,11 +37,16 @@ import numpy as np
 
 from drivers.errors import ConfigError
 
-__all__ = ["MAX_FPS", "PIXEL_RATE", "SimCameraSettings", "check_beam_in_view", "expose", "old_roi_hint"]
+__all__ = ["MAX_FPS", "MAX_TILT_DEG", "MAX_VIGNETTING", "PIXEL_RATE", "SimCameraSettings", "check_beam_in_view",
+           "expose", "old_roi_hint", "vignetting_gain"]
 
 # The sensor's throughput limits of the SA-Z: 1024 x 1024 px at 21 000 fps and at most 2.1 Mfps.
 PIXEL_RATE = 1024 * 1024 * 21000.0
 MAX_FPS = 2.1e6
+#: Largest ``camera.vignetting`` (the corners' relative loss of light).
+MAX_VIGNETTING = 0.8
+#: Largest ``|camera.tilt_deg|``, degrees.
+MAX_TILT_DEG = 3.0
 
 
 def old_roi_hint(roi: list[int]) -> str:
@@ -67,7 +80,9 @@ def check_beam_in_view(settings: "SimCameraSettings", length: float, height: flo
     ------
     ConfigError
         When the view is too narrow for the beam but would hold it with its height and width
-        swapped (an ROI in the old order ``[col, row, width, height]``), naming the new order.
+        swapped (an ROI in the old order ``[col, row, width, height]``), naming the new order;
+        or, with ``tilt_deg``, when the tilted face's corners leave the view's rows (the
+        default 72 px high view holds a tilt of 2.5 degrees).
     """
     scale = settings.mm_per_px / 1000.0
     length_px, height_px = length / scale, height / scale
@@ -77,6 +92,17 @@ def check_beam_in_view(settings: "SimCameraSettings", length: float, height: flo
             f"camera.roi {list(settings.roi)} is a {h_px} px high, {w_px} px wide view, which cannot hold "
             f"the {length * 1e3:g} mm ({length_px:.0f} px) long beam lying along the columns"
             f"{old_roi_hint(settings.roi)}")
+    if settings.tilt_deg != 0.0:
+        # The tilted face's corners (it turns about its centre) must stay in the view's rows.
+        axis = (h_px - 1) / 2 if settings.beam_axis is None else float(settings.beam_axis)
+        t = math.radians(settings.tilt_deg)
+        reach = length_px / 2 * abs(math.sin(t)) + height_px / 2 * math.cos(t)
+        if axis - reach < -0.5 or axis + reach > h_px - 0.5:
+            need = int(math.ceil(2 * reach))
+            raise ConfigError(
+                f"camera.tilt_deg {settings.tilt_deg}: the tilted face spans rows {axis - reach:.1f} to "
+                f"{axis + reach:.1f}, beyond the {h_px} px high view; give camera.roi at least {need} rows "
+                "(centred on the beam) or a smaller tilt")
 
 
 @dataclass
@@ -115,7 +141,21 @@ class SimCameraSettings:
         Column (px, pixel-centre coordinates of the ROI) of the beam's left
         end; None centres the beam.
     beam_axis : float or None
-        Row (px) of the beam's neutral axis; None centres it.
+        Row (px) of the beam's neutral axis; None centres it. `beam_left` and `beam_axis`
+        place the beam before its `tilt_deg`, which turns it about its centre.
+    vignetting : float
+        Relative loss of illumination at the image's corners, in [0, 0.8] (default 0: none).
+        The intensity is multiplied by ``1 - vignetting (rho / rho_corner)**2``, rho the
+        distance of the pixel's centre from the image's centre ``((h - 1) / 2, (w - 1) / 2)``
+        and rho_corner that of a corner pixel's centre (so the corner pixels lose exactly
+        `vignetting`), after the optics' blur and before the sensor's noise.
+    tilt_deg : float
+        Angle of the beam's axis in the image, degrees, |tilt_deg| <= 3 (default 0).
+        Positive: the right end higher (rows decrease along the beam, +x). The beam turns
+        about its centre (mid length, on the neutral axis), which stays where `beam_left`
+        and `beam_axis` put it (the image's centre by default). Everything drawn follows:
+        the speckles, the face's edges, its ends and the notch walls, and the motion (a
+        deflection w moves the face by ``(-w cos t, -w sin t) / scale`` px in (row, col)).
     video_path : str or None
         The ``.cihx`` to write; None lets the test's session decide (``acquire``
         puts it beside the session file).
@@ -136,6 +176,8 @@ class SimCameraSettings:
     beam_left: float | None = None
     beam_axis: float | None = None
     video_path: str | None = None
+    vignetting: float = 0.0
+    tilt_deg: float = 0.0
 
     def __post_init__(self) -> None:
         for key in ("fps", "duration", "mm_per_px", "full_well"):
@@ -166,6 +208,14 @@ class SimCameraSettings:
             )
         if not 0 <= self.psf_sigma <= 5:
             raise ConfigError(f"camera.psf_sigma must be in [0, 5] px, got {self.psf_sigma}")
+        if not 0 <= self.vignetting <= MAX_VIGNETTING:
+            raise ConfigError(
+                f"camera.vignetting must be in [0, {MAX_VIGNETTING}] (the corners' relative loss of "
+                f"light), got {self.vignetting}")
+        if not abs(self.tilt_deg) <= MAX_TILT_DEG:
+            raise ConfigError(
+                f"camera.tilt_deg must be within +-{MAX_TILT_DEG} degrees (a beam nearly level in the "
+                f"image), got {self.tilt_deg}")
         if self.gain is not None and not self.gain > 0:
             raise ConfigError(f"camera.gain must be positive, got {self.gain}")
         if self.offset >= 2**self.bits - 1:
@@ -197,6 +247,31 @@ class SimCameraSettings:
         if self.gain is not None:
             return float(self.gain)
         return (2**self.bits - 1 - self.offset) / self.full_well
+
+
+def vignetting_gain(shape: tuple[int, int], vignetting: float) -> np.ndarray:
+    """The lens's relative illumination over the image, ``1 - v (rho / rho_corner)**2``.
+
+    Parameters
+    ----------
+    shape : (int, int)
+        Image ``(height, width)`` px.
+    vignetting : float
+        Relative loss of light at the corners' pixel centres, v in [0, 1).
+
+    Returns
+    -------
+    numpy.ndarray, shape (height, width)
+        The gain at each pixel's centre: 1 at the image's centre ``((h - 1) / 2, (w - 1) / 2)``,
+        ``1 - v`` at the corner pixels (all ones for a 1 x 1 image).
+    """
+    h, w = int(shape[0]), int(shape[1])
+    r = np.arange(h) - (h - 1) / 2
+    c = np.arange(w) - (w - 1) / 2
+    corner = ((h - 1) / 2) ** 2 + ((w - 1) / 2) ** 2
+    if corner == 0:
+        return np.ones((h, w))
+    return 1.0 - vignetting * (r[:, None] ** 2 + c[None, :] ** 2) / corner
 
 
 def expose(image: np.ndarray, normal: np.ndarray, settings: SimCameraSettings, out: np.ndarray) -> np.ndarray:

@@ -11,14 +11,21 @@ nominal model's (``structure``), with the same keys and defaults; it is stiffer
 (E 190 GPa against 180 GPa) and modelled finer (2000 Timoshenko elements).
 
 The dataclasses validate physical sense (positive sizes, positions on the
-beam) and raise `ConfigError` naming the key.
+beam, notches apart) and raise `ConfigError` naming the key.
+
+Anomalies a robustness study varies (each off by default): several notches (``notch`` as a
+list), a soft zone with a smooth modulus profile (``soft_zone.profile: smooth``) and a soft,
+pendulum-like suspension (a low ``suspension.stiffness``, e.g. 540 N/m per pad: rock and bounce
+at 6.7 and 7.0 Hz, with ``damping: 0.005`` ringing through the whole record).
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from analysis.fe import BeamSpec, PointMassSpec
+from drivers.config import from_mapping
 from drivers.errors import ConfigError
 
 __all__ = ["DoubleHitConfig", "HammerConfig", "NotchConfig", "SimConfig", "SoftZoneConfig", "SpeckleConfig", "SuspensionConfig", "default_true_beam"]
@@ -80,18 +87,28 @@ class SoftZoneConfig:
         Ends of the zone, m from the beam's left end; `end` must be after `start`, and both
         on the beam, 0 to ``sim.beam.length`` (checked by `SimConfig`).
     E : float
-        Young's modulus inside the zone, Pa, > 0 (an element partly inside gets the
-        compliance-weighted mean of ``1/E``).
+        Young's modulus inside the zone (``sharp``) or at its centre (``smooth``), Pa, > 0.
+    profile : {"sharp", "smooth"}
+        ``sharp`` (default): the modulus is `E` from `start` to `end` and the beam's
+        ``sim.beam.E`` outside, a step at each end. ``smooth``: a raised-cosine dip,
+        ``E(x) = E0 - (E0 - E) (1 - cos(2 pi (x - start) / (end - start))) / 2`` on
+        [start, end] (E0 = ``sim.beam.E``): E0 at `start` and `end`, `E` at the centre, with
+        no step in the modulus or its slope. Either way an element gets the
+        compliance-weighted mean of ``1/E(x)`` over its length (exact: the smooth profile's
+        integral of 1/E has a closed form), so ``/truth/element_E`` shows the profile.
     """
 
     start: float
     end: float
     E: float
+    profile: Literal["sharp", "smooth"] = "sharp"
 
     def __post_init__(self) -> None:
         if not self.end > self.start:
             raise ConfigError(f"sim.soft_zone: end ({self.end}) must be after start ({self.start})")
         _positive(self.E, "sim.soft_zone.E")
+        if self.profile not in ("sharp", "smooth"):
+            raise ConfigError(f"sim.soft_zone.profile must be 'sharp' or 'smooth', got {self.profile!r}")
 
 
 @dataclass
@@ -115,6 +132,13 @@ class SuspensionConfig:
     The pads turn the free beam's two rigid-body modes into a bounce and a rock
     mode of a few tens of Hz (36 and 38 Hz by default: firm foam, 12 % of the
     first bending frequency), with modal damping `damping` (foam is lossy).
+    Their frequencies are those of the rigid beam on the springs (the 2 x 2
+    problem of its mass, first and second moments of mass (rotary inertia of
+    the sections included) and the pads' stiffness): a soft, pendulum-like
+    suspension (``stiffness: 540``, ``damping: 0.005``) gives a 6.7 Hz rock
+    and a 7.0 Hz bounce that ring through the whole 0.4 s record (5 % decay),
+    with up to 11 px of rigid motion in the image (at the left end, the
+    hammer hitting at 0.1 m), which the default 72 px view holds.
     Their coupling into the elastic modes is neglected (it would shift the
     bending frequencies by at most 2e-4 relative). The default stiffness and
     the hammer's 300 N make the camera see about 1.8 px of rigid motion and
@@ -252,8 +276,12 @@ class SimConfig:
         The true beam before its anomalies, a `BeamSpec` as the nominal model is (its
         ``supports`` must stay free-free: the pads are the ``suspension``; at least 10
         elements); by default `default_true_beam`.
-    notch : NotchConfig or None
-        The notch (default: `NotchConfig`, 3 mm deep in the middle); None: no notch.
+    notch : NotchConfig, list of NotchConfig or None
+        The notch (default: `NotchConfig`, 3 mm deep in the middle), or several notches as a
+        list (of mappings in a config: ``notch: [{position: 0.15}, {position: 0.35, width:
+        0.01}]``, each key defaulting to `NotchConfig`'s); None or an empty list: no notch.
+        Notches must not overlap (they may touch); each must lie on the beam and be shallower
+        than the beam. Use `notches` to read them as a list.
     soft_zone : SoftZoneConfig or None
         A zone of reduced Young's modulus; None (default): none.
     suspension : SuspensionConfig or None
@@ -275,7 +303,12 @@ class SimConfig:
 
     seed: int = 0
     beam: BeamSpec = field(default_factory=default_true_beam)
-    notch: NotchConfig | None = field(default_factory=NotchConfig)
+    # NotchConfig | list[NotchConfig] | None, converted by __post_init__ (`_notch_value`). The
+    # annotation is Any because drivers.config's union coercion reports a failed arm only as
+    # "is not NotchConfig or a list", losing the key (an unknown or bad key of a notch);
+    # __post_init__ converts the value itself and names ``sim.notch[.key]`` or
+    # ``sim.notch[i].key``.
+    notch: Any = field(default_factory=NotchConfig)
     soft_zone: SoftZoneConfig | None = None
     suspension: SuspensionConfig | None = field(default_factory=SuspensionConfig)
     damping: float | list[float] = 0.005
@@ -286,22 +319,32 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         length = self.beam.length
+        self.notch = _notch_value(self.notch)
         if self.beam.supports != "free-free":
             raise ConfigError(f"sim.beam.supports must be free-free (the beam lies on the foam pads of "
                               f"sim.suspension), got {self.beam.supports!r}")
         if self.beam.n_elements < 10:
             raise ConfigError(f"sim.beam.n_elements must be at least 10, got {self.beam.n_elements}")
-        if self.notch is not None:
-            n = self.notch
+        keys = ["sim.notch"] if isinstance(self.notch, NotchConfig) else [
+            f"sim.notch[{i}]" for i in range(len(self.notches))]
+        for key, n in zip(keys, self.notches):
             if n.position - n.width / 2 < 0 or n.position + n.width / 2 > length:
                 raise ConfigError(
-                    f"sim.notch: position {n.position} m with width {n.width} m is not on the beam "
+                    f"{key}: position {n.position} m with width {n.width} m is not on the beam "
                     f"(0 to {length} m)"
                 )
             if n.depth >= self.beam.height:
                 raise ConfigError(
-                    f"sim.notch.depth ({n.depth} m) must be less than the beam's height ({self.beam.height} m)"
+                    f"{key}.depth ({n.depth} m) must be less than the beam's height ({self.beam.height} m)"
                 )
+        spans = [(n.position - n.width / 2, n.position + n.width / 2) for n in self.notches]
+        for j, (lo_j, hi_j) in enumerate(spans):
+            for i, (lo_i, hi_i) in enumerate(spans[:j]):
+                if min(hi_i, hi_j) - max(lo_i, lo_j) > _TOUCH:
+                    raise ConfigError(
+                        f"sim.notch[{j}] ({lo_j:g} to {hi_j:g} m) overlaps sim.notch[{i}] ({lo_i:g} to "
+                        f"{hi_i:g} m); notches must not overlap (they may touch): move them apart or merge them"
+                    )
         if self.soft_zone is not None:
             _on_beam(self.soft_zone.start, length, "sim.soft_zone.start")
             _on_beam(self.soft_zone.end, length, "sim.soft_zone.end")
@@ -320,6 +363,15 @@ class SimConfig:
                 "the modes in the band must be simulated"
             )
 
+    @property
+    def notches(self) -> list[NotchConfig]:
+        """The notches as a list: ``[notch]`` for one, the list for several, ``[]`` for none."""
+        if self.notch is None:
+            return []
+        if isinstance(self.notch, NotchConfig):
+            return [self.notch]
+        return list(self.notch)
+
     def damping_of(self, n_modes: int) -> list[float]:
         """Damping ratio of each of the `n_modes` lowest elastic modes.
 
@@ -336,6 +388,34 @@ class SimConfig:
         """
         zetas = self.damping if isinstance(self.damping, list) else [self.damping]
         return [zetas[min(i, len(zetas) - 1)] for i in range(n_modes)]
+
+
+# Notches closer than this (m) count as touching, not overlapping (rounding of position +- width / 2).
+_TOUCH = 1e-12
+
+
+def _notch_value(value: Any) -> NotchConfig | list[NotchConfig] | None:
+    """``sim.notch`` as a `NotchConfig`, a list of them or None, with errors naming the key."""
+    if value is None or isinstance(value, NotchConfig):
+        return value
+    if isinstance(value, Mapping):
+        return from_mapping(NotchConfig, value, "sim.notch")
+    if isinstance(value, (list, tuple)):
+        out = []
+        for i, item in enumerate(value):
+            where = f"sim.notch[{i}]"
+            if item is None:
+                raise ConfigError(f"{where}: expected a notch (a mapping of position, width, depth, sides), got null")
+            try:
+                out.append(from_mapping(NotchConfig, item, where))
+            except ConfigError as exc:
+                # NotchConfig's own checks name "sim.notch.<key>"; name the item instead.
+                raise ConfigError(str(exc).replace("sim.notch.", f"{where}.")) from exc
+        return out
+    raise ConfigError(
+        f"sim.notch: expected a notch (a mapping of position, width, depth, sides), a list of them "
+        f"or null, got {type(value).__name__} {value!r}"
+    )
 
 
 def _positive(value: float, where: str) -> None:

@@ -8,6 +8,29 @@ the sensor's sensitivity, quantized by the ADC (``adc_bits`` over
 The true response holds the modes up to ``sim.max_frequency``, below the
 DAQ's Nyquist frequency, so the samples are band-limited as an
 anti-aliasing filter would leave them (the force pulse is sampled as it is).
+
+With ``anti_alias: true`` the record passes a delta-sigma DSA card's digital
+anti-alias filter (`anti_alias_taps`: linear phase, pass band to 0.45 fs with
+1e-6 ripple, stop band from 0.55 fs at -120 dB), with its group delay
+compensated as NI-DAQmx does for DSA devices by default, so the timing is
+unchanged. The filter is a continuous-time kernel (a Kaiser-windowed sinc)
+applied to the channel's signal (true signal plus sensor noise) before the
+ADC, computed exactly:
+
+- the smooth part of the signal is synthesized at `ANTI_ALIAS_OVERSAMPLING`
+  (4) times the sample rate and filtered by the kernel's samples (the taps),
+  keeping every 4th instant (the sample instants): exact for content below
+  3.45 fs, to the kernel's own -120 dB;
+- the hammer's force is not smooth (a half sine starts and ends with a
+  corner, so it has content at every frequency, which a sampled sum would
+  fold back: 0.2 N, 7e-4 of the peak, at 4x), so its filtered value is the
+  integral of the kernel times the pulse, by Gauss-Legendre quadrature; an
+  accelerometer's signal is that of the force times the modes' instantaneous
+  gain (the sum over the modes of the shape at the sensor times the shape at
+  the hit) plus a smooth remainder, filtered as above;
+- the sensor noise is white to 2 fs at the density it has without the
+  filter (rms ``noise * 2`` at 4 fs), so the record keeps its density up to
+  0.45 fs and loses what lies above 0.55 fs.
 """
 from __future__ import annotations
 
@@ -16,14 +39,24 @@ from typing import Literal
 
 import numpy as np
 
-from drivers.errors import ConfigError
+from drivers.errors import ArgumentError, ConfigError
 from drivers.records import SI_UNITS, ChannelInfo, DaqRecord
 from sim.lab import VirtualLab
 
-__all__ = ["NYQUIST_MARGIN", "SimChannel", "SimDaqSettings", "check_against_lab", "synthesize"]
+__all__ = ["ANTI_ALIAS_OVERSAMPLING", "NYQUIST_MARGIN", "SimChannel", "SimDaqSettings", "anti_alias",
+           "anti_alias_taps", "check_against_lab", "synthesize"]
 
 # The Nyquist frequency must exceed the band by this factor (room for the roll-off).
 NYQUIST_MARGIN = 1.2
+
+#: Rate, in sample rates, at which a record is synthesized for the anti-alias filter.
+ANTI_ALIAS_OVERSAMPLING = 4
+
+# The DSA filter's design: cut-off (-6 dB) at 0.5 fs, transition 0.45 to 0.55 fs, Kaiser
+# window for 120 dB (pass-band ripple and stop-band level 1e-6).
+_AA_PASS, _AA_STOP, _AA_DB = 0.45, 0.55, 120.0
+# Instants per piece of the oversampled synthesis (bounds its memory to some 50 MB).
+_CHUNK = 1 << 14
 
 
 @dataclass
@@ -42,7 +75,10 @@ class SimChannel:
     sensitivity : float
         Sensor sensitivity, V per SI unit (V/N, V/(m/s^2)).
     noise : float
-        Rms sensor noise, in the SI unit.
+        Rms sensor noise, in the SI unit: white over the band 0 to fs / 2 (density
+        ``noise**2 / (fs / 2)`` per Hz). With the DAQ's ``anti_alias`` the noise keeps that
+        density up to 0.45 fs and is removed above 0.55 fs (its rms stays within 1 % of
+        `noise`).
     range : float
         The ADC input range, +-V.
     """
@@ -81,6 +117,11 @@ class SimDaqSettings:
     channels : list of SimChannel
         The sensors, at least one, names unique; by default the hammer's
         force sensor at 0.1 m and accelerometers at 0.1 m and 0.3 m.
+    anti_alias : bool
+        Pass every channel (true signal plus sensor noise, before the ADC) through a
+        delta-sigma DSA card's anti-alias filter: linear-phase FIR, flat (1e-6) to 0.45 fs,
+        -120 dB from 0.55 fs, group delay compensated (no time shift); see `anti_alias`.
+        False (default): the exact signal at the sample instants, as before.
     """
 
     sample_rate: float = 51200.0
@@ -88,6 +129,7 @@ class SimDaqSettings:
     pretrigger: float = 0.01
     adc_bits: int = 24
     channels: list[SimChannel] = field(default_factory=_default_channels)
+    anti_alias: bool = False
 
     def __post_init__(self) -> None:
         if not self.sample_rate > 0:
@@ -109,6 +151,8 @@ class SimDaqSettings:
                     raise ConfigError(f"daq.channels[{i}].{key} must be positive, got {getattr(c, key)}")
             if not c.noise >= 0:
                 raise ConfigError(f"daq.channels[{i}].noise must be >= 0, got {c.noise}")
+        if not isinstance(self.anti_alias, (bool, np.bool_)):
+            raise ConfigError(f"daq.anti_alias must be true or false, got {self.anti_alias!r}")
 
     @property
     def n_samples(self) -> int:
@@ -178,6 +222,8 @@ def synthesize(lab: VirtualLab, settings: SimDaqSettings, rng: np.random.Generat
     """
     n, i0 = settings.n_samples, settings.trigger_index
     t = (np.arange(n) - i0) / settings.sample_rate
+    if settings.anti_alias:
+        return _synthesize_filtered(lab, settings, rng, t)
     rows, infos = [], []
     accel_positions = [ch.position for ch in settings.channels if ch.kind == "acceleration"]
     accel = lab.displacement(np.array(accel_positions, float), t, 2) if accel_positions else None
@@ -194,6 +240,174 @@ def synthesize(lab: VirtualLab, settings: SimDaqSettings, rng: np.random.Generat
         rows.append(_adc(noisy * ch.sensitivity, ch.range, settings.adc_bits) / ch.sensitivity)
         infos.append(ChannelInfo(ch.name, ch.kind, SI_UNITS[ch.kind], ch.sensitivity, position, "y"))
     return DaqRecord(np.array(rows), settings.sample_rate, tuple(infos), trigger_index=i0)
+
+
+def _synthesize_filtered(lab: VirtualLab, settings: SimDaqSettings, rng: np.random.Generator,
+                         t: np.ndarray) -> DaqRecord:
+    """`synthesize` with the DSA filter (see the module's docstring for the method)."""
+    m = ANTI_ALIAS_OVERSAMPLING
+    fs = settings.sample_rate
+    taps = anti_alias_taps(m)
+    d = taps.size // 2
+    n, i0 = t.size, settings.trigger_index
+    # The oversampled instants: m per sample, and d more at each side so that the filter sees
+    # the signal itself (it exists before and after the record), not a padding.
+    t_hi = (np.arange(m * (n - 1) + 1 + 2 * d) - d - m * i0) / (m * fs)
+    force_hi = lab.force(t_hi)                                # (raises before any hit)
+    force_out = _filtered_pulses(lab.pulses, t, fs, m)          # the filter's exact output for the force
+    accel_positions = [ch.position for ch in settings.channels if ch.kind == "acceleration"]
+    if accel_positions:
+        x = np.array(accel_positions, float)
+        # In chunks of instants: the modal response's temporaries are (n_modes, n_t) complex.
+        accel = np.concatenate([lab.displacement(x, t_hi[a:a + _CHUNK], 2)
+                                for a in range(0, t_hi.size, _CHUNK)], axis=1)
+        # The part of the acceleration that follows the force at once (sum over the modes of
+        # shape at x times shape at the hit): the rest is smooth (C2), sampled at m fs exactly.
+        gain = lab.modes.deflection(x).T @ lab.modes.deflection(np.array([lab.config.hammer.position]))[:, 0]
+    rows, infos = [], []
+    k = 0
+    for ch in settings.channels:
+        # White noise of the same density as at the sample rate: rms noise * sqrt(m) at m fs.
+        noise = ch.noise * np.sqrt(m) * rng.standard_normal(t_hi.size)
+        if ch.kind == "force":
+            filtered = anti_alias(noise, m, taps) + force_out
+            position = lab.config.hammer.position
+        else:
+            smooth = accel[k] - gain[k] * force_hi
+            filtered = anti_alias(smooth + noise, m, taps) + gain[k] * force_out
+            position = ch.position
+            k += 1
+        rows.append(_adc(filtered * ch.sensitivity, ch.range, settings.adc_bits) / ch.sensitivity)
+        infos.append(ChannelInfo(ch.name, ch.kind, SI_UNITS[ch.kind], ch.sensitivity, position, "y"))
+    return DaqRecord(np.array(rows), settings.sample_rate, tuple(infos), trigger_index=i0)
+
+
+def _kernel(u: np.ndarray, factor: int) -> np.ndarray:
+    """The DSA filter as a function of the continuous lag `u`, in samples at ``factor * fs``.
+
+    A Kaiser-windowed sinc, zero beyond ``|u| = d``, before the normalisation to unit DC gain:
+    its values at the integers are the taps.
+    """
+    cutoff = 0.5 * (_AA_PASS + _AA_STOP) / factor            # cycles per oversampled sample
+    d = _half_length(factor)
+    beta = 0.1102 * (_AA_DB - 8.7)
+    u = np.asarray(u, dtype=float)
+    inside = np.abs(u) <= d
+    window = np.i0(beta * np.sqrt(np.clip(1.0 - (u / d) ** 2, 0.0, None))) / np.i0(beta)
+    return np.where(inside, 2 * cutoff * np.sinc(2 * cutoff * u) * window, 0.0)
+
+
+def _half_length(factor: int) -> int:
+    """Half the length d of the filter at ``factor * fs`` (Kaiser's estimate for the design)."""
+    transition = (_AA_STOP - _AA_PASS) / factor
+    return int(np.ceil((_AA_DB - 7.95) / (14.36 * transition) / 2))
+
+
+_TAPS: dict[int, tuple[np.ndarray, float]] = {}
+
+
+def _design(factor: int) -> tuple[np.ndarray, float]:
+    """The normalised taps at ``factor * fs`` and the normalisation (the raw taps' sum)."""
+    if factor not in _TAPS:
+        d = _half_length(factor)
+        raw = _kernel(np.arange(-d, d + 1), factor)
+        norm = float(raw.sum())
+        h = raw / norm
+        h.setflags(write=False)
+        _TAPS[factor] = (h, norm)
+    return _TAPS[factor]
+
+
+def anti_alias_taps(factor: int = ANTI_ALIAS_OVERSAMPLING) -> np.ndarray:
+    """Taps of the DSA anti-alias filter at `factor` times the sample rate fs.
+
+    A Kaiser-windowed sinc (linear phase, symmetric, odd length, DC gain 1): cut-off
+    (-6 dB) at 0.5 fs, pass band to 0.45 fs with ripple below 1.2e-6 (1e-5 dB), stop band
+    from 0.55 fs below -119.8 dB, like the digital filter of a delta-sigma DSA card (NI 446x /
+    449x: flat to 0.45 fs, over 100 dB of alias rejection).
+
+    Parameters
+    ----------
+    factor : int
+        The oversampling factor, >= 2: the taps are for the rate ``factor * fs``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2 d + 1,)
+        The taps (read-only), symmetric about tap d (the group delay, d samples at
+        ``factor * fs``; 315 taps at factor 4).
+    """
+    factor = int(factor)
+    if factor < 2:
+        raise ArgumentError(f"anti_alias_taps: factor must be at least 2, got {factor}")
+    return _design(factor)[0]
+
+
+def anti_alias(signal: np.ndarray, factor: int = ANTI_ALIAS_OVERSAMPLING, taps: np.ndarray | None = None) -> np.ndarray:
+    """Filter a signal sampled at `factor` fs with the DSA filter and keep every `factor`-th sample.
+
+    The group delay is compensated: output sample i is the filter centred on input sample
+    ``factor * i + d`` (d = ``taps.size // 2``), so a signal in the pass band comes out at
+    the same instants, with its amplitude within the ripple and no phase shift.
+
+    Parameters
+    ----------
+    signal : numpy.ndarray, shape (factor * (n - 1) + 1 + 2 d,)
+        The signal at ``factor * fs``, beginning d samples before the first output instant and
+        ending d samples after the last.
+    factor : int
+        The oversampling factor (default `ANTI_ALIAS_OVERSAMPLING`).
+    taps : numpy.ndarray, optional
+        The filter (default ``anti_alias_taps(factor)``), symmetric, odd length.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The filtered signal at fs.
+    """
+    h = anti_alias_taps(factor) if taps is None else np.asarray(taps, dtype=float)
+    x = np.asarray(signal, dtype=float)
+    if x.ndim != 1 or x.size < h.size or (x.size - h.size) % factor:
+        raise ArgumentError(
+            f"anti_alias: the signal must have factor * (n - 1) + {h.size} samples (n >= 1), got {x.shape}"
+        )
+    windows = np.lib.stride_tricks.sliding_window_view(x, h.size)[::factor]
+    return windows @ h[::-1]
+
+
+# Gauss-Legendre rule for the pulses' filtered output: panels of a quarter of the kernel's
+# period (2 factor samples at factor fs), 8 nodes each (exact to rounding for these integrands).
+_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
+
+
+def _filtered_pulses(pulses, t: np.ndarray, fs: float, factor: int) -> np.ndarray:
+    """The DSA filter's output for the hammer's force at the instants `t`, by quadrature.
+
+    ``y(t_i) = int h(u) F(t_i - u / (factor fs)) du`` over the kernel's support, with h the
+    normalised `_kernel`: the continuous-time filter whose samples are the taps. The force's
+    kinks (a half sine starts and ends with a corner) put content at every frequency, which
+    a sampled sum would fold back; the integral does not.
+    """
+    from sim.response import hammer_force
+
+    _, norm = _design(factor)
+    d = _half_length(factor)
+    rate = factor * fs
+    out = np.zeros(t.size)
+    for p in pulses:
+        near = np.flatnonzero((t >= p.start - d / rate) & (t <= p.start + p.width + d / rate))
+        for i in near:
+            lo = max(-d, (t[i] - p.start - p.width) * rate)
+            hi = min(d, (t[i] - p.start) * rate)
+            if hi <= lo:
+                continue
+            panels = max(1, int(np.ceil((hi - lo) / (factor / 2))))
+            edges = np.linspace(lo, hi, panels + 1)
+            half = 0.5 * np.diff(edges)
+            u = (0.5 * (edges[:-1] + edges[1:]))[:, None] + half[:, None] * _GAUSS_X[None, :]
+            f = hammer_force((p,), t[i] - u.ravel() / rate).reshape(u.shape)
+            out[i] += np.sum(half[:, None] * _GAUSS_W[None, :] * _kernel(u, factor) * f) / norm
+    return out
 
 
 def _adc(volts: np.ndarray, full_range: float, bits: int) -> np.ndarray:

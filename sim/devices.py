@@ -243,16 +243,25 @@ class SimCamera(Device):
         Returns
         -------
         dict
-            ``beam_left_px`` (column of the left end), ``beam_axis_px`` (row
-            of the neutral axis), pixel-centre coordinates (pixel (r, c) covers
-            [r - 0.5, r + 0.5] x [c - 0.5, c + 0.5]); ``mm_per_px``;
-            ``rows_along`` = ``"-y"`` (image rows point down, the beam's y up);
-            the speckles' reference centres (n, 2) px.
+            ``beam_left_px`` and ``beam_axis_px``: the column and the row of the
+            beam's left end on its neutral axis (x = 0, z = 0), pixel-centre
+            coordinates (pixel (r, c) covers [r - 0.5, r + 0.5] x [c - 0.5, c + 0.5]);
+            ``tilt_deg``: the beam's axis turned in the image by t (positive: the
+            right end higher), so that the beam's point (x, z) (m along the axis,
+            m above it) is at row ``beam_axis_px - (x sin t + z cos t) / scale``
+            and column ``beam_left_px + (x cos t - z sin t) / scale`` (scale =
+            mm_per_px / 1000 m per px); the axis's row at column c is
+            ``beam_axis_px - tan t (c - beam_left_px)``. Without tilt the
+            left end's column and the axis's row, as before. ``vignetting``
+            (the corners' relative loss of light); ``mm_per_px``;
+            ``rows_along`` = ``"-y"`` (image rows point down, the beam's y up,
+            before the tilt); the speckles' reference centres (n, 2) px.
         """
         r = getattr(self, "renderer", None)
         if r is None:
             raise DriverError("sim camera: truth() is known after read()")
-        return {"beam_left_px": r.left, "beam_axis_px": r.axis, "mm_per_px": self.settings.mm_per_px,
+        return {"beam_left_px": r.left, "beam_axis_px": r.axis, "tilt_deg": float(self.settings.tilt_deg),
+                "vignetting": float(self.settings.vignetting), "mm_per_px": self.settings.mm_per_px,
                 "rows_along": "-y", "speckle_centres": r.pattern.centres}
 
     def _close(self) -> None:

@@ -2,17 +2,42 @@
 
 The face carries a speckle pattern painted on it (`sim.speckle`). At time t a
 face point at x along the beam and z above the neutral axis moves by the
-beam's deflection w(x, t) vertically and by ``-z psi(x, t)`` horizontally
-(psi the section's rotation), so each speckle is drawn, pixel-integrated, at
-its own displaced centre: ``dy = -w / scale`` (rows point down) and
-``dx = -z psi / scale``. No image warp and no interpolant are involved.
+beam's deflection w(x, t) along the beam's normal (+y) and by ``u = -z psi(x, t)``
+along its axis (psi the section's rotation), so each speckle is drawn,
+pixel-integrated, at its own displaced centre: with the beam level in the image,
+``dy = -w / scale`` (rows point down) and ``dx = -z psi / scale``. No image warp
+and no interpolant are involved.
 
 The face is lit in front of a black screen. Its silhouette is drawn as the
 exact covered area of each pixel: the top and bottom edges (at each column's
 own deflection; an edge's slope within one pixel, about 1e-4, is neglected),
-the beam's ends and the notch's walls (moved by the rotation at their mid
-height) as vertical edges. The notch removes the face (and its speckles) over
+the beam's ends and the notches' walls (moved by the rotation at their mid
+height) as vertical edges. Each notch removes the face (and its speckles) over
 its depth.
+
+Tilt (``camera.tilt_deg`` = t, positive: the right end higher). The beam turns
+about its centre (mid length, on the axis). In (row, col) px, a point at
+(x, z) of the beam is at ``(axis - (x sin t + z cos t) / scale,
+left + (x cos t - z sin t) / scale)``, (left, axis) being the image of the
+left end's axis point (x = z = 0; `FrameRenderer.left` / ``axis``,
+/truth/camera ``beam_left_px`` / ``beam_axis_px``). The beam's axis +x is
+the image direction ``(-sin t, cos t)`` and its normal +y is
+``(-cos t, -sin t)``, so a displacement (u, w) moves content by
+``((-u sin t - w cos t), (u cos t - w sin t)) / scale``. At a fixed column the
+top and bottom edges (lines of slope ``-tan t`` rows per column) move by
+``-w / (scale cos t)`` (the axial u slides an edge along itself), and the face
+is ``height / (scale cos t)`` px high; at a fixed row the ends and the notch
+walls (perpendicular to the axis: ``tan t`` columns per row) move by
+``u / (scale cos t)``. The coverage of a pixel by the long edges is exact for
+their slope (the integral across the column of the coverage of each row
+interval); the ends and walls use their column at the pixel's mid row, and
+the face's coverage is the product of the two, which is exact except in a
+pixel that an end or a wall line crosses a column boundary in (error at most
+``tan|t| / 8`` of the pixel's area, 0.0065 at 3 degrees) or where an end or
+a wall meets an edge (at most ``tan|t| / 4``); a few tens of pixels per frame.
+
+Vignetting (``camera.vignetting``) multiplies the optics' image by the lens's
+radial fall-off (`sim.camera_model.vignetting_gain`), before the sensor.
 
 To render fast, the mode shapes are evaluated once at every speckle and every
 column; a frame is then a small matrix product of those with the modal
@@ -21,11 +46,13 @@ coordinates at its instant.
 from __future__ import annotations
 
 import contextlib
+import math
 
 import numba
 import numpy as np
 
-from sim.camera_model import SimCameraSettings, check_beam_in_view
+from drivers.errors import ArgumentError
+from sim.camera_model import SimCameraSettings, check_beam_in_view, vignetting_gain
 from sim.lab import VirtualLab
 from sim.speckle import SpecklePattern, make_pattern, render_density
 
@@ -42,13 +69,22 @@ class FrameRenderer:
     settings : SimCameraSettings
         The camera's geometry and sensor.
     pattern : SpecklePattern, optional
-        The speckles on the face, in image px (reference position); by default
-        made from ``sim.speckle`` with the lab's ``speckle`` random stream.
+        The speckles on the face, in image px (reference position, where the tilted
+        face is when ``tilt_deg`` is set); by default made from ``sim.speckle`` with
+        the lab's ``speckle`` random stream (drawn on the level face, then turned with it).
     threads : int
         Threads of the speckle renderer while streaming frames. One frame of
         1024 x 72 px is too small a job to share: on a loaded machine a
         parallel render waits for the busiest core (measured 2 ms on one
         thread, 30 ms on two, with the other core busy).
+
+    Notes
+    -----
+    ``left`` and ``axis`` (px) are the column and row of the beam's left end on
+    its neutral axis, ``tilt`` the beam's angle in the image (rad, positive:
+    right end higher); see the module's docstring for the mapping of the beam's
+    points into the image. A tilt costs about 0.2 ms a frame (7 % of the
+    rendering; the edges' exact slanted coverage), vignetting 0.04 ms.
     """
 
     def __init__(self, lab: VirtualLab, settings: SimCameraSettings,
@@ -64,47 +100,100 @@ class FrameRenderer:
         height_px = c.beam.height / self.scale
         check_beam_in_view(settings, c.beam.length, c.beam.height)
         # Pixel (r, c) covers [r - 0.5, r + 0.5] x [c - 0.5, c + 0.5] (the renderer's convention).
-        self.left = (w_px - length_px) / 2 - 0.5 if settings.beam_left is None else float(settings.beam_left)
-        self.axis = (h_px - 1) / 2 if settings.beam_axis is None else float(settings.beam_axis)
+        left0 = (w_px - length_px) / 2 - 0.5 if settings.beam_left is None else float(settings.beam_left)
+        axis0 = (h_px - 1) / 2 if settings.beam_axis is None else float(settings.beam_axis)
+        self.tilt = math.radians(settings.tilt_deg)
+        ct, st = math.cos(self.tilt), math.sin(self.tilt)
+        self._cos, self._sin = ct, st
+        # The tilt turns the beam about its centre (left0 + length / 2, axis0); (left, axis) is
+        # the image of the left end's axis point (the untilted placement at tilt 0).
+        self.left = left0 + length_px / 2 * (1.0 - ct)
+        self.axis = axis0 + length_px / 2 * st
         self.half_height_px = height_px / 2
         sp = c.speckle
         if pattern is None:
+            origin = (axis0 - height_px / 2, left0)
             pattern = _sticker(make_pattern(
                 height_px, length_px, grid_step=sp.grid_step, speckle_size=sp.speckle_size,
                 randomness=sp.randomness, size_variation=sp.size_variation, rng=lab.rng("speckle"),
-                origin=(self.axis - height_px / 2, self.left),
-            ), (self.axis - height_px / 2, self.left), (height_px, length_px))
+                origin=origin,
+            ), origin, (height_px, length_px))
+            if self.tilt != 0.0:
+                # The same sticker on the turned face: its points keep their place on the beam.
+                rows, cols = self._image_px(pattern.centres[:, 1] - left0, axis0 - pattern.centres[:, 0])
+                pattern = SpecklePattern(np.stack([rows, cols], axis=1), pattern.sigmas, pattern.amplitudes)
         self.pattern = pattern
         length = c.beam.length
         # Beam coordinates of the speckles and of the column centres.
-        x_sp = np.clip((pattern.centres[:, 1] - self.left) * self.scale, 0.0, length)
-        self.z_sp = (self.axis - pattern.centres[:, 0]) * self.scale        # m above the axis
-        x_col = np.clip((np.arange(w_px) - self.left) * self.scale, 0.0, length)
+        along_px, above_px = self._beam_px(pattern.centres[:, 0], pattern.centres[:, 1])
+        x_sp = np.clip(along_px * self.scale, 0.0, length)
+        self.z_sp = above_px * self.scale                                  # m above the axis
         modes = lab.modes
-        # Shapes in px per unit modal coordinate, signs folded in: dy = -w / scale.
-        self._dy_sp = -modes.deflection(x_sp).T / self.scale                      # (n_sp, n_modes)
-        self._dx_sp = -(self.z_sp[:, None] * modes.rotation(x_sp).T) / self.scale  # (n_sp, n_modes)
-        self._dy_col = -modes.deflection(x_col).T / self.scale                    # (w, n_modes)
-        # Vertical edges: the two ends (at mid height: no horizontal motion) and the notch's walls.
-        self._notch = None
-        if c.notch is not None:
-            n = c.notch
+        w_sp = modes.deflection(x_sp).T                                     # (n_sp, n_modes), m
+        u_sp = -(self.z_sp[:, None] * modes.rotation(x_sp).T)               # along the axis, m
+        if self.tilt == 0.0:
+            # Shapes in px per unit modal coordinate, signs folded in: dy = -w / scale.
+            self._dy_sp = -w_sp / self.scale
+            self._dx_sp = u_sp / self.scale
+            x_col = np.clip((np.arange(w_px) - self.left) * self.scale, 0.0, length)
+            self._dy_col = -modes.deflection(x_col).T / self.scale                # (w, n_modes)
+            self._dy_bottom = self._dy_col
+            self._top_ref = self._bottom_ref = None
+        else:
+            self._dy_sp = (-w_sp * ct - u_sp * st) / self.scale
+            self._dx_sp = (u_sp * ct - w_sp * st) / self.scale
+            # The edges' rows at the column centres: at rest, and per unit q (-w / (scale cos t),
+            # w at the edge's own point in that column).
+            cols = np.arange(w_px, dtype=float)
+            hh = self.half_height_px
+            refs, shifts = [], []
+            for z in (hh, -hh):
+                along = (cols - self.left + z * st) / ct
+                refs.append(self.axis - along * st - z * ct)
+                x_edge = np.clip(along * self.scale, 0.0, length)
+                shifts.append(-modes.deflection(x_edge).T / (self.scale * ct))
+            self._top_ref, self._bottom_ref = refs
+            self._dy_col, self._dy_bottom = shifts
+        # Vertical edges: the two ends (at mid height: no motion across them) and the notches' walls.
+        self._notches = []
+        for n in c.notches:
             depth_px = n.depth / self.scale
             top = {"both": depth_px / 2, "top": depth_px, "bottom": 0.0}[n.sides]
             bottom = depth_px - top
             walls = np.array([n.position - n.width / 2, n.position + n.width / 2])
-            # A wall's horizontal motion is -z psi at the mid height of the cut it bounds.
+            # A wall's motion across it is -z psi (/ cos t) at the mid height of the cut it bounds.
             z_top = c.beam.height / 2 - top * self.scale / 2
             z_bot = -(c.beam.height / 2 - bottom * self.scale / 2)
             rot = modes.rotation(walls).T / self.scale                               # (2, n_modes)
-            self._notch = {
-                "cols": self.left + walls / self.scale,
-                "dx_top": -z_top * rot, "dx_bottom": -z_bot * rot,
-                "depth_top": top, "depth_bottom": bottom,
-            }
+            if self.tilt == 0.0:
+                notch = {"cols": self.left + walls / self.scale,
+                         "dx_top": -z_top * rot, "dx_bottom": -z_bot * rot,
+                         "depth_top": top, "depth_bottom": bottom}
+            else:
+                # Each wall's column at row 0 (a line of tan t columns per row).
+                notch = {"cols": self.left - st / ct * self.axis + walls / (self.scale * ct),
+                         "dx_top": -z_top * rot / ct, "dx_bottom": -z_bot * rot / ct,
+                         "depth_top": top / ct, "depth_bottom": bottom / ct}
+            self._notches.append(notch)
         self._psf = psf_weights(settings.psf_sigma) if settings.psf_sigma > 0 else None
+        self._vignette = vignetting_gain(self.shape, settings.vignetting) if settings.vignetting > 0 else None
         self.times = (np.arange(settings.n_frames) - settings.trigger_frame) / settings.fps
         self._q: np.ndarray | None = None
+
+    def _image_px(self, along_px, above_px):
+        """(rows, cols) in the image of beam points `along_px` along the axis from the left end, `above_px` above it."""
+        ct, st = self._cos, self._sin
+        along_px = np.asarray(along_px, dtype=float)
+        above_px = np.asarray(above_px, dtype=float)
+        return self.axis - along_px * st - above_px * ct, self.left + along_px * ct - above_px * st
+
+    def _beam_px(self, rows, cols):
+        """(along, above) px in the beam's frame of image points (rows, cols); `_image_px` inverted."""
+        if self.tilt == 0.0:
+            return cols - self.left, self.axis - rows
+        ct, st = self._cos, self._sin
+        dr, dc = rows - self.axis, cols - self.left
+        return dc * ct - dr * st, -dr * ct - dc * st
 
     # -- displacement ----------------------------------------------------------
     def speckle_shift(self, q: np.ndarray) -> np.ndarray:
@@ -114,20 +203,46 @@ class FrameRenderer:
         ----------
         q : numpy.ndarray, shape (n_modes,)
             Modal coordinates of the lab's modes (zeros: the beam at rest);
-            dy is positive down (``-w / scale``), dx is ``-z psi / scale``.
+            dy is positive down (``-w / scale``), dx is ``-z psi / scale``; with a
+            tilt t, ``dy = (-u sin t - w cos t) / scale`` and ``dx = (u cos t - w sin t) / scale``
+            (u = -z psi along the axis).
         """
         return np.stack([self._dy_sp @ q, self._dx_sp @ q], axis=1)
 
-    def column_shift(self, q: np.ndarray) -> np.ndarray:
-        """Vertical displacement dy px of the face at every column's centre, shape (width,).
+    def column_shift(self, q: np.ndarray, edge: str = "top") -> np.ndarray:
+        """Vertical displacement dy px of the face's edge at every column's centre, shape (width,).
 
         Parameters
         ----------
         q : numpy.ndarray, shape (n_modes,)
             Modal coordinates of the lab's modes; dy is positive down
-            (``-w / scale``), columns off the beam take its nearest end's.
+            (``-w / (scale cos t)``, w at the edge's point in the column: ``-w / scale``
+            without tilt), columns off the beam take its nearest end's.
+        edge : {"top", "bottom"}
+            The face's edge (without tilt both are the same).
         """
-        return self._dy_col @ q
+        if edge not in ("top", "bottom"):
+            raise ArgumentError(f"column_shift: edge must be 'top' or 'bottom', got {edge!r}")
+        return (self._dy_col if edge == "top" else self._dy_bottom) @ q
+
+    def edge_rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows of the face's top and bottom edges at every column's centre, px, shapes (width,).
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (n_modes,)
+            Modal coordinates of the lab's modes (zeros: the beam at rest).
+
+        Returns
+        -------
+        top, bottom : numpy.ndarray
+            The edges' rows (pixel-centre coordinates), the displacement included; off the
+            beam's ends the lines go on (their coverage is zero there).
+        """
+        if self.tilt == 0.0:
+            dy = self.column_shift(q)
+            return self.axis - self.half_height_px + dy, self.axis + self.half_height_px + dy
+        return self._top_ref + self._dy_col @ q, self._bottom_ref + self._dy_bottom @ q
 
     def modal_coordinates(self) -> np.ndarray:
         """Modal coordinates at every frame's instant, shape (n_modes, n_frames)."""
@@ -151,7 +266,7 @@ class FrameRenderer:
         -------
         numpy.ndarray, shape (height, width), float64
             Intensities as fractions of the full well, blurred by the optics
-            (``psf_sigma``), before the sensor's noise.
+            (``psf_sigma``) and vignetted (``vignetting``), before the sensor's noise.
         """
         q = np.asarray(q, dtype=float)
         ey, ex = float(extra_shift[0]), float(extra_shift[1])
@@ -160,27 +275,48 @@ class FrameRenderer:
         shift[:, 1] += ex
         sp = self.lab.config.speckle
         density = render_density(self.pattern, self.shape, shift=shift)
-        dy = self.column_shift(q) + ey
-        top = self.axis - self.half_height_px + dy
-        bottom = self.axis + self.half_height_px + dy
         length_px = self.lab.config.beam.length / self.scale
-        ends = np.array([self.left + ex, self.left + length_px + ex])
-        if self._notch is not None:
-            n = self._notch
-            top_walls = n["cols"] + n["dx_top"] @ q + ex
-            bottom_walls = n["cols"] + n["dx_bottom"] @ q + ex
-            depths = (n["depth_top"], n["depth_bottom"])
-        else:
-            top_walls = bottom_walls = np.zeros(2)
-            depths = (0.0, 0.0)
+        n_notches = len(self._notches)
+        top_walls = np.zeros((n_notches, 2))
+        bottom_walls = np.zeros((n_notches, 2))
+        depth_top = np.zeros(n_notches)
+        depth_bottom = np.zeros(n_notches)
         out = np.empty(self.shape)
-        _compose(density, sp.background, sp.contrast, top, bottom, ends, top_walls, bottom_walls,
-                 depths[0], depths[1], sp.dark, out)
+        if self.tilt == 0.0:
+            dy = self.column_shift(q) + ey
+            top = self.axis - self.half_height_px + dy
+            bottom = self.axis + self.half_height_px + dy
+            ends = np.array([self.left + ex, self.left + length_px + ex])
+            for i, n in enumerate(self._notches):
+                top_walls[i] = n["cols"] + n["dx_top"] @ q + ex
+                bottom_walls[i] = n["cols"] + n["dx_bottom"] @ q + ex
+                depth_top[i], depth_bottom[i] = n["depth_top"], n["depth_bottom"]
+            _compose(density, sp.background, sp.contrast, top, bottom, ends, top_walls, bottom_walls,
+                     depth_top, depth_bottom, sp.dark, out)
+        else:
+            ct, st = self._cos, self._sin
+            slope_rows, slope_cols = -st / ct, st / ct      # edges: rows per column; ends, walls: columns per row
+            # A uniform shift (ey, ex) moves a line of slope m by ey - m ex at a fixed column,
+            # and one of slope k (columns per row) by ex - k ey at a fixed row.
+            top, bottom = self.edge_rows(q)
+            top = top + (ey - slope_rows * ex)
+            bottom = bottom + (ey - slope_rows * ex)
+            across = ex - slope_cols * ey
+            base = self.left - slope_cols * self.axis + across             # the left end's column at row 0
+            ends = np.array([base, base + length_px / ct])
+            for i, n in enumerate(self._notches):
+                top_walls[i] = n["cols"] + n["dx_top"] @ q + across
+                bottom_walls[i] = n["cols"] + n["dx_bottom"] @ q + across
+                depth_top[i], depth_bottom[i] = n["depth_top"], n["depth_bottom"]
+            _compose_tilted(density, sp.background, sp.contrast, top, bottom, abs(slope_rows) / 2, slope_cols,
+                            ends, top_walls, bottom_walls, depth_top, depth_bottom, sp.dark, out)
         if self._psf is not None:
             # The optics: one fixed separable Gaussian filter, the same for every frame.
             blurred = np.empty_like(out)
             _blur(out, self._psf, np.empty_like(out), blurred)
             out = blurred
+        if self._vignette is not None:
+            out *= self._vignette
         return out
 
     def frame_at(self, index: int) -> np.ndarray:
@@ -286,22 +422,98 @@ def _compose(density, background, contrast, top, bottom, ends, top_walls, bottom
     """out = dark + coverage * (texture - dark), coverage the lit face's area in each pixel.
 
     The texture is `sim.speckle.render`'s, ``background (1 - contrast (1 - exp(-density)))``,
-    computed here in the same pass.
+    computed here in the same pass. Notch i cuts ``depth_top[i]`` rows below the top edge
+    between ``top_walls[i]`` and ``depth_bottom[i]`` above the bottom edge between
+    ``bottom_walls[i]`` (the notches do not overlap, so their cuts add).
     """
     h, w = density.shape
+    n_notches = depth_top.size
+    f_top = np.zeros(n_notches)
+    f_bot = np.zeros(n_notches)
     for c in range(w):
         lo, hi = c - 0.5, c + 0.5
         f_beam = _overlap(lo, hi, ends[0], ends[1])
-        f_top = _overlap(lo, hi, top_walls[0], top_walls[1]) if depth_top > 0 else 0.0
-        f_bot = _overlap(lo, hi, bottom_walls[0], bottom_walls[1]) if depth_bottom > 0 else 0.0
+        for i in range(n_notches):
+            f_top[i] = _overlap(lo, hi, top_walls[i, 0], top_walls[i, 1]) if depth_top[i] > 0 else 0.0
+            f_bot[i] = _overlap(lo, hi, bottom_walls[i, 0], bottom_walls[i, 1]) if depth_bottom[i] > 0 else 0.0
         t, b = top[c], bottom[c]
         for r in range(h):
             rl, rh = r - 0.5, r + 0.5
             cov = f_beam * _overlap(rl, rh, t, b)
-            if f_top > 0.0:
-                cov -= f_top * _overlap(rl, rh, t, t + depth_top)
-            if f_bot > 0.0:
-                cov -= f_bot * _overlap(rl, rh, b - depth_bottom, b)
+            for i in range(n_notches):
+                if f_top[i] > 0.0:
+                    cov -= f_top[i] * _overlap(rl, rh, t, t + depth_top[i])
+                if f_bot[i] > 0.0:
+                    cov -= f_bot[i] * _overlap(rl, rh, b - depth_bottom[i], b)
+            if cov > 0.0:
+                texture = background * (1.0 - contrast * (1.0 - np.exp(-density[r, c])))
+                out[r, c] = dark + cov * (texture - dark)
+            else:
+                out[r, c] = dark
+
+
+@numba.njit(cache=True)
+def _ramp_integral(u):
+    """int_0^u clamp(v, 0, 1) dv."""
+    if u <= 0.0:
+        return 0.0
+    if u < 1.0:
+        return 0.5 * u * u
+    return u - 0.5
+
+
+@numba.njit(cache=True)
+def _below(a, half_spread):
+    """Mean over a column of clamp(a + s xi, 0, 1), xi in [-1/2, 1/2], |s| / 2 = `half_spread`.
+
+    The fraction of a pixel's row interval below an edge line crossing the column (a: the
+    pixel's lower boundary minus the edge's row at the column's centre): exact for a straight edge.
+    """
+    if half_spread < 1e-9:                 # level within 2e-9 rows per column: the midpoint is exact to 3e-10
+        return min(max(a, 0.0), 1.0)
+    lo = a - half_spread
+    hi = a + half_spread
+    if lo >= 1.0:
+        return 1.0
+    if hi <= 0.0:
+        return 0.0
+    if lo >= 0.0 and hi <= 1.0:
+        return a
+    return (_ramp_integral(hi) - _ramp_integral(lo)) / (2.0 * half_spread)
+
+
+@numba.njit(cache=True)
+def _compose_tilted(density, background, contrast, top, bottom, half_spread, slope_cols, ends,
+                    top_walls, bottom_walls, depth_top, depth_bottom, dark, out):
+    """`_compose` for a tilted beam: slanted edges (exact coverage), slanted ends and walls.
+
+    `top` and `bottom` are the edges' rows at the column centres, their slope ``2 half_spread``
+    rows per column in magnitude; `ends` and the walls are columns at row 0 of lines of
+    `slope_cols` columns per row, evaluated at each pixel's mid row; the depths are per column.
+    """
+    h, w = density.shape
+    n_notches = depth_top.size
+    for c in range(w):
+        lo, hi = c - 0.5, c + 0.5
+        t, b = top[c], bottom[c]
+        for r in range(h):
+            shift = slope_cols * r
+            f_beam = _overlap(lo, hi, ends[0] + shift, ends[1] + shift)
+            rh = r + 0.5
+            cov = 0.0
+            if f_beam > 0.0:
+                below_t = _below(rh - t, half_spread)
+                below_b = _below(rh - b, half_spread)
+                cov = f_beam * (below_t - below_b)
+                for i in range(n_notches):
+                    if depth_top[i] > 0.0:
+                        f = _overlap(lo, hi, top_walls[i, 0] + shift, top_walls[i, 1] + shift)
+                        if f > 0.0:
+                            cov -= f * (below_t - _below(rh - t - depth_top[i], half_spread))
+                    if depth_bottom[i] > 0.0:
+                        f = _overlap(lo, hi, bottom_walls[i, 0] + shift, bottom_walls[i, 1] + shift)
+                        if f > 0.0:
+                            cov -= f * (_below(rh - b + depth_bottom[i], half_spread) - below_b)
             if cov > 0.0:
                 texture = background * (1.0 - contrast * (1.0 - np.exp(-density[r, c])))
                 out[r, c] = dark + cov * (texture - dark)

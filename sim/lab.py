@@ -258,6 +258,16 @@ class VirtualLab:
             m), ``notch`` / ``soft_zone`` / ``suspension`` parameters, ``modes``
             (every simulated mode: frequencies, damping, kinds, deflection at
             the true beam's nodes), the hammer's pulses and the seed.
+
+            The notches: ``notches`` always, a mapping ``{"0": {...}, "1": {...}}``
+            with one entry per notch in the order of ``sim.notch`` (stored as the
+            groups /truth/notches/0, /1, ...; read them in order with
+            ``sorted(group, key=int)``), each with ``position``, ``width``,
+            ``depth`` (m) and ``sides``; empty (an empty group) when there is no
+            notch. ``notch`` (the same four values) only when there is exactly one
+            notch, as before several were possible. ``soft_zone`` holds
+            ``start``, ``end`` (m), ``E`` (Pa: inside a sharp zone, at the centre
+            of a smooth one) and ``profile`` (``sharp`` or ``smooth``).
         """
         c = self.config
         s = self.structure
@@ -291,11 +301,14 @@ class VirtualLab:
             "max_frequency": c.max_frequency,
             "band": c.band,
         }
-        if c.notch is not None:
-            truth["notch"] = {"position": c.notch.position, "width": c.notch.width,
-                              "depth": c.notch.depth, "sides": c.notch.sides}
+        notches = [{"position": n.position, "width": n.width, "depth": n.depth, "sides": n.sides}
+                   for n in c.notches]
+        if len(notches) == 1:
+            truth["notch"] = dict(notches[0])
+        truth["notches"] = {str(i): n for i, n in enumerate(notches)}
         if c.soft_zone is not None:
-            truth["soft_zone"] = {"start": c.soft_zone.start, "end": c.soft_zone.end, "E": c.soft_zone.E}
+            truth["soft_zone"] = {"start": c.soft_zone.start, "end": c.soft_zone.end, "E": c.soft_zone.E,
+                                  "profile": c.soft_zone.profile}
         if c.suspension is not None:
             truth["suspension"] = {"positions": np.array(c.suspension.positions),
                                    "stiffness": c.suspension.stiffness, "damping": c.suspension.damping}

@@ -1,10 +1,11 @@
 """The true structure of the virtual lab: a finely meshed beam with its anomalies, and its modes.
 
 The true beam is the FE model of the ``sim.beam`` `analysis.fe.BeamSpec`, on a finer mesh
-than the model that gets updated. A notch and a soft zone become per-element heights and moduli;
-an element only partly inside the anomaly gets the compliance-weighted mean
-(``1/h**3`` for the height, ``1/E`` for the modulus), which is what a bending
-element sees. The foam pads (springs to ground) turn the two rigid-body modes
+than the model that gets updated. Notches (one or several) and a soft zone become per-element
+heights and moduli; an element only partly inside an anomaly gets the compliance-weighted mean
+over its length (``1/h**3`` for the height, ``1/E`` for the modulus), which is what a bending
+element sees. A smooth soft zone's raised-cosine modulus is averaged the same way, exactly (the
+integral of ``1/E(x)`` has a closed form), not sampled at the element centres. The foam pads (springs to ground) turn the two rigid-body modes
 of the free beam into the low bounce and rock modes of the suspended one; they
 are solved in the span of the rigid-body modes, and their coupling into the
 elastic modes is neglected (with the default pads it would shift the bending
@@ -26,7 +27,7 @@ import numpy as np
 from analysis.fe import Beam, beam_from_spec, elements
 from sim.config import SimConfig
 
-__all__ = ["ModalModel", "TrueStructure", "build_structure", "modal_model"]
+__all__ = ["ModalModel", "TrueStructure", "build_structure", "modal_model", "smooth_zone_modulus"]
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,52 @@ def _overlap_fraction(edges: np.ndarray, start: float, end: float) -> np.ndarray
     return np.clip(hi - lo, 0.0, None) / np.diff(edges)
 
 
+def smooth_zone_modulus(x: np.ndarray, start: float, end: float, E0: float, E: float) -> np.ndarray:
+    """The raised-cosine modulus of a smooth soft zone at positions `x`, Pa.
+
+    Parameters
+    ----------
+    x : ndarray
+        Positions along the beam, m.
+    start, end : float
+        Ends of the zone, m (``end > start``).
+    E0 : float
+        Modulus outside the zone and at its ends, Pa.
+    E : float
+        Modulus at the zone's centre, Pa.
+
+    Returns
+    -------
+    ndarray
+        ``E0 - (E0 - E) (1 - cos(2 pi (x - start) / (end - start))) / 2`` inside, `E0` outside.
+    """
+    x = np.asarray(x, dtype=float)
+    theta = 2 * np.pi * (x - start) / (end - start)
+    inside = (x >= start) & (x <= end)
+    return np.where(inside, E0 - (E0 - E) * (1 - np.cos(theta)) / 2, E0)
+
+
+def _smooth_zone_compliance(edges: np.ndarray, start: float, end: float, E0: float, E: float) -> np.ndarray:
+    """Mean of ``1/E(x)`` over each element for a raised-cosine zone, exact, shape (n_elements,).
+
+    With ``phi = 2 pi (x - start) / (end - start) - pi`` the modulus is ``a - b cos(phi)``,
+    a = (E0 + E) / 2, b = (E0 - E) / 2, and ``int dphi / (a - b cos phi)`` is
+    ``2 / sqrt(E0 E) * arctan2(sqrt(E0 / E) sin(phi / 2), cos(phi / 2))`` on [-pi, pi]
+    (continuous there; the whole zone's mean compliance is ``1 / sqrt(E0 E)``).
+    """
+    span = end - start
+    lo = np.clip(edges[:-1], start, end)
+    hi = np.clip(edges[1:], start, end)
+
+    def antiderivative(x):
+        half = (2 * np.pi * (x - start) / span - np.pi) / 2
+        return 2 / np.sqrt(E0 * E) * np.arctan2(np.sqrt(E0 / E) * np.sin(half), np.cos(half))
+
+    inside = span / (2 * np.pi) * (antiderivative(hi) - antiderivative(lo))      # int 1/E over the part inside
+    length = np.diff(edges)
+    return ((length - (hi - lo)) / E0 + inside) / length
+
+
 def build_structure(config: SimConfig) -> TrueStructure:
     """The true fine beam of the virtual lab.
 
@@ -152,15 +199,23 @@ def build_structure(config: SimConfig) -> TrueStructure:
     centres = 0.5 * (edges[:-1] + edges[1:])
     height = np.full(b.n_elements, b.height)
     modulus = np.full(b.n_elements, b.E)
-    if config.notch is not None:
-        n = config.notch
-        f = _overlap_fraction(edges, n.position - n.width / 2, n.position + n.width / 2)
-        # Compliance-weighted mean: the element's bending flexibility is that of its parts.
-        height = ((1 - f) / b.height**3 + f / (b.height - n.depth) ** 3) ** (-1.0 / 3.0)
+    notches = config.notches
+    if notches:
+        # Compliance-weighted mean: the element's bending flexibility is that of its parts
+        # (the notches do not overlap, so the parts' fractions add up).
+        fractions = [_overlap_fraction(edges, n.position - n.width / 2, n.position + n.width / 2)
+                     for n in notches]
+        compliance = (1 - sum(fractions[1:], fractions[0])) / b.height**3
+        for n, f in zip(notches, fractions):
+            compliance = compliance + f / (b.height - n.depth) ** 3
+        height = compliance ** (-1.0 / 3.0)
     if config.soft_zone is not None:
         z = config.soft_zone
-        f = _overlap_fraction(edges, z.start, z.end)
-        modulus = 1.0 / ((1 - f) / b.E + f / z.E)
+        if z.profile == "smooth":
+            modulus = 1.0 / _smooth_zone_compliance(edges, z.start, z.end, b.E, z.E)
+        else:
+            f = _overlap_fraction(edges, z.start, z.end)
+            modulus = 1.0 / ((1 - f) / b.E + f / z.E)
     beam = beam_from_spec(b, E=modulus, height=height)
     return TrueStructure(beam, centres, np.asarray(beam.E), np.asarray(beam.height))
 

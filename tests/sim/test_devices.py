@@ -122,3 +122,19 @@ def test_camera_needs_somewhere_to_write(tmp_path):
     cam.wait(1.0)
     with pytest.raises(DriverError, match="camera.video_path"):
         cam.read()
+
+
+def test_the_camera_s_truth_places_a_tilted_beam(tmp_path):
+    cam, dq, tr, shared = _devices(tmp_path, sim_config={"notch": [{"position": 0.15}, {"position": 0.35}]},
+                                   camera={"tilt_deg": -1.5, "vignetting": 0.2}, daq={"anti_alias": True})
+    _, daq, _ = _run(cam, dq, tr)
+    truth = cam.truth()
+    assert truth["tilt_deg"] == -1.5 and truth["vignetting"] == 0.2
+    # beam_left_px, beam_axis_px: the left end's point on the axis; the centre stays centred.
+    t = np.radians(-1.5)
+    length = 0.5 / (cam.settings.mm_per_px / 1000)
+    assert truth["beam_left_px"] + length / 2 * np.cos(t) == pytest.approx((1024 - 1) / 2, abs=1e-9)
+    assert truth["beam_axis_px"] - length / 2 * np.sin(t) == pytest.approx((72 - 1) / 2, abs=1e-9)
+    assert sorted(shared["sim_lab"].truth()["notches"]) == ["0", "1"]
+    assert dq.settings.anti_alias and np.all(np.isfinite(daq.data))
+    cam.close()

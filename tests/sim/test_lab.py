@@ -95,3 +95,48 @@ def test_streams_depend_on_the_seed_only():
     assert np.array_equal(x, b.rng("camera").standard_normal(5))
     assert not np.array_equal(x, c.rng("camera").standard_normal(5))
     assert not np.array_equal(x, a.rng("daq").standard_normal(5))
+
+
+def _stored_truth(truth, tmp_path):
+    import h5py
+
+    from drivers.session import read_tree, write_tree
+
+    with h5py.File(tmp_path / "truth.h5", "w") as f:
+        write_tree(f.create_group("truth"), truth)
+    with h5py.File(tmp_path / "truth.h5", "r") as f:
+        return read_tree(f["truth"])
+
+
+def test_truth_lists_every_notch_and_reads_back_in_order(tmp_path):
+    notches = [{"position": 0.35, "width": 0.01, "depth": 0.002, "sides": "top"},
+               {"position": 0.12, "width": 0.005, "depth": 0.004}]
+    truth = VirtualLab({"notch": notches}).truth()
+    assert "notch" not in truth                                  # /truth/notch: one notch only
+    stored = _stored_truth(truth, tmp_path)
+    read = [stored["notches"][k] for k in sorted(stored["notches"], key=int)]
+    assert [(n["position"], n["width"], n["depth"], n["sides"]) for n in read] == [
+        (0.35, 0.01, 0.002, "top"), (0.12, 0.005, 0.004, "both")]
+    # The two notches are in the true beam's heights.
+    h = truth["element_height"]
+    x = truth["element_centres"]
+    assert np.allclose(h[np.abs(x - 0.35) < 0.004], 0.013) and np.allclose(h[np.abs(x - 0.12) < 0.002], 0.011)
+
+
+def test_truth_of_one_notch_is_as_before_and_no_notch_is_an_empty_list(tmp_path):
+    one = _stored_truth(VirtualLab().truth(), tmp_path)
+    assert one["notch"] == {"position": 0.25, "width": 0.02, "depth": 0.003, "sides": "both"}
+    assert list(one["notches"]) == ["0"] and one["notches"]["0"] == one["notch"]
+    none = _stored_truth(VirtualLab({"notch": None}).truth(), tmp_path)
+    assert "notch" not in none and none["notches"] == {}
+
+
+def test_truth_shows_a_smooth_soft_zone(tmp_path):
+    truth = VirtualLab({"soft_zone": {"start": 0.3, "end": 0.34, "E": 100e9, "profile": "smooth"}}).truth()
+    stored = _stored_truth(truth, tmp_path)
+    assert stored["soft_zone"] == {"start": 0.3, "end": 0.34, "E": 100e9, "profile": "smooth"}
+    e, x = stored["element_E"], stored["element_centres"]
+    assert e[np.argmin(np.abs(x - 0.32))] == pytest.approx(100e9, rel=1e-3)
+    i = np.argmin(np.abs(x - 0.31))                                              # half way down the dip
+    assert e[i] == pytest.approx(190e9 - 90e9 * (1 - np.cos(2 * np.pi * (x[i] - 0.3) / 0.04)) / 2, rel=5e-5)  # (the element mean)
+    assert 140e9 < e[i] < 150e9
