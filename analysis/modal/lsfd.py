@@ -94,6 +94,11 @@ class LsfdResult:
     fitted_constants : ndarray, shape (n_modes, n_loc), complex
         Residues ``R`` of the fitted FRFs' own quantity (``lambda'^p A'``, with the poles as
         fitted), used by :meth:`reconstruct`.
+    constant_std : ndarray, shape (n_modes, n_loc), or None
+        Standard deviation of the real and of the imaginary part of each ``modal_constants``
+        entry (their mean variance), from the least-squares covariance
+        ``s_j^2 (D^T D)^-1`` with ``s_j^2`` the fit's residual variance at location ``j``: the
+        noise of the FRFs, as white over the lines, carried into the constants.
     """
 
     modal_constants: np.ndarray
@@ -105,6 +110,7 @@ class LsfdResult:
     residual_rms: np.ndarray = field(repr=False)
     window_decay: float = 0.0
     fitted_constants: np.ndarray | None = field(default=None, repr=False)
+    constant_std: np.ndarray | None = field(default=None, repr=False)
 
     def reconstruct(self, freq: np.ndarray | None = None, kind: FrfKind | None = None) -> np.ndarray:
         """The fitted model's FRFs, shape (n_loc, n_freq), on ``freq`` (default: the fitted lines).
@@ -225,11 +231,18 @@ def lsfd(frf: np.ndarray, freq: np.ndarray, poles, *, kind: FrfKind = "receptanc
     # ||b - D x||^2 = ||b||^2 - ||Q^T b||^2 for the least-squares solution.
     ss = np.einsum("ij,ij->i", hr, hr) - np.einsum("ij,ij->j", qtb, qtb)
     rms = np.sqrt(np.maximum(ss, 0.0) / f.size)
+    # Covariance of the unknowns: s^2 (D^T D)^-1, D = Q R diag(scale); s^2 from the residual.
+    r_inv = solve_triangular(r, np.eye(n_unknown))
+    unit_var = np.sum(r_inv**2, axis=1) / scale**2                      # diag (D^T D)^-1
+    dof = max(2 * f.size - n_unknown, 1)
+    s2 = np.maximum(ss, 0.0) / dof                                       # (n_loc,)
+    res_var = 0.5 * (unit_var[0:2 * nm:2] + unit_var[1:2 * nm:2])[:, None] * s2[None, :]
     sigma = float(getattr(poles, "window_decay", 0.0) if window_decay is None else window_decay)
     # Receptance constants of the structure: the window kept the residues R = lambda^p A of the
     # measured quantity and moved the poles to lambda' = lambda - sigma.
     a = res / ((lam + sigma) ** power)[:, None] if power else res
-    return LsfdResult(a, lower, upper, lam, kind, f, rms, sigma, res)
+    a_std = np.sqrt(res_var) / (np.abs(lam + sigma) ** power)[:, None] if power else np.sqrt(res_var)
+    return LsfdResult(a, lower, upper, lam, kind, f, rms, sigma, res, a_std)
 
 
 @dataclass(frozen=True)
@@ -248,12 +261,17 @@ class ModeShapes:
         (normal) modes, lower for complex ones or noisy data.
     driving_point : int or None
         Location index used for mass normalisation.
+    std : ndarray, shape (n_modes, n_loc), or None
+        Standard deviation of each shape value from the FRFs' noise (the constants'
+        `LsfdResult.constant_std` carried through the rotation and the scaling; the scaling's
+        own uncertainty is left out); None when the constants came without it.
     """
 
     shapes: np.ndarray
     scaling: str
     collinearity: np.ndarray
     driving_point: int | None
+    std: np.ndarray | None = None
 
 
 def modal_shapes(modal_constants, lambdas=None, *, driving_point: int | None = None,
@@ -277,9 +295,11 @@ def modal_shapes(modal_constants, lambdas=None, *, driving_point: int | None = N
     ModeShapes
         ``shapes`` (n_modes, n_loc) real, with the scaling recorded.
     """
+    a_std = None
     if isinstance(modal_constants, LsfdResult):
         lam = modal_constants.lambdas if lambdas is None else pole_lambdas(lambdas)
         a = modal_constants.modal_constants
+        a_std = modal_constants.constant_std
     else:
         if lambdas is None:
             raise ArgumentError("modal_shapes needs the poles (lambdas) with an array of modal constants")
@@ -300,9 +320,12 @@ def modal_shapes(modal_constants, lambdas=None, *, driving_point: int | None = N
     # Rotate each shape onto its best real line; theta in (-pi/2, pi/2] keeps the sign of Re(v).
     theta = 0.5 * np.angle(s2)
     psi = np.real(v * np.exp(-1j * theta)[:, None])
+    # One real component of a (std a_std) rotated onto the real line, times 2 omega_d.
+    psi_std = None if a_std is None else 2.0 * np.abs(lam.imag)[:, None] * a_std
     if scaling == "unit-max":
-        shapes = psi / np.max(np.abs(psi), axis=1, keepdims=True)
-        return ModeShapes(shapes, "unit-max", collinearity, driving_point)
+        peak = np.max(np.abs(psi), axis=1, keepdims=True)
+        return ModeShapes(psi / peak, "unit-max", collinearity, driving_point,
+                          None if psi_std is None else psi_std / peak)
     if driving_point is None:
         raise ArgumentError("mass-normalised shapes need the driving point's location index")
     k = int(driving_point)
@@ -314,4 +337,5 @@ def modal_shapes(modal_constants, lambdas=None, *, driving_point: int | None = N
         raise AnalysisError(f"at the driving point (location {k}) phi_k^2 <= 0 for modes {bad.tolist()}: "
                             "the point is at a node of those modes or is not the driving point; "
                             "use scaling='unit-max'")
-    return ModeShapes(psi / np.sqrt(pk)[:, None], "mass-normalised", collinearity, k)
+    return ModeShapes(psi / np.sqrt(pk)[:, None], "mass-normalised", collinearity, k,
+                      None if psi_std is None else psi_std / np.sqrt(pk)[:, None])

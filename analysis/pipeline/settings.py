@@ -171,9 +171,9 @@ class UpdateSettings:
         Compare the camera's shapes with the model's orthogonally to rigid-body motion
         (``MeasuredModes.rigid_free``): suspension motion leaking into the shapes is ignored.
     stop : {"cost", "discrepancy", "iterations"}
-        Stopping rule (``UpdateOptions.stop``); ``"discrepancy"`` uses the shapes' noise
-        estimated from the data (``MeasuredModes.estimated_noise``, the camera route only; the
-        accelerometer route then stops by ``"cost"``).
+        Stopping rule (``UpdateOptions.stop``); ``"discrepancy"`` uses the camera shapes' noise
+        from the LSFD fit (``ModeShapes.std``; the camera route only, the accelerometer route
+        then stops by ``"cost"``).
     tolerance : float
         Relative cost decrease below which ``"cost"`` stops.
     discrepancy_factor : float

@@ -254,6 +254,7 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "lambdas": poles.lambdas,
         "support": poles.support,
         "camera_shapes": cam_shapes.shapes,
+        "camera_shape_std": cam_shapes.std,
         "camera_collinearity": cam_shapes.collinearity,
         "camera_fit_rms": cam.residual_rms,
         "acc_shapes": acc_shapes.shapes,
@@ -298,7 +299,10 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
     camera = MeasuredModes(freqs[use], cam_shapes[use], cam_x, label="camera", weighting=s.weighting,
                            eigenvalue_weight=s.eigenvalue_weight, window=window, rigid_free=s.rigid_free)
     if s.stop == "discrepancy":
-        camera = dataclasses.replace(camera, noise_std=camera.estimated_noise())
+        # The shapes' noise from the LSFD fit (the FRFs' residual carried into the constants);
+        # from the shapes' roughness for results cached before it was stored.
+        std = np.atleast_2d(e["camera_shape_std"])[use] if "camera_shape_std" in e else camera.estimated_noise()
+        camera = dataclasses.replace(camera, noise_std=std)
     sets = {
         "camera": camera,
         "accelerometer": MeasuredModes(freqs[use], np.atleast_2d(e["acc_shapes"])[use], np.asarray(f["acc_positions"]),

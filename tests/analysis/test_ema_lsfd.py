@@ -153,3 +153,27 @@ def test_lsfd_refuses_bad_input(clean):
         modal_shapes(fit, driving_point=wrong)
     with pytest.raises(ArgumentError, match="scaling"):
         modal_shapes(fit, scaling="unit-norm")
+
+
+def test_shape_std_from_the_fit_matches_the_scatter_over_noise_realisations():
+    # The predicted standard deviation of each shape value (least-squares covariance of the
+    # constants, scaled like the shapes) against the spread of 100 independent noise draws.
+    clean = synth(np.random.default_rng(0), n_cam=40, cam_noise=0.0)
+    noise = 0.05 * np.sqrt(np.mean(np.abs(clean.cam_clean[:, 1:]) ** 2))
+    lam = clean.lambdas[:5]
+    draws, predicted = [], []
+    for seed in range(100):
+        rng = np.random.default_rng(100 + seed)
+        cam = clean.cam_clean + noise * (rng.standard_normal(clean.cam_clean.shape)
+                                         + 1j * rng.standard_normal(clean.cam_clean.shape)) / np.sqrt(2)
+        shapes = modal_shapes(lsfd(cam, clean.freq, lam, kind="receptance", band=(60.0, 1900.0)))
+        draws.append(shapes.shapes)
+        predicted.append(shapes.std)
+    draws = np.array(draws)
+    spread = np.std(draws, axis=0)
+    ratio = np.median(np.array(predicted), axis=0) / spread
+    # 100 draws estimate a std to about +-7 %. The unit-max scaling's own noise (left out of
+    # the prediction) grows with the value; where the shape is small it does not count.
+    small = np.abs(np.mean(draws, axis=0)) < 0.5
+    assert 0.85 < np.median(ratio[small]) < 1.15
+    assert np.all((ratio[small] > 0.6) & (ratio[small] < 1.5))
