@@ -28,8 +28,8 @@ from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import Beam
 from analysis.updating.evaluation import Evaluator
 from analysis.updating.layout import PARAMETER_KINDS, ParameterLayout
-from analysis.updating.regularisation import (REGULARISATIONS, Penalty, parameter_std, regularisation_weight,
-                                              solve_step)
+from analysis.updating.regularisation import (REGULARISATIONS, Penalty, parameter_std, penalty_value,
+                                              regularisation_weight, solve_step)
 from analysis.updating.residuals import NORMALISATIONS, WEIGHTINGS, MeasuredModes
 from analysis.updating.stopping import STOP_RULES, stop_reason
 
@@ -272,6 +272,7 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
     theta = layout.theta0()
     ev = evaluator.evaluate(theta)
     costs, thetas, regs = [ev.cost], [theta.copy()], []
+    objectives: list[float] = []
     reason = f"reached max_iterations = {opts.max_iterations}"
     for it in range(opts.max_iterations):
         jac = evaluator.jacobian(theta, ev) if opts.sensitivities == "analytic" else evaluator.fd_jacobian(theta, ev)
@@ -280,6 +281,8 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
         b = ev.z * sw
         c = regularisation_weight(opts.regularisation, ev.w, a, b, layout.size)
         smooth_op, prior_grad = penalty.terms(theta, c)
+        if penalty.active and not objectives:
+            objectives.append(ev.cost + penalty_value(penalty, theta, c))
         step = solve_step(a, b, c, smooth_op, prior_grad)
         if not np.all(np.isfinite(step)):
             raise AnalysisError(f"update: iteration {it + 1} gave a non-finite step; the "
@@ -295,10 +298,13 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
             break
         theta = trial
         costs.append(ev_new.cost)
+        if penalty.active:
+            objectives.append(ev_new.cost + penalty_value(penalty, theta, c))
         thetas.append(theta.copy())
         regs.append(c)
         ev = ev_new
-        why = stop_reason(opts.stop, costs, ev.expected, opts.tolerance, opts.discrepancy_factor)
+        why = stop_reason(opts.stop, costs, ev.expected, opts.tolerance, opts.discrepancy_factor,
+                          objectives if penalty.active else None)
         if why is not None:
             reason = why
             break

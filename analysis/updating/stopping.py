@@ -4,7 +4,9 @@ The iteration is semi-convergent (METHOD.md Sec. 7): with the step penalty it dr
 the unregularised fit of the noise if run for long, so it stops on a documented rule:
 
 - ``"cost"`` (default): when the weighted cost falls by less than ``tolerance`` (relative) in
-  one iteration, or rises;
+  one iteration, or rises; with a prior on the parameters themselves (``"smooth"``, ``"tv"``,
+  ``prior``) the quantity watched is the objective, cost plus prior, which the iteration
+  minimises (the cost alone stalls long before a total-variation profile has sharpened);
 - ``"discrepancy"``: when the cost reaches ``discrepancy_factor`` times the cost expected from
   the noise alone (needs ``noise_std`` on every measured set);
 - ``"iterations"``: after ``max_iterations``.
@@ -23,7 +25,7 @@ STOP_RULES = ("cost", "discrepancy", "iterations")
 
 
 def stop_reason(rule: str, costs: Sequence[float], expected: float | None, tolerance: float,
-                discrepancy_factor: float) -> str | None:
+                discrepancy_factor: float, objectives: Sequence[float] | None = None) -> str | None:
     """Why the update stops after its latest iteration, or None to go on.
 
     Parameters
@@ -38,16 +40,19 @@ def stop_reason(rule: str, costs: Sequence[float], expected: float | None, toler
         Relative cost decrease below which ``"cost"`` stops.
     discrepancy_factor : float
         ``"discrepancy"`` stops when the cost is at most this times `expected`.
+    objectives : sequence of float, optional
+        Cost plus the priors' value, as `costs`; when given, ``"cost"`` watches it instead.
 
     Returns
     -------
     str or None
         The reason, in words, or None.
     """
-    change = (costs[-2] - costs[-1]) / max(costs[-2], np.finfo(float).tiny)
+    watched, what = (costs, "cost") if objectives is None else (objectives, "objective")
+    change = (watched[-2] - watched[-1]) / max(watched[-2], np.finfo(float).tiny)
     if rule == "cost" and change < tolerance:
-        return (f"cost rose by {-change:.2e} (relative)" if change < 0 else
-                f"relative cost decrease {change:.2e} < tolerance {tolerance:g}")
+        return (f"{what} rose by {-change:.2e} (relative)" if change < 0 else
+                f"relative {what} decrease {change:.2e} < tolerance {tolerance:g}")
     if rule == "discrepancy" and costs[-1] <= discrepancy_factor * expected:
         return (f"cost {costs[-1]:.4g} reached {discrepancy_factor:g} x the noise's expected "
                 f"cost {expected:.4g}")
