@@ -42,7 +42,8 @@ class DicSettings:
     ----------
     roi : [row0, col0, height, width] or "auto"
         Region of the subset centres, px; ``"auto"``: centres inside the face that
-        ``analysis.dic.find_face`` finds, ``edge_margin`` px in from its edges.
+        ``analysis.dic.find_face`` finds, ``edge_margin`` px in from its edges; on a face tilted
+        in the image, each column's centres follow its axis line (``analysis.dic.face_grid``).
     subset : int, [height, width] or "auto"
         Subset side in px (odd), a rectangle's rows and columns (odd each), or ``"auto"``
         (see above).
@@ -64,7 +65,8 @@ class DicSettings:
         Gauss-Newton step, px, that ends the iteration (``track``'s ``tol``).
     beam_left_px : float or "auto"
         Image column of the beam's left end, px: positions along the beam are measured from
-        it; ``"auto"``: the face's left edge.
+        it; ``"auto"``: the face's left edge (on a tilted face, the column where the left end
+        crosses the face's axis line; positions are measured along that line).
     chunk_frames : int or None
         Frames read and tracked per chunk; None: about 2 MB of coefficients.
     """

@@ -34,6 +34,19 @@ RIGID_MAC = 0.9
 def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
     """Track a grid of subsets on the beam's face; average each column; convert to m.
 
+    The face and its tilt t (rad, positive: right end higher) come from
+    `analysis.dic.find_face` on the reference frame. With ``dic.roi: auto`` the
+    subset centres follow the face's axis line (`analysis.dic.face_grid`). A
+    deflection w (up, along the beam's normal) and an axial motion u (along the
+    beam, +x to the right end) move the image by ``(-w cos t - u sin t,
+    -w sin t + u cos t) / scale`` px in (row, col), so from DIC's (dy, dx)
+    ``w = -(dy cos t + dx sin t) * scale`` and ``u = (dx cos t - dy sin t) * scale``
+    (``w = -dy * scale``, ``u = dx * scale`` when level). A point at (row, col)
+    lies ``x = ((col - left) cos t - (row - axis_row(left)) sin t) * scale``
+    along the beam from its left end (the left end's point on the axis at
+    column ``left``), ``(col - left) / cos t * scale`` on the axis; a column's
+    location is that of its points' mean row.
+
     Parameters
     ----------
     inputs : Inputs
@@ -56,24 +69,13 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     face = dic.find_face(reference)
     left = face.left if s.beam_left_px == "auto" else float(s.beam_left_px)
     if s.subset == "auto":
-        subset: int | tuple[int, int] = (_subset_inside(face, s), s.subset_width)
+        subset: int | tuple[int, int] = (dic.subset_height_inside(face, s.edge_margin, s.subset_width),
+                                         s.subset_width)
     else:
         subset = int(s.subset) if isinstance(s.subset, int) else tuple(int(v) for v in s.subset)
-    half_h, half_w = (subset // 2, subset // 2) if isinstance(subset, int) else (subset[0] // 2, subset[1] // 2)
     if s.roi == "auto":
         # Subset centres whose pixels and taps stay inside the face (as far as the face allows).
-        low, high = face.top + half_h + s.edge_margin, face.bottom - half_h - s.edge_margin
-        if high < low:
-            low = high = face.centre_row
-        rows = np.unique(np.round(np.linspace(low, high, max(1, s.rows)))).astype(int)
-        first_col = int(np.ceil(face.left + half_w + s.edge_margin))
-        last_col = int(np.floor(face.right - half_w - s.edge_margin))
-        if last_col <= first_col:
-            raise AnalysisError(f"the beam's face ({face.right - face.left:.0f} px long) is shorter than a "
-                                f"{subset} px subset; lower dic.subset")
-        cols = np.arange(first_col, last_col + 1, s.step)
-        points = np.stack(np.meshgrid(rows, cols, indexing="ij"), -1).reshape(-1, 2)
-        roi = [int(rows.min()), first_col, int(rows.max() - rows.min()) + 1, last_col - first_col + 1]
+        points, roi = dic.face_grid(face, subset, s.edge_margin, s.rows, s.step)
     else:
         roi = [int(v) for v in s.roi]
         points = dic.grid_points(roi, (max(1, roi[2] // max(s.rows, 1)), s.step), subset, reference.shape)
@@ -83,23 +85,34 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
                        chunk_frames=s.chunk_frames, progress=report)
     columns, averaged = dic.average_rows(result)
     metres = dic.to_metres(averaged, video.mm_per_px)
-    deflection = -metres[:, :, 0]
+    if face.tilt == 0.0:
+        deflection = -metres[:, :, 0]
+        axial = metres[:, :, 1]
+        positions = (columns - left) * video.mm_per_px / 1000.0
+    else:
+        # Along the beam's normal and axis (see above); each column at its points' mean row.
+        ct, st = np.cos(face.tilt), np.sin(face.tilt)
+        deflection = -(metres[:, :, 0] * ct + metres[:, :, 1] * st)
+        axial = metres[:, :, 1] * ct - metres[:, :, 0] * st
+        mean_row = np.asarray([result.points[result.points[:, 1] == c, 0].mean() for c in columns])
+        along_px = (columns - left) * ct - (mean_row - float(face.axis_row(left))) * st
+        positions = along_px * video.mm_per_px / 1000.0
     keep = np.all(np.isfinite(deflection), axis=1)
     if keep.sum() < max(10, 0.5 * keep.size):
         raise AnalysisError(f"DIC lost {int((~keep).sum())} of {keep.size} locations; check the video's "
                             f"focus and light, or the region of interest (dic.roi)")
-    positions = (columns - left) * video.mm_per_px / 1000.0
     time = (np.arange(n_frames) - video.trigger_frame) / video.fps
     return {
         "points": result.points,
         "subset": np.atleast_1d(subset),
         "roi": np.asarray(roi),
         "face": np.asarray([face.top, face.bottom, face.left, face.right]),
+        "tilt_deg": float(face.tilt_deg),
         "left_edge_px": left,
         "first_frame": np.asarray(video.frames[s.reference]),
         "positions_m": positions[keep],
         "displacement_m": deflection[keep].astype(np.float64),
-        "horizontal_m": metres[keep, :, 1],
+        "horizontal_m": axial[keep],
         "lost_locations_m": positions[~keep],
         "time_s": time,
         "fps": float(video.fps),
@@ -368,16 +381,6 @@ def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes,
     if "height" in result.std:
         out["height_std"] = np.asarray(result.std["height"])
     return out
-
-
-def _subset_inside(face: Any, s: Any) -> int:
-    """Largest odd subset height, at most 31 px, that fits inside the face with the margins."""
-    room = int(np.floor(face.height)) - 2 * s.edge_margin
-    side = min(31, room if room % 2 else room - 1)
-    if side < 9:
-        raise AnalysisError(f"the beam's face is only {face.height:.0f} px high: too low for subsets that stay "
-                            "inside it; set dic.subset (and dic.roi) by hand")
-    return side
 
 
 def _elastic_modes(shapes: np.ndarray, positions: np.ndarray) -> np.ndarray:
