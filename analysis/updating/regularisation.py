@@ -126,7 +126,7 @@ def penalty_value(penalty: "Penalty", theta: np.ndarray, c: float) -> float:
     Returns
     -------
     float
-        ``c s |D theta|^2`` (``"smooth"``) or ``c s sum sqrt((D theta)^2 + eps^2)`` (``"tv"``),
+        ``c s |D theta|^2`` (``"smooth"``) or ``c s sum (sqrt((D theta)^2 + eps^2) - eps)`` (``"tv"``),
         plus ``c prior sum_e (theta_e - 1)^2`` over the per-element parameters.
     """
     value = 0.0
@@ -135,7 +135,9 @@ def penalty_value(penalty: "Penalty", theta: np.ndarray, c: float) -> float:
         if penalty.regularisation == "smooth":
             value += c * penalty.smoothness * float(d_theta @ d_theta)
         else:
-            value += c * penalty.smoothness * float(np.sum(np.sqrt(d_theta**2 + penalty.tv_epsilon**2)))
+            # Less its value at a flat profile (n eps): a constant would only dilute relative changes.
+            eps = penalty.tv_epsilon
+            value += c * penalty.smoothness * float(np.sum(np.sqrt(d_theta**2 + eps**2) - eps))
     if penalty.mask is not None:
         value += c * penalty.prior * float(np.sum(penalty.mask * (theta - 1.0) ** 2))
     return value
