@@ -111,6 +111,10 @@ def figures(session_path: Path, results_path: Path) -> dict:
             }
             if notches:
                 route_out.update(_notch_figures(x, h, notches, true_x, true_h, nominal_h, length))
+                if "localisation_height" in g:
+                    # The localisation's own profile (before the anomalies were quantified alone).
+                    first = _notch_figures(x, g["localisation_height"][()], notches, true_x, true_h, nominal_h, length)
+                    route_out.update({f"localisation_{k}": v for k, v in first.items()})
             out[route] = route_out
         return out
 

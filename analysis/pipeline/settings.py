@@ -183,6 +183,17 @@ class UpdateSettings:
     smoothness : float
         Weight of the ``"smooth"`` and ``"tv"`` priors relative to the Tikhonov weight
         (``UpdateOptions.smoothness``).
+    refine : {"none", "anomalies"}
+        ``"anomalies"``: localise, then quantify. The update above locates the anomalies
+        (``analysis.updating.anomaly_support`` on its heights); a second update, from the nominal
+        model, holds the elements outside them at nominal (a prior of weight ``refine_hold``) and
+        frees those inside. Both profiles are kept (``localisation_height`` and ``height``).
+    refine_hold : float
+        Prior weight, relative to the Tikhonov one, on the elements outside the anomalies.
+    refine_fraction : float
+        An anomaly's smoothed reduction must exceed this fraction of the deepest one.
+    refine_pad_m : float
+        Length added on each side of every anomaly found, m.
     max_iterations : int
         Most update steps.
     mac_threshold : float
@@ -207,6 +218,10 @@ class UpdateSettings:
     tolerance: float = 1e-3
     discrepancy_factor: float = 1.0
     smoothness: float = 0.02
+    refine: Literal["none", "anomalies"] = "none"
+    refine_hold: float = 30.0
+    refine_fraction: float = 0.3
+    refine_pad_m: float = 0.01
     max_iterations: int = 100
     mac_threshold: float = 0.8
     routes: list[Literal["camera", "accelerometer"]] = field(default_factory=lambda: ["camera", "accelerometer"])

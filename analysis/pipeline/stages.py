@@ -22,6 +22,8 @@ from analysis import dic, modal
 from analysis.errors import AnalysisError
 from analysis.fe import beam_from_spec
 from analysis.updating import MeasuredModes, mac, update
+from analysis.pipeline.summary import END_MARGIN
+from analysis.updating.anomalies import anomaly_support
 from drivers.errors import FormatError
 
 __all__ = ["RIGID_MAC", "run_dic", "run_ema", "run_frf", "run_update"]
@@ -339,11 +341,28 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
             progress("update", number, len(s.routes))
         measured = sets[route]
         stop = s.stop if measured.noise_std is not None or s.stop != "discrepancy" else "cost"
-        result = update(beam, measured, parameters=tuple(s.parameters), normalisation=s.normalisation,
-                        regularisation=s.regularisation, max_iterations=s.max_iterations,
-                        mac_threshold=s.mac_threshold, prior=s.prior, stop=stop, tolerance=s.tolerance,
-                        discrepancy_factor=s.discrepancy_factor, smoothness=s.smoothness)
+        common = dict(parameters=tuple(s.parameters), normalisation=s.normalisation,
+                      max_iterations=s.max_iterations, mac_threshold=s.mac_threshold, stop=stop,
+                      tolerance=s.tolerance, discrepancy_factor=s.discrepancy_factor)
+        result = update(beam, measured, regularisation=s.regularisation, prior=s.prior, smoothness=s.smoothness,
+                        **common)
+        localisation = None
+        if s.refine == "anomalies" and "height" in result.parameters:
+            # Localise, then quantify: hold the elements outside the located anomalies at their
+            # nominal values and update again from the nominal model.
+            centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
+            span = (END_MARGIN * beam.length, (1.0 - END_MARGIN) * beam.length)
+            support = anomaly_support(centres, result.parameters["height"], span=span,
+                                      fraction=s.refine_fraction, pad=s.refine_pad_m)
+            localisation = (result, support)
+            result = update(beam, measured, regularisation="paper", prior=np.where(support, 0.0, s.refine_hold),
+                            **common)
         out[route] = _route_outputs(beam, result, measured, sets["camera"], initial)
+        if localisation is not None:
+            first, support = localisation
+            out[route].update(localisation_height=np.asarray(first.parameters["height"], float),
+                              localisation_iterations=int(first.iterations),
+                              localisation_stop_reason=first.stop_reason, support=support)
     if progress:
         progress("update", len(s.routes), len(s.routes))
     return out

@@ -132,7 +132,9 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         and, per updated route (``camera``, ``accelerometer``), ``<route>_E_global`` (Pa),
         ``<route>_anomaly_position_m`` / ``_anomaly_depth_m`` (the largest smoothed height
         reduction, :func:`largest_reduction`), ``<route>_element_dip_position_m`` /
-        ``_element_dip_depth_m`` (the deepest single element), ``<route>_second_dip_position_m``
+        ``_element_dip_depth_m`` (the deepest single element; this and the next two from the
+        localisation profile when the update quantified the anomalies on their own),
+        ``<route>_second_dip_position_m``
         / ``_second_dip_depth_m`` (the largest smoothed dip farther than
         ``SECOND_DIP_SEPARATION`` of the length from the first), ``<route>_ambiguous`` (the
         second dip is at least ``AMBIGUOUS_RATIO`` of the first), ``<route>_model_frequency_errors``
@@ -155,8 +157,12 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         span = (END_MARGIN * spec.length, (1.0 - END_MARGIN) * spec.length)
         height = np.asarray(result["height"])
         position, depth = largest_reduction(positions, height, spec.height, span=span)
-        element_position, element_depth = largest_reduction(positions, height, spec.height, smooth=1, span=span)
-        second_position, second_depth = second_reduction(positions, height, spec.height, position,
+        # The dips beside the largest come from the localisation profile when the anomalies were
+        # quantified on their own: the final profile is nominal elsewhere by construction.
+        searched = np.asarray(result.get("localisation_height", height))
+        first = largest_reduction(positions, searched, spec.height, span=span)
+        element_position, element_depth = largest_reduction(positions, searched, spec.height, smooth=1, span=span)
+        second_position, second_depth = second_reduction(positions, searched, spec.height, first[0],
                                                          SECOND_DIP_SEPARATION * spec.length, span=span)
         summary[f"{route}_E_global"] = float(result.get("E_global", np.nan))
         summary[f"{route}_anomaly_position_m"] = position
@@ -166,7 +172,7 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         summary[f"{route}_element_dip_depth_m"] = element_depth
         summary[f"{route}_second_dip_position_m"] = second_position
         summary[f"{route}_second_dip_depth_m"] = second_depth
-        summary[f"{route}_ambiguous"] = bool(depth > 0 and second_depth >= AMBIGUOUS_RATIO * depth)
+        summary[f"{route}_ambiguous"] = bool(first[1] > 0 and second_depth >= AMBIGUOUS_RATIO * first[1])
         if "frequencies_updated" in result and "frequencies_measured" in result and "mac_matrix_final" in result:
             paired = np.argmax(np.asarray(result["mac_matrix_final"]), axis=1)
             measured = np.asarray(result["frequencies_measured"], float)

@@ -8,14 +8,15 @@ The public API (``from analysis.updating import update``):
 - :func:`mac`, :func:`auto_mac`, :func:`msf`, :func:`pair_modes`: correlating test and model;
 - :func:`modal_sensitivities`: analytic eigenvalue and shape derivatives.
 
-Modules: `loop` (the update), `layout`, `evaluation`, `regularisation`, `stopping`,
+Modules: `loop` (the update), `anomalies` (where a profile departs from nominal), `layout`, `evaluation`, `regularisation`, `stopping`,
 `residuals`, `sensitivity`, `correlation`, and `paper` (the paper's numerical experiment of
 Sec. 3: its beam and datasets A and B).
 """
+from analysis.updating.anomalies import anomaly_support
 from analysis.updating.correlation import auto_mac, mac, msf, pair_modes
 from analysis.updating.loop import UpdateHistory, UpdateOptions, UpdateResult, update
 from analysis.updating.residuals import MeasuredModes, SetResiduals
 from analysis.updating.sensitivity import ModalSensitivity, finite_difference_sensitivity, modal_sensitivities
 
-__all__ = ["MeasuredModes", "ModalSensitivity", "SetResiduals", "UpdateHistory", "UpdateOptions", "UpdateResult",
+__all__ = ["MeasuredModes", "anomaly_support", "ModalSensitivity", "SetResiduals", "UpdateHistory", "UpdateOptions", "UpdateResult",
            "auto_mac", "finite_difference_sensitivity", "mac", "modal_sensitivities", "msf", "pair_modes", "update"]

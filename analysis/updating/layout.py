@@ -74,6 +74,25 @@ class ParameterLayout:
             mask[self.slices["E_global"]] = 0.0
         return mask
 
+    def per_element_weights(self, weights: np.ndarray) -> np.ndarray:
+        """A weight per element spread over every per-element kind, 0 for the global ones.
+
+        Parameters
+        ----------
+        weights : ndarray, shape (n_elements,)
+            One weight per element of the model.
+
+        Returns
+        -------
+        ndarray, shape (size,)
+        """
+        weights = np.asarray(weights, dtype=float)
+        out = np.zeros(self.size)
+        for k in self.kinds:
+            if k != "E_global":
+                out[self.slices[k]] = weights
+        return out
+
     def part(self, theta: np.ndarray, kind: str, default: float = 1.0) -> np.ndarray | float:
         """The values of one kind in `theta`, or `default` when that kind is not updated.
 

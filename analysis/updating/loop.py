@@ -76,12 +76,13 @@ class UpdateOptions:
     step_damping : float
         With ``"smooth"`` and ``"tv"``, the step penalty is ``step_damping * c I`` beside the
         prior.
-    prior : float
+    prior : float or ndarray, shape (n_elements,)
         Weight, relative to the Tikhonov weight ``c``, of a prior that holds every per-element
         parameter near its initial value: ``c * prior * sum_e (theta_e - 1)^2`` joins the cost
         (the global E is exempt). The step penalty alone lets the heights drift with E, since
         the bending modes determine ``E h^2``; the prior keeps known dimensions near nominal
-        where the data says nothing (METHOD.md, Sec. 7). 0 (default) switches it off.
+        where the data says nothing (METHOD.md, Sec. 7). 0 (default) switches it off. An array
+        weighs each element on its own (e.g. large away from a located anomaly, 0 inside it).
 
     Raises
     ------
@@ -103,7 +104,7 @@ class UpdateOptions:
     smoothness: float = 0.02
     tv_epsilon: float = 0.01
     step_damping: float = 0.2
-    prior: float = 0.0
+    prior: float | np.ndarray = 0.0
 
     def __post_init__(self) -> None:
         kinds = (self.parameters,) if isinstance(self.parameters, str) else tuple(self.parameters)
@@ -129,8 +130,10 @@ class UpdateOptions:
         if not (isinstance(self.max_iterations, (int, np.integer)) and self.max_iterations >= 0):
             raise ArgumentError(f"update: max_iterations must be a non-negative integer, got "
                                 f"{self.max_iterations!r}")
-        if not (np.isfinite(self.prior) and self.prior >= 0):
-            raise ArgumentError(f"update: prior weight must be >= 0, got {self.prior!r}")
+        prior = np.asarray(self.prior, dtype=float)
+        if prior.ndim > 1 or not (np.all(np.isfinite(prior)) and np.all(prior >= 0)):
+            raise ArgumentError(f"update: prior weight must be >= 0 (a number or one per element), got "
+                                f"{self.prior!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -264,6 +267,9 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
     sets = [measured] if isinstance(measured, MeasuredModes) else list(measured)
     _check_sets(sets, model, opts)
     layout = ParameterLayout(model, opts.parameters)
+    if np.ndim(opts.prior) == 1 and np.shape(opts.prior) != (model.n_elements,):
+        raise ArgumentError(f"update: prior has {np.shape(opts.prior)[0]} weights for a model of "
+                            f"{model.n_elements} elements")
     n_model_modes = opts.n_model_modes or max(len(s) for s in sets) + 3
     evaluator = Evaluator(layout, sets, opts.weighting, opts.normalisation, opts.mac_threshold, n_model_modes)
     penalty = Penalty(layout, opts.regularisation, opts.smoothness, opts.tv_epsilon, opts.step_damping,

@@ -44,8 +44,9 @@ class Penalty:
         Smoothing of the absolute value in ``"tv"``, in units of theta.
     step_damping : float
         With a roughness prior, the step penalty is ``step_damping * c I``.
-    prior : float
-        Weight, relative to ``c``, of the prior holding per-element parameters near 1.
+    prior : float or ndarray, shape (n_elements,)
+        Weight, relative to ``c``, of the prior holding per-element parameters near 1; an
+        array weighs each element on its own (the same weight for every per-element kind).
 
     Attributes
     ----------
@@ -55,11 +56,17 @@ class Penalty:
     """
 
     def __init__(self, layout: ParameterLayout, regularisation: str | float, smoothness: float,
-                 tv_epsilon: float, step_damping: float, prior: float) -> None:
+                 tv_epsilon: float, step_damping: float, prior: float | np.ndarray) -> None:
         self.size = layout.size
         self.regularisation = regularisation
         self.diff = layout.difference_operator() if regularisation in ("smooth", "tv") else None
-        self.mask = layout.per_element_mask() if prior > 0 else None
+        weights = np.asarray(prior, dtype=float)
+        if weights.ndim == 0:
+            self.mask = layout.per_element_mask() if prior > 0 else None
+        else:
+            # Per-element weights: the mask carries them and the scalar weight is 1.
+            self.mask = layout.per_element_weights(weights) if np.any(weights > 0) else None
+            prior = 1.0
         self.smoothness = smoothness
         self.tv_epsilon = tv_epsilon
         self.step_damping = step_damping

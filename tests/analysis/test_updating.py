@@ -362,3 +362,38 @@ def test_rigid_free_jacobian_matches_finite_differences():
     ev = evaluator.evaluate(theta)
     np.testing.assert_allclose(evaluator.jacobian(theta, ev), evaluator.fd_jacobian(theta, ev, step=1e-7),
                                rtol=2e-4, atol=2e-4 * np.abs(evaluator.jacobian(theta, ev)).max())
+
+
+def test_the_anomaly_support_is_where_the_profile_drops_significantly():
+    from analysis.updating import anomaly_support
+
+    rng = np.random.default_rng(4)
+    x = np.linspace(0.0, 0.5, 1000)
+    h = 0.015 + 1e-5 * rng.standard_normal(1000)
+    h[600:640] -= 0.002                      # a dip 20 mm wide
+    h[200:205] -= 0.0003                     # a small one, below 0.3 of the deepest
+    support = anomaly_support(x, h, pad=0.005)
+    assert support[600:640].all() and support.sum() < 40 + 2 * 11
+    assert not support[190:215].any()
+    assert not anomaly_support(x, np.full(1000, 0.015)).any()     # nothing stands out
+    flat_noise = 0.015 + 1e-5 * rng.standard_normal(1000)
+    assert not anomaly_support(x, flat_noise).any()               # noise alone: nothing 4 std deep
+    with pytest.raises(ArgumentError, match="fraction"):
+        anomaly_support(x, h, fraction=0.0)
+
+
+def test_per_element_prior_weights_hold_only_the_weighted_elements():
+    # Heights held near nominal everywhere but in elements 24-27: the soft zone's effect on
+    # the modes can only go there (as a height change, the parameter updated).
+    x = np.linspace(0, 0.5, 81)
+    data = measure(soft_truth(), x)
+    weights = np.full(N, 1e3)
+    weights[24:28] = 0.0
+    r = update(make_beam(), data, parameters="height", prior=weights, max_iterations=60, tolerance=1e-8)
+    theta = r.parameters["height"] / 0.015
+    assert np.max(np.abs(np.delete(theta, range(24, 28)) - 1)) < 2e-3
+    # The zone stiffens or softens element by element, but as a whole it is softer (its
+    # bending compliance, the mean of 1 / h^3, grows).
+    assert 1.0 / np.mean(theta[24:28] ** -3.0) < 0.85
+    with pytest.raises(ArgumentError, match="40 elements"):
+        update(make_beam(), data, parameters="height", prior=np.zeros(10), max_iterations=1)

@@ -1,0 +1,76 @@
+"""Where an updated profile says the structure departs from its nominal model: the anomalies' support.
+
+An update of every element's parameter (the localisation) smears an anomaly over the length the
+data resolve and leaves small undulations elsewhere, where the noise was fitted. The support
+is the set of elements whose smoothed reduction below the profile's median stands out: above a
+fraction of the deepest reduction and above a multiple of the profile's own scatter (a robust
+standard deviation of the reduction over the searched span). Each region found is padded on
+both sides, since the smeared dip is narrower at its threshold than the anomaly's influence.
+
+A second update can then hold the elements outside the support at their nominal values and
+free those inside (the quantification): the data no longer spread over the whole beam, and the
+trade-off between a global modulus and the heights everywhere (the bending modes determine
+``E h^2``) is settled by the nominal geometry away from the anomalies.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from analysis.errors import ArgumentError
+
+__all__ = ["anomaly_support"]
+
+
+def anomaly_support(positions: np.ndarray, values: np.ndarray, *, span: tuple[float, float] | None = None,
+                    fraction: float = 0.3, noise_factor: float = 4.0, pad: float = 0.01,
+                    smooth: int = 5) -> np.ndarray:
+    """Elements where `values` drop significantly below their median: the anomalies' support.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n,)
+        Element centres, m, ascending.
+    values : ndarray, shape (n,)
+        An updated per-element parameter (heights in m, or moduli); reductions are anomalies.
+    span : (float, float), optional
+        Only positions inside it may belong to the support, m (default: all).
+    fraction : float
+        A region's smoothed reduction must exceed this fraction of the deepest one, in (0, 1].
+    noise_factor : float
+        ... and this many robust standard deviations of the reduction over the span.
+    pad : float
+        Length added on each side of every region found, m.
+    smooth : int
+        Width of the moving average applied before thresholding, elements.
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+        True inside the support; all False when nothing stands out.
+
+    Raises
+    ------
+    ArgumentError
+        On arrays of different lengths, or a fraction outside (0, 1].
+    """
+    x = np.asarray(positions, dtype=float)
+    v = np.asarray(values, dtype=float)
+    if x.shape != v.shape or x.ndim != 1:
+        raise ArgumentError(f"anomaly_support: positions {x.shape} and values {v.shape} must be equal 1-D arrays")
+    if not 0 < fraction <= 1:
+        raise ArgumentError(f"anomaly_support: fraction must lie in (0, 1], got {fraction!r}")
+    inside = np.ones(x.size, bool) if span is None else (x >= span[0]) & (x <= span[1])
+    kernel = np.ones(max(1, smooth)) / max(1, smooth)
+    padded = np.pad(v, (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2), mode="edge")
+    reduction = np.median(v[inside]) - np.convolve(padded, kernel, mode="valid")
+    # The profile's scatter: a robust std of the reduction over the span (the dips themselves are
+    # few elements and do not move the median absolute deviation much).
+    scatter = 1.4826 * np.median(np.abs(reduction[inside] - np.median(reduction[inside])))
+    deepest = float(np.max(np.where(inside, reduction, -np.inf)))
+    if deepest <= 0:
+        return np.zeros(x.size, bool)
+    core = inside & (reduction > max(fraction * deepest, noise_factor * scatter))
+    support = np.zeros(x.size, bool)
+    for centre in x[core]:
+        support |= np.abs(x - centre) <= pad
+    return support & inside
