@@ -44,6 +44,7 @@ E_TOL = 0.03
 FREQUENCY_TOL = 0.002          # updated model against the measured frequencies
 SPURIOUS_FRACTION = 1.0 / 3.0  # of the true notch depth, farther than 3 widths from a notch
 HEIGHT_RMS_TOL = 0.03          # elsewhere, relative to the nominal height
+HEALTHY_DIP_M = 0.001          # no anomaly: no dip deeper than a third of the 3 mm notches
 
 
 def load_scenarios() -> list[dict]:
@@ -109,7 +110,9 @@ def figures(session_path: Path, results_path: Path) -> dict:
                 "stopped_by_rule": not str(summary[f"{route}_stop_reason"]).startswith("reached max_iterations"),
                 "frequency_error": round(_frequency_error(g), 5),
             }
-            if notches:
+            if not notches:
+                route_out.update(_healthy_figures(x, h, true_x, true_h, nominal_h, length))
+            else:
                 route_out.update(_notch_figures(x, h, notches, true_x, true_h, nominal_h, length))
                 if "localisation_height" in g:
                     # The localisation's own profile (before the anomalies were quantified alone).
@@ -125,6 +128,16 @@ def _frequency_error(g: h5py.Group) -> float:
     updated = g["frequencies_updated"][()]
     paired = np.argmax(g["mac_matrix_final"][()], axis=1)
     return float(np.max(np.abs(updated[paired] / measured - 1.0)))
+
+
+def _healthy_figures(x: np.ndarray, h: np.ndarray, true_x: np.ndarray, true_h: np.ndarray, nominal_h: float,
+                     length: float) -> dict:
+    """Without a notch: the deepest (smoothed) dip anywhere off the free ends, and the height rms error."""
+    smooth = np.convolve(np.pad(h, 2, mode="edge"), np.ones(5) / 5, mode="valid")
+    span = (x > 0.05 * length) & (x < 0.95 * length)
+    dip = float(np.median(h) - np.min(smooth[span]))
+    rms = float(np.sqrt(np.mean(((h - np.interp(x, true_x, true_h)) / nominal_h) ** 2)))
+    return {"largest_dip_m": round(dip, 6), "height_rms_far": round(rms, 4)}
 
 
 def _notch_figures(x: np.ndarray, h: np.ndarray, notches: list[dict], true_x: np.ndarray, true_h: np.ndarray,
@@ -158,7 +171,13 @@ def failures(scenario: dict, result: dict) -> list[str]:
     cam, acc = result.get("camera", {}), result.get("accelerometer", {})
     narrow = scenario.get("narrowest_notch_mm", 20) < 10
     failed = []
-    if "position_error" in cam:
+    score = scenario.get("score", "notches")
+    if score == "healthy":
+        if cam.get("largest_dip_m", 1.0) > HEALTHY_DIP_M:
+            failed.append("false_dip")
+        if cam.get("height_rms_far", 1.0) > HEIGHT_RMS_TOL:
+            failed.append("height_rms")
+    if score == "notches" and "position_error" in cam:
         if cam["position_error"] > POSITION_TOL:
             failed.append("position")
         if cam["depth_error"] > (DEPTH_TOL_NARROW if narrow else DEPTH_TOL_WIDE):

@@ -194,6 +194,8 @@ class UpdateSettings:
         An anomaly's smoothed reduction must exceed this fraction of the deepest one.
     refine_pad_m : float
         Length added on each side of every anomaly found, m.
+    refine_significance : float
+        ... and exceed this many robust standard deviations of the profile's own scatter.
     max_iterations : int
         Most update steps.
     mac_threshold : float
@@ -222,6 +224,7 @@ class UpdateSettings:
     refine_hold: float = 30.0
     refine_fraction: float = 0.3
     refine_pad_m: float = 0.01
+    refine_significance: float = 2.0
     max_iterations: int = 100
     mac_threshold: float = 0.8
     routes: list[Literal["camera", "accelerometer"]] = field(default_factory=lambda: ["camera", "accelerometer"])

@@ -353,7 +353,8 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
             centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
             span = (END_MARGIN * beam.length, (1.0 - END_MARGIN) * beam.length)
             support = anomaly_support(centres, result.parameters["height"], span=span,
-                                      fraction=s.refine_fraction, pad=s.refine_pad_m)
+                                      fraction=s.refine_fraction, noise_factor=s.refine_significance,
+                                      pad=s.refine_pad_m)
             localisation = (result, support)
             result = update(beam, measured, regularisation="paper", prior=np.where(support, 0.0, s.refine_hold),
                             **common)
