@@ -165,6 +165,12 @@ def export_uff(out: Path, result: RunResult) -> None:
                      description=f"fullfield accelerometer shapes, {e['acc_scaling']}")
 
 
+def _regions(positions: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """The contiguous runs of `mask` as (first, last) positions."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    return [(float(positions[a]), float(positions[b - 1])) for a, b in zip(edges[0::2], edges[1::2])]
+
+
 def format_summary(result: RunResult, elapsed: float) -> str:
     """The summary table printed at the end of a run.
 
@@ -196,6 +202,11 @@ def format_summary(result: RunResult, elapsed: float) -> str:
             f"{1000 * s[f'{route}_anomaly_depth_m']:.2f} mm at {1000 * s[f'{route}_anomaly_position_m']:.1f} mm, "
             f"{s[f'{route}_iterations']} iterations ({s[f'{route}_stop_reason']})"
         )
+        if "support" in r and "element_centres" in r:
+            regions = _regions(np.asarray(r["element_centres"]), np.asarray(r["support"], bool))
+            where = ", ".join(f"{1000 * a:.0f}-{1000 * b:.0f} mm" for a, b in regions) or "none"
+            lines.append(f"{'':>15}localised in {int(r.get('localisation_iterations', 0))} iterations "
+                         f"({r.get('localisation_stop_reason', '')}); anomalies quantified at {where}")
         if f"{route}_element_dip_depth_m" in s:
             second = s[f"{route}_second_dip_depth_m"]
             flag = "  AMBIGUOUS: two dips of nearly the same depth" if s.get(f"{route}_ambiguous") else ""

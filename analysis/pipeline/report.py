@@ -64,7 +64,8 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
         ("shapes", "Measured shapes (camera and accelerometers) against the updated FE shapes.", _plot_shapes),
         ("mac", "MAC of the measured camera shapes against the FE model, before and after updating.", _plot_mac),
         ("parameters", "Updated height along the beam with its +-2 standard deviation band, the largest "
-         "reduction and the next dip elsewhere, and the truth where known.", _plot_parameters),
+         "reduction and the next dip elsewhere, and the truth where known; with updating.refine, the "
+         "localisation's profile (dotted) and the anomalies it found (shaded), quantified alone.", _plot_parameters),
         ("convergence", "Cost of the update per iteration.", _plot_convergence),
     ]
     for name, caption, plot in plots:
@@ -274,6 +275,14 @@ def _plot_parameters(out: Mapping, inputs: Any):
         x = np.asarray(r["element_centres"])
         h = np.asarray(r["height"])
         (line,) = ax.plot(x * 1e3, h * 1e3, lw=0.9, label=f"updated ({route})")
+        if "localisation_height" in r:
+            # Localise, then quantify: the first profile, and where the anomalies were freed.
+            ax.plot(x * 1e3, np.asarray(r["localisation_height"]) * 1e3, lw=0.7, ls=":", color=line.get_color(),
+                    label=f"localisation ({route})")
+            support = np.asarray(r.get("support", []), bool)
+            if support.size == x.size and support.any():
+                ax.fill_between(x * 1e3, 0, 1, where=support, transform=ax.get_xaxis_transform(),
+                                color=line.get_color(), alpha=0.07, lw=0)
         if "height_std" in r:
             # The parameters' spread from the final Gauss-Newton matrix: +-2 standard deviations.
             std = np.asarray(r["height_std"])
