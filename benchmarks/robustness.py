@@ -10,7 +10,7 @@ Prints one JSON line: per scenario the camera route's notch position error (frac
 length), depth error, E error, the updated model's largest frequency error against the measured
 frequencies, whether a rule (not the iteration cap) stopped it, the largest spurious dip (height
 reduction far from every true notch, as a fraction of the true depth) and the height rms error
-there; the accelerometer route's depth error beside it (the peer the camera must beat); which
+there; the notch's excess compliance error (what the low modes determine, beside the depth); the accelerometer route's depth error beside it (the peer the camera must beat); which
 acceptance criteria failed; and the worst of each figure over the matrix.
 
     python benchmarks/robustness.py                 # the whole matrix
@@ -32,6 +32,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import yaml
+
+from analysis.pipeline.summary import SECOND_DIP_SEPARATION, excess_compliance
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "robustness_scenarios.yaml"
@@ -146,7 +148,7 @@ def _notch_figures(x: np.ndarray, h: np.ndarray, notches: list[dict], true_x: np
     baseline = float(np.median(h))
     truth_on_model = np.interp(x, true_x, true_h)
     far = np.ones(x.size, bool)
-    position_errors, depth_errors = [], []
+    position_errors, depth_errors, compliance_errors = [], [], []
     for n in notches:
         centre, width, depth = float(n["position"]), float(n["width"]), float(n["depth"])
         near = np.abs(x - centre) <= max(1.5 * width, 0.01)
@@ -156,12 +158,17 @@ def _notch_figures(x: np.ndarray, h: np.ndarray, notches: list[dict], true_x: np
         i = np.flatnonzero(near)[np.argmin(smooth[near])]
         position_errors.append(abs(float(x[i]) - centre) / length)
         depth_errors.append(abs((baseline - float(smooth[i])) - depth) / depth)
+        # The severity the low modes determine: the excess compliance around the dip found.
+        window = SECOND_DIP_SEPARATION * length
+        found = excess_compliance(x, h, float(x[i]), window, baseline)
+        true = excess_compliance(true_x, true_h, centre, window, nominal_h)
+        compliance_errors.append(abs(found - true) / true)
     min_depth = min(float(n["depth"]) for n in notches)
     reduction = baseline - h
     spurious = float(np.max(reduction[far])) / min_depth if far.any() else 0.0
     rms = float(np.sqrt(np.mean(((h - truth_on_model)[far] / nominal_h) ** 2))) if far.any() else 0.0
     return {"position_error": round(max(position_errors), 4), "depth_error": round(max(depth_errors), 4),
-            "spurious_dip": round(spurious, 3), "height_rms_far": round(rms, 4)}
+            "compliance_error": round(max(compliance_errors), 4), "spurious_dip": round(spurious, 3), "height_rms_far": round(rms, 4)}
 
 
 def failures(scenario: dict, result: dict) -> list[str]:
@@ -223,7 +230,7 @@ def main() -> None:
         shutil.rmtree(tmp, ignore_errors=True)
     runs = [r for r in result["scenarios"].values() if "error" not in r]
     worst: dict = {}
-    for key in ("position_error", "depth_error", "E_error", "frequency_error", "spurious_dip", "height_rms_far"):
+    for key in ("position_error", "depth_error", "compliance_error", "E_error", "frequency_error", "spurious_dip", "height_rms_far"):
         values = [r["camera"][key] for r in runs if key in r.get("camera", {})]
         worst[key] = max(values) if values else None
     worst["stopped_by_rule"] = all(r["camera"]["stopped_by_rule"] for r in runs) if runs else None

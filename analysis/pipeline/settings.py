@@ -183,6 +183,10 @@ class UpdateSettings:
     smoothness : float
         Weight of the ``"smooth"`` and ``"tv"`` priors relative to the Tikhonov weight
         (``UpdateOptions.smoothness``).
+    nominal_section : bool
+        Bring the updated heights' median (off the free ends) to the nominal height, the
+        global modulus taking the square of the factor: the bending modes determine ``E h^2``
+        alone (``analysis.updating.nominal_section_scale``).
     refine : {"none", "anomalies"}
         ``"anomalies"``: localise, then quantify. The update above locates the anomalies
         (``analysis.updating.anomaly_support`` on its heights); a second update, from the nominal
@@ -220,6 +224,7 @@ class UpdateSettings:
     tolerance: float = 1e-3
     discrepancy_factor: float = 1.0
     smoothness: float = 0.02
+    nominal_section: bool = False
     refine: Literal["none", "anomalies"] = "none"
     refine_hold: float = 30.0
     refine_fraction: float = 0.3

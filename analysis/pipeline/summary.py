@@ -7,7 +7,12 @@ its depth is the reduction there below the median updated height of the
 searched span, in m (the baseline is the updated beam's own height, not the
 nominal one: E and the height trade off, E h^2 being what the bending modes
 determine, so a global E a little off lifts or lowers every height alike and
-would otherwise read as depth). The `END_MARGIN` fraction of the
+would otherwise read as depth). Beside the depth, its severity: the excess bending compliance
+the dip adds, ``integral ((h_base / h)^3 - 1) dx`` over `SECOND_DIP_SEPARATION` of the length
+on either side (m: the length of nominal beam whose compliance it adds). Three modes seen
+through subsets a few cm long determine this integral far better than the depth and width
+apart (a narrow deep notch and a wide shallow one bend the low modes alike; docs/accuracy.md).
+The `END_MARGIN` fraction of the
 length at each end is left out: at a free end the bending moment of every
 mode vanishes, so no modal data determines the height there. Against a simulated session's
 /truth, the errors are: location as a fraction of the beam's length, depth
@@ -20,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS", "largest_reduction",
-           "second_reduction", "summarise"]
+__all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS", "excess_compliance",
+           "largest_reduction", "second_reduction", "summarise"]
 
 SMOOTH_ELEMENTS = 5
 END_MARGIN = 0.05
@@ -111,6 +116,42 @@ def second_reduction(positions: np.ndarray, values: np.ndarray, nominal: float, 
     return float(positions[index]), baseline - float(averaged[index])
 
 
+def excess_compliance(positions: np.ndarray, heights: np.ndarray, centre: float, half_width: float,
+                      baseline: float) -> float:
+    """The bending compliance a height dip adds, as a length of the baseline beam.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n,)
+        Element centres, increasing, m.
+    heights : ndarray, shape (n,)
+        Per-element heights, m (all > 0).
+    centre : float
+        Centre of the dip, m.
+    half_width : float
+        The integral runs over ``|x - centre| <= half_width``, m.
+    baseline : float
+        Height without the dip, m.
+
+    Returns
+    -------
+    float
+        ``integral ((baseline / h)^3 - 1) dx`` over the window, m (0 for a flat profile;
+        a notch of width ``w`` cut to height ``h`` gives ``w ((baseline / h)^3 - 1)``).
+    """
+    positions = np.asarray(positions, float)
+    heights = np.asarray(heights, float)
+    if positions.size < 2:
+        return 0.0
+    # Each element's own length, from the midpoints between centres.
+    edges = np.concatenate([[positions[0] - (positions[1] - positions[0]) / 2],
+                            (positions[1:] + positions[:-1]) / 2,
+                            [positions[-1] + (positions[-1] - positions[-2]) / 2]])
+    lengths = np.diff(edges)
+    window = np.abs(positions - centre) <= half_width
+    return float(np.sum(((baseline / heights[window]) ** 3 - 1.0) * lengths[window]))
+
+
 def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """Headline figures from the stage outputs (and /truth when the session has it).
 
@@ -131,7 +172,8 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         Flat mapping of names to scalars or 1-D arrays: ``frequencies_hz``, ``damping_ratio``
         and, per updated route (``camera``, ``accelerometer``), ``<route>_E_global`` (Pa),
         ``<route>_anomaly_position_m`` / ``_anomaly_depth_m`` (the largest smoothed height
-        reduction, :func:`largest_reduction`), ``<route>_element_dip_position_m`` /
+        reduction, :func:`largest_reduction`), ``<route>_anomaly_compliance_m`` (the excess
+        compliance around it, :func:`excess_compliance`), ``<route>_element_dip_position_m`` /
         ``_element_dip_depth_m`` (the deepest single element; this and the next two from the
         localisation profile when the update quantified the anomalies on their own),
         ``<route>_second_dip_position_m``
@@ -140,7 +182,8 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         second dip is at least ``AMBIGUOUS_RATIO`` of the first), ``<route>_model_frequency_errors``
         (the updated model's paired frequencies relative to the measured ones, minus 1),
         ``<route>_iterations``, ``<route>_stop_reason``; against /truth when it is known,
-        ``<route>_position_error``, ``_depth_error``, ``_E_error`` and ``frequency_errors``.
+        ``<route>_position_error``, ``_depth_error``, ``_compliance_error`` (a notch of known
+        width), ``_E_error`` and ``frequency_errors``.
     """
     ema = outputs.get("ema", {})
     update = outputs.get("update", {})
@@ -167,6 +210,9 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         summary[f"{route}_E_global"] = float(result.get("E_global", np.nan))
         summary[f"{route}_anomaly_position_m"] = position
         summary[f"{route}_anomaly_depth_m"] = depth
+        inside = (positions >= span[0]) & (positions <= span[1])
+        summary[f"{route}_anomaly_compliance_m"] = excess_compliance(
+            positions, height, position, SECOND_DIP_SEPARATION * spec.length, float(np.median(height[inside])))
         # Nothing hidden by the smoothing: the deepest single element, and the next dip elsewhere.
         summary[f"{route}_element_dip_position_m"] = element_position
         summary[f"{route}_element_dip_depth_m"] = element_depth
@@ -184,6 +230,11 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         if notch:
             summary[f"{route}_position_error"] = abs(position - float(notch["position"])) / spec.length
             summary[f"{route}_depth_error"] = abs(depth - float(notch["depth"])) / float(notch["depth"])
+            width = float(notch.get("width", 0.0))
+            if width > 0:
+                true_compliance = width * ((spec.height / (spec.height - float(notch["depth"]))) ** 3 - 1.0)
+                summary[f"{route}_compliance_error"] = (
+                    abs(summary[f"{route}_anomaly_compliance_m"] - true_compliance) / true_compliance)
         if "E_global" in truth:
             true_e = float(truth["E_global"])
             summary[f"{route}_E_error"] = abs(summary[f"{route}_E_global"] - true_e) / true_e

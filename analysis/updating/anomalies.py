@@ -11,6 +11,13 @@ A second update can then hold the elements outside the support at their nominal 
 free those inside (the quantification): the data no longer spread over the whole beam, and the
 trade-off between a global modulus and the heights everywhere (the bending modes determine
 ``E h^2``) is settled by the nominal geometry away from the anomalies.
+
+Without that second update the same trade-off is settled by :func:`nominal_section_scale`: the
+bending modes of a beam determine ``E h^2`` (its stiffness per mass), so an update of the heights
+and a global modulus is free to lift every height by a factor ``s`` and lower the modulus by
+``s^2`` (only point masses and shear tell them apart); the nominal section, measured with
+calipers, is the healthy beam's, so the heights are divided by the factor that brings their
+median to nominal and the modulus multiplied by its square.
 """
 from __future__ import annotations
 
@@ -18,7 +25,7 @@ import numpy as np
 
 from analysis.errors import ArgumentError
 
-__all__ = ["anomaly_support"]
+__all__ = ["anomaly_support", "nominal_section_scale"]
 
 
 def anomaly_support(positions: np.ndarray, values: np.ndarray, *, span: tuple[float, float] | None = None,
@@ -74,3 +81,37 @@ def anomaly_support(positions: np.ndarray, values: np.ndarray, *, span: tuple[fl
     for centre in x[core]:
         support |= np.abs(x - centre) <= pad
     return support & inside
+
+
+def nominal_section_scale(heights: np.ndarray, nominal_height: float, inside: np.ndarray | None = None) -> float:
+    """How much an updated height profile's median exceeds the nominal height, as a factor.
+
+    Parameters
+    ----------
+    heights : ndarray, shape (n,)
+        Updated per-element heights, m.
+    nominal_height : float
+        The beam's nominal (healthy) height, m, > 0.
+    inside : ndarray of bool, shape (n,), optional
+        Elements whose heights the data determine (default: all); the free ends, where no
+        mode bends the beam, are better left out.
+
+    Returns
+    -------
+    float
+        ``s = median(heights[inside]) / nominal_height``; heights ``h / s`` with moduli
+        ``E s^2`` bend the low modes as ``h`` and ``E`` do.
+
+    Raises
+    ------
+    ArgumentError
+        On a nominal height that is not positive, a mask of another length, or no element
+        inside.
+    """
+    h = np.asarray(heights, dtype=float)
+    if not (np.isfinite(nominal_height) and nominal_height > 0):
+        raise ArgumentError(f"nominal_section_scale: nominal height must be > 0 m, got {nominal_height!r}")
+    mask = np.ones(h.shape, bool) if inside is None else np.asarray(inside, bool)
+    if mask.shape != h.shape or not mask.any():
+        raise ArgumentError(f"nominal_section_scale: mask of shape {mask.shape} selects no element of heights {h.shape}")
+    return float(np.median(h[mask])) / float(nominal_height)

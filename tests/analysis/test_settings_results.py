@@ -6,7 +6,7 @@ import pytest
 
 from analysis.pipeline import read_cached_stages, read_summary, write_results
 from analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
-from analysis.pipeline.summary import largest_reduction, second_reduction
+from analysis.pipeline.summary import excess_compliance, largest_reduction, second_reduction
 from drivers.errors import ConfigError
 
 
@@ -82,3 +82,19 @@ def test_the_single_element_dip_and_the_second_dip_are_not_hidden():
     second_position, second_depth = second_reduction(x, h, 0.015, position, 0.025)
     assert abs(second_position - x[304]) < 3 * (x[1] - x[0]) and second_depth >= 0.8 * depth
     assert np.isnan(second_reduction(x, h, 0.015, 0.25, 1.0)[0])   # nothing left to search
+
+
+def test_excess_compliance_of_a_notch_and_of_the_same_compliance_spread_wider():
+    x = (np.arange(1000) + 0.5) * 0.0005            # 0.5 mm elements on a 0.5 m beam
+    h = np.full(1000, 0.010)
+    h[600:620] = 0.007                                # 10 mm wide, 3 mm deep
+    expected = 0.010 * ((0.010 / 0.007) ** 3 - 1.0)
+    assert excess_compliance(x, h, x[610], 0.025, 0.010) == pytest.approx(expected, rel=1e-12)
+    assert excess_compliance(x, np.full(1000, 0.010), 0.3, 0.025, 0.010) == 0.0
+    # A notch twice as wide and shallower with the same compliance: the same figure, another depth.
+    wide = np.full(1000, 0.010)
+    wide[590:630] = 0.010 * (1.0 + expected / 0.020) ** (-1.0 / 3.0)
+    assert excess_compliance(x, wide, x[610], 0.025, 0.010) == pytest.approx(expected, rel=1e-12)
+    assert 0.010 - wide[600] < 0.7 * 0.003
+    # Outside the window nothing counts.
+    assert excess_compliance(x, h, 0.1, 0.025, 0.010) == 0.0

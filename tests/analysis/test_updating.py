@@ -397,3 +397,25 @@ def test_per_element_prior_weights_hold_only_the_weighted_elements():
     assert 1.0 / np.mean(theta[24:28] ** -3.0) < 0.85
     with pytest.raises(ArgumentError, match="40 elements"):
         update(make_beam(), data, parameters="height", prior=np.zeros(10), max_iterations=1)
+
+
+def test_nominal_section_scale_undoes_the_modulus_height_trade_off():
+    from analysis.fe import Beam
+    from analysis.updating import nominal_section_scale
+    nominal = Beam(length=0.5, n_elements=100, height=0.010, width=0.015, E=2.0e11, density=7850.0,
+                   theory="euler")
+    lifted = nominal.with_parameters(height=0.0102 * np.ones(100), E=2.0e11 / 1.02 ** 2)
+    # The bending modes see E h^2: the lifted beam with the lowered modulus rings alike; with
+    # shear (Timoshenko, h/L = 1/50) they differ by the shear's share of the change, 3e-4 at mode 3.
+    np.testing.assert_allclose(lifted.modes(3).frequencies, nominal.modes(3).frequencies, rtol=1e-9)
+    thick = [b.with_parameters(theory="timoshenko").modes(3).frequencies for b in (nominal, lifted)]
+    np.testing.assert_allclose(thick[1], thick[0], rtol=5e-4)
+    k = nominal_section_scale(lifted.height, 0.010)
+    assert k == pytest.approx(1.02)
+    x = 0.005 * (np.arange(100) + 0.5)
+    notched = np.where(np.abs(x - 0.3) < 0.01, 0.007, 0.0102)
+    assert nominal_section_scale(notched, 0.010, inside=(x > 0.025) & (x < 0.475)) == pytest.approx(1.02)
+    with pytest.raises(ArgumentError, match="nominal height"):
+        nominal_section_scale(notched, 0.0)
+    with pytest.raises(ArgumentError, match="selects no element"):
+        nominal_section_scale(notched, 0.010, inside=np.zeros(100, bool))
