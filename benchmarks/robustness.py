@@ -10,12 +10,14 @@ Prints one JSON line: per scenario the camera route's notch position error (frac
 length), depth error, E error, the updated model's largest frequency error against the measured
 frequencies, whether a rule (not the iteration cap) stopped it, the largest spurious dip (height
 reduction far from every true notch, as a fraction of the true depth) and the height rms error
-there; the notch's excess compliance error (what the low modes determine, beside the depth); the accelerometer route's depth error beside it (the peer the camera must beat); which
+there; the notch's excess compliance error (what the low modes determine, beside the depth) and
+the depth it gives with the true width (what a user who states the width gets); the
+accelerometer route's figures beside them (the peer the camera must beat on depth); which
 acceptance criteria failed; and the worst of each figure over the matrix.
 
     python benchmarks/robustness.py                 # the whole matrix
     python benchmarks/robustness.py --only fast     # the scenarios tagged fast
-    python benchmarks/robustness.py --only default,notch5_at_sensor --keep out/
+    python benchmarks/robustness.py --only default,notch5_pendulum_at_sensor --keep out/
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ import h5py
 import numpy as np
 import yaml
 
-from analysis.pipeline.summary import SECOND_DIP_SEPARATION, excess_compliance
+from analysis.pipeline.summary import SECOND_DIP_SEPARATION, depth_from_compliance, excess_compliance
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "robustness_scenarios.yaml"
@@ -148,7 +150,7 @@ def _notch_figures(x: np.ndarray, h: np.ndarray, notches: list[dict], true_x: np
     baseline = float(np.median(h))
     truth_on_model = np.interp(x, true_x, true_h)
     far = np.ones(x.size, bool)
-    position_errors, depth_errors, compliance_errors = [], [], []
+    position_errors, depth_errors, compliance_errors, width_depth_errors = [], [], [], []
     for n in notches:
         centre, width, depth = float(n["position"]), float(n["width"]), float(n["depth"])
         near = np.abs(x - centre) <= max(1.5 * width, 0.01)
@@ -163,12 +165,16 @@ def _notch_figures(x: np.ndarray, h: np.ndarray, notches: list[dict], true_x: np
         found = excess_compliance(x, h, float(x[i]), window, baseline)
         true = excess_compliance(true_x, true_h, centre, window, nominal_h)
         compliance_errors.append(abs(found - true) / true)
+        # The depth a user who knows the width would be given (updating.anomaly_width_m).
+        width_depth_errors.append(abs(depth_from_compliance(found, width, baseline) - depth) / depth)
     min_depth = min(float(n["depth"]) for n in notches)
     reduction = baseline - h
     spurious = float(np.max(reduction[far])) / min_depth if far.any() else 0.0
     rms = float(np.sqrt(np.mean(((h - truth_on_model)[far] / nominal_h) ** 2))) if far.any() else 0.0
     return {"position_error": round(max(position_errors), 4), "depth_error": round(max(depth_errors), 4),
-            "compliance_error": round(max(compliance_errors), 4), "spurious_dip": round(spurious, 3), "height_rms_far": round(rms, 4)}
+            "compliance_error": round(max(compliance_errors), 4),
+            "depth_given_width_error": round(max(width_depth_errors), 4), "spurious_dip": round(spurious, 3),
+            "height_rms_far": round(rms, 4)}
 
 
 def failures(scenario: dict, result: dict) -> list[str]:
@@ -230,7 +236,8 @@ def main() -> None:
         shutil.rmtree(tmp, ignore_errors=True)
     runs = [r for r in result["scenarios"].values() if "error" not in r]
     worst: dict = {}
-    for key in ("position_error", "depth_error", "compliance_error", "E_error", "frequency_error", "spurious_dip", "height_rms_far"):
+    for key in ("position_error", "depth_error", "compliance_error", "depth_given_width_error", "E_error",
+                "frequency_error", "spurious_dip", "height_rms_far"):
         values = [r["camera"][key] for r in runs if key in r.get("camera", {})]
         worst[key] = max(values) if values else None
     worst["stopped_by_rule"] = all(r["camera"]["stopped_by_rule"] for r in runs) if runs else None

@@ -187,6 +187,11 @@ class UpdateSettings:
         Bring the updated heights' median (off the free ends) to the nominal height, the
         global modulus taking the square of the factor: the bending modes determine ``E h^2``
         alone (``analysis.updating.nominal_section_scale``).
+    anomaly_width_m : float or None
+        The anomaly's width along the beam where the user knows it (a saw cut), m: the
+        summary then gives the depth that the dip's excess compliance means for a notch that
+        wide (``<route>_depth_at_width_m``). The low modes determine the compliance, not the
+        width and the depth apart.
     refine : {"none", "anomalies"}
         ``"anomalies"``: localise, then quantify. The update above locates the anomalies
         (``analysis.updating.anomaly_support`` on its heights); a second update, from the nominal
@@ -215,24 +220,32 @@ class UpdateSettings:
     weighting: Literal["unitary", "absolute", "square"] = "square"  # of the camera shapes
     accelerometer_weighting: Literal["unitary", "absolute", "square"] = "unitary"
     normalisation: Literal["relative", "global"] = "relative"
-    regularisation: Literal["paper", "gcv", "lcurve", "smooth", "tv"] | float = "paper"
+    # The defaults below, from regularisation to max_iterations, were chosen over the robustness
+    # matrix (benchmarks/robustness.py, docs/accuracy.md), not on one case.
+    regularisation: Literal["paper", "gcv", "lcurve", "smooth", "tv"] | float = "tv"
     prior: float = 0.0  # weight (relative to the Tikhonov one) holding each height near nominal
-    eigenvalue_weight: float = 1.0  # factor on the paper's eigenvalue weights
+    eigenvalue_weight: float = 10.0  # the updated model then reproduces the measured frequencies
     model_subset_window: bool = True  # average the model over each DIC subset's length
-    rigid_free: bool = False
+    rigid_free: bool = True
     stop: Literal["cost", "discrepancy", "iterations"] = "cost"
     tolerance: float = 1e-3
     discrepancy_factor: float = 1.0
-    smoothness: float = 0.02
-    nominal_section: bool = False
+    smoothness: float = 0.1
+    nominal_section: bool = True
+    anomaly_width_m: float | None = None
     refine: Literal["none", "anomalies"] = "none"
     refine_hold: float = 30.0
     refine_fraction: float = 0.3
     refine_pad_m: float = 0.01
     refine_significance: float = 2.0
-    max_iterations: int = 100
+    max_iterations: int = 150
     mac_threshold: float = 0.8
     routes: list[Literal["camera", "accelerometer"]] = field(default_factory=lambda: ["camera", "accelerometer"])
+
+    def __post_init__(self) -> None:
+        if self.anomaly_width_m is not None and not self.anomaly_width_m > 0:
+            raise ConfigError("analysis.updating.anomaly_width_m must be > 0 m (or null), got "
+                              f"{self.anomaly_width_m!r}")
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,8 @@ the dip adds, ``integral ((h_base / h)^3 - 1) dx`` over `SECOND_DIP_SEPARATION` 
 on either side (m: the length of nominal beam whose compliance it adds). Three modes seen
 through subsets a few cm long determine this integral far better than the depth and width
 apart (a narrow deep notch and a wide shallow one bend the low modes alike; docs/accuracy.md).
+Where the user knows the anomaly's width (a saw cut, a machined slot), the depth follows from
+the severity (:func:`depth_from_compliance`, settings ``updating.anomaly_width_m``).
 The `END_MARGIN` fraction of the
 length at each end is left out: at a free end the bending moment of every
 mode vanishes, so no modal data determines the height there. Against a simulated session's
@@ -25,7 +27,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS", "excess_compliance",
+from analysis.errors import ArgumentError
+
+__all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS", "depth_from_compliance",
+           "excess_compliance",
            "largest_reduction", "second_reduction", "summarise"]
 
 SMOOTH_ELEMENTS = 5
@@ -152,6 +157,28 @@ def excess_compliance(positions: np.ndarray, heights: np.ndarray, centre: float,
     return float(np.sum(((baseline / heights[window]) ** 3 - 1.0) * lengths[window]))
 
 
+def depth_from_compliance(compliance: float, width: float, height: float) -> float:
+    """The depth of a rectangular notch of known width that adds a given excess compliance.
+
+    Parameters
+    ----------
+    compliance : float
+        Excess compliance, m (:func:`excess_compliance`).
+    width : float
+        The notch's width along the beam, m, > 0.
+    height : float
+        The beam's height outside it, m, > 0.
+
+    Returns
+    -------
+    float
+        ``height (1 - (1 + compliance / width)^(-1/3))``, m (0 for no excess compliance).
+    """
+    if not (width > 0 and height > 0):
+        raise ArgumentError(f"depth_from_compliance: width and height must be > 0 m, got {width!r} and {height!r}")
+    return float(height * (1.0 - (1.0 + max(float(compliance), 0.0) / width) ** (-1.0 / 3.0)))
+
+
 def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """Headline figures from the stage outputs (and /truth when the session has it).
 
@@ -161,7 +188,8 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         The records analysed: their ``structure`` (length and nominal height, m) and
         ``truth`` (a simulated session's true ``notch``, ``E_global`` and ``modes``, or None).
     settings : AnalysisSettings
-        The run's settings (not read: the figures depend on the outputs alone).
+        The run's settings: only ``updating.anomaly_width_m`` is read (the figures depend on
+        the outputs otherwise).
     outputs : mapping
         Stage name -> outputs tree; the ``"ema"`` and ``"update"`` trees are read, either
         may be missing.
@@ -173,7 +201,9 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         and, per updated route (``camera``, ``accelerometer``), ``<route>_E_global`` (Pa),
         ``<route>_anomaly_position_m`` / ``_anomaly_depth_m`` (the largest smoothed height
         reduction, :func:`largest_reduction`), ``<route>_anomaly_compliance_m`` (the excess
-        compliance around it, :func:`excess_compliance`), ``<route>_element_dip_position_m`` /
+        compliance around it, :func:`excess_compliance`), ``<route>_depth_at_width_m`` (the
+        depth that compliance means for a notch of ``updating.anomaly_width_m``, when given),
+        ``<route>_element_dip_position_m`` /
         ``_element_dip_depth_m`` (the deepest single element; this and the next two from the
         localisation profile when the update quantified the anomalies on their own),
         ``<route>_second_dip_position_m``
@@ -213,6 +243,10 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         inside = (positions >= span[0]) & (positions <= span[1])
         summary[f"{route}_anomaly_compliance_m"] = excess_compliance(
             positions, height, position, SECOND_DIP_SEPARATION * spec.length, float(np.median(height[inside])))
+        width = getattr(getattr(settings, "updating", None), "anomaly_width_m", None)
+        if width:
+            summary[f"{route}_depth_at_width_m"] = depth_from_compliance(
+                summary[f"{route}_anomaly_compliance_m"], float(width), float(np.median(height[inside])))
         # Nothing hidden by the smoothing: the deepest single element, and the next dip elsewhere.
         summary[f"{route}_element_dip_position_m"] = element_position
         summary[f"{route}_element_dip_depth_m"] = element_depth

@@ -6,9 +6,11 @@ The public API (``from analysis.updating import update``):
 - :func:`update` with :class:`UpdateOptions`, returning an :class:`UpdateResult` (updated
   parameters and their spread, the updated beam, the history, why it stopped);
 - :func:`mac`, :func:`auto_mac`, :func:`msf`, :func:`pair_modes`: correlating test and model;
-- :func:`modal_sensitivities`: analytic eigenvalue and shape derivatives.
+- :func:`modal_sensitivities`: analytic eigenvalue and shape derivatives;
+- :func:`anomaly_support`, :func:`nominal_section_scale`: where a profile departs from nominal,
+  and the factor that brings its healthy part back to the nominal section.
 
-Modules: `loop` (the update), `anomalies` (where a profile departs from nominal), `layout`, `evaluation`, `regularisation`, `stopping`,
+Modules: `loop` (the update), `anomalies`, `layout`, `evaluation`, `regularisation`, `stopping`,
 `residuals`, `sensitivity`, `correlation`, and `paper` (the paper's numerical experiment of
 Sec. 3: its beam and datasets A and B).
 """
@@ -18,6 +20,6 @@ from analysis.updating.loop import UpdateHistory, UpdateOptions, UpdateResult, u
 from analysis.updating.residuals import MeasuredModes, SetResiduals
 from analysis.updating.sensitivity import ModalSensitivity, finite_difference_sensitivity, modal_sensitivities
 
-__all__ = ["MeasuredModes", "anomaly_support", "ModalSensitivity", "SetResiduals", "UpdateHistory", "UpdateOptions", "UpdateResult",
-           "auto_mac", "finite_difference_sensitivity", "mac", "modal_sensitivities", "msf", "nominal_section_scale",
-           "pair_modes", "update"]
+__all__ = ["MeasuredModes", "ModalSensitivity", "SetResiduals", "UpdateHistory", "UpdateOptions", "UpdateResult",
+           "anomaly_support", "auto_mac", "finite_difference_sensitivity", "mac", "modal_sensitivities", "msf",
+           "nominal_section_scale", "pair_modes", "update"]

@@ -113,5 +113,6 @@ def nominal_section_scale(heights: np.ndarray, nominal_height: float, inside: np
         raise ArgumentError(f"nominal_section_scale: nominal height must be > 0 m, got {nominal_height!r}")
     mask = np.ones(h.shape, bool) if inside is None else np.asarray(inside, bool)
     if mask.shape != h.shape or not mask.any():
-        raise ArgumentError(f"nominal_section_scale: mask of shape {mask.shape} selects no element of heights {h.shape}")
+        raise ArgumentError(f"nominal_section_scale: mask of shape {mask.shape} selects no element of heights "
+                            f"{h.shape}")
     return float(np.median(h[mask])) / float(nominal_height)

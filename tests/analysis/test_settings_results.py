@@ -6,8 +6,8 @@ import pytest
 
 from analysis.pipeline import read_cached_stages, read_summary, write_results
 from analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
-from analysis.pipeline.summary import excess_compliance, largest_reduction, second_reduction
-from drivers.errors import ConfigError
+from analysis.pipeline.summary import depth_from_compliance, excess_compliance, largest_reduction, second_reduction
+from drivers.errors import ArgumentError, ConfigError
 
 
 def test_defaults_are_the_papers_choices():
@@ -98,3 +98,17 @@ def test_excess_compliance_of_a_notch_and_of_the_same_compliance_spread_wider():
     assert 0.010 - wide[600] < 0.7 * 0.003
     # Outside the window nothing counts.
     assert excess_compliance(x, h, 0.1, 0.025, 0.010) == 0.0
+
+
+def test_the_depth_of_a_notch_of_known_width_follows_from_its_compliance():
+    x = (np.arange(1000) + 0.5) * 0.0005
+    h = np.full(1000, 0.010)
+    h[600:620] = 0.007
+    compliance = excess_compliance(x, h, x[610], 0.025, 0.010)
+    assert depth_from_compliance(compliance, 0.010, 0.010) == pytest.approx(0.003, rel=1e-12)
+    assert depth_from_compliance(0.0, 0.010, 0.010) == 0.0
+    assert depth_from_compliance(-1e-4, 0.010, 0.010) == 0.0       # a bulge is no notch
+    with pytest.raises(ArgumentError, match="width and height"):
+        depth_from_compliance(compliance, 0.0, 0.010)
+    with pytest.raises(ConfigError, match="anomaly_width_m must be > 0"):
+        parse_settings(overrides=["updating.anomaly_width_m=0"])
