@@ -57,8 +57,15 @@ def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, cap
     assert len(shapes) == found.size and all(d["type"] == 55 for d in shapes)
     assert len(read_uff(out / "accelerometer_frf.uff")) == 2
     # Only the update runs again when only its settings change.
-    assert analyze_main([str(session), "--out", str(out), *FAST, "--set", "updating.weighting=unitary"]) == 0
-    assert re.search(r"stages run: update [\d.]+ s;", capsys.readouterr().out)
+    assert analyze_main([str(session), "--out", str(out), *FAST, "--set", "updating.weighting=unitary",
+                         "--set", "updating.anomaly_width_m=0.02"]) == 0
+    printed = capsys.readouterr().out
+    assert re.search(r"stages run: update [\d.]+ s;", printed)
+    # With the anomaly's width stated, the depth its excess compliance means for a notch that wide.
+    summary = read_summary(out / "results.h5")
+    assert re.search(r"a notch 20\.0 mm wide that adds it is [\d.]+ mm deep", printed)
+    assert summary["camera_depth_at_width_m"] == pytest.approx(
+        0.015 * (1 - (1 + summary["camera_anomaly_compliance_m"] / 0.02) ** (-1 / 3)), rel=1e-9)
     assert analyze_main([str(session), "--out", str(out), *FAST, "--set", "updating.weighting=unitary",
                          "--from", "ema"]) == 0
     assert re.search(r"stages run: ema [\d.]+ s, update", capsys.readouterr().out)

@@ -202,6 +202,12 @@ def format_summary(result: RunResult, elapsed: float) -> str:
             f"{1000 * s[f'{route}_anomaly_depth_m']:.2f} mm at {1000 * s[f'{route}_anomaly_position_m']:.1f} mm, "
             f"{s[f'{route}_iterations']} iterations ({s[f'{route}_stop_reason']})"
         )
+        if f"{route}_anomaly_compliance_m" in s:
+            at_width = (f"; a notch {1000 * width:.1f} mm wide that adds it is "
+                        f"{1000 * s[f'{route}_depth_at_width_m']:.2f} mm deep"
+                        if (width := s.get("anomaly_width_m")) and f"{route}_depth_at_width_m" in s else "")
+            lines.append(f"{'':>15}excess compliance of the dip {1000 * s[f'{route}_anomaly_compliance_m']:.2f} mm "
+                         f"of beam (what the modes determine; depth and width apart they do not){at_width}")
         if "support" in r and "element_centres" in r:
             regions = _regions(np.asarray(r["element_centres"]), np.asarray(r["support"], bool))
             where = ", ".join(f"{1000 * a:.0f}-{1000 * b:.0f} mm" for a, b in regions) or "none"

@@ -115,6 +115,9 @@ def _summary_section(inputs: Any, result: Any) -> str:
         second = s.get(f"{route}_second_dip_depth_m", np.nan)
         cells = [route, f"{s[f'{route}_E_global'] / 1e9:.1f}", f"{1000 * s[f'{route}_anomaly_position_m']:.1f}",
                  f"{1000 * s[f'{route}_anomaly_depth_m']:.2f}",
+                 f"{1000 * s.get(f'{route}_anomaly_compliance_m', np.nan):.2f}"
+                 + (f" ({1000 * s[f'{route}_depth_at_width_m']:.2f} mm deep if "
+                    f"{1000 * s['anomaly_width_m']:.1f} mm wide)" if f"{route}_depth_at_width_m" in s else ""),
                  f"{1000 * s.get(f'{route}_element_dip_depth_m', np.nan):.2f} at "
                  f"{1000 * s.get(f'{route}_element_dip_position_m', np.nan):.1f}",
                  "none" if not np.isfinite(second) else
@@ -127,7 +130,7 @@ def _summary_section(inputs: Any, result: Any) -> str:
             cells.append("" if value is None else f"{100 * value:.2f}")
         route_rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     routes = ("<h2>Updated model</h2><table><tr><th>route</th><th>E [GPa]</th><th>anomaly at [mm]</th>"
-              "<th>depth [mm]</th><th>deepest element [mm at mm]</th><th>next dip [mm at mm]</th>"
+              "<th>depth [mm]</th><th>excess compliance [mm of beam]</th><th>deepest element [mm at mm]</th><th>next dip [mm at mm]</th>"
               "<th>model vs measured frequencies, max [%]</th><th>iterations (stop)</th><th>location error [% L]</th><th>depth error [%]</th>"
               "<th>E error [%]</th></tr>" + "".join(route_rows) + "</table>")
     return table + routes

@@ -202,7 +202,8 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         ``<route>_anomaly_position_m`` / ``_anomaly_depth_m`` (the largest smoothed height
         reduction, :func:`largest_reduction`), ``<route>_anomaly_compliance_m`` (the excess
         compliance around it, :func:`excess_compliance`), ``<route>_depth_at_width_m`` (the
-        depth that compliance means for a notch of ``updating.anomaly_width_m``, when given),
+        depth that compliance means for a notch of ``updating.anomaly_width_m``, when given,
+        and that width as ``anomaly_width_m``),
         ``<route>_element_dip_position_m`` /
         ``_element_dip_depth_m`` (the deepest single element; this and the next two from the
         localisation profile when the update quantified the anomalies on their own),
@@ -245,6 +246,7 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
             positions, height, position, SECOND_DIP_SEPARATION * spec.length, float(np.median(height[inside])))
         width = getattr(getattr(settings, "updating", None), "anomaly_width_m", None)
         if width:
+            summary["anomaly_width_m"] = float(width)
             summary[f"{route}_depth_at_width_m"] = depth_from_compliance(
                 summary[f"{route}_anomaly_compliance_m"], float(width), float(np.median(height[inside])))
         # Nothing hidden by the smoothing: the deepest single element, and the next dip elsewhere.
