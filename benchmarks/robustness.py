@@ -13,11 +13,13 @@ reduction far from every true notch, as a fraction of the true depth) and the he
 there; the notch's excess compliance error (what the low modes determine, beside the depth) and
 the depth it gives with the true width (what a user who states the width gets); the
 accelerometer route's figures beside them (the peer the camera must beat on depth); which
-acceptance criteria failed; and the worst of each figure over the matrix.
+acceptance criteria failed; the worst of each figure over the matrix, and the median ratio of
+the camera's depth error to the accelerometers'.
 
     python benchmarks/robustness.py                 # the whole matrix
     python benchmarks/robustness.py --only fast     # the scenarios tagged fast
     python benchmarks/robustness.py --only default,notch5_pendulum_at_sensor --keep out/
+    python benchmarks/robustness.py --previous      # beside it, the update as it was before issue 12
 """
 from __future__ import annotations
 
@@ -50,14 +52,24 @@ SPURIOUS_FRACTION = 1.0 / 3.0  # of the true notch depth, farther than 3 widths 
 HEIGHT_RMS_TOL = 0.03          # elsewhere, relative to the nominal height
 HEALTHY_DIP_M = 0.001          # no anomaly: no dip deeper than a third of the 3 mm notches
 
+# The update's defaults before issue 12 (the paper's step penalty alone, shapes with their rigid
+# motion, the paper's eigenvalue weights, the heights free to trade with E): --previous runs them
+# beside the current ones on the same recordings.
+PREVIOUS = ["updating.regularisation=paper", "updating.eigenvalue_weight=1.0", "updating.rigid_free=false",
+            "updating.nominal_section=false", "updating.max_iterations=100"]
+
 
 def load_scenarios() -> list[dict]:
     """The scenario matrix: name, tags, lab-config overlay, analysis overrides."""
     return yaml.safe_load(SCENARIOS.read_text(encoding="utf-8"))["scenarios"]
 
 
-def run_scenario(folder: Path, scenario: dict) -> dict:
-    """Acquire and analyse one scenario in `folder`; return its figures."""
+def run_scenario(folder: Path, scenario: dict, previous: bool = False) -> dict:
+    """Acquire and analyse one scenario in `folder`; return its figures.
+
+    With `previous`, the update is run again with the `PREVIOUS` defaults (``--from update``
+    on a copy of the results) and its figures go under ``"previous"``.
+    """
     bin_dir = Path(sys.executable).parent
     lab = folder / "lab.yaml"
     lab.write_text(yaml.safe_dump(scenario.get("lab") or {}), encoding="utf-8")
@@ -76,6 +88,16 @@ def run_scenario(folder: Path, scenario: dict) -> dict:
         out["error"] = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
         return out
     out.update(figures(session, folder / "res" / "results.h5"))
+    if previous:
+        shutil.copytree(folder / "res", folder / "res_previous")
+        command = [str(bin_dir / "analyze"), str(session), "--out", str(folder / "res_previous"), "--quiet",
+                   "--from", "update"]
+        for item in [*(scenario.get("analysis") or []), *PREVIOUS]:
+            command += ["--set", item]
+        proc = subprocess.run(command, capture_output=True, text=True)
+        out["previous"] = ({"error": (proc.stderr.strip().splitlines() or ["(no message)"])[-1]} if proc.returncode
+                           else figures(session, folder / "res_previous" / "results.h5"))
+        out["previous"]["failed"] = failures(scenario, out["previous"])
     return out
 
 
@@ -214,6 +236,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", help="comma-separated scenario names or tags (default: all)")
     parser.add_argument("--keep", help="keep each scenario's session and results in this folder")
+    parser.add_argument("--previous", action="store_true",
+                        help="also run the update with the defaults before issue 12, beside the current ones")
     args = parser.parse_args()
     scenarios = load_scenarios()
     if args.only:
@@ -228,7 +252,7 @@ def main() -> None:
             if folder.exists():
                 shutil.rmtree(folder)
             folder.mkdir(parents=True)
-            figures_ = run_scenario(folder, scenario)
+            figures_ = run_scenario(folder, scenario, previous=args.previous)
             figures_["failed"] = failures(scenario, figures_)
             result["scenarios"][scenario["name"]] = figures_
             print(f"{scenario['name']}: {json.dumps(figures_)}", file=sys.stderr, flush=True)
@@ -242,7 +266,15 @@ def main() -> None:
         worst[key] = max(values) if values else None
     worst["stopped_by_rule"] = all(r["camera"]["stopped_by_rule"] for r in runs) if runs else None
     result["worst_camera"] = worst
+    # The peer beside it: the two fixed accelerometers on the same recordings (the camera must
+    # beat them on depth), and with --previous the update before issue 12.
+    ratios = [r["camera"]["depth_error"] / r["accelerometer"]["depth_error"] for r in runs
+              if r.get("accelerometer", {}).get("depth_error")]
+    result["depth_error_camera_over_accelerometer_median"] = round(float(np.median(ratios)), 3) if ratios else None
     result["scenarios_passing"] = sum(1 for r in result["scenarios"].values() if not r["failed"])
+    if args.previous:
+        result["scenarios_passing_previous"] = sum(1 for r in result["scenarios"].values()
+                                                   if not r.get("previous", {}).get("failed", ["?"]))
     result["scenarios_run"] = len(result["scenarios"])
     result["load_avg_1min_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result))

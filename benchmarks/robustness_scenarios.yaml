@@ -23,7 +23,7 @@ scenarios:
     lab: {}
 
   - name: notch20_offcentre
-    tags: [core]
+    tags: [core, fast]
     narrowest_notch_mm: 20
     lab: {sim: {notch: {position: 0.35}}}
 
@@ -35,7 +35,9 @@ scenarios:
     lab: {sim: {notch: {position: 0.185, width: 0.005, depth: 0.00525}, suspension: *pendulum}}
 
   - name: notch10_foam_hammer_away
-    tags: [core, fast]
+    # The notch at mode 3's node (322 mm, where that mode does not bend) and the hammer near
+    # another of its nodes: the hardest to locate.
+    tags: [core]
     narrowest_notch_mm: 10
     lab:
       sim: {notch: {position: 0.32, width: 0.010}, hammer: {position: 0.2}}

@@ -172,6 +172,7 @@ class UpdateSettings:
     rigid_free : bool
         Compare the camera's shapes with the model's orthogonally to rigid-body motion
         (``MeasuredModes.rigid_free``): suspension motion leaking into the shapes is ignored.
+        Free-free models only: a model held at an end has no rigid motion to leave out.
     stop : {"cost", "discrepancy", "iterations"}
         Stopping rule (``UpdateOptions.stop``); ``"discrepancy"`` uses the camera shapes' noise
         from the LSFD fit (``ModeShapes.std``; the camera route only, the accelerometer route
@@ -184,9 +185,9 @@ class UpdateSettings:
         Weight of the ``"smooth"`` and ``"tv"`` priors relative to the Tikhonov weight
         (``UpdateOptions.smoothness``).
     nominal_section : bool
-        Bring the updated heights' median (off the free ends) to the nominal height, the
-        global modulus taking the square of the factor: the bending modes determine ``E h^2``
-        alone (``analysis.updating.nominal_section_scale``).
+        Hold the updated heights' median (off the free ends) at the nominal height, the global
+        modulus taking the square of the factor after every step: the bending modes determine
+        ``E h^2`` alone (``UpdateOptions.hold_median``).
     anomaly_width_m : float or None
         The anomaly's width along the beam where the user knows it (a saw cut), m: the
         summary then gives the depth that the dip's excess compliance means for a notch that

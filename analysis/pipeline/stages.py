@@ -23,7 +23,7 @@ from analysis.errors import AnalysisError
 from analysis.fe import beam_from_spec
 from analysis.updating import MeasuredModes, mac, update
 from analysis.pipeline.summary import END_MARGIN
-from analysis.updating.anomalies import anomaly_support, nominal_section_scale
+from analysis.updating.anomalies import anomaly_support
 from drivers.errors import FormatError
 
 __all__ = ["RIGID_MAC", "run_dic", "run_ema", "run_frf", "run_update"]
@@ -311,8 +311,11 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
     use = elastic[: s.n_modes]
     subset = np.atleast_1d(d["subset"])
     window = float(subset[-1]) * inputs.video.mm_per_px / 1000.0 if s.model_subset_window else 0.0
+    # Rigid motion leaks into the shapes of a beam on soft supports; a model held at its ends has
+    # none to leave out, and its shapes compared whole keep a wrong support from pairing.
+    rigid_free = s.rigid_free and beam.supports == "free-free"
     camera = MeasuredModes(freqs[use], cam_shapes[use], cam_x, label="camera", weighting=s.weighting,
-                           eigenvalue_weight=s.eigenvalue_weight, window=window, rigid_free=s.rigid_free)
+                           eigenvalue_weight=s.eigenvalue_weight, window=window, rigid_free=rigid_free)
     if s.stop == "discrepancy":
         # The shapes' noise from the LSFD fit (the FRFs' residual carried into the constants);
         # from the shapes' roughness for results cached before it was stored.
@@ -341,9 +344,13 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
             progress("update", number, len(s.routes))
         measured = sets[route]
         stop = s.stop if measured.noise_std is not None or s.stop != "discrepancy" else "cost"
+        # The nominal section: the heights' median off the free ends held at nominal (E h^2 is
+        # what the bending modes determine).
+        hold = (_searched(beam) if s.nominal_section and {"height", "E_global"} <= set(s.parameters)
+                else None)
         common = dict(parameters=tuple(s.parameters), normalisation=s.normalisation,
                       max_iterations=s.max_iterations, mac_threshold=s.mac_threshold, stop=stop,
-                      tolerance=s.tolerance, discrepancy_factor=s.discrepancy_factor)
+                      tolerance=s.tolerance, discrepancy_factor=s.discrepancy_factor, hold_median=hold)
         result = update(beam, measured, regularisation=s.regularisation, prior=s.prior, smoothness=s.smoothness,
                         **common)
         localisation = None
@@ -358,14 +365,9 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
             localisation = (result, support)
             result = update(beam, measured, regularisation="paper", prior=np.where(support, 0.0, s.refine_hold),
                             **common)
-        inside = _searched(beam)
-        if s.nominal_section:
-            result = _at_nominal_section(result, inputs.structure.height, inside)
         out[route] = _route_outputs(beam, result, measured, sets["camera"], initial)
         if localisation is not None:
             first, support = localisation
-            if s.nominal_section:
-                first = _at_nominal_section(first, inputs.structure.height, inside)
             out[route].update(localisation_height=np.asarray(first.parameters["height"], float),
                               localisation_iterations=int(first.iterations),
                               localisation_stop_reason=first.stop_reason, support=support)
@@ -378,23 +380,6 @@ def _searched(beam) -> np.ndarray:
     """The elements off the free ends (`END_MARGIN`), where the modes determine the heights."""
     centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
     return (centres >= END_MARGIN * beam.length) & (centres <= (1.0 - END_MARGIN) * beam.length)
-
-
-def _at_nominal_section(result, nominal_height: float, inside: np.ndarray):
-    """`result` with the heights' median brought to nominal and the global modulus taking the factor.
-
-    The low modes determine ``E h^2``: heights ``h / s`` and modulus ``E s^2`` bend them alike
-    (`nominal_section_scale`). Only the beam, the parameters and their spread are rescaled; the
-    outputs are computed from them again (`_route_outputs`).
-    """
-    if not {"height", "E_global"} <= set(result.parameters):
-        return result
-    k = nominal_section_scale(result.parameters["height"], nominal_height, inside)
-    parameters = dict(result.parameters, height=result.parameters["height"] / k,
-                      E_global=result.parameters["E_global"] * k ** 2)
-    std = dict(result.std, height=result.std["height"] / k, E_global=result.std["E_global"] * k ** 2)
-    beam = result.beam.with_parameters(height=np.asarray(result.beam.height) / k, E=np.asarray(result.beam.E) * k ** 2)
-    return dataclasses.replace(result, parameters=parameters, std=std, beam=beam)
 
 
 def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes, initial) -> dict[str, Any]:

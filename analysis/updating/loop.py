@@ -26,6 +26,7 @@ import numpy as np
 
 from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import Beam
+from analysis.updating.anomalies import nominal_section_scale
 from analysis.updating.evaluation import Evaluator
 from analysis.updating.layout import PARAMETER_KINDS, ParameterLayout
 from analysis.updating.regularisation import (REGULARISATIONS, Penalty, parameter_std, penalty_value,
@@ -83,6 +84,13 @@ class UpdateOptions:
         the bending modes determine ``E h^2``; the prior keeps known dimensions near nominal
         where the data says nothing (METHOD.md, Sec. 7). 0 (default) switches it off. An array
         weighs each element on its own (e.g. large away from a located anomaly, 0 inside it).
+    hold_median : ndarray of bool, shape (n_elements,), optional
+        With ``("height", "E_global")`` updated: after every step the relative heights are
+        divided by their median over these elements and the global modulus multiplied by its
+        square (`nominal_section_scale`). The bending modes determine ``E h^2``, so the data
+        barely see that direction; held, the healthy part of the beam keeps its nominal
+        section, the modulus takes what the frequencies say, and the next steps absorb the
+        small part (shear, point masses) the rescaling does change. None (default): off.
 
     Raises
     ------
@@ -105,6 +113,7 @@ class UpdateOptions:
     tv_epsilon: float = 0.01
     step_damping: float = 0.2
     prior: float | np.ndarray = 0.0
+    hold_median: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         kinds = (self.parameters,) if isinstance(self.parameters, str) else tuple(self.parameters)
@@ -134,6 +143,12 @@ class UpdateOptions:
         if prior.ndim > 1 or not (np.all(np.isfinite(prior)) and np.all(prior >= 0)):
             raise ArgumentError(f"update: prior weight must be >= 0 (a number or one per element), got "
                                 f"{self.prior!r}")
+        if self.hold_median is not None:
+            if not {"height", "E_global"} <= set(kinds):
+                raise ArgumentError(f"update: hold_median needs parameters 'height' and 'E_global', got {kinds}")
+            mask = np.asarray(self.hold_median)
+            if mask.dtype != bool or mask.ndim != 1 or not mask.any():
+                raise ArgumentError("update: hold_median must be a 1-D boolean mask selecting at least one element")
 
 
 @dataclass(frozen=True, eq=False)
@@ -270,6 +285,9 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
     if np.ndim(opts.prior) == 1 and np.shape(opts.prior) != (model.n_elements,):
         raise ArgumentError(f"update: prior has {np.shape(opts.prior)[0]} weights for a model of "
                             f"{model.n_elements} elements")
+    if opts.hold_median is not None and np.shape(opts.hold_median) != (model.n_elements,):
+        raise ArgumentError(f"update: hold_median has {np.shape(opts.hold_median)[0]} entries for a model of "
+                            f"{model.n_elements} elements")
     n_model_modes = opts.n_model_modes or max(len(s) for s in sets) + 3
     evaluator = Evaluator(layout, sets, opts.weighting, opts.normalisation, opts.mac_threshold, n_model_modes)
     penalty = Penalty(layout, opts.regularisation, opts.smoothness, opts.tv_epsilon, opts.step_damping,
@@ -295,6 +313,8 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
                                 "sensitivities are degenerate (check the parameters and data)")
         # Keep parameters physical: never below half the current value in one step.
         trial = np.maximum(theta + step, 0.5 * theta)
+        if opts.hold_median is not None:
+            trial = _at_median_section(layout, trial, opts.hold_median)
         try:
             ev_new = evaluator.evaluate(trial)
         except AnalysisError as err:
@@ -315,6 +335,16 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
             reason = why
             break
     return _result(evaluator, penalty, opts, theta, ev, costs, thetas, regs, reason)
+
+
+def _at_median_section(layout: ParameterLayout, theta: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """`theta` with the relative heights' median over `mask` at 1, the global modulus taking the square."""
+    out = theta.copy()
+    heights = out[layout.slices["height"]]
+    k = nominal_section_scale(heights, 1.0, mask)
+    out[layout.slices["height"]] = heights / k
+    out[layout.slices["E_global"]] *= k ** 2
+    return out
 
 
 def _options(options: UpdateOptions | None, choices: dict) -> UpdateOptions:

@@ -419,3 +419,23 @@ def test_nominal_section_scale_undoes_the_modulus_height_trade_off():
         nominal_section_scale(notched, 0.0)
     with pytest.raises(ArgumentError, match="selects no element"):
         nominal_section_scale(notched, 0.010, inside=np.zeros(100, bool))
+
+
+def test_held_median_keeps_the_nominal_section_and_gives_the_modulus():
+    # A healthy beam measured exactly; the model starts from the wrong modulus. Heights and E
+    # trade (E h^2): the held median keeps the heights at nominal and lets E take the change.
+    truth = make_beam(E=190e9, point_masses=(PointMass(0.1, 0.004), PointMass(0.3, 0.004)))
+    data = measure(truth, np.linspace(0.01, 0.49, 40), n_modes=3, weighting="square")
+    model = make_beam(point_masses=(PointMass(0.1, 0.004), PointMass(0.3, 0.004)))
+    inside = np.ones(N, bool)
+    held = update(model, data, parameters=("height", "E_global"), regularisation="tv", max_iterations=30,
+                  hold_median=inside)
+    assert np.median(held.parameters["height"]) == pytest.approx(0.015, rel=1e-12)
+    assert held.parameters["E_global"][0] == pytest.approx(190e9, rel=2e-3)
+    np.testing.assert_allclose(held.frequencies_used["camera"], truth.modes(3).frequencies, rtol=1e-3)
+    with pytest.raises(ArgumentError, match="needs parameters 'height' and 'E_global'"):
+        update(model, data, parameters="height", hold_median=inside)
+    with pytest.raises(ArgumentError, match="boolean mask"):
+        update(model, data, parameters=("height", "E_global"), hold_median=np.zeros(N, bool))
+    with pytest.raises(ArgumentError, match="3 entries for a model of 40"):
+        update(model, data, parameters=("height", "E_global"), hold_median=np.ones(3, bool))
