@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -19,7 +20,43 @@ import yaml
 
 from drivers.errors import ArgumentError, ConfigError
 
-__all__ = ["FieldError", "dump_yaml", "from_mapping", "load_yaml", "to_mapping"]
+__all__ = ["FieldError", "dump_yaml", "from_mapping", "load_yaml", "safe_load", "to_mapping"]
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader that also reads YAML 1.2 floats such as ``180e9`` and ``1e-3``.
+
+    PyYAML follows YAML 1.1, whose floats need a dot: ``E: 180e9`` would be the text "180e9"
+    and a modulus refused as text. Only the float resolver is added; nothing else changes.
+    """
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def safe_load(text: str) -> Any:
+    """YAML `text` parsed by the safe loader, with YAML 1.2 floats (``180e9``) read as numbers.
+
+    Parameters
+    ----------
+    text : str
+        YAML text.
+
+    Returns
+    -------
+    object
+        What the text holds (mappings, lists, numbers, text; no Python objects).
+
+    Raises
+    ------
+    yaml.YAMLError
+        When the text is not valid YAML.
+    """
+    return yaml.load(text, Loader=_Loader)
 
 T = TypeVar("T")
 
@@ -61,7 +98,7 @@ def load_yaml(text: str, source: str = "<config>") -> dict[str, Any]:
         When the text is not valid YAML or its top level is not a mapping.
     """
     try:
-        data = yaml.safe_load(text)
+        data = safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: not valid YAML: {exc}") from exc
     if data is None:

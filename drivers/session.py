@@ -37,6 +37,7 @@ import numpy as np
 import yaml
 
 from drivers.atomic import atomic_path
+from drivers.config import safe_load
 from drivers.errors import FormatError
 from drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
 
@@ -214,7 +215,7 @@ def read_session(path: str | Path) -> Session:
         daq = read_daq_group(h5["daq"], path) if "daq" in h5 else None
         video = _read_video(h5["camera"], path, handles) if "camera" in h5 else None
         trigger = _read_trigger(h5["trigger"]) if "trigger" in h5 else None
-        structure = yaml.safe_load(_text(h5["structure"].attrs["yaml"])) or {}
+        structure = safe_load(_text(h5["structure"].attrs["yaml"])) or {}
         config_text = _text(h5["config"].attrs.get("yaml", ""))
         provenance = {k: _plain(v) for k, v in h5["provenance"].attrs.items()}
         truth = read_tree(h5["truth"]) if "truth" in h5 else None

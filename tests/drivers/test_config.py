@@ -59,3 +59,13 @@ def test_bad_yaml_is_config_error():
         load_yaml("a: [1, 2", "lab.yaml")
     with pytest.raises(ConfigError, match="top level must be a mapping"):
         load_yaml("- 1\n- 2\n", "lab.yaml")
+
+
+def test_yaml_1_2_floats_are_numbers_and_nothing_else_changes():
+    from drivers.config import safe_load
+
+    data = load_yaml("E: 180e9\nsmall: 1e-3\nneg: -2E+4\ndotted: 1.5e3\nplain: 7\ntext: e9\nhalf: 1e\nver: 1.2.3\n")
+    assert data == {"E": 180e9, "small": 1e-3, "neg": -2e4, "dotted": 1500.0, "plain": 7, "text": "e9",
+                    "half": "1e", "ver": "1.2.3"}
+    assert isinstance(data["E"], float) and isinstance(data["plain"], int)
+    assert safe_load("[1e9, '1e9']") == [1e9, "1e9"]          # quoted stays text
