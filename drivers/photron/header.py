@@ -314,6 +314,10 @@ def _meta_from_cih(raw: dict[str, Any], source: str) -> PhotronMeta:
 # -- shared ------------------------------------------------------------------
 def _build(source: str, header_format: str, **fields: Any) -> PhotronMeta:
     fields["effective_side"] = str(fields["effective_side"]).strip().lower()
+    if fields["bits"] == 8 and 8 < fields["effective_bits"] <= 16:
+        # PFV's 8-bit save of a deeper recording: the file holds the top 8 bits, every one of
+        # them image; the header's effective depth is the camera's, kept as camera_bits.
+        fields.update(camera_bits=fields["effective_bits"], effective_bits=8, effective_side="lower")
     return PhotronMeta(source=source, header_format=header_format, **fields)
 
 

@@ -67,6 +67,11 @@ class PhotronMeta:
     mm_per_px : float or None
         Image scale on the object, mm per px, where the header gives a
         calibration in a known length unit.
+    camera_bits : int or None
+        The camera's own bit depth where the file keeps fewer bits: PFV saves a
+        12-bit recording as an 8-bit file (its most significant 8 bits) and its
+        header still gives the camera's 12 as the effective depth. The file's
+        8 bits are then read as they are (`effective_bits` 8). None otherwise.
     """
 
     source: str
@@ -88,6 +93,7 @@ class PhotronMeta:
     color_type: str = "Mono"
     file_format: str = "MRaw"
     mm_per_px: float | None = None
+    camera_bits: int | None = None
 
     def __post_init__(self) -> None:
         where = self.source

@@ -234,3 +234,19 @@ def test_reading_a_whole_video_keeps_memory_flat(tmp_path: Path, monkeypatch: py
             peak = max(peak, _rss_bytes() - before)
     assert meta.file_bytes > 400e6
     assert peak < 100e6
+
+
+def test_an_8_bit_save_of_a_12_bit_recording_reads_its_8_bits(photron_dir: Path, tmp_path: Path) -> None:
+    # PFV writes such files: Color Bit 8, the camera's EffectiveBit Depth 12 on the Higher side.
+    text = (photron_dir / "sample_60k_16bit.cih").read_text(encoding="latin-1")
+    text = (text.replace("Color Bit : 16", "Color Bit : 8")
+            .replace("EffectiveBit Side : Lower", "EffectiveBit Side : Higher"))
+    assert "Color Bit : 8" in text and "EffectiveBit Side : Higher" in text
+    (tmp_path / "eight.cih").write_text(text, encoding="latin-1")
+    frames = np.random.default_rng(3).integers(0, 256, size=(12, 368, 896), dtype=np.uint8)
+    frames.tofile(tmp_path / "eight.mraw")
+    with open_video(tmp_path / "eight.cih") as video:
+        assert video.meta.bits == 8 and video.effective_bits == 8 and video.meta.camera_bits == 12
+        np.testing.assert_array_equal(np.asarray(video.frames[[0, 11]]), frames[[0, 11]])
+    # A 16-bit container keeps its 12 effective bits: nothing moves to camera_bits.
+    assert read_header(photron_dir / "sample_60k_16bit.cih")[1].camera_bits is None
