@@ -10,6 +10,9 @@ Usage::
     acquire config [--preset NAME]                  # print the default config (or a preset's)
     acquire check --config lab.yaml                 # open each device, say what it found, close it
     acquire check --sim
+    acquire import VIDEO.cih --daq DAQFILE [--channels CHANNELS.yaml] --model MODEL.yaml
+                   [--trigger-sample N] [--trigger-frame N] [--scale S | --scale-from-length]
+                   [--copy] --out session.h5      # a recording made elsewhere, as a session
 
 With ``session.roving`` in the config the test is a roving-hammer test
 (`acquire.roving`). Errors print the one-line message of the
@@ -69,6 +72,26 @@ def _check_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _import_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="acquire import",
+                                description="Make a session file of a recording made elsewhere (video, DAQ file, "
+                                            "model), lined up as analyze reads it offline; docs/offline.md.")
+    p.add_argument("video", help="the Photron .cih/.cihx/.mraw")
+    p.add_argument("--daq", required=True, help="the DAQ file (a session .h5, plain HDF5, NI .tdms, UFF 58)")
+    p.add_argument("--channels", help="channel map YAML (not needed for a session file)")
+    p.add_argument("--model", required=True, help="nominal model YAML (length, height, width, E, density, supports)")
+    p.add_argument("--trigger-sample", type=int, metavar="N", help="index of the DAQ sample at the trigger")
+    p.add_argument("--trigger-frame", type=int, metavar="N", help="index of the saved frame at that instant")
+    scale = p.add_mutually_exclusive_group()
+    scale.add_argument("--scale", help="image scale, m/px (or with a unit: '0.515 mm/px')")
+    scale.add_argument("--scale-from-length", action="store_true",
+                       help="the scale from the model's length and the beam's ends in the first frame")
+    p.add_argument("--copy", action="store_true", help="copy the frames into the session instead of linking the video")
+    p.add_argument("--out", required=True, metavar="FILE.h5", help="the session file to write")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    return p
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acquire`` console script; returns the exit status.
 
@@ -92,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
             return _print_config(_config_parser().parse_args(argv[1:]))
         if argv and argv[0] == "check":
             return _check(_check_parser().parse_args(argv[1:]))
+        if argv and argv[0] == "import":
+            return _import(_import_parser().parse_args(argv[1:]), argv)
         return _acquire(_parser().parse_args(argv), argv)
     except AcquisitionAborted as exc:
         if debug:
@@ -138,6 +163,22 @@ def _acquire(args: argparse.Namespace, argv: list[str]) -> int:
     for line in summary.lines():
         print(line)
     print(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _import(args: argparse.Namespace, argv: list[str]) -> int:
+    from acquire.importing import import_recording
+    from analysis.pipeline.offline import OfflineOptions, parse_scale
+
+    options = OfflineOptions(channels=args.channels, trigger_sample=args.trigger_sample,
+                             trigger_frame=args.trigger_frame,
+                             scale=None if args.scale is None else parse_scale(args.scale),
+                             scale_from_length=args.scale_from_length)
+    sync = import_recording(args.video, args.daq, args.model, args.out, options,
+                            video_mode="copy" if args.copy else "link", command=shlex.join(["acquire", *argv]))
+    scale = f"{1000 * sync['scale_m_per_px']:.5g} mm/px ({sync['scale_from']})"
+    print(f"wrote {args.out}: DAQ trigger at sample {sync['daq_trigger_sample']} ({sync['daq_trigger_from']}), "
+          f"camera at frame {sync['camera_trigger_frame']} ({sync['camera_trigger_from']}), scale {scale}")
     return 0
 
 

@@ -143,3 +143,19 @@ def test_roving_hammer_session_feeds_the_accelerometer_route(session, tmp_path, 
     assert summary["accelerometer_iterations"] >= 1
     err = _fails([str(session), "--roving", str(session), "--out", str(tmp_path / "bad"), *FAST], capsys)
     assert "no /roving group" in err
+
+
+def test_offline_route_takes_the_trigger_as_an_index_into_the_saved_frames(session, tmp_path):
+    # PFV numbers the saved frames from the start frame (negative when frames were kept before
+    # the trigger), so the trigger's frame number is 0 and its index is -start_frame.
+    from analysis.pipeline import load_offline, load_session
+    from drivers.photron import open_video
+
+    with read_session(session) as s:
+        model = tmp_path / "model.yaml"
+        model.write_text(yaml.safe_dump(dict(s.structure)))
+    with open_video(session.with_suffix(".cihx")) as video:
+        assert video.meta.start_frame < 0 and video.meta.trigger_frame == 0
+        expected = -video.meta.start_frame
+    with load_offline(session.with_suffix(".cihx"), session, model) as offline, load_session(session) as recorded:
+        assert offline.video.trigger_frame == recorded.video.trigger_frame == expected > 0

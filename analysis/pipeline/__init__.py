@@ -3,7 +3,8 @@
 The only part of `analysis` that does files and printing. The public API
 (``from analysis.pipeline import run``):
 
-- inputs: :func:`load_session`, :func:`load_offline`, :func:`add_roving` give an :class:`Inputs`;
+- inputs: :func:`load_session`, :func:`load_offline` (a recording made elsewhere, with the
+  :class:`OfflineOptions` the user states), :func:`add_roving` give an :class:`Inputs`;
 - settings: :class:`AnalysisSettings`, :func:`parse_settings` (YAML plus ``section.key=value``
   overrides), :func:`settings_yaml`;
 - :func:`run` runs the stages (``STAGES``: DIC -> FRFs -> EMA -> updating, module `stages`)
@@ -14,12 +15,14 @@ The only part of `analysis` that does files and printing. The public API
 The report (module `report`, matplotlib) and the command line (module `cli`, the ``analyze``
 command) are imported on their own, so that importing the pipeline loads no plotting.
 """
-from analysis.pipeline.inputs import Inputs, add_roving, load_offline, load_session
+from analysis.pipeline.inputs import Inputs, add_roving, load_session
+from analysis.pipeline.offline import OfflineOptions, load_offline
 from analysis.pipeline.results_file import read_cached_stages, read_summary, write_results
 from analysis.pipeline.runner import STAGES, RunResult, run
 from analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
 from analysis.pipeline.uff_export import read_uff, write_frf_uff, write_shapes_uff
 
-__all__ = ["STAGES", "AnalysisSettings", "Inputs", "RunResult", "add_roving", "load_offline", "load_session",
+__all__ = ["STAGES", "AnalysisSettings", "Inputs", "OfflineOptions", "RunResult", "add_roving", "load_offline",
+           "load_session",
            "parse_settings", "read_cached_stages", "read_summary", "read_uff", "run", "settings_yaml",
            "write_frf_uff", "write_shapes_uff", "write_results"]

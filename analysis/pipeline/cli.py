@@ -4,7 +4,8 @@ Usage::
 
     analyze SESSION.h5 --out DIR [--config analysis.yaml] [--set section.key=value ...]
                                  [--from STAGE] [--debug]
-    analyze VIDEO.cihx --daq DAQ.h5 --model MODEL.yaml --out DIR [--mm-per-px S]
+    analyze VIDEO.cihx --daq DAQFILE [--channels CHANNELS.yaml] --model MODEL.yaml --out DIR
+            [--trigger-sample N] [--trigger-frame N] [--scale S | --scale-from-length]
     analyze --print-config
 """
 from __future__ import annotations
@@ -18,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from analysis.errors import AnalysisError, ArgumentError
-from analysis.pipeline.inputs import add_roving, load_offline, load_session
+from analysis.pipeline.inputs import add_roving, load_session
+from analysis.pipeline.offline import OfflineOptions, load_offline, parse_scale
 from analysis.pipeline.results_file import read_cached_stages, write_results
 from analysis.pipeline.runner import STAGES, RunResult, run
 from analysis.pipeline.settings import parse_settings, settings_yaml
@@ -28,6 +30,7 @@ from drivers.errors import FullfieldError
 __all__ = ["build_parser", "export_uff", "format_summary", "main"]
 
 VIDEO_SUFFIXES = (".cih", ".cihx", ".mraw")
+SESSION_SUFFIXES = (".h5", ".hdf5")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,9 +45,18 @@ def build_parser() -> argparse.ArgumentParser:
                         help="override one setting, e.g. updating.weighting=unitary (repeatable)")
     parser.add_argument("--from", dest="start_from", choices=list(STAGES),
                         help="re-run this stage and all after it, even if cached")
-    parser.add_argument("--daq", help="offline: DAQ .h5 with a /daq group")
-    parser.add_argument("--model", help="offline: nominal model YAML")
-    parser.add_argument("--mm-per-px", type=float, help="offline: image scale if the header has none")
+    parser.add_argument("--daq", help="offline: the DAQ file (a session .h5, plain HDF5, NI .tdms, UFF 58)")
+    parser.add_argument("--channels", help="offline: channel map YAML (source, kind, unit, position, direction of "
+                                           "each channel; not needed for a session file); docs/offline.md")
+    parser.add_argument("--model", help="offline: nominal model YAML (length, height, width, E, density, supports)")
+    parser.add_argument("--trigger-sample", type=int, metavar="N",
+                        help="offline: index of the DAQ sample at the trigger, where the DAQ file does not say")
+    parser.add_argument("--trigger-frame", type=int, metavar="N",
+                        help="offline: index of the saved video frame at that instant, where the header does not say")
+    scale = parser.add_mutually_exclusive_group()
+    scale.add_argument("--scale", help="offline: image scale, m/px (or with a unit: '0.515 mm/px')")
+    scale.add_argument("--scale-from-length", action="store_true",
+                       help="offline: the scale from the model's length and the beam's ends in the first frame")
     parser.add_argument("--roving", help="a roving-hammer session (acquire --preset roving-hammer) of the same "
                                          "structure: the accelerometer route then uses its hit positions")
     parser.add_argument("--print-config", action="store_true", help="print the default analysis config and exit")
@@ -97,6 +109,9 @@ def _main(args: argparse.Namespace) -> int:
         except Exception:
             inputs.close()
             raise
+    if inputs.sync is not None:
+        # Said before the work starts: a wrong trigger or scale is seen before minutes are spent.
+        print(f"lined up: {_sync_text(inputs.sync)}")
     if not inputs.complete:
         print(f"analyze: warning: {inputs.label} is marked incomplete (the test was interrupted); "
               "the results rest on a partial record", file=sys.stderr)
@@ -110,9 +125,11 @@ def _main(args: argparse.Namespace) -> int:
             bars.close()
         elapsed = time.perf_counter() - started
         # The results first: a report that fails must not cost the computed stages.
+        metadata = {"input": inputs.label, "input_complete": inputs.complete, "settings": settings_yaml(settings)}
+        if inputs.sync is not None:
+            metadata["synchronisation"] = _sync_text(inputs.sync)
         write_results(out / "results.h5", {n: (result.keys[n], result.outputs[n]) for n in STAGES},
-                      result.summary, {"input": inputs.label, "input_complete": inputs.complete,
-                                       "settings": settings_yaml(settings)})
+                      result.summary, metadata)
         if settings.report.uff:
             export_uff(out, result)
         html = None
@@ -128,15 +145,38 @@ def _main(args: argparse.Namespace) -> int:
     return 0
 
 
+OFFLINE_OPTIONS = ("daq", "channels", "model", "trigger_sample", "trigger_frame", "scale")
+
+
 def _load(args: argparse.Namespace):
     path = Path(args.input)
-    if path.suffix.lower() in VIDEO_SUFFIXES:
+    suffix = path.suffix.lower()
+    if suffix in VIDEO_SUFFIXES:
         if not args.daq or not args.model:
-            raise ArgumentError(f"{path} is a video: also give --daq DAQ.h5 and --model MODEL.yaml")
-        return load_offline(path, args.daq, args.model, args.mm_per_px)
-    if args.daq or args.model:
-        raise ArgumentError("--daq and --model are for a video input; a session file holds both")
+            raise ArgumentError(f"{path} is a video: also give --daq DAQFILE and --model MODEL.yaml "
+                                "(and --channels CHANNELS.yaml for a DAQ file other than a session; docs/offline.md)")
+        options = OfflineOptions(channels=args.channels, trigger_sample=args.trigger_sample,
+                                 trigger_frame=args.trigger_frame,
+                                 scale=None if args.scale is None else parse_scale(args.scale),
+                                 scale_from_length=args.scale_from_length)
+        return load_offline(path, args.daq, args.model, options)
+    if suffix not in SESSION_SUFFIXES:
+        raise ArgumentError(f"{path}: not a Photron video ({', '.join(VIDEO_SUFFIXES)}) nor a session file "
+                            f"({', '.join(SESSION_SUFFIXES)}); other video formats are not read")
+    given = [f"--{name.replace('_', '-')}" for name in OFFLINE_OPTIONS if getattr(args, name) is not None]
+    if given or args.scale_from_length:
+        raise ArgumentError(f"{' '.join(given) or '--scale-from-length'}: for a video input; a session file holds its "
+                            "DAQ, model, trigger and scale")
     return load_session(path)
+
+
+def _sync_text(sync: dict) -> str:
+    """How a recording made elsewhere was lined up and scaled, in one line."""
+    scale = f"scale {1000 * sync['scale_m_per_px']:.5g} mm/px ({sync['scale_from']}"
+    if "scale_std_m_per_px" in sync:
+        scale += f", +- {1000 * sync['scale_std_m_per_px']:.2g}"
+    return (f"DAQ trigger at sample {sync['daq_trigger_sample']} ({sync['daq_trigger_from']}), camera at frame "
+            f"{sync['camera_trigger_frame']} ({sync['camera_trigger_from']}); {scale})")
 
 
 def export_uff(out: Path, result: RunResult) -> None:

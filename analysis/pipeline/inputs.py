@@ -7,16 +7,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from analysis.errors import AnalysisError
 from analysis.fe import BeamSpec, parse_spec
-from drivers.errors import ConfigError, FormatError
+from drivers.errors import FormatError
 from drivers.records import DaqRecord, VideoRecord
 from drivers.session import read_session
 from drivers.session_roving import read_roving_group
 
-__all__ = ["Inputs", "add_roving", "load_offline", "load_session"]
+__all__ = ["Inputs", "add_roving", "fingerprint", "load_session"]
 
 
 @dataclass
@@ -43,6 +42,11 @@ class Inputs:
         Hit positions of a roving-hammer test of the same structure, m (see `add_roving`).
     roving_hits : list of DaqRecord, or None
         The DAQ block of each roving hit.
+    sync : dict or None
+        For a recording made elsewhere (`analysis.pipeline.offline.load_offline`): the DAQ
+        sample and video frame at the trigger, the image scale (m/px), and where each came
+        from (``*_from``: ``"file"``, ``"header"``, ``"stated"``, ``"length"``). None for a
+        session, whose own records say.
     _closers : list of callable
         Called, without arguments, by :meth:`close` (and on leaving a ``with`` block): they
         close the files the records read from lazily.
@@ -58,6 +62,7 @@ class Inputs:
     roving_positions: np.ndarray | None = None
     roving_hits: list[DaqRecord] | None = None
     _closers: list = field(default_factory=list, repr=False)
+    sync: dict[str, Any] | None = None
 
     def close(self) -> None:
         for close in self._closers:
@@ -103,56 +108,28 @@ def load_session(path: str | Path) -> Inputs:
         session.close()
         raise
     complete = session.complete and session.daq.complete and session.video.complete
-    return Inputs(session.daq, session.video, spec, session.truth, str(path), _fingerprint(path),
-                  complete, [session.close])
+    return Inputs(session.daq, session.video, spec, session.truth, str(path), fingerprint(path),
+                  complete, _closers=[session.close])
 
 
-def load_offline(video_path: str | Path, daq_path: str | Path, model_path: str | Path,
-                 mm_per_px: float | None = None) -> Inputs:
-    """Inputs from a Photron recording, a DAQ ``.h5`` and a model YAML made elsewhere.
+def fingerprint(*paths: Path) -> str:
+    """A short digest of files' paths, sizes and modification times: a cache key for inputs.
 
     Parameters
     ----------
-    video_path : path
-        The ``.cih``/``.cihx``/``.mraw`` of the video.
-    daq_path : path
-        An HDF5 file with a ``/daq`` group of the session schema (a session file will do).
-    model_path : path
-        YAML with the keys of `BeamSpec` (the nominal model).
-    mm_per_px : float, optional
-        Image scale, when the video's header does not give one.
+    *paths : Path
+        The files.
+
+    Returns
+    -------
+    str
+        16 hex digits.
+
+    Raises
+    ------
+    FormatError
+        When a file cannot be read.
     """
-    from drivers.photron import open_video
-
-    model_path = Path(model_path)
-    try:
-        structure = yaml.safe_load(model_path.read_text()) or {}
-    except OSError as exc:
-        raise ConfigError(f"{model_path}: cannot read the model ({exc})") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{model_path}: not valid YAML ({exc})") from exc
-    spec = parse_spec(structure, str(model_path))
-    session = read_session(daq_path)
-    if session.daq is None:
-        session.close()
-        raise AnalysisError(f"{daq_path}: no /daq group with the force and accelerometers")
-    video_file = open_video(video_path)
-    scale = mm_per_px or video_file.meta.mm_per_px
-    if scale is None:
-        video_file.close()
-        session.close()
-        raise AnalysisError(f"{video_path}: the header gives no image scale; pass --mm-per-px")
-    video = VideoRecord(
-        frames=video_file.frames, fps=video_file.fps, effective_bits=video_file.effective_bits,
-        mm_per_px=scale, trigger_frame=video_file.meta.trigger_frame or 0, source=str(video_path),
-        header=dict(video_file.header),
-    )
-    identity = _fingerprint(Path(video_path), Path(daq_path), model_path)
-    return Inputs(session.daq, video, spec, None, str(video_path), identity, session.daq.complete,
-                  [video_file.close, session.close])
-
-
-def _fingerprint(*paths: Path) -> str:
     digest = hashlib.sha256()
     for path in paths:
         try:
@@ -189,6 +166,6 @@ def add_roving(inputs: Inputs, path: str | Path) -> Inputs:
         raise AnalysisError(f"{path}: {len(hits)} roving hits are too few for shapes; record at least 3")
     inputs.roving_positions = positions
     inputs.roving_hits = hits
-    inputs.identity = hashlib.sha256((inputs.identity + _fingerprint(Path(path))).encode()).hexdigest()[:16]
+    inputs.identity = hashlib.sha256((inputs.identity + fingerprint(Path(path))).encode()).hexdigest()[:16]
     inputs.complete = inputs.complete and info["complete"]
     return inputs

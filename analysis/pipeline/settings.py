@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 import yaml
 
-from drivers.config import dump_yaml, from_mapping, load_yaml, to_mapping
+from drivers.config import dump_yaml, from_mapping, load_yaml, safe_load, to_mapping
 from drivers.errors import ConfigError
 
 __all__ = [
@@ -320,7 +320,7 @@ def parse_settings(text: str = "", source: str = "<analysis config>",
         if not sep or not dot or not name:
             raise ConfigError(f"--set {item!r}: expected section.key=value, e.g. updating.weighting=unitary")
         try:
-            parsed: Any = yaml.safe_load(value)
+            parsed: Any = safe_load(value)
         except yaml.YAMLError as exc:
             raise ConfigError(f"--set {item!r}: the value is not valid YAML ({exc})") from exc
         sub = data.setdefault(section, {})

@@ -1,0 +1,169 @@
+"""A recording made elsewhere, through `analyze` offline and `acquire import`, with only the documented options.
+
+The virtual lab records one test; the same test is then rewritten as another lab would hand it
+over: a PFV-style ``.cih`` text header over a 12-bit packed ``.mraw``, the DAQ as an NI TDMS
+file written by npTDMS (its own channel names, the force in kN, one accelerometer in g, both
+accelerometers mounted positive downwards), camera and DAQ started together, a model YAML with
+``180e9``-style numbers. Analysed with ``--channels``, ``--trigger-sample 0 --trigger-frame 0``
+and ``--scale``, it must give the summary of the recorded session.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from acquire import config as lab_config
+from acquire.cli import main as acquire_main
+from acquire.run import run_test
+from analysis.pipeline import read_summary
+from analysis.pipeline.cli import main as analyze_main
+from drivers.photron import open_video
+from drivers.photron.writer import save_video
+from drivers.session import read_session
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parent
+SHORT_LAB = {"camera": {"duration": 0.2}, "daq": {"duration": 0.2}}
+FAST = ["--set", "updating.n_elements=150", "--set", "updating.max_iterations=8", "--quiet"]
+G = 9.80665
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("lab")
+    data = lab_config.merge(lab_config.load_yaml(lab_config.default_text()), SHORT_LAB)
+    config = lab_config.parse(data, yaml.safe_dump(data, sort_keys=False), "<short lab>")
+    run_test(config, folder / "session.h5")
+    return folder / "session.h5"
+
+
+def _cih_text(template: str, *, width: int, height: int, n_frames: int, fps: float) -> str:
+    """A PFV .cih header (the repository's real one as the template) for a 12-bit recording."""
+    fields = {"Record Rate(fps)": f"{fps:g}", "Total Frame": str(n_frames), "Original Total Frame": str(n_frames),
+              "Start Frame": "0", "Correct Trigger Frame": "0", "Save Step": "1", "Image Width": str(width),
+              "Image Height": str(height), "Color Bit": "12", "EffectiveBit Depth": "12",
+              "EffectiveBit Side": "Lower", "Trigger Mode": "Start"}
+    lines = []
+    for line in template.splitlines():
+        key = line.split(" :", 1)[0]
+        lines.append(f"{key} : {fields[key]}" if key in fields else line)
+    return "\r\n".join(lines) + "\r\n"
+
+
+@pytest.fixture(scope="module")
+def foreign(recorded, tmp_path_factory) -> dict:
+    """The recorded test as another lab's files: .cih + 12-bit .mraw, a TDMS DAQ file, maps."""
+    from nptdms import ChannelObject, GroupObject, TdmsWriter
+
+    folder = tmp_path_factory.mktemp("elsewhere")
+    with read_session(recorded) as s:
+        daq, structure = s.daq, dict(s.structure)
+        video = s.video
+        frames = np.asarray(video.frames[:])
+        fps, mm_per_px = video.fps, video.mm_per_px
+        # Camera and DAQ started together: both records begin at the same instant.
+        assert video.trigger_frame / fps == pytest.approx(daq.trigger_index / daq.sample_rate)
+    save_video(folder / "rec.cihx", frames, fps, bits=12, effective_bits=12)
+    (folder / "rec.cihx").unlink()
+    template = (ROOT / "data" / "photron" / "sample_60k_16bit.cih").read_text(encoding="latin-1")
+    (folder / "rec.cih").write_text(_cih_text(template, width=frames.shape[2], height=frames.shape[1],
+                                              n_frames=frames.shape[0], fps=fps), encoding="latin-1")
+    rows = {c.name: i for i, c in enumerate(daq.channels)}
+    kinds = {"force": ("Kraft", "kN", 1e-3, "+y"), "acc1": ("Beschl_A", "g", -1.0 / G, "-y"),
+             "acc2": ("Beschl_B", "m/s^2", -1.0, "-y")}
+    with TdmsWriter(folder / "daq.tdms") as writer:
+        objects = [GroupObject("Messung")]
+        for name, (tdms_name, unit, factor, _) in kinds.items():
+            objects.append(ChannelObject("Messung", tdms_name, daq.data[rows[name]] * factor,
+                                         properties={"wf_increment": 1.0 / daq.sample_rate, "unit_string": unit}))
+        writer.write_segment(objects)
+    channel_map = {"channels": [
+        {"source": f"Messung/{tdms_name}", "name": name, "kind": daq.channels[rows[name]].kind, "unit": unit,
+         "position": float(daq.channels[rows[name]].position), "direction": direction}
+        for name, (tdms_name, unit, _, direction) in kinds.items()]}
+    (folder / "channels.yaml").write_text(yaml.safe_dump(channel_map, sort_keys=False))
+    # The modulus spelt as people write it (YAML 1.1 would read "180e9" as text).
+    model = re.sub(r"^E: .*$", f"E: {structure['E'] / 1e9:g}e9", yaml.safe_dump(structure, sort_keys=False),
+                   flags=re.MULTILINE)
+    (folder / "model.yaml").write_text(model)
+    assert "E: 180e9" in model
+    return {"video": folder / "rec.cih", "daq": folder / "daq.tdms", "channels": folder / "channels.yaml",
+            "model": folder / "model.yaml", "scale": f"{mm_per_px} mm/px", "folder": folder}
+
+
+def _same_summary(a: dict, b: dict) -> None:
+    np.testing.assert_allclose(b["frequencies_hz"], a["frequencies_hz"], rtol=1e-3)
+    for route in ("camera", "accelerometer"):
+        # The same notch element (150 elements of 3.3 mm), and E alike.
+        assert abs(b[f"{route}_anomaly_position_m"] - a[f"{route}_anomaly_position_m"]) < 0.0034
+        assert b[f"{route}_E_global"] == pytest.approx(a[f"{route}_E_global"], rel=2e-3)
+
+
+def test_a_foreign_recording_gives_the_recorded_sessions_summary(recorded, foreign, tmp_path, capsys):
+    with open_video(foreign["video"]) as video:
+        assert video.meta.header_format == "cih" and video.meta.bits == 12
+    assert analyze_main([str(recorded), "--out", str(tmp_path / "recorded"), *FAST]) == 0
+    args = [str(foreign["video"]), "--daq", str(foreign["daq"]), "--channels", str(foreign["channels"]),
+            "--model", str(foreign["model"]), "--trigger-sample", "0", "--trigger-frame", "0",
+            "--scale", foreign["scale"]]
+    assert analyze_main([*args, "--out", str(tmp_path / "offline"), *FAST]) == 0
+    printed = capsys.readouterr().out
+    assert "lined up: DAQ trigger at sample 0 (stated), camera at frame 0 (stated); scale 0.515 mm/px (stated)" in printed
+    _same_summary(read_summary(tmp_path / "recorded" / "results.h5"), read_summary(tmp_path / "offline" / "results.h5"))
+    # The same files made a session by `acquire import`, then analysed as any session.
+    assert acquire_main(["import", *args, "--out", str(tmp_path / "imported.h5")]) == 0
+    assert analyze_main([str(tmp_path / "imported.h5"), "--out", str(tmp_path / "imported"), *FAST]) == 0
+    _same_summary(read_summary(tmp_path / "recorded" / "results.h5"), read_summary(tmp_path / "imported" / "results.h5"))
+    with read_session(tmp_path / "imported.h5") as s:
+        assert s.video.trigger_frame == 0 and s.daq.trigger_index == 0 and s.video.mm_per_px == pytest.approx(0.515)
+        assert [c.name for c in s.daq.channels] == ["force", "acc1", "acc2"]
+        assert "synchronisation" in s.config_text
+
+
+def _error(args: list[str], capsys) -> str:
+    assert analyze_main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0, err
+    return err
+
+
+def test_nothing_only_the_user_knows_is_guessed(foreign, tmp_path, capsys):
+    base = [str(foreign["video"]), "--daq", str(foreign["daq"]), "--channels", str(foreign["channels"]),
+            "--model", str(foreign["model"]), "--out", str(tmp_path / "res"), "--quiet"]
+    # No trigger sample: the TDMS file does not say where the trigger is.
+    err = _error([*base, "--scale", foreign["scale"]], capsys)
+    assert "cannot line up the camera with the DAQ" in err and "--trigger-sample" in err
+    # No scale: the .cih has no calibration.
+    err = _error([*base, "--trigger-sample", "0"], capsys)
+    assert "--scale" in err and "--scale-from-length" in err
+    err = _error([*base, "--trigger-sample", "0", "--scale", "0.515"], capsys)
+    assert "m/px" in err and "0.515 mm/px" in err
+    # A model without its section: every geometric and material key is named.
+    partial = tmp_path / "partial.yaml"
+    partial.write_text("length: 0.5\nE: 180e9\ndensity: 7850\n")
+    err = _error([*base[:5], "--model", str(partial), *base[7:], "--trigger-sample", "0", "--scale", foreign["scale"]],
+                 capsys)
+    assert "height, width, supports" in err
+    # Another video format is named as such, not blamed on --daq.
+    avi = tmp_path / "x.avi"
+    avi.write_bytes(b"RIFF")
+    err = _error([str(avi), "--daq", str(foreign["daq"]), "--out", str(tmp_path / "r")], capsys)
+    assert "x.avi: not a Photron video" in err
+    assert not (tmp_path / "res" / "results.h5").exists()
+
+
+def test_the_scale_from_the_beams_length(foreign, recorded):
+    from analysis.pipeline.offline import scale_from_length
+
+    with open_video(foreign["video"]) as video, read_session(recorded) as s:
+        length = float(s.structure["length"])
+        frame = np.asarray(video.frames[0])
+    scale, std = scale_from_length(frame, length)
+    # The virtual lab's camera: 0.515 mm/px; the ends found within a pixel or so.
+    assert scale == pytest.approx(0.515e-3, rel=3e-3)
+    assert 0 < std < 1e-3 * scale
