@@ -96,12 +96,20 @@ def foreign(recorded, tmp_path_factory) -> dict:
             "model": folder / "model.yaml", "scale": f"{mm_per_px} mm/px", "folder": folder}
 
 
-def _same_summary(a: dict, b: dict) -> None:
-    np.testing.assert_allclose(b["frequencies_hz"], a["frequencies_hz"], rtol=1e-3)
+def _same_summary(a: dict, b: dict, rtol: float = 1e-7) -> None:
+    # The same records lined up alike give the same numbers but for round-off (units converted
+    # and back); a DAQ record of another length moves the FRF lines, and the figures by ~1e-4.
+    np.testing.assert_allclose(b["frequencies_hz"], a["frequencies_hz"], rtol=rtol)
     for route in ("camera", "accelerometer"):
-        # The same notch element (150 elements of 3.3 mm), and E alike.
-        assert abs(b[f"{route}_anomaly_position_m"] - a[f"{route}_anomaly_position_m"]) < 0.0034
-        assert b[f"{route}_E_global"] == pytest.approx(a[f"{route}_E_global"], rel=2e-3)
+        assert b[f"{route}_anomaly_position_m"] == a[f"{route}_anomaly_position_m"]     # the same element
+        assert b[f"{route}_E_global"] == pytest.approx(a[f"{route}_E_global"], rel=10 * rtol)
+
+
+def _collinearity(results: Path) -> np.ndarray:
+    import h5py
+
+    with h5py.File(results, "r") as f:
+        return f["stages/ema/camera_collinearity"][()]
 
 
 def test_a_foreign_recording_gives_the_recorded_sessions_summary(recorded, foreign, tmp_path, capsys):
@@ -167,3 +175,37 @@ def test_the_scale_from_the_beams_length(foreign, recorded):
     # The virtual lab's camera: 0.515 mm/px; the ends found within a pixel or so.
     assert scale == pytest.approx(0.515e-3, rel=3e-3)
     assert 0 < std < 1e-3 * scale
+
+
+def test_a_plain_hdf5_daq_file_with_its_own_trigger_offset(recorded, tmp_path, capsys):
+    # The DAQ as a plain HDF5 file of one dataset per channel, 100 samples fewer before the
+    # trigger than the camera's own (its trigger at 412, stated), the video's .cihx stating its
+    # trigger frame (80 of the saved frames, numbered from -80) and its scale.
+    import h5py
+
+    with read_session(recorded) as s:
+        daq, structure = s.daq, dict(s.structure)
+    with h5py.File(tmp_path / "daq_plain.h5", "w") as f:
+        f.attrs["sample_rate"] = daq.sample_rate
+        for name, row in (("F", 0), ("A1", 1), ("A2", 2)):
+            f[name] = daq.data[row, 100:] * (1.0 if name == "F" else -1.0)
+    (tmp_path / "channels.yaml").write_text(
+        "channels:\n"
+        "  - {source: /F, name: force, kind: force, unit: N, position: 0.1, direction: '+y'}\n"
+        "  - {source: /A1, name: acc1, kind: acceleration, unit: m/s^2, position: 0.1, direction: '-y'}\n"
+        "  - {source: /A2, name: acc2, kind: acceleration, unit: m/s^2, position: 0.3, direction: '-y'}\n")
+    (tmp_path / "model.yaml").write_text(yaml.safe_dump(structure))
+    assert analyze_main([str(recorded), "--out", str(tmp_path / "recorded"), *FAST]) == 0
+    assert analyze_main([str(recorded.with_suffix(".cihx")), "--daq", str(tmp_path / "daq_plain.h5"),
+                         "--channels", str(tmp_path / "channels.yaml"), "--model", str(tmp_path / "model.yaml"),
+                         "--trigger-sample", str(daq.trigger_index - 100), "--out", str(tmp_path / "offline"),
+                         *FAST]) == 0
+    assert (f"lined up: DAQ trigger at sample {daq.trigger_index - 100} (stated), camera at frame 80 (header)"
+            in capsys.readouterr().out)
+    # The bar: frequencies within 0.1 %, the same notch element.
+    _same_summary(read_summary(tmp_path / "recorded" / "results.h5"), read_summary(tmp_path / "offline" / "results.h5"),
+                  rtol=1e-4)
+    # Lined up, the camera's shapes are as collinear as the session's (a camera shifted by its 80
+    # pretrigger frames against the DAQ gave 0.94 for the first mode).
+    np.testing.assert_allclose(_collinearity(tmp_path / "offline" / "results.h5"),
+                               _collinearity(tmp_path / "recorded" / "results.h5"), atol=1e-3)
