@@ -11,7 +11,7 @@ Usage::
     acquire check --config lab.yaml                 # open each device, say what it found, close it
     acquire check --sim
     acquire import VIDEO.cih --daq DAQFILE [--channels CHANNELS.yaml] --model MODEL.yaml
-                   [--trigger-sample N] [--trigger-frame N] [--scale S | --scale-from-length]
+                   [--trigger-sample N] [--trigger-frame N | --sync hit] [--scale S | --scale-from-length]
                    [--copy] --out session.h5      # a recording made elsewhere, as a session
 
 With ``session.roving`` in the config the test is a roving-hammer test
@@ -82,6 +82,7 @@ def _import_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", required=True, help="nominal model YAML (length, height, width, E, density, supports)")
     p.add_argument("--trigger-sample", type=int, metavar="N", help="index of the DAQ sample at the trigger")
     p.add_argument("--trigger-frame", type=int, metavar="N", help="index of the saved frame at that instant")
+    p.add_argument("--sync", choices=["hit"], help="find both triggers from the hit instead of stating them")
     scale = p.add_mutually_exclusive_group()
     scale.add_argument("--scale", help="image scale, m/px (or with a unit: '0.515 mm/px')")
     scale.add_argument("--scale-from-length", action="store_true",
@@ -173,7 +174,7 @@ def _import(args: argparse.Namespace, argv: list[str]) -> int:
     options = OfflineOptions(channels=args.channels, trigger_sample=args.trigger_sample,
                              trigger_frame=args.trigger_frame,
                              scale=None if args.scale is None else parse_scale(args.scale),
-                             scale_from_length=args.scale_from_length)
+                             scale_from_length=args.scale_from_length, sync=args.sync or "stated")
     sync = import_recording(args.video, args.daq, args.model, args.out, options,
                             video_mode="copy" if args.copy else "link", command=shlex.join(["acquire", *argv]))
     scale = f"{1000 * sync['scale_m_per_px']:.5g} mm/px ({sync['scale_from']})"

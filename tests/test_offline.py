@@ -209,3 +209,29 @@ def test_a_plain_hdf5_daq_file_with_its_own_trigger_offset(recorded, tmp_path, c
     # pretrigger frames against the DAQ gave 0.94 for the first mode).
     np.testing.assert_allclose(_collinearity(tmp_path / "offline" / "results.h5"),
                                _collinearity(tmp_path / "recorded" / "results.h5"), atol=1e-3)
+
+
+def test_lined_up_by_the_hit(recorded, foreign, tmp_path, capsys):
+    # Camera and DAQ started together (the truth: offset 0). The force's onset is found to a
+    # sample; the first frame that moves comes 2 frames (0.25 ms) after the hit here.
+    args = [str(foreign["video"]), "--daq", str(foreign["daq"]), "--channels", str(foreign["channels"]),
+            "--model", str(foreign["model"]), "--sync", "hit", "--scale", foreign["scale"]]
+    assert analyze_main([*args, "--out", str(tmp_path / "hit"), *FAST]) == 0
+    printed = capsys.readouterr().out
+    found = re.search(r"DAQ trigger at sample (\d+) \(hit\), camera at frame (\d+) \(hit, up to 2 frames late\)",
+                      printed)
+    assert found, printed
+    with read_session(recorded) as s:
+        hit_sample, hit_frame = s.daq.trigger_index, s.video.trigger_frame     # the virtual lab hits at its trigger
+    assert abs(int(found.group(1)) - hit_sample) <= 1
+    assert 0 <= int(found.group(2)) - hit_frame <= 2
+    assert analyze_main([str(recorded), "--out", str(tmp_path / "recorded"), *FAST]) == 0
+    # The bar: frequencies within 0.1 %, the same notch element.
+    a, b = read_summary(tmp_path / "recorded" / "results.h5"), read_summary(tmp_path / "hit" / "results.h5")
+    np.testing.assert_allclose(b["frequencies_hz"], a["frequencies_hz"], rtol=1e-3)
+    assert abs(b["camera_anomaly_position_m"] - a["camera_anomaly_position_m"]) < 0.004
+    with pytest.raises(SystemExit):
+        analyze_main([*args, "--trigger-frame", "0", "--sync", "bad", "--out", str(tmp_path / "x")])
+    assert "invalid choice: 'bad'" in capsys.readouterr().err
+    err = _error([*args, "--trigger-frame", "0", "--out", str(tmp_path / "x")], capsys)
+    assert "--sync hit finds both triggers" in err

@@ -11,15 +11,17 @@ The public API (``from analysis.dic import track``):
   beam), :func:`to_metres` converts px to m;
 - :func:`find_face` finds the bright face of a beam on a dark background, and its tilt;
   :func:`face_grid` lays subset centres along it (following a tilted face's axis) and
-  :func:`subset_height_inside` sizes subsets to stay inside it.
+  :func:`subset_height_inside` sizes subsets to stay inside it;
+- :func:`motion_onset`: the first frame in which the scene moves (a hit's onset in a video).
 
 Modules: `tracking` (the driver), `subsets` (subset specs, borders, grids), `interpolation`
 (B-spline/OMOMS kernels and prefilter), `kernel` (the numba Gauss-Newton kernels),
-`beam_face`.
+`beam_face`, `onset`.
 """
 from analysis.dic.beam_face import Face, face_grid, find_face, subset_height_inside
+from analysis.dic.onset import motion_onset
 from analysis.dic.subsets import grid_points
 from analysis.dic.tracking import STATUS, DicQuality, DicResult, average_rows, to_metres, track
 
 __all__ = ["STATUS", "DicQuality", "DicResult", "Face", "average_rows", "face_grid", "find_face", "grid_points",
-           "subset_height_inside", "to_metres", "track"]
+           "motion_onset", "subset_height_inside", "to_metres", "track"]

@@ -1,7 +1,8 @@
 """Experimental modal analysis, hybrid method of the paper (Sec. 2.2, Eqs. 2-4): the public API.
 
 FRFs from impact tests (:func:`h1`, :func:`h2`: windows, several hits, multi-rate channels on
-common lines; module `frf`).
+common lines; module `frf`); where a hit starts in the force (:func:`force_onset`, module
+`onset`).
 
 Poles from the accelerometers' FRFs by LSCF (:func:`lscf`) with automatic selection
 (:func:`select_poles`); full-field shapes from the camera's FRFs by LSFD with those poles held
@@ -28,6 +29,7 @@ from analysis.modal.frf import (FrfEstimate, common_duration, common_window, con
 from analysis.modal.lines import FrfKind
 from analysis.modal.lscf import StabilityData, lscf, pole_frequency_damping
 from analysis.modal.lsfd import LsfdResult, ModeShapes, lsfd, modal_shapes, model_frf
+from analysis.modal.onset import force_onset
 from analysis.modal.pole_refinement import refine_poles
 from analysis.modal.pole_selection import Poles, select_poles
 
@@ -43,6 +45,7 @@ __all__ = [
     "convert",
     "correct_window_damping",
     "exponential_window",
+    "force_onset",
     "force_window",
     "h1",
     "h2",

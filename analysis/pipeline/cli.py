@@ -5,7 +5,7 @@ Usage::
     analyze SESSION.h5 --out DIR [--config analysis.yaml] [--set section.key=value ...]
                                  [--from STAGE] [--debug]
     analyze VIDEO.cihx --daq DAQFILE [--channels CHANNELS.yaml] --model MODEL.yaml --out DIR
-            [--trigger-sample N] [--trigger-frame N] [--scale S | --scale-from-length]
+            [--trigger-sample N] [--trigger-frame N | --sync hit] [--scale S | --scale-from-length]
     analyze --print-config
 """
 from __future__ import annotations
@@ -53,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="offline: index of the DAQ sample at the trigger, where the DAQ file does not say")
     parser.add_argument("--trigger-frame", type=int, metavar="N",
                         help="offline: index of the saved video frame at that instant, where the header does not say")
+    parser.add_argument("--sync", choices=["hit"],
+                        help="offline: find both triggers from the hit (the force's onset, the first frame that "
+                             "moves) instead of stating them")
     scale = parser.add_mutually_exclusive_group()
     scale.add_argument("--scale", help="offline: image scale, m/px (or with a unit: '0.515 mm/px')")
     scale.add_argument("--scale-from-length", action="store_true",
@@ -145,7 +148,7 @@ def _main(args: argparse.Namespace) -> int:
     return 0
 
 
-OFFLINE_OPTIONS = ("daq", "channels", "model", "trigger_sample", "trigger_frame", "scale")
+OFFLINE_OPTIONS = ("daq", "channels", "model", "trigger_sample", "trigger_frame", "scale", "sync")
 
 
 def _load(args: argparse.Namespace):
@@ -158,7 +161,7 @@ def _load(args: argparse.Namespace):
         options = OfflineOptions(channels=args.channels, trigger_sample=args.trigger_sample,
                                  trigger_frame=args.trigger_frame,
                                  scale=None if args.scale is None else parse_scale(args.scale),
-                                 scale_from_length=args.scale_from_length)
+                                 scale_from_length=args.scale_from_length, sync=args.sync or "stated")
         return load_offline(path, args.daq, args.model, options)
     if suffix not in SESSION_SUFFIXES:
         raise ArgumentError(f"{path}: not a Photron video ({', '.join(VIDEO_SUFFIXES)}) nor a session file "

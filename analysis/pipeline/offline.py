@@ -3,8 +3,11 @@
 Nothing only the user knows is guessed. The DAQ file says where its trigger is (a session
 file does) or the user states it (``trigger_sample``); the video's header says which saved
 frame the trigger is (PFV's trigger frame, as an index into the saved frames) or the user
-states it (``trigger_frame``); when either is unknown, the run stops before any work with a
-message naming the options. The image scale comes from the header's calibration, from the
+states it (``trigger_frame``), or, asked for (``sync="hit"``), both are found from the hit: the
+force's onset in the DAQ record and the first frame in which the scene moves
+(`analysis.modal.onset`, `analysis.dic.onset`; the camera's onset comes up to about two frames
+late, reported as such). When either is unknown, the run stops before any work with a message
+naming the options. The image scale comes from the header's calibration, from the
 user (``scale``, m/px), or from the model's length and the beam's ends in the first frame
 (``scale_from_length``, reported with its uncertainty). The model names every geometric and
 material property and its supports (`REQUIRED_MODEL_KEYS`); the DAQ's channels, units and
@@ -58,6 +61,10 @@ class OfflineOptions:
         Image scale on the beam's face, m/px, where the header gives none (or to override it).
     scale_from_length : bool
         Derive the scale from the model's length and the beam's ends in the first frame.
+    sync : {"stated", "hit"}
+        ``"stated"``: the triggers come from the files or the two options above; ``"hit"``:
+        from the hit's onset in the force and in the video's motion (neither trigger option
+        may then be given).
     """
 
     channels: str | Path | None = None
@@ -65,8 +72,14 @@ class OfflineOptions:
     trigger_frame: int | None = None
     scale: float | None = None
     scale_from_length: bool = False
+    sync: str = "stated"
 
     def __post_init__(self) -> None:
+        if self.sync not in ("stated", "hit"):
+            raise ArgumentError(f"sync must be 'stated' or 'hit', got {self.sync!r}")
+        if self.sync == "hit" and (self.trigger_sample is not None or self.trigger_frame is not None):
+            raise ArgumentError("--sync hit finds both triggers from the hit; do not also give --trigger-sample or "
+                                "--trigger-frame")
         for name in ("trigger_sample", "trigger_frame"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or int(value) != value or value < 0):
@@ -255,6 +268,8 @@ def _synchronisation(foreign: Any, video_file: Any, video_path: Path, daq_path: 
                      opts: OfflineOptions) -> dict[str, Any]:
     """The DAQ sample and the video frame at the trigger, and who said so."""
     daq = foreign.record
+    if opts.sync == "hit":
+        return _hit_synchronisation(daq, video_file, foreign.format)
     missing = []
     if foreign.trigger_source is None:
         missing.append(f"{daq_path.name} does not say which sample is the trigger (--trigger-sample N)")
@@ -281,6 +296,20 @@ def _synchronisation(foreign: Any, video_file: Any, video_path: Path, daq_path: 
     return {"daq_trigger_sample": int(daq.trigger_index), "daq_trigger_from": foreign.trigger_source,
             "camera_trigger_frame": int(frame), "camera_trigger_from": frame_from,
             "daq_format": foreign.format}
+
+
+def _hit_synchronisation(daq: Any, video_file: Any, daq_format: str) -> dict[str, Any]:
+    """Both triggers at the hit: the force's onset and the first frame that moves."""
+    from analysis.dic import motion_onset
+    from analysis.modal import force_onset
+
+    rows = daq.of_kind("force")
+    if not rows:
+        raise AnalysisError("--sync hit needs a force channel in the DAQ record (kind: force in the channel map)")
+    sample = force_onset(daq.data[rows[0]])
+    frame = motion_onset(video_file.frames)
+    return {"daq_trigger_sample": sample, "daq_trigger_from": "hit", "camera_trigger_frame": frame,
+            "camera_trigger_from": "hit, up to 2 frames late", "daq_format": daq_format}
 
 
 def _scale(video_file: Any, video_path: Path, spec: BeamSpec, opts: OfflineOptions, frame: int) -> dict[str, Any]:
