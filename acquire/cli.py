@@ -179,7 +179,8 @@ def _import(args: argparse.Namespace, argv: list[str]) -> int:
                             video_mode="copy" if args.copy else "link", command=shlex.join(["acquire", *argv]))
     scale = f"{1000 * sync['scale_m_per_px']:.5g} mm/px ({sync['scale_from']})"
     print(f"wrote {args.out}: DAQ trigger at sample {sync['daq_trigger_sample']} ({sync['daq_trigger_from']}), "
-          f"camera at frame {sync['camera_trigger_frame']} ({sync['camera_trigger_from']}), scale {scale}")
+          f"camera at frame {sync['camera_trigger_frame']} ({sync['camera_trigger_from']}), the video starting "
+          f"{1000 * sync['video_start_after_daq_s']:+.3f} ms after the DAQ record, scale {scale}")
     return 0
 
 

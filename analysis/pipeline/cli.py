@@ -178,8 +178,11 @@ def _sync_text(sync: dict) -> str:
     scale = f"scale {1000 * sync['scale_m_per_px']:.5g} mm/px ({sync['scale_from']}"
     if "scale_std_m_per_px" in sync:
         scale += f", +- {1000 * sync['scale_std_m_per_px']:.2g}"
-    return (f"DAQ trigger at sample {sync['daq_trigger_sample']} ({sync['daq_trigger_from']}), camera at frame "
+    text = (f"DAQ trigger at sample {sync['daq_trigger_sample']} ({sync['daq_trigger_from']}), camera at frame "
             f"{sync['camera_trigger_frame']} ({sync['camera_trigger_from']}); {scale})")
+    if "video_start_after_daq_s" in sync:
+        text += f"; the video starts {1000 * sync['video_start_after_daq_s']:+.3f} ms after the DAQ record"
+    return text
 
 
 def export_uff(out: Path, result: RunResult) -> None:

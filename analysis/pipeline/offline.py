@@ -269,7 +269,8 @@ def _synchronisation(foreign: Any, video_file: Any, video_path: Path, daq_path: 
     """The DAQ sample and the video frame at the trigger, and who said so."""
     daq = foreign.record
     if opts.sync == "hit":
-        return _hit_synchronisation(daq, video_file, foreign.format)
+        sync = _hit_synchronisation(daq, video_file, foreign.format)
+        return dict(sync, video_start_after_daq_s=_offset(sync, daq, video_file))
     missing = []
     if foreign.trigger_source is None:
         missing.append(f"{daq_path.name} does not say which sample is the trigger (--trigger-sample N)")
@@ -293,9 +294,14 @@ def _synchronisation(foreign: Any, video_file: Any, video_path: Path, daq_path: 
     if missing:
         raise AnalysisError("cannot line up the camera with the DAQ: " + "; ".join(missing)
                             + ". Camera and DAQ started together: --trigger-sample 0 --trigger-frame 0")
-    return {"daq_trigger_sample": int(daq.trigger_index), "daq_trigger_from": foreign.trigger_source,
-            "camera_trigger_frame": int(frame), "camera_trigger_from": frame_from,
-            "daq_format": foreign.format}
+    sync = {"daq_trigger_sample": int(daq.trigger_index), "daq_trigger_from": foreign.trigger_source,
+            "camera_trigger_frame": int(frame), "camera_trigger_from": frame_from, "daq_format": foreign.format}
+    return dict(sync, video_start_after_daq_s=_offset(sync, daq, video_file))
+
+
+def _offset(sync: dict[str, Any], daq: Any, video_file: Any) -> float:
+    """How long after the DAQ record's first sample the video's first frame was taken, s."""
+    return sync["daq_trigger_sample"] / daq.sample_rate - sync["camera_trigger_frame"] / video_file.fps
 
 
 def _hit_synchronisation(daq: Any, video_file: Any, daq_format: str) -> dict[str, Any]:
