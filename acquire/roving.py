@@ -32,6 +32,7 @@ import numpy as np
 
 from acquire.config import LabConfig, structure_mapping
 from acquire.run import Recorded, abort, close_devices, make_shared, open_devices, record_one
+from drivers.atomic import check_writable
 from drivers.config import to_mapping
 from drivers.errors import ConfigError, FullfieldError
 from drivers.records import DaqRecord
@@ -123,6 +124,7 @@ def run_roving(config: LabConfig, out: str | os.PathLike, *, announce: Announce 
     if config.camera is not None:
         raise ConfigError("a roving test records no video; set 'camera: null'")
     out = Path(out)
+    check_writable(out.parent)    # before the first hit, not after the last
     positions = list(roving.positions)
     per_hit = config.uses_sim()
     # Every hit's lab is validated now, so a bad position fails before the first hit.

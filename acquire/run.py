@@ -29,6 +29,7 @@ import drivers.backends  # noqa: F401  (registers the real backends)
 import sim  # noqa: F401  (registers the sim backends)
 from acquire.config import LabConfig, structure_mapping
 from acquire.partial import AcquisitionAborted, free_video_path, save_without_overwrite
+from drivers.atomic import check_writable
 from drivers.errors import ConfigError, DriverError, FullfieldError
 from drivers.records import DaqRecord, TriggerEvent, VideoRecord
 from drivers.registry import create
@@ -131,6 +132,8 @@ def run_test(config: LabConfig, out: str | os.PathLike, *, progress: Progress | 
     if config.session.roving is not None:
         raise ConfigError("the config has session.roving: record it with acquire.roving.run_roving")
     out = Path(out)
+    # Before the devices are armed: a test recorded into a folder it cannot be saved in is lost.
+    check_writable(out.parent)
     shared = make_shared(config, out, progress)
     with contextlib.ExitStack() as stack:
         devices = open_devices(config, shared, stack)

@@ -11,7 +11,51 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_bytes_atomic", "write_text_atomic"]
+from drivers.errors import FullfieldError, StorageError
+
+__all__ = ["atomic_path", "check_writable", "write_bytes_atomic", "write_text_atomic"]
+
+
+def _umask() -> int:
+    """The process's umask (read from /proc where it can be, without changing it)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def check_writable(folder: str | os.PathLike) -> Path:
+    """Make `folder` if missing and check that files can be created in it, before long work.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The output folder.
+
+    Returns
+    -------
+    Path
+        The folder.
+
+    Raises
+    ------
+    StorageError
+        When it cannot be made or written to (read-only, no permission, disk full).
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-check.", suffix=".part", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise StorageError.of(exc, folder, "write into this folder") from exc
+    return folder
 
 
 @contextlib.contextmanager
@@ -26,21 +70,35 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     ----------
     path : str or os.PathLike
         Final path of the file; its folder is created if missing and the
-        temporary file (``.<name>.<random>.part``) is made in it.
+        temporary file (``.<name>.<random>.part``) is made in it. The file gets
+        the permissions a plain ``open`` would give it (0666 less the umask).
+
+    Raises
+    ------
+    StorageError
+        On an `OSError` while making, writing or renaming the file (disk full, no
+        permission, a read-only folder); the final file is then untouched.
     """
     final = Path(path)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
+    try:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
+    except OSError as exc:
+        raise StorageError.of(exc, final, "create the file") from exc
     os.close(fd)
     tmp_path = Path(tmp)
     try:
         yield tmp_path
         with open(tmp_path, "rb+") as fh:
             os.fsync(fh.fileno())
+        # mkstemp makes 0600 files; colleagues sharing the folder read what the umask allows.
+        os.chmod(tmp_path, 0o666 & ~_umask())
         os.replace(tmp_path, final)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
             tmp_path.unlink()
+        if isinstance(exc, OSError) and not isinstance(exc, FullfieldError):
+            raise StorageError.of(exc, final, "write the file") from exc
         raise
 
 

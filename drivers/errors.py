@@ -8,11 +8,13 @@ Each message says what was wrong, where (file, key, channel) and what to do.
 - `FormatError`: a file is damaged or of an unknown format;
 - `ConfigError`: a configuration key or value is invalid;
 - `DriverError`: a device failed, timed out or is missing;
+- `StorageError`: a file or folder cannot be written or read (disk full, no permission, a
+  missing or read-only folder; also an `OSError`);
 - ``analysis.AnalysisError``: an analysis cannot give a trustworthy answer on its data.
 """
 from __future__ import annotations
 
-__all__ = ["ArgumentError", "ConfigError", "DriverError", "FormatError", "FullfieldError"]
+__all__ = ["ArgumentError", "ConfigError", "DriverError", "FormatError", "FullfieldError", "StorageError"]
 
 
 class FullfieldError(Exception):
@@ -37,3 +39,43 @@ class ConfigError(FullfieldError):
 
 class DriverError(FullfieldError):
     """A device failed, timed out, was used out of order or is not installed."""
+
+
+class StorageError(FullfieldError, OSError):
+    """A file or folder cannot be written or read: the disk is full, permission is denied, a
+    folder is missing or read-only. Also an `OSError`, so ``except OSError`` still catches it.
+    """
+
+    def __str__(self) -> str:
+        # OSError would print "[Errno n] ..." once errno is set; the message says it all.
+        return str(self.args[0]) if self.args else super().__str__()
+
+    @classmethod
+    def of(cls, exc: OSError, path: object, doing: str) -> "StorageError":
+        """A one-line error naming what was being done, the path and what to do about it.
+
+        Parameters
+        ----------
+        exc : OSError
+            The operating system's error.
+        path : path-like or str
+            The file or folder concerned.
+        doing : str
+            What was being done, e.g. ``"write the results"``.
+
+        Returns
+        -------
+        StorageError
+        """
+        import errno
+
+        reason = exc.strerror or str(exc)
+        hint = {errno.ENOSPC: "free some space or write elsewhere",
+                errno.EDQUOT: "free some space or write elsewhere",
+                errno.EACCES: "choose a folder you may write to",
+                errno.EPERM: "choose a folder you may write to",
+                errno.EROFS: "the file system is read-only: choose another folder",
+                errno.ENOENT: "check the path"}.get(exc.errno, "check the path and the disk")
+        error = cls(f"{path}: cannot {doing} ({reason}); {hint}")
+        error.errno, error.strerror, error.filename = exc.errno, exc.strerror, str(path)
+        return error

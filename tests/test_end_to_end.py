@@ -159,3 +159,16 @@ def test_offline_route_takes_the_trigger_as_an_index_into_the_saved_frames(sessi
         expected = -video.meta.start_frame
     with load_offline(session.with_suffix(".cihx"), session, model) as offline, load_session(session) as recorded:
         assert offline.video.trigger_frame == recorded.video.trigger_frame == expected > 0
+
+
+def test_an_output_folder_that_cannot_be_written_is_said_before_any_work(session, tmp_path, capsys):
+    from acquire.cli import main as acquire_main
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    err = _fails([str(session), "--out", str(blocker / "res"), "--quiet"], capsys)
+    assert "a-file/res: cannot write into this folder" in err
+    assert "stages run" not in capsys.readouterr().out
+    assert acquire_main(["--sim", "--out", str(blocker / "test.h5"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "a-file: cannot write into this folder" in err, err

@@ -22,6 +22,34 @@ __all__ = [
 ]
 
 
+def _check(section: str, obj: Any, rules: dict[str, tuple[Any, str]]) -> None:
+    """Refuse a settings value out of its range, naming the key and the range allowed.
+
+    `rules` maps a field to ``(test, allowed)``: ``test(value)`` is true for a usable value and
+    ``allowed`` says which values are, in words.
+    """
+    for name, (test, allowed) in rules.items():
+        value = getattr(obj, name)
+        try:
+            ok = bool(test(value))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ConfigError(f"analysis.{section}.{name} must be {allowed}, got {value!r}")
+
+
+def _positive(value: Any) -> bool:
+    return value > 0
+
+
+def _roi(value: Any) -> bool:
+    return value == "auto" or (len(value) == 4 and value[0] >= 0 and value[1] >= 0 and value[2] > 0 and value[3] > 0)
+
+
+def _subset(value: Any) -> bool:
+    return value == "auto" or (all(v >= 3 for v in value) if isinstance(value, list) else value >= 3)
+
+
 @dataclass(frozen=True)
 class DicSettings:
     """Subset tracking on the video.
@@ -83,6 +111,21 @@ class DicSettings:
     beam_left_px: float | Literal["auto"] = "auto"
     chunk_frames: int | None = None  # frames per read; None: about 2 MB
 
+    def __post_init__(self) -> None:
+        _check("dic", self, {
+            "roi": (_roi, "auto or [row0, col0, height, width] with row0, col0 >= 0 and height, width > 0 px"),
+            "subset": (_subset, "auto or a subset size (or [height, width]) of at least 3 px"),
+            "subset_width": (lambda v: v >= 3, "at least 3 px"),
+            "edge_margin": (lambda v: v >= 0, ">= 0 px"),
+            "step": (lambda v: v >= 1, "at least 1 px"),
+            "rows": (lambda v: v >= 1, "at least 1"),
+            "reference": (lambda v: v >= 0, "a frame index >= 0"),
+            "max_iterations": (lambda v: v >= 1, "at least 1"),
+            "tolerance": (_positive, "> 0 px"),
+            "beam_left_px": (lambda v: v == "auto" or v >= 0, "auto or >= 0 px"),
+            "chunk_frames": (lambda v: v is None or v >= 1, "null or at least 1 frame"),
+        })
+
 
 @dataclass(frozen=True)
 class FrfSettings:
@@ -108,6 +151,12 @@ class FrfSettings:
     force_channel: str | Literal["auto"] = "auto"
     force_window: Literal["auto", "none"] = "auto"
     exponential_decay_s: float | None = None  # time constant of an exponential window, s
+
+    def __post_init__(self) -> None:
+        _check("frf", self, {
+            "band_hz": (lambda v: 0 <= v[0] < v[1], "[low, high] Hz with 0 <= low < high"),
+            "exponential_decay_s": (lambda v: v is None or v > 0, "null or > 0 s"),
+        })
 
 
 @dataclass(frozen=True)
@@ -137,6 +186,15 @@ class EmaSettings:
     # it (lightly damped, not among the poles) would leak into the shapes.
     lsfd_start_fraction: float = 0.5
     residuals: bool = True
+
+    def __post_init__(self) -> None:
+        _check("ema", self, {
+            "max_order": (lambda v: v >= 2, "at least 2"),
+            "approx_frequencies_hz": (lambda v: v is None or (len(v) > 0 and all(f > 0 for f in v)),
+                                      "null or a non-empty list of frequencies > 0 Hz"),
+            "min_frequency_hz": (lambda v: v >= 0, ">= 0 Hz"),
+            "lsfd_start_fraction": (lambda v: 0 < v < 1, "between 0 and 1 (exclusive)"),
+        })
 
 
 @dataclass(frozen=True)
@@ -247,6 +305,24 @@ class UpdateSettings:
         if self.anomaly_width_m is not None and not self.anomaly_width_m > 0:
             raise ConfigError("analysis.updating.anomaly_width_m must be > 0 m (or null), got "
                               f"{self.anomaly_width_m!r}")
+        _check("updating", self, {
+            "n_modes": (lambda v: v >= 1, "at least 1"),
+            "parameters": (lambda v: len(v) > 0 and len(set(v)) == len(v), "a non-empty list, each kind once"),
+            "n_elements": (lambda v: v is None or v >= 2, "null or at least 2"),
+            "regularisation": (lambda v: isinstance(v, str) or v > 0, "a rule's name or a weight > 0"),
+            "prior": (lambda v: v >= 0, ">= 0"),
+            "eigenvalue_weight": (_positive, "> 0"),
+            "tolerance": (_positive, "> 0"),
+            "discrepancy_factor": (_positive, "> 0"),
+            "smoothness": (lambda v: v >= 0, ">= 0"),
+            "refine_hold": (lambda v: v >= 0, ">= 0"),
+            "refine_fraction": (lambda v: 0 < v <= 1, "in (0, 1]"),
+            "refine_pad_m": (lambda v: v >= 0, ">= 0 m"),
+            "refine_significance": (lambda v: v >= 0, ">= 0"),
+            "max_iterations": (lambda v: v >= 0, ">= 0"),
+            "mac_threshold": (lambda v: 0 < v <= 1, "in (0, 1]"),
+            "routes": (lambda v: len(v) > 0 and len(set(v)) == len(v), "a non-empty list of routes, each once"),
+        })
 
 
 @dataclass(frozen=True)
@@ -266,6 +342,9 @@ class ReportSettings:
     enabled: bool = True
     dpi: int = 90
     uff: bool = True  # also export FRFs (dataset 58) and shapes (dataset 55) for modal software
+
+    def __post_init__(self) -> None:
+        _check("report", self, {"dpi": (lambda v: 20 <= v <= 1200, "between 20 and 1200")})
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 import struct
 import xml.etree.ElementTree as ET
 from fractions import Fraction
@@ -73,7 +74,11 @@ def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], PhotronMeta]:
     """
     path = Path(path)
     try:
-        size = path.stat().st_size
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            # A FIFO or a device would block the read, or never end.
+            raise FormatError(f"{path}: not a regular file; a Photron header is a .cih or .cihx file")
+        size = info.st_size
         if size > MAX_HEADER_BYTES:
             raise FormatError(f"{path}: {size} bytes is far too large for a Photron header")
         data = path.read_bytes()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import mmap
 import operator
 import os
+import stat
 import threading
 from pathlib import Path
 from typing import Any
@@ -70,6 +71,8 @@ class MrawFrames:
         self._lock = threading.Lock()
         self._touched = 0
         try:
+            if not stat.S_ISREG(self.path.stat().st_mode):
+                raise FormatError(f"{self.path}: not a regular file; an .mraw video is a file on disk")
             self._file = open(self.path, "rb")
         except FileNotFoundError:
             raise FormatError(f"{self.path}: .mraw file not found (header {meta.source})") from None

@@ -112,3 +112,20 @@ def test_the_depth_of_a_notch_of_known_width_follows_from_its_compliance():
         depth_from_compliance(compliance, 0.0, 0.010)
     with pytest.raises(ConfigError, match="anomaly_width_m must be > 0"):
         parse_settings(overrides=["updating.anomaly_width_m=0"])
+
+
+@pytest.mark.parametrize("override, words", [
+    ("updating.n_modes=0", "analysis.updating.n_modes must be at least 1, got 0"),
+    ("dic.step=0", "analysis.dic.step must be at least 1 px, got 0"),
+    ("dic.rows=0", "analysis.dic.rows must be at least 1, got 0"),
+    ("updating.routes=[]", "analysis.updating.routes must be a non-empty list"),
+    ("ema.max_order=0", "analysis.ema.max_order must be at least 2, got 0"),
+    ("report.dpi=0", "analysis.report.dpi must be between 20 and 1200, got 0"),
+    ("dic.roi=[0, 0, -5, 10]", "analysis.dic.roi must be auto or \\[row0, col0, height, width\\]"),
+    ("frf.band_hz=[100, 50]", "analysis.frf.band_hz must be \\[low, high\\] Hz with 0 <= low < high"),
+    ("updating.mac_threshold=1.5", "analysis.updating.mac_threshold must be in \\(0, 1\\]"),
+    ("ema.lsfd_start_fraction=1", "analysis.ema.lsfd_start_fraction must be between 0 and 1"),
+])
+def test_settings_out_of_their_range_are_refused_when_parsed(override, words):
+    with pytest.raises(ConfigError, match=words):
+        parse_settings(overrides=[override])

@@ -1,6 +1,7 @@
 """Damaged Photron files: every defect is a FormatError naming the file and the field."""
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -138,8 +139,18 @@ def test_unknown_header_format(tmp_path: Path) -> None:
     with pytest.raises(FormatError, match=r"video\.cih: unknown header format"):
         read_header(path)
     (tmp_path / "folder.cihx").mkdir()
-    with pytest.raises(FormatError, match=r"folder\.cihx: cannot read"):
+    with pytest.raises(FormatError, match=r"folder\.cihx: not a regular file"):
         read_header(tmp_path / "folder.cihx")
+
+
+def test_a_fifo_is_refused_not_read_forever(tmp_path: Path, photron_dir: Path) -> None:
+    os.mkfifo(tmp_path / "pipe.cihx")
+    with pytest.raises(FormatError, match=r"pipe\.cihx: not a regular file"):
+        read_header(tmp_path / "pipe.cihx")
+    shutil.copy(photron_dir / "beam.cihx", tmp_path / "beam.cihx")
+    os.mkfifo(tmp_path / "beam.mraw")
+    with pytest.raises(FormatError, match=r"beam\.mraw: not a regular file"):
+        open_video(tmp_path / "beam.cihx")
 
 
 def test_xml_entities_are_refused(tmp_path: Path) -> None:

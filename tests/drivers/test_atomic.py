@@ -1,0 +1,54 @@
+"""Atomic writes: permissions as a plain open gives them, OSErrors in the error family."""
+from __future__ import annotations
+
+import errno
+import os
+import stat
+
+import pytest
+
+from drivers.atomic import atomic_path, check_writable, write_text_atomic
+from drivers.errors import FullfieldError, StorageError
+
+
+def test_written_files_follow_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "shared.txt", "x")
+        assert stat.S_IMODE((tmp_path / "shared.txt").stat().st_mode) == 0o644
+        os.umask(0o077)
+        write_text_atomic(tmp_path / "private.txt", "x")
+        assert stat.S_IMODE((tmp_path / "private.txt").stat().st_mode) == 0o600
+    finally:
+        os.umask(old)
+
+
+def test_a_read_only_folder_is_one_line_naming_it(tmp_path, monkeypatch):
+    # The file system's refusal, injected (the suite may run as root, whom chmod does not stop).
+    def refuse(*args, **kwargs):
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+
+    monkeypatch.setattr("drivers.atomic.tempfile.mkstemp", refuse)
+    with pytest.raises(StorageError, match=r"ro: cannot write into this folder \(Read-only file system\); the file "
+                                           r"system is read-only"):
+        check_writable(tmp_path / "ro")
+    with pytest.raises(StorageError, match=r"x.txt: cannot create the file"):
+        write_text_atomic(tmp_path / "x.txt", "x")
+
+
+def test_an_os_error_while_writing_becomes_a_storage_error_and_leaves_nothing(tmp_path):
+    target = tmp_path / "results.h5"
+    target.write_text("old")
+    with pytest.raises(StorageError, match=r"results.h5: cannot write the file \(No space left on device\); free some"):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert target.read_text() == "old"                      # the old file untouched
+    assert [p.name for p in tmp_path.iterdir()] == ["results.h5"]   # no .part left
+    err = StorageError.of(OSError(errno.EROFS, "Read-only file system"), tmp_path, "write")
+    assert isinstance(err, OSError) and isinstance(err, FullfieldError) and err.errno == errno.EROFS
+
+
+def test_check_writable_makes_the_folder(tmp_path):
+    assert check_writable(tmp_path / "a" / "b").is_dir()
+    assert list((tmp_path / "a" / "b").iterdir()) == []
