@@ -30,7 +30,10 @@ def _umask() -> int:
 
 
 def check_writable(folder: str | os.PathLike) -> Path:
-    """Make `folder` if missing and check that files can be created in it, before long work.
+    """Check, before long work, that files can be created in `folder`; nothing is left behind.
+
+    A folder that does not exist yet is checked where it would be made: its nearest existing
+    parent must be a folder that can be written to.
 
     Parameters
     ----------
@@ -45,12 +48,16 @@ def check_writable(folder: str | os.PathLike) -> Path:
     Raises
     ------
     StorageError
-        When it cannot be made or written to (read-only, no permission, disk full).
+        When it cannot be written to or made (read-only, no permission, a file in the way).
     """
     folder = Path(folder)
+    probe_in = folder
+    while not probe_in.exists() and probe_in.parent != probe_in:
+        probe_in = probe_in.parent
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-check.", suffix=".part", dir=folder)
+        if not probe_in.is_dir():
+            raise NotADirectoryError(20, "Not a directory")
+        fd, probe = tempfile.mkstemp(prefix=".write-check.", suffix=".part", dir=probe_in)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:

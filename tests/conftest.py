@@ -26,3 +26,13 @@ def photron_dir() -> Path:
 def rng() -> np.random.Generator:
     """A seeded generator: every test's randomness is repeatable."""
     return np.random.default_rng(20261213)
+
+
+def analyze_fails(args: list[str], capsys) -> str:
+    """Run ``analyze`` with `args`, check that it refused them in one line (exit 2), return the line."""
+    from analysis.pipeline.cli import main as analyze_main
+
+    assert analyze_main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0, err
+    return err

@@ -16,6 +16,7 @@ from acquire.run import run_test
 from analysis.pipeline.cli import main as analyze_main
 from analysis.pipeline import read_summary
 from drivers.session import read_session, write_session
+from tests.conftest import analyze_fails
 
 pytestmark = pytest.mark.slow
 
@@ -71,26 +72,20 @@ def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, cap
     assert re.search(r"stages run: ema [\d.]+ s, update", capsys.readouterr().out)
 
 
-def _fails(args: list[str], capsys) -> str:
-    assert analyze_main(args) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0, err
-    return err
-
 
 def test_session_without_camera_is_refused(session, tmp_path, capsys):
     with read_session(session) as s:
         bare = write_session(tmp_path / "bare.h5", daq=s.daq, video=None, trigger=s.trigger,
                              structure=s.structure, config_text=s.config_text)
     out = tmp_path / "res"
-    err = _fails([str(bare), "--out", str(out), *FAST], capsys)
+    err = analyze_fails([str(bare), "--out", str(out), *FAST], capsys)
     assert "no camera data" in err and "analyze VIDEO.cihx --daq" in err
     assert not out.exists()
 
 
 def test_band_without_modes_is_refused(session, tmp_path, capsys):
     out = tmp_path / "res"
-    err = _fails([str(session), "--out", str(out), *FAST, "--set", "frf.band_hz=[0, 200]"], capsys)
+    err = analyze_fails([str(session), "--out", str(out), *FAST, "--set", "frf.band_hz=[0, 200]"], capsys)
     assert "no stable poles" in err and "frf.band_hz" in err
     assert not (out / "results.h5").exists() and not (out / "report.html").exists()
 
@@ -102,7 +97,7 @@ def test_offline_recording_with_a_model_that_does_not_pair(session, tmp_path, ca
     model = tmp_path / "model.yaml"
     model.write_text(yaml.safe_dump(structure))
     out = tmp_path / "res"
-    err = _fails([str(session.with_suffix(".cihx")), "--daq", str(session), "--model", str(model),
+    err = analyze_fails([str(session.with_suffix(".cihx")), "--daq", str(session), "--model", str(model),
                   "--out", str(out), *FAST], capsys)
     assert "pair" in err and "mode" in err
     assert not (out / "results.h5").exists()
@@ -141,7 +136,7 @@ def test_roving_hammer_session_feeds_the_accelerometer_route(session, tmp_path, 
         assert mac > 0.99
     summary = read_summary(out / "results.h5")
     assert summary["accelerometer_iterations"] >= 1
-    err = _fails([str(session), "--roving", str(session), "--out", str(tmp_path / "bad"), *FAST], capsys)
+    err = analyze_fails([str(session), "--roving", str(session), "--out", str(tmp_path / "bad"), *FAST], capsys)
     assert "no /roving group" in err
 
 
@@ -166,7 +161,7 @@ def test_an_output_folder_that_cannot_be_written_is_said_before_any_work(session
 
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
-    err = _fails([str(session), "--out", str(blocker / "res"), "--quiet"], capsys)
+    err = analyze_fails([str(session), "--out", str(blocker / "res"), "--quiet"], capsys)
     assert "a-file/res: cannot write into this folder" in err
     assert "stages run" not in capsys.readouterr().out
     assert acquire_main(["--sim", "--out", str(blocker / "test.h5"), "--quiet"]) == 2

@@ -24,6 +24,7 @@ from analysis.pipeline.cli import main as analyze_main
 from drivers.photron import open_video
 from drivers.photron.writer import save_video
 from drivers.session import read_session
+from tests.conftest import analyze_fails
 
 pytestmark = pytest.mark.slow
 
@@ -133,34 +134,28 @@ def test_a_foreign_recording_gives_the_recorded_sessions_summary(recorded, forei
         assert "synchronisation" in s.config_text
 
 
-def _error(args: list[str], capsys) -> str:
-    assert analyze_main(args) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0, err
-    return err
-
 
 def test_nothing_only_the_user_knows_is_guessed(foreign, tmp_path, capsys):
     base = [str(foreign["video"]), "--daq", str(foreign["daq"]), "--channels", str(foreign["channels"]),
             "--model", str(foreign["model"]), "--out", str(tmp_path / "res"), "--quiet"]
     # No trigger sample: the TDMS file does not say where the trigger is.
-    err = _error([*base, "--scale", foreign["scale"]], capsys)
+    err = analyze_fails([*base, "--scale", foreign["scale"]], capsys)
     assert "cannot line up the camera with the DAQ" in err and "--trigger-sample" in err
     # No scale: the .cih has no calibration.
-    err = _error([*base, "--trigger-sample", "0"], capsys)
+    err = analyze_fails([*base, "--trigger-sample", "0"], capsys)
     assert "--scale" in err and "--scale-from-length" in err
-    err = _error([*base, "--trigger-sample", "0", "--scale", "0.515"], capsys)
+    err = analyze_fails([*base, "--trigger-sample", "0", "--scale", "0.515"], capsys)
     assert "m/px" in err and "0.515 mm/px" in err
     # A model without its section: every geometric and material key is named.
     partial = tmp_path / "partial.yaml"
     partial.write_text("length: 0.5\nE: 180e9\ndensity: 7850\n")
-    err = _error([*base[:5], "--model", str(partial), *base[7:], "--trigger-sample", "0", "--scale", foreign["scale"]],
+    err = analyze_fails([*base[:5], "--model", str(partial), *base[7:], "--trigger-sample", "0", "--scale", foreign["scale"]],
                  capsys)
     assert "height, width, supports" in err
     # Another video format is named as such, not blamed on --daq.
     avi = tmp_path / "x.avi"
     avi.write_bytes(b"RIFF")
-    err = _error([str(avi), "--daq", str(foreign["daq"]), "--out", str(tmp_path / "r")], capsys)
+    err = analyze_fails([str(avi), "--daq", str(foreign["daq"]), "--out", str(tmp_path / "r")], capsys)
     assert "x.avi: not a Photron video" in err
     assert not (tmp_path / "res" / "results.h5").exists()
 
@@ -233,5 +228,5 @@ def test_lined_up_by_the_hit(recorded, foreign, tmp_path, capsys):
     with pytest.raises(SystemExit):
         analyze_main([*args, "--trigger-frame", "0", "--sync", "bad", "--out", str(tmp_path / "x")])
     assert "invalid choice: 'bad'" in capsys.readouterr().err
-    err = _error([*args, "--trigger-frame", "0", "--out", str(tmp_path / "x")], capsys)
+    err = analyze_fails([*args, "--trigger-frame", "0", "--out", str(tmp_path / "x")], capsys)
     assert "--sync hit finds both triggers" in err

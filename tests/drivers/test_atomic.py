@@ -49,6 +49,9 @@ def test_an_os_error_while_writing_becomes_a_storage_error_and_leaves_nothing(tm
     assert isinstance(err, OSError) and isinstance(err, FullfieldError) and err.errno == errno.EROFS
 
 
-def test_check_writable_makes_the_folder(tmp_path):
-    assert check_writable(tmp_path / "a" / "b").is_dir()
-    assert list((tmp_path / "a" / "b").iterdir()) == []
+def test_check_writable_leaves_nothing_behind(tmp_path):
+    assert check_writable(tmp_path / "a" / "b") == tmp_path / "a" / "b"
+    assert list(tmp_path.iterdir()) == []                   # not made: only checked where it would be
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(StorageError, match=r"file/res: cannot write into this folder \(Not a directory\)"):
+        check_writable(tmp_path / "file" / "res")
