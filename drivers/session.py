@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import getpass
+import math
 import platform
 import socket
 import sys
@@ -308,7 +309,9 @@ def write_daq_group(group: h5py.Group, daq: DaqRecord) -> None:
         The record: its data (n_channels, n_samples) become dataset ``data``,
         its rate, trigger index, completeness and channel metadata attributes.
     """
-    group.create_dataset("data", data=daq.data, chunks=(1, min(daq.n_samples, 65536)) if daq.n_samples else None)
+    # Fletcher-32 checksums on every chunk: a flipped bit is found on reading, not analysed.
+    group.create_dataset("data", data=daq.data, chunks=(1, min(daq.n_samples, 65536)) if daq.n_samples else None,
+                         fletcher32=bool(daq.n_samples))
     group.attrs["sample_rate"] = daq.sample_rate
     group.attrs["trigger_index"] = daq.trigger_index
     group.attrs["complete"] = daq.complete
@@ -342,16 +345,37 @@ def read_daq_group(group: h5py.Group, path: Path) -> DaqRecord:
         ChannelInfo(n, k, u, float(s), None if np.isnan(p) else float(p), d)
         for n, k, u, s, p, d in zip(names, kinds, units, sens, pos, directions)
     )
+    rate = float(group.attrs["sample_rate"])
+    if not (math.isfinite(rate) and 0 < rate < 1e9):
+        raise FormatError(f"{path}: /{group.name.strip('/')}: sample rate {rate!r} Hz is not a finite rate below "
+                          "1 GHz")
+    trigger = _index(group.attrs["trigger_index"], f"{path}: /{group.name.strip('/')}: trigger index")
+    bad = [n for n, s in zip(names, sens) if not (math.isfinite(s) and s > 0)]
+    if bad:
+        raise FormatError(f"{path}: /{group.name.strip('/')}: channel(s) {', '.join(bad)} have no finite positive "
+                          "sensitivity")
     try:
-        return DaqRecord(
-            data=group["data"][()],
-            sample_rate=float(group.attrs["sample_rate"]),
-            channels=channels,
-            trigger_index=int(group.attrs["trigger_index"]),
-            complete=bool(group.attrs.get("complete", True)),
-        )
+        data = group["data"][()]
+    except OSError as exc:
+        # What h5py says when a chunk's Fletcher-32 checksum does not match.
+        raise FormatError(f"{path}: /{group.name.strip('/')}/data cannot be read: the file is damaged "
+                          f"(checksum or read error: {exc})") from exc
+    if np.iscomplexobj(data) or data.dtype.kind not in "fiu":
+        raise FormatError(f"{path}: /{group.name.strip('/')}/data holds {data.dtype} values; DAQ samples are real "
+                          "numbers")
+    try:
+        return DaqRecord(data=data, sample_rate=rate, channels=channels, trigger_index=trigger,
+                         complete=bool(group.attrs.get("complete", True)))
     except FormatError as exc:
         raise FormatError(f"{path}: /daq: {exc}") from exc
+
+
+def _index(value: Any, where: str) -> int:
+    """An index stored as an attribute: integral, or a FormatError naming `where`."""
+    number = float(value)
+    if not (math.isfinite(number) and number == int(number) and number >= 0):
+        raise FormatError(f"{where} {number:g} is not a whole number >= 0")
+    return int(number)
 
 
 def _write_video(group: h5py.Group, video: VideoRecord, mode: str, base: Path) -> None:
@@ -371,7 +395,7 @@ def _write_video(group: h5py.Group, video: VideoRecord, mode: str, base: Path) -
         return
     n, h, w = video.frames.shape
     frames = np.asarray(video.frames[0:1])
-    dataset = group.create_dataset("frames", shape=(n, h, w), dtype=frames.dtype, chunks=(1, h, w))
+    dataset = group.create_dataset("frames", shape=(n, h, w), dtype=frames.dtype, chunks=(1, h, w), fletcher32=True)
     step = max(1, (64 << 20) // max(1, h * w * frames.dtype.itemsize))
     for start in range(0, n, step):
         dataset[start:start + step] = np.asarray(video.frames[start:start + step])
@@ -380,6 +404,12 @@ def _write_video(group: h5py.Group, video: VideoRecord, mode: str, base: Path) -
 def _read_video(group: h5py.Group, path: Path, handles: list) -> VideoRecord:
     header = read_tree(group["header"]) if "header" in group else {}
     mm = float(group.attrs["mm_per_px"])
+    fps = float(group.attrs["fps"])
+    if not (np.isnan(mm) or (math.isfinite(mm) and mm > 0)):
+        raise FormatError(f"{path}: /camera: image scale {mm!r} mm/px is not a finite positive scale")
+    if not (math.isfinite(fps) and fps > 0):
+        raise FormatError(f"{path}: /camera: frame rate {fps!r} fps is not a finite positive rate")
+    trigger_frame = _index(group.attrs["trigger_frame"], f"{path}: /camera: trigger frame")
     source = None
     if "frames" in group:
         frames = group["frames"]
@@ -391,16 +421,19 @@ def _read_video(group: h5py.Group, path: Path, handles: list) -> VideoRecord:
 
         video_file = open_video(source_path)
         handles.append(video_file)
+        if not math.isclose(video_file.fps, fps, rel_tol=1e-6):
+            raise FormatError(f"{path}: /camera says {fps:g} fps but its linked video {source_path.name} says "
+                              f"{video_file.fps:g}: the link points at another recording")
         frames = video_file.frames
         source = str(source_path)
     else:
         raise FormatError(f"{path}: /camera holds neither frames nor a source video")
     return VideoRecord(
         frames=frames,
-        fps=float(group.attrs["fps"]),
+        fps=fps,
         effective_bits=int(group.attrs["effective_bits"]),
         mm_per_px=None if np.isnan(mm) else mm,
-        trigger_frame=int(group.attrs["trigger_frame"]),
+        trigger_frame=trigger_frame,
         source=source,
         header=header,
         complete=bool(group.attrs.get("complete", True)),

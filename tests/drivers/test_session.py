@@ -126,3 +126,83 @@ def test_real_cihx_headers_are_stored(tmp_path, rng, photron_dir):
             assert s.video.frames.shape == record.frames.shape
             assert set(record.header) <= set(s.video.header)
             np.testing.assert_array_equal(np.asarray(s.video.frames[-1]), last)
+
+
+def _flip_a_bit_in(path, dataset: str) -> None:
+    """Flip one bit of `dataset`'s first stored chunk, in the file's bytes (what a bad disk does)."""
+    with h5py.File(path, "r") as f:
+        offset = f[dataset].id.get_chunk_info(0).byte_offset
+    with open(path, "r+b") as fh:
+        fh.seek(offset + 100)
+        byte = fh.read(1)
+        fh.seek(offset + 100)
+        fh.write(bytes([byte[0] ^ 0x10]))
+
+
+def test_a_flipped_bit_in_the_daq_data_is_found_on_reading(tmp_path, rng):
+    path = write_session(tmp_path / "s.h5", daq=_daq(rng), video=_video(rng), trigger=None, structure=STRUCTURE,
+                         video_mode="copy")
+    with h5py.File(path, "r") as f:
+        assert f["daq/data"].fletcher32 and f["camera/frames"].fletcher32
+    _flip_a_bit_in(path, "daq/data")
+    with pytest.raises(FormatError, match=r"s\.h5: /daq/data cannot be read: the file is damaged"):
+        read_session(path)
+
+
+def test_a_file_written_before_checksums_still_reads(tmp_path, rng):
+    daq = _daq(rng)
+    path = write_session(tmp_path / "s.h5", daq=daq, video=None, trigger=None, structure=STRUCTURE)
+    with h5py.File(path, "r+") as f:
+        attrs = dict(f["daq/data"].attrs)
+        del f["daq/data"]
+        f["daq"].create_dataset("data", data=daq.data)      # as older files hold it: no filter
+        for k, v in attrs.items():
+            f["daq/data"].attrs[k] = v
+    with read_session(path) as s:
+        np.testing.assert_array_equal(s.daq.data, daq.data)
+
+
+@pytest.mark.parametrize("where, key, value, words", [
+    ("camera", "mm_per_px", -0.5, r"image scale -0.5 mm/px is not a finite positive scale"),
+    ("camera", "mm_per_px", np.inf, r"image scale inf mm/px"),
+    ("camera", "fps", 0.0, r"frame rate 0.0 fps"),
+    ("camera", "trigger_frame", 2.5, r"trigger frame 2.5 is not a whole number"),
+    ("daq", "sample_rate", 1e300, r"sample rate 1e\+300 Hz is not a finite rate below 1 GHz"),
+    ("daq", "trigger_index", 10.5, r"trigger index 10.5 is not a whole number"),
+    ("daq", "channel_sensitivity", np.array([np.nan, 0.01, 0.01]), r"channel\(s\) force have no finite positive"),
+])
+def test_impossible_values_in_a_session_are_refused(tmp_path, rng, where, key, value, words):
+    path = write_session(tmp_path / "s.h5", daq=_daq(rng), video=_video(rng), trigger=None, structure=STRUCTURE,
+                         video_mode="copy")
+    with h5py.File(path, "r+") as f:
+        f[where].attrs[key] = value
+    with pytest.raises(FormatError, match=words):
+        read_session(path)
+
+
+def test_complex_daq_data_is_refused(tmp_path, rng):
+    daq = _daq(rng)
+    path = write_session(tmp_path / "s.h5", daq=daq, video=None, trigger=None, structure=STRUCTURE)
+    with h5py.File(path, "r+") as f:
+        attrs = dict(f["daq/data"].attrs)
+        del f["daq/data"]
+        f["daq"].create_dataset("data", data=daq.data * (1 + 1j))
+    with pytest.raises(FormatError, match=r"/daq/data holds complex128 values; DAQ samples are real"):
+        read_session(path)
+
+
+def test_a_link_to_another_recording_is_refused(tmp_path, rng, photron_dir):
+    import shutil
+
+    for name in ("beam.cihx", "beam.mraw"):
+        shutil.copy(photron_dir / name, tmp_path / name)
+    from drivers.photron import open_video
+
+    with open_video(tmp_path / "beam.cihx") as v:
+        record = v.to_record(mm_per_px=0.5)
+    path = write_session(tmp_path / "s.h5", daq=_daq(rng), video=record, trigger=None, structure=STRUCTURE)
+    read_session(path).close()
+    with h5py.File(path, "r+") as f:
+        f["camera"].attrs["fps"] = 2 * record.fps
+    with pytest.raises(FormatError, match=r"/camera says .* fps but its linked video beam\.cihx says"):
+        read_session(path)
