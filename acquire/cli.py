@@ -153,6 +153,12 @@ def _acquire(args: argparse.Namespace, argv: list[str]) -> int:
     from acquire.run import run_test
 
     config = lab_config.load(args.config, sim=args.sim, preset=args.preset)
+    from pathlib import Path
+
+    from drivers.atomic import remove_stale_parts
+
+    for part in remove_stale_parts(Path(args.out).parent):
+        print(f"acquire: note: removed {part}, left by a run killed while writing it", file=sys.stderr)
     start = time.perf_counter()
     command = shlex.join(["acquire", *argv])
     if config.session.roving is not None:

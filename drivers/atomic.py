@@ -13,7 +13,7 @@ from pathlib import Path
 
 from drivers.errors import FullfieldError, StorageError
 
-__all__ = ["atomic_path", "check_writable", "write_bytes_atomic", "write_text_atomic"]
+__all__ = ["atomic_path", "check_writable", "remove_stale_parts", "write_bytes_atomic", "write_text_atomic"]
 
 
 def _umask() -> int:
@@ -27,6 +27,49 @@ def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def remove_stale_parts(folder: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files that writers killed before their rename left in `folder`.
+
+    Only files named as `atomic_path` names them (``.<name>.<pid>.<random>.part``) whose
+    writing process no longer runs are removed; a file being written now is left alone.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder (not searched below it); a missing folder has none.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    removed = []
+    folder = Path(folder)
+    if not folder.is_dir():
+        return removed
+    for part in folder.glob(".*.part"):
+        pieces = part.name[:-len(".part")].rsplit(".", 2)
+        if len(pieces) != 3 or not pieces[1].isdigit() or _running(int(pieces[1])):
+            continue
+        try:
+            part.unlink()
+            removed.append(part)
+        except OSError:
+            pass  # another run's cleanup got there first, or no permission: leave it
+    return removed
+
+
+def _running(pid: int) -> bool:
+    """Whether a process of that id runs (a reused id counts as running: nothing is removed)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def check_writable(folder: str | os.PathLike) -> Path:
@@ -89,7 +132,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     final = Path(path)
     try:
         final.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
+        # The writer's pid in the name: a run killed before the rename leaves a file the next
+        # run can tell from one being written now (`remove_stale_parts`).
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.{os.getpid()}.", suffix=".part", dir=final.parent)
     except OSError as exc:
         raise StorageError.of(exc, final, "create the file") from exc
     os.close(fd)

@@ -24,7 +24,7 @@ from analysis.pipeline.offline import OfflineOptions, load_offline, parse_scale
 from analysis.pipeline.results_file import read_cached_stages, write_results
 from analysis.pipeline.runner import STAGES, RunResult, run
 from analysis.pipeline.settings import parse_settings, settings_yaml
-from drivers.atomic import check_writable, write_bytes_atomic, write_text_atomic
+from drivers.atomic import check_writable, remove_stale_parts, write_bytes_atomic, write_text_atomic
 from drivers.errors import FullfieldError
 
 __all__ = ["build_parser", "export_uff", "format_summary", "main"]
@@ -107,6 +107,9 @@ def _main(args: argparse.Namespace) -> int:
     out = Path(args.out)
     # Before any stage: a read-only or full output folder is said now, not after minutes of work.
     check_writable(out)
+    for folder in (out, out / "figures"):
+        for part in remove_stale_parts(folder):
+            print(f"analyze: note: removed {part}, left by a run killed while writing it", file=sys.stderr)
     inputs = _load(args)
     if args.roving:
         try:

@@ -7,7 +7,7 @@ import stat
 
 import pytest
 
-from drivers.atomic import atomic_path, check_writable, write_text_atomic
+from drivers.atomic import atomic_path, check_writable, remove_stale_parts, write_text_atomic
 from drivers.errors import FullfieldError, StorageError
 
 
@@ -55,3 +55,40 @@ def test_check_writable_leaves_nothing_behind(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(StorageError, match=r"file/res: cannot write into this folder \(Not a directory\)"):
         check_writable(tmp_path / "file" / "res")
+
+
+def test_parts_left_by_killed_writers_are_removed_and_live_ones_kept(tmp_path):
+    import subprocess
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    stale = tmp_path / f".session.h5.{dead.pid}.abc123.part"
+    stale.write_bytes(b"x" * 100)
+    live = tmp_path / f".session.h5.{os.getpid()}.def456.part"
+    live.write_bytes(b"y")
+    foreign = tmp_path / ".notes.part"                        # not ours: left alone
+    foreign.write_bytes(b"z")
+    assert remove_stale_parts(tmp_path) == [stale]
+    assert not stale.exists() and live.exists() and foreign.exists()
+    assert remove_stale_parts(tmp_path / "missing") == []
+    # The writer names its temporary file so.
+    with atomic_path(tmp_path / "out.txt") as tmp:
+        assert tmp.name.startswith(f".out.txt.{os.getpid()}.") and tmp.name.endswith(".part")
+        tmp.write_text("done")
+
+
+def test_the_next_analyze_into_the_folder_removes_what_a_killed_run_left(tmp_path, capsys):
+    import subprocess
+
+    from analysis.pipeline.cli import main as analyze_main
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    out = tmp_path / "res"
+    (out / "figures").mkdir(parents=True)
+    stale = out / "figures" / f".mac.png.{dead.pid}.x1y2z3.part"
+    stale.write_bytes(b"half a figure")
+    assert analyze_main([str(tmp_path / "missing.h5"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"analyze: note: removed {stale}, left by a run killed while writing it" in err
+    assert not stale.exists()
