@@ -66,7 +66,8 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     s = settings.dic
     video = inputs.video
     if video.mm_per_px is None:
-        raise AnalysisError("the video has no image scale (mm/px): set it in the session or pass --mm-per-px")
+        raise AnalysisError("the video has no image scale (mm/px): set it in the session, or analyze the video "
+                            "offline with --scale or --scale-from-length")
     reference = np.asarray(video.frames[s.reference], dtype=float)
     face = dic.find_face(reference)
     left = face.left if s.beam_left_px == "auto" else float(s.beam_left_px)
