@@ -73,20 +73,15 @@ def _check_parser() -> argparse.ArgumentParser:
 
 
 def _import_parser() -> argparse.ArgumentParser:
+    from analysis.pipeline.offline import add_offline_arguments
+
     p = argparse.ArgumentParser(prog="acquire import",
                                 description="Make a session file of a recording made elsewhere (video, DAQ file, "
                                             "model), lined up as analyze reads it offline; docs/offline.md.")
     p.add_argument("video", help="the Photron .cih/.cihx/.mraw")
     p.add_argument("--daq", required=True, help="the DAQ file (a session .h5, plain HDF5, NI .tdms, UFF 58)")
-    p.add_argument("--channels", help="channel map YAML (not needed for a session file)")
     p.add_argument("--model", required=True, help="nominal model YAML (length, height, width, E, density, supports)")
-    p.add_argument("--trigger-sample", type=int, metavar="N", help="index of the DAQ sample at the trigger")
-    p.add_argument("--trigger-frame", type=int, metavar="N", help="index of the saved frame at that instant")
-    p.add_argument("--sync", choices=["hit"], help="find both triggers from the hit instead of stating them")
-    scale = p.add_mutually_exclusive_group()
-    scale.add_argument("--scale", help="image scale, m/px (or with a unit: '0.515 mm/px')")
-    scale.add_argument("--scale-from-length", action="store_true",
-                       help="the scale from the model's length and the beam's ends in the first frame")
+    add_offline_arguments(p)
     p.add_argument("--copy", action="store_true", help="copy the frames into the session instead of linking the video")
     p.add_argument("--out", required=True, metavar="FILE.h5", help="the session file to write")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -175,18 +170,11 @@ def _acquire(args: argparse.Namespace, argv: list[str]) -> int:
 
 def _import(args: argparse.Namespace, argv: list[str]) -> int:
     from acquire.importing import import_recording
-    from analysis.pipeline.offline import OfflineOptions, parse_scale
+    from analysis.pipeline.offline import describe_sync, options_from_args
 
-    options = OfflineOptions(channels=args.channels, trigger_sample=args.trigger_sample,
-                             trigger_frame=args.trigger_frame,
-                             scale=None if args.scale is None else parse_scale(args.scale),
-                             scale_from_length=args.scale_from_length, sync=args.sync or "stated")
-    sync = import_recording(args.video, args.daq, args.model, args.out, options,
+    sync = import_recording(args.video, args.daq, args.model, args.out, options_from_args(args),
                             video_mode="copy" if args.copy else "link", command=shlex.join(["acquire", *argv]))
-    scale = f"{1000 * sync['scale_m_per_px']:.5g} mm/px ({sync['scale_from']})"
-    print(f"wrote {args.out}: DAQ trigger at sample {sync['daq_trigger_sample']} ({sync['daq_trigger_from']}), "
-          f"camera at frame {sync['camera_trigger_frame']} ({sync['camera_trigger_from']}), the video starting "
-          f"{1000 * sync['video_start_after_daq_s']:+.3f} ms after the DAQ record, scale {scale}")
+    print(f"wrote {args.out}; lined up: {describe_sync(sync)}")
     return 0
 
 

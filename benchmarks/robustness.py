@@ -37,7 +37,8 @@ import h5py
 import numpy as np
 import yaml
 
-from analysis.pipeline.summary import SECOND_DIP_SEPARATION, depth_from_compliance, excess_compliance
+from analysis.pipeline.summary import SECOND_DIP_SEPARATION, SMOOTH_ELEMENTS, depth_from_compliance, excess_compliance
+from analysis.updating import moving_average
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "robustness_scenarios.yaml"
@@ -134,7 +135,8 @@ def figures(session_path: Path, results_path: Path) -> dict:
                                      - true_e) / true_e, 4),
                 "iterations": int(summary[f"{route}_iterations"]),
                 "stopped_by_rule": not str(summary[f"{route}_stop_reason"]).startswith("reached max_iterations"),
-                "frequency_error": round(_frequency_error(g), 5),
+                # The updated model's paired frequencies against the measured ones (the summary's).
+                "frequency_error": round(float(np.max(np.abs(summary[f"{route}_model_frequency_errors"]))), 5),
             }
             if not notches:
                 route_out.update(_healthy_figures(x, h, true_x, true_h, nominal_h, length))
@@ -148,18 +150,10 @@ def figures(session_path: Path, results_path: Path) -> dict:
         return out
 
 
-def _frequency_error(g: h5py.Group) -> float:
-    """Largest relative difference between the updated model's paired frequencies and the measured ones."""
-    measured = g["frequencies_measured"][()]
-    updated = g["frequencies_updated"][()]
-    paired = np.argmax(g["mac_matrix_final"][()], axis=1)
-    return float(np.max(np.abs(updated[paired] / measured - 1.0)))
-
-
 def _healthy_figures(x: np.ndarray, h: np.ndarray, true_x: np.ndarray, true_h: np.ndarray, nominal_h: float,
                      length: float) -> dict:
     """Without a notch: the deepest (smoothed) dip anywhere off the free ends, and the height rms error."""
-    smooth = np.convolve(np.pad(h, 2, mode="edge"), np.ones(5) / 5, mode="valid")
+    smooth = moving_average(h, SMOOTH_ELEMENTS)
     span = (x > 0.05 * length) & (x < 0.95 * length)
     dip = float(np.median(h) - np.min(smooth[span]))
     rms = float(np.sqrt(np.mean(((h - np.interp(x, true_x, true_h)) / nominal_h) ** 2)))
@@ -173,17 +167,18 @@ def _notch_figures(x: np.ndarray, h: np.ndarray, notches: list[dict], true_x: np
     truth_on_model = np.interp(x, true_x, true_h)
     far = np.ones(x.size, bool)
     position_errors, depth_errors, compliance_errors, width_depth_errors = [], [], [], []
+    # Dips are read off a moving average, as the summary's.
+    smooth = moving_average(h, SMOOTH_ELEMENTS)
+    window = SECOND_DIP_SEPARATION * length
     for n in notches:
         centre, width, depth = float(n["position"]), float(n["width"]), float(n["depth"])
         near = np.abs(x - centre) <= max(1.5 * width, 0.01)
         far &= np.abs(x - centre) > 3 * width
-        # The deepest smoothed dip near this notch (a 5-element moving average, as the summary's).
-        smooth = np.convolve(np.pad(h, 2, mode="edge"), np.ones(5) / 5, mode="valid")
+        # The deepest smoothed dip near this notch.
         i = np.flatnonzero(near)[np.argmin(smooth[near])]
         position_errors.append(abs(float(x[i]) - centre) / length)
         depth_errors.append(abs((baseline - float(smooth[i])) - depth) / depth)
         # The severity the low modes determine: the excess compliance around the dip found.
-        window = SECOND_DIP_SEPARATION * length
         found = excess_compliance(x, h, float(x[i]), window, baseline)
         true = excess_compliance(true_x, true_h, centre, window, nominal_h)
         compliance_errors.append(abs(found - true) / true)

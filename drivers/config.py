@@ -13,14 +13,15 @@ import difflib
 import re
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, TypeVar
 
 import yaml
 
 from drivers.errors import ArgumentError, ConfigError
 
-__all__ = ["FieldError", "dump_yaml", "from_mapping", "load_yaml", "safe_load", "to_mapping"]
+__all__ = ["FieldError", "dump_yaml", "from_mapping", "load_yaml", "refuse_unknown_keys", "safe_load",
+           "to_mapping"]
 
 
 class _Loader(yaml.SafeLoader):
@@ -108,6 +109,32 @@ def load_yaml(text: str, source: str = "<config>") -> dict[str, Any]:
     return data
 
 
+def refuse_unknown_keys(data: Mapping[str, Any], valid: Sequence[str], where: str, prefix: str = "") -> None:
+    """Refuse the first key of `data` that is not in `valid`, with a close match where there is one.
+
+    Parameters
+    ----------
+    data : mapping
+        The keys given.
+    valid : sequence of str
+        The keys allowed.
+    where : str
+        Where the keys are, for the message (``"section 'analysis.dic'"``, ``"channels[1]"``).
+    prefix : str
+        Put before the message (a file name and ``": "``).
+
+    Raises
+    ------
+    ConfigError
+        ``unknown key 'rowz' in section 'analysis.dic' (did you mean 'rows'?); valid keys: ...``.
+    """
+    for key in data:
+        if key not in valid:
+            close = difflib.get_close_matches(str(key), list(valid), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(f"{prefix}unknown key {key!r} in {where}{hint}; valid keys: {', '.join(valid)}")
+
+
 def from_mapping(cls: type[T], data: Mapping[str, Any] | None, section: str) -> T:
     """Build the dataclass `cls` from `data`, validating keys and types.
 
@@ -142,14 +169,7 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | None, section: str) -> 
         raise ConfigError(f"section {section!r} must be a mapping, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     hints = typing.get_type_hints(cls)
-    unknown = [k for k in data if k not in fields]
-    if unknown:
-        key = unknown[0]
-        close = difflib.get_close_matches(str(key), list(fields), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ConfigError(
-            f"unknown key {key!r} in section {section!r}{hint}; valid keys: {', '.join(fields)}"
-        )
+    refuse_unknown_keys(data, list(fields), f"section {section!r}")
     values = {}
     for name, f in fields.items():
         if name in data:

@@ -32,7 +32,6 @@ The trigger is never guessed: only a session file, the map or the caller states 
 """
 from __future__ import annotations
 
-import difflib
 import math
 import os
 from collections.abc import Mapping
@@ -43,7 +42,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from drivers.config import FieldError, load_yaml
+from drivers.config import FieldError, load_yaml, refuse_unknown_keys
 from drivers.errors import ArgumentError, ConfigError, FormatError
 from drivers.nidaq_settings import POUND_FORCE, STANDARD_GRAVITY
 from drivers.records import CHANNEL_KINDS, SI_UNITS, ChannelInfo, DaqRecord
@@ -311,7 +310,7 @@ def parse_channel_map(data: Mapping[str, Any], source: str = "<channel map>") ->
     if not isinstance(data, Mapping):
         raise ConfigError(f"{source}: the channel map must be a mapping with the keys "
                           f"{', '.join(_MAP_KEYS)}; got {type(data).__name__}")
-    _refuse_unknown(data, _MAP_KEYS, source, "the channel map")
+    refuse_unknown_keys(data, _MAP_KEYS, "the channel map", prefix=f"{source}: ")
     if "channels" not in data:
         raise ConfigError(f"{source}: the channel map lacks the required key 'channels' (a list of "
                           f"entries with the keys {', '.join(_SPEC_KEYS)})")
@@ -403,7 +402,7 @@ def _parse_spec(entry: Any, i: int, source: str) -> ChannelSpec:
         raise ConfigError(f"{source}: {where} must be a mapping with the keys {', '.join(_SPEC_KEYS)}, "
                           f"got {entry!r}")
     label = f"{where} ({entry['name']!r})" if isinstance(entry.get("name"), str) else where
-    _refuse_unknown(entry, _SPEC_KEYS, source, label)
+    refuse_unknown_keys(entry, _SPEC_KEYS, label, prefix=f"{source}: ")
     for key in _REQUIRED:
         if key not in entry:
             hint = " ('+y' or '-y': the structure-frame direction a positive sample means)" \
@@ -421,14 +420,6 @@ def _parse_spec(entry: Any, i: int, source: str) -> ChannelSpec:
         return ChannelSpec(**values)
     except FieldError as exc:
         raise ConfigError(f"{source}: {where}.{exc.key} {exc.problem}") from exc
-
-
-def _refuse_unknown(data: Mapping, valid: tuple[str, ...], source: str, where: str) -> None:
-    for key in data:
-        if key not in valid:
-            close = difflib.get_close_matches(str(key), valid, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ConfigError(f"{source}: unknown key {key!r} in {where}{hint}; valid keys: {', '.join(valid)}")
 
 
 # -- formats -----------------------------------------------------------------

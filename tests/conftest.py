@@ -36,3 +36,23 @@ def analyze_fails(args: list[str], capsys) -> str:
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0, err
     return err
+
+
+#: analyze options for the end-to-end tests: a coarse mesh and few iterations (the chain, not its accuracy).
+FAST_ANALYSIS = ["--set", "updating.n_elements=150", "--set", "updating.max_iterations=8", "--quiet"]
+
+
+@pytest.fixture(scope="session")
+def short_session(tmp_path_factory) -> Path:
+    """A 0.2 s test on the default virtual lab, recorded once for every end-to-end test (read-only)."""
+    import yaml
+
+    from acquire import config as lab_config
+    from acquire.run import run_test
+
+    folder = tmp_path_factory.mktemp("lab")
+    data = lab_config.merge(lab_config.load_yaml(lab_config.default_text()),
+                            {"camera": {"duration": 0.2}, "daq": {"duration": 0.2}})
+    config = lab_config.parse(data, yaml.safe_dump(data, sort_keys=False), "<short lab>")
+    run_test(config, folder / "session.h5")
+    return folder / "session.h5"

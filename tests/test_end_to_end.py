@@ -12,25 +12,20 @@ import pytest
 import yaml
 
 from acquire import config as lab_config
-from acquire.run import run_test
 from analysis.pipeline.cli import main as analyze_main
 from analysis.pipeline import read_summary
 from drivers.session import read_session, write_session
-from tests.conftest import analyze_fails
+from tests.conftest import FAST_ANALYSIS, analyze_fails
 
 pytestmark = pytest.mark.slow
 
-SHORT_LAB = {"camera": {"duration": 0.2}, "daq": {"duration": 0.2}}
-FAST = ["--set", "updating.n_elements=150", "--set", "updating.max_iterations=8", "--quiet"]
+FAST = FAST_ANALYSIS
 
 
 @pytest.fixture(scope="module")
-def session(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("lab")
-    data = lab_config.merge(lab_config.load_yaml(lab_config.default_text()), SHORT_LAB)
-    config = lab_config.parse(data, yaml.safe_dump(data, sort_keys=False), "<short lab>")
-    run_test(config, folder / "session.h5")
-    return folder / "session.h5"
+def session(short_session) -> Path:
+    """The shared short virtual-lab session (`tests.conftest.short_session`)."""
+    return short_session
 
 
 def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, capsys):
@@ -116,7 +111,7 @@ def test_roving_hammer_session_feeds_the_accelerometer_route(session, tmp_path, 
 
     data = lab_config.load_yaml(lab_config.default_text())
     data = lab_config.merge(data, lab_config.load_yaml(lab_config.preset_text("roving-hammer")))
-    data = lab_config.merge(data, {"daq": SHORT_LAB["daq"]})
+    data = lab_config.merge(data, {"daq": {"duration": 0.2}})
     roving = tmp_path / "roving.h5"
     run_roving(lab_config.parse(data, yaml.safe_dump(data, sort_keys=False), "<short roving>"), roving)
     out = tmp_path / "res"

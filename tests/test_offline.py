@@ -16,31 +16,25 @@ import numpy as np
 import pytest
 import yaml
 
-from acquire import config as lab_config
 from acquire.cli import main as acquire_main
-from acquire.run import run_test
 from analysis.pipeline import read_summary
 from analysis.pipeline.cli import main as analyze_main
 from drivers.photron import open_video
 from drivers.photron.writer import save_video
 from drivers.session import read_session
-from tests.conftest import analyze_fails
+from tests.conftest import FAST_ANALYSIS, analyze_fails
 
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent
-SHORT_LAB = {"camera": {"duration": 0.2}, "daq": {"duration": 0.2}}
-FAST = ["--set", "updating.n_elements=150", "--set", "updating.max_iterations=8", "--quiet"]
-G = 9.80665
+FAST = FAST_ANALYSIS
+G = 9.80665  # m/s^2 per g
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("lab")
-    data = lab_config.merge(lab_config.load_yaml(lab_config.default_text()), SHORT_LAB)
-    config = lab_config.parse(data, yaml.safe_dump(data, sort_keys=False), "<short lab>")
-    run_test(config, folder / "session.h5")
-    return folder / "session.h5"
+def recorded(short_session) -> Path:
+    """The shared short virtual-lab session (`tests.conftest.short_session`)."""
+    return short_session
 
 
 def _cih_text(template: str, *, width: int, height: int, n_frames: int, fps: float) -> str:

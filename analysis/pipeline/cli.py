@@ -20,7 +20,7 @@ import numpy as np
 
 from analysis.errors import AnalysisError, ArgumentError
 from analysis.pipeline.inputs import add_roving, load_session
-from analysis.pipeline.offline import OfflineOptions, load_offline, parse_scale
+from analysis.pipeline.offline import add_offline_arguments, describe_sync, load_offline, options_from_args
 from analysis.pipeline.results_file import read_cached_stages, write_results
 from analysis.pipeline.runner import STAGES, RunResult, run
 from analysis.pipeline.settings import parse_settings, settings_yaml
@@ -46,20 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--from", dest="start_from", choices=list(STAGES),
                         help="re-run this stage and all after it, even if cached")
     parser.add_argument("--daq", help="offline: the DAQ file (a session .h5, plain HDF5, NI .tdms, UFF 58)")
-    parser.add_argument("--channels", help="offline: channel map YAML (source, kind, unit, position, direction of "
-                                           "each channel; not needed for a session file); docs/offline.md")
     parser.add_argument("--model", help="offline: nominal model YAML (length, height, width, E, density, supports)")
-    parser.add_argument("--trigger-sample", type=int, metavar="N",
-                        help="offline: index of the DAQ sample at the trigger, where the DAQ file does not say")
-    parser.add_argument("--trigger-frame", type=int, metavar="N",
-                        help="offline: index of the saved video frame at that instant, where the header does not say")
-    parser.add_argument("--sync", choices=["hit"],
-                        help="offline: find both triggers from the hit (the force's onset, the first frame that "
-                             "moves) instead of stating them")
-    scale = parser.add_mutually_exclusive_group()
-    scale.add_argument("--scale", help="offline: image scale, m/px (or with a unit: '0.515 mm/px')")
-    scale.add_argument("--scale-from-length", action="store_true",
-                       help="offline: the scale from the model's length and the beam's ends in the first frame")
+    add_offline_arguments(parser, help_prefix="offline: ")
     parser.add_argument("--roving", help="a roving-hammer session (acquire --preset roving-hammer) of the same "
                                          "structure: the accelerometer route then uses its hit positions")
     parser.add_argument("--print-config", action="store_true", help="print the default analysis config and exit")
@@ -119,7 +107,7 @@ def _main(args: argparse.Namespace) -> int:
             raise
     if inputs.sync is not None:
         # Said before the work starts: a wrong trigger or scale is seen before minutes are spent.
-        print(f"lined up: {_sync_text(inputs.sync)}")
+        print(f"lined up: {describe_sync(inputs.sync)}")
     if not inputs.complete:
         print(f"analyze: warning: {inputs.label} is marked incomplete (the test was interrupted); "
               "the results rest on a partial record", file=sys.stderr)
@@ -135,7 +123,7 @@ def _main(args: argparse.Namespace) -> int:
         # The results first: a report that fails must not cost the computed stages.
         metadata = {"input": inputs.label, "input_complete": inputs.complete, "settings": settings_yaml(settings)}
         if inputs.sync is not None:
-            metadata["synchronisation"] = _sync_text(inputs.sync)
+            metadata["synchronisation"] = describe_sync(inputs.sync)
         write_results(out / "results.h5", {n: (result.keys[n], result.outputs[n]) for n in STAGES},
                       result.summary, metadata)
         if settings.report.uff:
@@ -163,11 +151,7 @@ def _load(args: argparse.Namespace):
         if not args.daq or not args.model:
             raise ArgumentError(f"{path} is a video: also give --daq DAQFILE and --model MODEL.yaml "
                                 "(and --channels CHANNELS.yaml for a DAQ file other than a session; docs/offline.md)")
-        options = OfflineOptions(channels=args.channels, trigger_sample=args.trigger_sample,
-                                 trigger_frame=args.trigger_frame,
-                                 scale=None if args.scale is None else parse_scale(args.scale),
-                                 scale_from_length=args.scale_from_length, sync=args.sync or "stated")
-        return load_offline(path, args.daq, args.model, options)
+        return load_offline(path, args.daq, args.model, options_from_args(args))
     if suffix not in SESSION_SUFFIXES:
         raise ArgumentError(f"{path}: not a Photron video ({', '.join(VIDEO_SUFFIXES)}) nor a session file "
                             f"({', '.join(SESSION_SUFFIXES)}); other video formats are not read")
@@ -176,18 +160,6 @@ def _load(args: argparse.Namespace):
         raise ArgumentError(f"{' '.join(given) or '--scale-from-length'}: for a video input; a session file holds its "
                             "DAQ, model, trigger and scale")
     return load_session(path)
-
-
-def _sync_text(sync: dict) -> str:
-    """How a recording made elsewhere was lined up and scaled, in one line."""
-    scale = f"scale {1000 * sync['scale_m_per_px']:.5g} mm/px ({sync['scale_from']}"
-    if "scale_std_m_per_px" in sync:
-        scale += f", +- {1000 * sync['scale_std_m_per_px']:.2g}"
-    text = (f"DAQ trigger at sample {sync['daq_trigger_sample']} ({sync['daq_trigger_from']}), camera at frame "
-            f"{sync['camera_trigger_frame']} ({sync['camera_trigger_from']}); {scale})")
-    if "video_start_after_daq_s" in sync:
-        text += f"; the video starts {1000 * sync['video_start_after_daq_s']:+.3f} ms after the DAQ record"
-    return text
 
 
 def export_uff(out: Path, result: RunResult) -> None:

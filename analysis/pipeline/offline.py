@@ -16,10 +16,11 @@ sign conventions come from the file (a session) or from a channel map
 """
 from __future__ import annotations
 
+import argparse
 import hashlib
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,8 +33,8 @@ from drivers.config import safe_load
 from drivers.errors import ConfigError
 from drivers.records import VideoRecord
 
-__all__ = ["OfflineOptions", "REQUIRED_MODEL_KEYS", "load_offline", "parse_scale", "read_model",
-           "scale_from_length"]
+__all__ = ["OfflineOptions", "REQUIRED_MODEL_KEYS", "add_offline_arguments", "describe_sync", "load_offline",
+           "options_from_args", "parse_scale", "read_model", "scale_from_length"]
 
 #: Keys a model file must give: what only the user knows about the structure tested.
 REQUIRED_MODEL_KEYS = ("length", "height", "width", "E", "density", "supports")
@@ -89,6 +90,78 @@ class OfflineOptions:
         if self.scale is not None and self.scale_from_length:
             raise ArgumentError("give the scale or derive it from the length (--scale or --scale-from-length), "
                                 "not both")
+
+
+def add_offline_arguments(parser: argparse.ArgumentParser, help_prefix: str = "") -> None:
+    """Add the options a user states about a recording made elsewhere (``analyze``, ``acquire import``).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser: ``--channels``, ``--trigger-sample``, ``--trigger-frame``,
+        ``--sync`` and the exclusive ``--scale`` / ``--scale-from-length`` are added.
+    help_prefix : str
+        Put before every help text (``"offline: "`` where the command also reads sessions).
+    """
+    parser.add_argument("--channels", help=help_prefix + "channel map YAML (source, kind, unit, position, "
+                        "direction of each channel; not needed for a session file); docs/offline.md")
+    parser.add_argument("--trigger-sample", type=int, metavar="N",
+                        help=help_prefix + "index of the DAQ sample at the trigger, where the DAQ file does not say")
+    parser.add_argument("--trigger-frame", type=int, metavar="N",
+                        help=help_prefix + "index of the saved video frame at that instant, where the header does "
+                        "not say")
+    parser.add_argument("--sync", choices=["hit"],
+                        help=help_prefix + "find both triggers from the hit (the force's onset, the first frame "
+                        "that moves) instead of stating them")
+    scale = parser.add_mutually_exclusive_group()
+    scale.add_argument("--scale", help=help_prefix + "image scale, m/px (or with a unit: '0.515 mm/px')")
+    scale.add_argument("--scale-from-length", action="store_true",
+                       help=help_prefix + "the scale from the model's length and the beam's ends in the first frame")
+
+
+def options_from_args(args: argparse.Namespace) -> OfflineOptions:
+    """The `OfflineOptions` of a command line parsed with `add_offline_arguments`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    OfflineOptions
+
+    Raises
+    ------
+    ArgumentError
+        On a scale that cannot be read, or options that contradict each other.
+    """
+    return OfflineOptions(channels=args.channels, trigger_sample=args.trigger_sample,
+                          trigger_frame=args.trigger_frame,
+                          scale=None if args.scale is None else parse_scale(args.scale),
+                          scale_from_length=args.scale_from_length, sync=args.sync or "stated")
+
+
+def describe_sync(sync: dict[str, Any]) -> str:
+    """How a recording made elsewhere was lined up and scaled, in one line.
+
+    Parameters
+    ----------
+    sync : dict
+        `Inputs.sync` (as `load_offline` gives it).
+
+    Returns
+    -------
+    str
+        E.g. ``DAQ trigger at sample 512 (stated), camera at frame 80 (header); scale 0.515
+        mm/px (header); the video starts +0.000 ms after the DAQ record``.
+    """
+    scale = f"scale {1000 * sync['scale_m_per_px']:.5g} mm/px ({sync['scale_from']}"
+    if "scale_std_m_per_px" in sync:
+        scale += f", +- {1000 * sync['scale_std_m_per_px']:.2g}"
+    return (f"DAQ trigger at sample {sync['daq_trigger_sample']} ({sync['daq_trigger_from']}), camera at frame "
+            f"{sync['camera_trigger_frame']} ({sync['camera_trigger_from']}); {scale}); the video starts "
+            f"{1000 * sync['video_start_after_daq_s']:+.3f} ms after the DAQ record")
 
 
 def parse_scale(text: str) -> float:
@@ -242,6 +315,9 @@ def load_offline(video_path: str | Path, daq_path: str | Path, model_path: str |
     video_file = open_video(video_path)
     try:
         sync = _synchronisation(foreign, video_file, video_path, daq_path, opts)
+        # How long after the DAQ record's first sample the video's first frame was taken, s.
+        sync["video_start_after_daq_s"] = (sync["daq_trigger_sample"] / foreign.record.sample_rate
+                                           - sync["camera_trigger_frame"] / video_file.fps)
         sync.update(_scale(video_file, video_path, spec, opts, sync["camera_trigger_frame"]))
     except Exception:
         video_file.close()
@@ -251,15 +327,10 @@ def load_offline(video_path: str | Path, daq_path: str | Path, model_path: str |
         mm_per_px=1000.0 * sync["scale_m_per_px"], trigger_frame=sync["camera_trigger_frame"],
         source=str(video_path), header=dict(video_file.header),
     )
-    daq = foreign.record
-    if daq.trigger_index != sync["daq_trigger_sample"]:
-        from dataclasses import replace
-
-        daq = replace(daq, trigger_index=sync["daq_trigger_sample"])
+    daq = replace(foreign.record, trigger_index=sync["daq_trigger_sample"])
     # The cache key: the files, and what the user stated about them.
     paths = [video_path, daq_path, model_path] + ([Path(opts.channels)] if opts.channels is not None else [])
-    stated = repr(sorted((k, v) for k, v in sync.items() if not isinstance(v, str) or k.endswith("_from")))
-    identity = hashlib.sha256((fingerprint(*paths) + stated).encode()).hexdigest()[:16]
+    identity = hashlib.sha256((fingerprint(*paths) + repr(sorted(sync.items()))).encode()).hexdigest()[:16]
     return Inputs(daq, video, spec, None, str(video_path), identity, daq.complete, _closers=[video_file.close],
                   sync=sync)
 
@@ -269,8 +340,7 @@ def _synchronisation(foreign: Any, video_file: Any, video_path: Path, daq_path: 
     """The DAQ sample and the video frame at the trigger, and who said so."""
     daq = foreign.record
     if opts.sync == "hit":
-        sync = _hit_synchronisation(daq, video_file, foreign.format)
-        return dict(sync, video_start_after_daq_s=_offset(sync, daq, video_file))
+        return _hit_synchronisation(daq, video_file, foreign.format)
     missing = []
     if foreign.trigger_source is None:
         missing.append(f"{daq_path.name} does not say which sample is the trigger (--trigger-sample N)")
@@ -294,14 +364,8 @@ def _synchronisation(foreign: Any, video_file: Any, video_path: Path, daq_path: 
     if missing:
         raise AnalysisError("cannot line up the camera with the DAQ: " + "; ".join(missing)
                             + ". Camera and DAQ started together: --trigger-sample 0 --trigger-frame 0")
-    sync = {"daq_trigger_sample": int(daq.trigger_index), "daq_trigger_from": foreign.trigger_source,
+    return {"daq_trigger_sample": int(daq.trigger_index), "daq_trigger_from": foreign.trigger_source,
             "camera_trigger_frame": int(frame), "camera_trigger_from": frame_from, "daq_format": foreign.format}
-    return dict(sync, video_start_after_daq_s=_offset(sync, daq, video_file))
-
-
-def _offset(sync: dict[str, Any], daq: Any, video_file: Any) -> float:
-    """How long after the DAQ record's first sample the video's first frame was taken, s."""
-    return sync["daq_trigger_sample"] / daq.sample_rate - sync["camera_trigger_frame"] / video_file.fps
 
 
 def _hit_synchronisation(daq: Any, video_file: Any, daq_format: str) -> dict[str, Any]:

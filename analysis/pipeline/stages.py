@@ -340,15 +340,17 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
         "suspension_modes": np.setdiff1d(np.arange(freqs.size), elastic),
         "fe_initial_frequencies": initial.frequencies,
     }
+    centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
+    span = (END_MARGIN * beam.length, (1.0 - END_MARGIN) * beam.length)
+    # The nominal section: the heights' median off the free ends, where the modes determine the
+    # heights, held at nominal (E h^2 is what the bending modes determine).
+    hold = ((centres >= span[0]) & (centres <= span[1])
+            if s.nominal_section and {"height", "E_global"} <= set(s.parameters) else None)
     for number, route in enumerate(s.routes):
         if progress:
             progress("update", number, len(s.routes))
         measured = sets[route]
         stop = s.stop if measured.noise_std is not None or s.stop != "discrepancy" else "cost"
-        # The nominal section: the heights' median off the free ends held at nominal (E h^2 is
-        # what the bending modes determine).
-        hold = (_searched(beam) if s.nominal_section and {"height", "E_global"} <= set(s.parameters)
-                else None)
         common = dict(parameters=tuple(s.parameters), normalisation=s.normalisation,
                       max_iterations=s.max_iterations, mac_threshold=s.mac_threshold, stop=stop,
                       tolerance=s.tolerance, discrepancy_factor=s.discrepancy_factor, hold_median=hold)
@@ -358,8 +360,6 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
         if s.refine == "anomalies" and "height" in result.parameters:
             # Localise, then quantify: hold the elements outside the located anomalies at their
             # nominal values and update again from the nominal model.
-            centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
-            span = (END_MARGIN * beam.length, (1.0 - END_MARGIN) * beam.length)
             support = anomaly_support(centres, result.parameters["height"], span=span,
                                       fraction=s.refine_fraction, noise_factor=s.refine_significance,
                                       pad=s.refine_pad_m)
@@ -375,12 +375,6 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
     if progress:
         progress("update", len(s.routes), len(s.routes))
     return out
-
-
-def _searched(beam) -> np.ndarray:
-    """The elements off the free ends (`END_MARGIN`), where the modes determine the heights."""
-    centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
-    return (centres >= END_MARGIN * beam.length) & (centres <= (1.0 - END_MARGIN) * beam.length)
 
 
 def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes, initial) -> dict[str, Any]:

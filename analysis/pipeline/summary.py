@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from analysis.errors import ArgumentError
+from analysis.updating import moving_average
 
 __all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS", "depth_from_compliance",
            "excess_compliance",
@@ -67,9 +68,7 @@ def largest_reduction(positions: np.ndarray, values: np.ndarray, nominal: float,
         `values`); `nominal` is the baseline where the span holds too few elements.
     """
     values = np.asarray(values, float)
-    kernel = np.ones(max(1, smooth)) / max(1, smooth)
-    padded = np.pad(values, (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2), mode="edge")
-    averaged = np.convolve(padded, kernel, mode="valid")
+    averaged = moving_average(values, smooth)
     inside = np.ones(values.size, bool) if span is None else (positions >= span[0]) & (positions <= span[1])
     averaged = np.where(inside, averaged, np.inf)
     index = int(np.argmin(averaged))
@@ -112,9 +111,7 @@ def second_reduction(positions: np.ndarray, values: np.ndarray, nominal: float, 
     if not away.any():
         return float("nan"), float("nan")
     values = np.asarray(values, float)
-    kernel = np.ones(max(1, smooth)) / max(1, smooth)
-    padded = np.pad(values, (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2), mode="edge")
-    averaged = np.where(away, np.convolve(padded, kernel, mode="valid"), np.inf)
+    averaged = np.where(away, moving_average(values, smooth), np.inf)
     inside = (positions >= lo) & (positions <= hi)
     baseline = float(np.median(values[inside])) if inside.sum() >= 10 else float(nominal)
     index = int(np.argmin(averaged))
@@ -224,6 +221,7 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
     }
     spec = inputs.structure
     truth = inputs.truth or {}
+    known_width = getattr(getattr(settings, "updating", None), "anomaly_width_m", None)
     for route, result in update.items():
         if not isinstance(result, Mapping) or "height" not in result:
             continue
@@ -234,7 +232,8 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         # The dips beside the largest come from the localisation profile when the anomalies were
         # quantified on their own: the final profile is nominal elsewhere by construction.
         searched = np.asarray(result.get("localisation_height", height))
-        first = largest_reduction(positions, searched, spec.height, span=span)
+        first = (largest_reduction(positions, searched, spec.height, span=span) if "localisation_height" in result
+                 else (position, depth))
         element_position, element_depth = largest_reduction(positions, searched, spec.height, smooth=1, span=span)
         second_position, second_depth = second_reduction(positions, searched, spec.height, first[0],
                                                          SECOND_DIP_SEPARATION * spec.length, span=span)
@@ -242,13 +241,13 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         summary[f"{route}_anomaly_position_m"] = position
         summary[f"{route}_anomaly_depth_m"] = depth
         inside = (positions >= span[0]) & (positions <= span[1])
+        baseline = float(np.median(height[inside]))
         summary[f"{route}_anomaly_compliance_m"] = excess_compliance(
-            positions, height, position, SECOND_DIP_SEPARATION * spec.length, float(np.median(height[inside])))
-        width = getattr(getattr(settings, "updating", None), "anomaly_width_m", None)
-        if width:
-            summary["anomaly_width_m"] = float(width)
+            positions, height, position, SECOND_DIP_SEPARATION * spec.length, baseline)
+        if known_width:
+            summary["anomaly_width_m"] = float(known_width)
             summary[f"{route}_depth_at_width_m"] = depth_from_compliance(
-                summary[f"{route}_anomaly_compliance_m"], float(width), float(np.median(height[inside])))
+                summary[f"{route}_anomaly_compliance_m"], float(known_width), baseline)
         # Nothing hidden by the smoothing: the deepest single element, and the next dip elsewhere.
         summary[f"{route}_element_dip_position_m"] = element_position
         summary[f"{route}_element_dip_depth_m"] = element_depth

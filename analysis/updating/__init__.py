@@ -14,12 +14,12 @@ Modules: `loop` (the update), `anomalies`, `layout`, `evaluation`, `regularisati
 `residuals`, `sensitivity`, `correlation`, and `paper` (the paper's numerical experiment of
 Sec. 3: its beam and datasets A and B).
 """
-from analysis.updating.anomalies import anomaly_support, nominal_section_scale
+from analysis.updating.anomalies import anomaly_support, moving_average, nominal_section_scale
 from analysis.updating.correlation import auto_mac, mac, msf, pair_modes
 from analysis.updating.loop import UpdateHistory, UpdateOptions, UpdateResult, update
 from analysis.updating.residuals import MeasuredModes, SetResiduals
 from analysis.updating.sensitivity import ModalSensitivity, finite_difference_sensitivity, modal_sensitivities
 
 __all__ = ["MeasuredModes", "ModalSensitivity", "SetResiduals", "UpdateHistory", "UpdateOptions", "UpdateResult",
-           "anomaly_support", "auto_mac", "finite_difference_sensitivity", "mac", "modal_sensitivities", "msf",
-           "nominal_section_scale", "pair_modes", "update"]
+           "anomaly_support", "auto_mac", "finite_difference_sensitivity", "mac", "modal_sensitivities",
+           "moving_average", "msf", "nominal_section_scale", "pair_modes", "update"]

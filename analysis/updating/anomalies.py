@@ -25,7 +25,28 @@ import numpy as np
 
 from analysis.errors import ArgumentError
 
-__all__ = ["anomaly_support", "nominal_section_scale"]
+__all__ = ["anomaly_support", "moving_average", "nominal_section_scale"]
+
+
+def moving_average(values: np.ndarray, width: int) -> np.ndarray:
+    """A centred moving average over `width` elements, the ends padded with their edge values.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n,)
+        A per-element profile.
+    width : int
+        Elements averaged (1 or less: the profile as it is).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The averaged profile.
+    """
+    values = np.asarray(values, dtype=float)
+    width = max(1, int(width))
+    padded = np.pad(values, (width // 2, width - 1 - width // 2), mode="edge")
+    return np.convolve(padded, np.ones(width) / width, mode="valid")
 
 
 def anomaly_support(positions: np.ndarray, values: np.ndarray, *, span: tuple[float, float] | None = None,
@@ -67,9 +88,7 @@ def anomaly_support(positions: np.ndarray, values: np.ndarray, *, span: tuple[fl
     if not 0 < fraction <= 1:
         raise ArgumentError(f"anomaly_support: fraction must lie in (0, 1], got {fraction!r}")
     inside = np.ones(x.size, bool) if span is None else (x >= span[0]) & (x <= span[1])
-    kernel = np.ones(max(1, smooth)) / max(1, smooth)
-    padded = np.pad(v, (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2), mode="edge")
-    reduction = np.median(v[inside]) - np.convolve(padded, kernel, mode="valid")
+    reduction = np.median(v[inside]) - moving_average(v, smooth)
     # The profile's scatter: a robust std of the reduction over the span (the dips themselves are
     # few elements and do not move the median absolute deviation much).
     scatter = 1.4826 * np.median(np.abs(reduction[inside] - np.median(reduction[inside])))

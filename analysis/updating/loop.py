@@ -29,8 +29,8 @@ from analysis.fe import Beam
 from analysis.updating.anomalies import nominal_section_scale
 from analysis.updating.evaluation import Evaluator
 from analysis.updating.layout import PARAMETER_KINDS, ParameterLayout
-from analysis.updating.regularisation import (REGULARISATIONS, Penalty, parameter_std, penalty_value,
-                                              regularisation_weight, solve_step)
+from analysis.updating.regularisation import (REGULARISATIONS, Penalty, parameter_std, regularisation_weight,
+                                              solve_step)
 from analysis.updating.residuals import NORMALISATIONS, WEIGHTINGS, MeasuredModes
 from analysis.updating.stopping import STOP_RULES, stop_reason
 
@@ -306,7 +306,7 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
         c = regularisation_weight(opts.regularisation, ev.w, a, b, layout.size)
         smooth_op, prior_grad = penalty.terms(theta, c)
         if penalty.active and not objectives:
-            objectives.append(ev.cost + penalty_value(penalty, theta, c))
+            objectives.append(ev.cost + penalty.value(theta, c))
         step = solve_step(a, b, c, smooth_op, prior_grad)
         if not np.all(np.isfinite(step)):
             raise AnalysisError(f"update: iteration {it + 1} gave a non-finite step; the "
@@ -325,7 +325,7 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
         theta = trial
         costs.append(ev_new.cost)
         if penalty.active:
-            objectives.append(ev_new.cost + penalty_value(penalty, theta, c))
+            objectives.append(ev_new.cost + penalty.value(theta, c))
         thetas.append(theta.copy())
         regs.append(c)
         ev = ev_new

@@ -24,7 +24,7 @@ import scipy.linalg as sla
 
 from analysis.updating.layout import ParameterLayout
 
-__all__ = ["REGULARISATIONS", "Penalty", "parameter_std", "penalty_value", "regularisation_weight", "solve_step"]
+__all__ = ["REGULARISATIONS", "Penalty", "parameter_std", "regularisation_weight", "solve_step"]
 
 REGULARISATIONS = ("paper", "gcv", "lcurve", "smooth", "tv")
 
@@ -78,6 +78,35 @@ class Penalty:
         """Whether any prior on ``theta`` itself is on (roughness or nominal)."""
         return self.diff is not None or self.mask is not None
 
+    def value(self, theta: np.ndarray, c: float) -> float:
+        """Value of the priors on ``theta`` itself (0 without any).
+
+        Parameters
+        ----------
+        theta : ndarray, shape (m,)
+            Relative parameters.
+        c : float
+            Tikhonov weight.
+
+        Returns
+        -------
+        float
+            ``c s |D theta|^2`` (``"smooth"``) or ``c s sum (sqrt((D theta)^2 + eps^2) - eps)``
+            (``"tv"``), plus ``c prior sum_e (theta_e - 1)^2`` over the per-element parameters.
+        """
+        value = 0.0
+        if self.diff is not None:
+            d_theta = self.diff @ theta
+            if self.regularisation == "smooth":
+                value += c * self.smoothness * float(d_theta @ d_theta)
+            else:
+                # Less its value at a flat profile (n eps): a constant would only dilute relative changes.
+                eps = self.tv_epsilon
+                value += c * self.smoothness * float(np.sum(np.sqrt(d_theta**2 + eps**2) - eps))
+        if self.mask is not None:
+            value += c * self.prior * float(np.sum(self.mask * (theta - 1.0) ** 2))
+        return value
+
     def terms(self, theta: np.ndarray, c: float) -> tuple[np.ndarray | None, np.ndarray | None]:
         """``R`` and the priors' gradient ``g`` at `theta` for the Tikhonov weight `c`.
 
@@ -116,38 +145,6 @@ class Penalty:
             pull = c * self.prior * self.mask * (theta - 1.0)
             prior_grad = pull if prior_grad is None else prior_grad + pull
         return self.matrix, prior_grad
-
-
-def penalty_value(penalty: "Penalty", theta: np.ndarray, c: float) -> float:
-    """Value of the priors on ``theta`` itself (0 without any).
-
-    Parameters
-    ----------
-    penalty : Penalty
-        The priors of the update.
-    theta : ndarray, shape (m,)
-        Relative parameters.
-    c : float
-        Tikhonov weight.
-
-    Returns
-    -------
-    float
-        ``c s |D theta|^2`` (``"smooth"``) or ``c s sum (sqrt((D theta)^2 + eps^2) - eps)`` (``"tv"``),
-        plus ``c prior sum_e (theta_e - 1)^2`` over the per-element parameters.
-    """
-    value = 0.0
-    if penalty.diff is not None:
-        d_theta = penalty.diff @ theta
-        if penalty.regularisation == "smooth":
-            value += c * penalty.smoothness * float(d_theta @ d_theta)
-        else:
-            # Less its value at a flat profile (n eps): a constant would only dilute relative changes.
-            eps = penalty.tv_epsilon
-            value += c * penalty.smoothness * float(np.sum(np.sqrt(d_theta**2 + eps**2) - eps))
-    if penalty.mask is not None:
-        value += c * penalty.prior * float(np.sum(penalty.mask * (theta - 1.0) ** 2))
-    return value
 
 
 def regularisation_weight(regularisation: str | float, w: np.ndarray, a: np.ndarray, b: np.ndarray,

@@ -139,6 +139,13 @@ def _flip_a_bit_in(path, dataset: str) -> None:
         fh.write(bytes([byte[0] ^ 0x10]))
 
 
+def _rewrite_daq_data(path, data: np.ndarray) -> None:
+    """Replace /daq/data by `data`, stored plainly (no checksum filter), as a foreign or old writer would."""
+    with h5py.File(path, "r+") as f:
+        del f["daq/data"]
+        f["daq"].create_dataset("data", data=data)
+
+
 def test_a_flipped_bit_in_the_daq_data_is_found_on_reading(tmp_path, rng):
     path = write_session(tmp_path / "s.h5", daq=_daq(rng), video=_video(rng), trigger=None, structure=STRUCTURE,
                          video_mode="copy")
@@ -152,12 +159,7 @@ def test_a_flipped_bit_in_the_daq_data_is_found_on_reading(tmp_path, rng):
 def test_a_file_written_before_checksums_still_reads(tmp_path, rng):
     daq = _daq(rng)
     path = write_session(tmp_path / "s.h5", daq=daq, video=None, trigger=None, structure=STRUCTURE)
-    with h5py.File(path, "r+") as f:
-        attrs = dict(f["daq/data"].attrs)
-        del f["daq/data"]
-        f["daq"].create_dataset("data", data=daq.data)      # as older files hold it: no filter
-        for k, v in attrs.items():
-            f["daq/data"].attrs[k] = v
+    _rewrite_daq_data(path, daq.data)                      # as older files hold it: no filter
     with read_session(path) as s:
         np.testing.assert_array_equal(s.daq.data, daq.data)
 
@@ -183,10 +185,7 @@ def test_impossible_values_in_a_session_are_refused(tmp_path, rng, where, key, v
 def test_complex_daq_data_is_refused(tmp_path, rng):
     daq = _daq(rng)
     path = write_session(tmp_path / "s.h5", daq=daq, video=None, trigger=None, structure=STRUCTURE)
-    with h5py.File(path, "r+") as f:
-        attrs = dict(f["daq/data"].attrs)
-        del f["daq/data"]
-        f["daq"].create_dataset("data", data=daq.data * (1 + 1j))
+    _rewrite_daq_data(path, daq.data * (1 + 1j))
     with pytest.raises(FormatError, match=r"/daq/data holds complex128 values; DAQ samples are real"):
         read_session(path)
 
