@@ -28,6 +28,7 @@ import argparse
 import shlex
 import sys
 import time
+from pathlib import Path
 
 from acquire.partial import AcquisitionAborted
 from drivers.errors import FullfieldError
@@ -148,8 +149,6 @@ def _acquire(args: argparse.Namespace, argv: list[str]) -> int:
     from acquire.run import run_test
 
     config = lab_config.load(args.config, sim=args.sim, preset=args.preset)
-    from pathlib import Path
-
     from drivers.atomic import remove_stale_parts
 
     for part in remove_stale_parts(Path(args.out).parent):
@@ -175,6 +174,11 @@ def _import(args: argparse.Namespace, argv: list[str]) -> int:
     sync = import_recording(args.video, args.daq, args.model, args.out, options_from_args(args),
                             video_mode="copy" if args.copy else "link", command=shlex.join(["acquire", *argv]))
     print(f"wrote {args.out}; lined up: {describe_sync(sync)}")
+    session_folder = Path(args.out).resolve().parent
+    if not args.copy and session_folder not in Path(args.video).resolve().parents:
+        # Reading such a link is refused by default (a session file must not open any path it names).
+        print(f"acquire: note: the session links the video {args.video}, outside {session_folder}: analyze it "
+              "with --allow-external-video, or move both into one folder, or import with --copy", file=sys.stderr)
     return 0
 
 

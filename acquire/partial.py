@@ -8,6 +8,11 @@ name only if nothing is there, else beside it as
 ``<stem>.incomplete-<UTC time><suffix>``; the placement is a hard link of a
 finished temporary file, which fails instead of replacing anything, so an
 existing session or recording is never overwritten or deleted.
+
+When the session's own folder cannot take the file (the disk filled up, the folder became
+read-only), the records go to the rescue folder instead (`rescue_folder`:
+``$FULLFIELD_RESCUE_DIR``, else ``fullfield-rescue`` in the system's temporary folder); the
+same happens when the session file of a test that finished cannot be written.
 """
 from __future__ import annotations
 
@@ -18,17 +23,29 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from drivers.errors import FullfieldError
+from drivers.errors import FullfieldError, StorageError
 
 __all__ = [
-    "AcquisitionAborted", "EXIT_DEVICE_FAILURE", "EXIT_INTERRUPTED", "free_video_path",
-    "incomplete_name", "save_without_overwrite",
+    "AcquisitionAborted", "EXIT_DEVICE_FAILURE", "EXIT_INTERRUPTED", "RESCUE_ENV", "free_video_path",
+    "incomplete_name", "rescue_folder", "save_without_overwrite",
 ]
 
 #: Exit status of a test stopped by Ctrl-C (the shell's 128 + SIGINT).
 EXIT_INTERRUPTED = 130
 #: Exit status of a test stopped by a device failure (as any other error).
 EXIT_DEVICE_FAILURE = 2
+#: The environment variable naming the folder records go to when their own folder refuses them.
+RESCUE_ENV = "FULLFIELD_RESCUE_DIR"
+
+
+def rescue_folder() -> Path:
+    """Where a test's records go when the session's folder cannot take them.
+
+    ``$FULLFIELD_RESCUE_DIR`` when set, else ``fullfield-rescue`` in the system's temporary
+    folder (``/tmp`` on Linux), usually on another disk than a lab's data folder.
+    """
+    given = os.environ.get(RESCUE_ENV)
+    return Path(given) if given else Path(tempfile.gettempdir()) / "fullfield-rescue"
 
 
 class AcquisitionAborted(FullfieldError):
@@ -90,7 +107,8 @@ def free_video_path(session: Path) -> Path:
     raise FullfieldError(f"{session.parent}: no free name for the video of {session.name}; clean up the folder")
 
 
-def save_without_overwrite(final: str | os.PathLike, write: Callable[[Path], object]) -> Path:
+def save_without_overwrite(final: str | os.PathLike, write: Callable[[Path], object],
+                           fallbacks: tuple[Path, ...] = ()) -> Path:
     """Write a file with `write(path)` and put it at `final`, or beside it if `final` exists.
 
     Parameters
@@ -99,16 +117,37 @@ def save_without_overwrite(final: str | os.PathLike, write: Callable[[Path], obj
         The name the file should have.
     write : callable
         ``write(path)`` writes the whole file to `path` (which exists, empty).
+    fallbacks : tuple of Path
+        Folders tried in turn, under `final`'s file name, when `final`'s own folder cannot
+        take the file (a `StorageError` or `OSError`: disk full, read-only, no permission).
 
     Returns
     -------
     Path
         Where the file is: `final`, or `incomplete_name(final)` (numbered
-        when that is taken too).
+        when that is taken too), in `final`'s folder or the first fallback that took it.
+
+    Raises
+    ------
+    StorageError
+        When no folder could take it; the message names every folder tried and why.
     """
     final = Path(final)
+    refusals = []
+    for target in (final, *(Path(folder) / final.name for folder in fallbacks)):
+        try:
+            return _save_in(target, write)
+        except StorageError as exc:
+            refusals.append(str(exc))
+        except OSError as exc:
+            refusals.append(str(StorageError.of(exc, target.parent, "write the records")))
+    raise StorageError("; ".join(refusals))
+
+
+def _save_in(final: Path, write: Callable[[Path], object]) -> Path:
+    """`save_without_overwrite` in one folder."""
     final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.{os.getpid()}.", suffix=".part", dir=final.parent)
     os.close(fd)
     tmp = Path(tmp_name)
     try:

@@ -34,7 +34,7 @@ from acquire.config import LabConfig, structure_mapping
 from acquire.run import Recorded, abort, close_devices, make_shared, open_devices, record_one
 from drivers.atomic import check_writable
 from drivers.config import to_mapping
-from drivers.errors import ConfigError, FullfieldError
+from drivers.errors import ConfigError, FullfieldError, StorageError
 from drivers.records import DaqRecord
 from drivers.session_roving import read_roving_group, write_session_ext
 from sim.config import SimConfig
@@ -157,7 +157,12 @@ def run_roving(config: LabConfig, out: str | os.PathLike, *, announce: Announce 
             recorded.step = f"{label}, {current.step}"
             raise abort(exc, recorded, out, lambda path: _write_roving(
                 path, config, recorded, labs, command, complete=False)) from exc
-    path = _write_roving(out, config, recorded, labs, command)
+    try:
+        path = _write_roving(out, config, recorded, labs, command)
+    except StorageError as exc:
+        # Every hit is recorded but the folder refuses the file: save it where it can go.
+        raise abort(exc, recorded, out, lambda path: _write_roving(path, config, recorded, labs, command),
+                    whole=True) from exc
     forces = []
     for hit in recorded.hits:
         rows = hit.of_kind("force")

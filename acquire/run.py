@@ -28,9 +28,9 @@ import numpy as np
 import drivers.backends  # noqa: F401  (registers the real backends)
 import sim  # noqa: F401  (registers the sim backends)
 from acquire.config import LabConfig, structure_mapping
-from acquire.partial import AcquisitionAborted, free_video_path, save_without_overwrite
+from acquire.partial import AcquisitionAborted, free_video_path, rescue_folder, save_without_overwrite
 from drivers.atomic import check_writable
-from drivers.errors import ConfigError, DriverError, FullfieldError
+from drivers.errors import ConfigError, DriverError, FullfieldError, StorageError
 from drivers.records import DaqRecord, TriggerEvent, VideoRecord
 from drivers.registry import create
 from drivers.session import write_session
@@ -146,7 +146,13 @@ def run_test(config: LabConfig, out: str | os.PathLike, *, progress: Progress | 
             close_devices(stack)
             raise abort(exc, recorded, out, lambda path: _write(
                 path, config, recorded, sim_truth(shared, devices), command, complete=False)) from exc
-        path = _write(out, config, recorded, sim_truth(shared, devices), command)
+        truth = sim_truth(shared, devices)
+        try:
+            path = _write(out, config, recorded, truth, command)
+        except StorageError as exc:
+            # The test is recorded but its folder refuses the file: save it where it can go.
+            raise abort(exc, recorded, out, lambda path: _write(path, config, recorded, truth, command),
+                        whole=True) from exc
     daq, video, trigger = recorded.daq, recorded.video, recorded.trigger
     force_rows = daq.of_kind("force")
     peak = float(np.max(np.abs(daq.data[force_rows]))) if force_rows else None
@@ -335,7 +341,7 @@ def sim_truth(shared: dict, devices: dict[str, Any]) -> dict[str, Any] | None:
 
 
 def abort(exc: BaseException, recorded: Recorded, out: Path,
-          write: Callable[[Path], object]) -> AcquisitionAborted:
+          write: Callable[[Path], object], whole: bool = False) -> AcquisitionAborted:
     """Save what `recorded` holds with `write` (never over an existing file) and say so.
 
     Returns the `AcquisitionAborted` to raise (from `exc`).
@@ -343,16 +349,20 @@ def abort(exc: BaseException, recorded: Recorded, out: Path,
     Parameters
     ----------
     exc : BaseException
-        What stopped the test: a `KeyboardInterrupt` (Ctrl-C) or a
-        `FullfieldError` of a device.
+        What stopped the test: a `KeyboardInterrupt` (Ctrl-C), a
+        `FullfieldError` of a device, or a `StorageError` writing the session file.
     recorded : Recorded
         The records held so far and the step the test was at; nothing is
         written when it holds no record.
     out : pathlib.Path
         The session file's intended name; the partial file goes there only if
-        it is free, else beside it (`acquire.partial.save_without_overwrite`).
+        it is free, else beside it (`acquire.partial.save_without_overwrite`), or into
+        `acquire.partial.rescue_folder` when that folder refuses it.
     write : callable
         ``write(path)`` writes the partial session file to `path`.
+    whole : bool
+        True when `recorded` is the whole test (only its file could not be written): the
+        message then says the recording is saved, not marked incomplete.
 
     Returns
     -------
@@ -361,21 +371,29 @@ def abort(exc: BaseException, recorded: Recorded, out: Path,
         the partial data was saved.
     """
     interrupted = isinstance(exc, KeyboardInterrupt)
-    cause = "interrupted (Ctrl-C)" if interrupted else f"device failure: {exc}"
+    cause = ("interrupted (Ctrl-C)" if interrupted else str(exc) if isinstance(exc, StorageError)
+             else f"device failure: {exc}")
     held = recorded.what()
     if not held:
         return AcquisitionAborted(
             f"{cause}; stopped while {recorded.step}, before anything was recorded: no session file written",
             interrupted=interrupted, saved=None)
     try:
-        saved = save_without_overwrite(out, write)
+        saved = save_without_overwrite(out, write, fallbacks=(rescue_folder(),))
     except (KeyboardInterrupt, FullfieldError, OSError) as second:
         return AcquisitionAborted(
             f"{cause}; stopped while {recorded.step}; saving the partial data ({', '.join(held)}) "
             f"failed too: {second or 'interrupted again'}", interrupted=interrupted, saved=None)
+    linked = recorded.video is not None and recorded.video.source is not None
+    elsewhere = "" if saved.parent == out.parent else " (its own folder refused it)" if not linked else (
+        f" (its own folder refused it; the linked video stays in {out.parent}: analyze the file with "
+        "--allow-external-video, or move it there)")
+    if whole:
+        return AcquisitionAborted(f"{cause}; the recording ({', '.join(held)}) is saved whole in {saved}{elsewhere}",
+                                  interrupted=interrupted, saved=saved)
     return AcquisitionAborted(
         f"{cause}; stopped while {recorded.step}; the partial data ({', '.join(held)}) is saved in "
-        f"{saved}, marked incomplete", interrupted=interrupted, saved=saved)
+        f"{saved}, marked incomplete{elsewhere}", interrupted=interrupted, saved=saved)
 
 
 def _write(path: Path, config: LabConfig, recorded: Recorded, truth: dict[str, Any] | None,

@@ -13,7 +13,9 @@ from pathlib import Path
 
 from drivers.errors import FullfieldError, StorageError
 
-__all__ = ["atomic_path", "check_writable", "remove_stale_parts", "write_bytes_atomic", "write_text_atomic"]
+__all__ = ["atomic_path", "check_writable", "finish_file", "process_running", "remove_stale_parts",
+           "temporary_beside",
+           "write_bytes_atomic", "write_text_atomic"]
 
 
 def _umask() -> int:
@@ -51,7 +53,7 @@ def remove_stale_parts(folder: str | os.PathLike) -> list[Path]:
         return removed
     for part in folder.glob(".*.part"):
         pieces = part.name[:-len(".part")].rsplit(".", 2)
-        if len(pieces) != 3 or not pieces[1].isdigit() or _running(int(pieces[1])):
+        if len(pieces) != 3 or not pieces[1].isdigit() or process_running(int(pieces[1])):
             continue
         try:
             part.unlink()
@@ -61,8 +63,14 @@ def remove_stale_parts(folder: str | os.PathLike) -> list[Path]:
     return removed
 
 
-def _running(pid: int) -> bool:
-    """Whether a process of that id runs (a reused id counts as running: nothing is removed)."""
+def process_running(pid: int) -> bool:
+    """Whether a process of that id runs (a reused id counts as running: nothing is removed).
+
+    Parameters
+    ----------
+    pid : int
+        A process id, as a temporary file's or journal's name records it.
+    """
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -108,6 +116,56 @@ def check_writable(folder: str | os.PathLike) -> Path:
     return folder
 
 
+def temporary_beside(final: str | os.PathLike) -> Path:
+    """Make an empty temporary file beside `final`, named ``.<name>.<pid>.<random>.part``.
+
+    The writer's pid in the name lets the next run tell a file a killed writer left from one
+    being written now (`remove_stale_parts`). The folder is made if missing.
+
+    Parameters
+    ----------
+    final : str or os.PathLike
+        The name the file will have once complete.
+
+    Returns
+    -------
+    Path
+        The temporary file (empty, mode 0600 until `finish_file`).
+
+    Raises
+    ------
+    StorageError
+        When the folder cannot be made or written to.
+    """
+    final = Path(final)
+    try:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.{os.getpid()}.", suffix=".part", dir=final.parent)
+    except OSError as exc:
+        raise StorageError.of(exc, final, "create the file") from exc
+    os.close(fd)
+    return Path(tmp)
+
+
+def finish_file(path: str | os.PathLike) -> None:
+    """Flush a written temporary file to the disk and give it the umask's permissions.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A file made by `temporary_beside` and written whole.
+
+    Raises
+    ------
+    OSError
+        When the disk refuses (the callers turn it into a `StorageError` naming the final file).
+    """
+    with open(path, "rb+") as fh:
+        os.fsync(fh.fileno())
+    # mkstemp makes 0600 files; colleagues sharing the folder read what the umask allows.
+    os.chmod(path, 0o666 & ~_umask())
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success rename it onto `path`.
@@ -120,7 +178,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     ----------
     path : str or os.PathLike
         Final path of the file; its folder is created if missing and the
-        temporary file (``.<name>.<random>.part``) is made in it. The file gets
+        temporary file (``.<name>.<pid>.<random>.part``) is made in it. The file gets
         the permissions a plain ``open`` would give it (0666 less the umask).
 
     Raises
@@ -130,21 +188,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         permission, a read-only folder); the final file is then untouched.
     """
     final = Path(path)
-    try:
-        final.parent.mkdir(parents=True, exist_ok=True)
-        # The writer's pid in the name: a run killed before the rename leaves a file the next
-        # run can tell from one being written now (`remove_stale_parts`).
-        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.{os.getpid()}.", suffix=".part", dir=final.parent)
-    except OSError as exc:
-        raise StorageError.of(exc, final, "create the file") from exc
-    os.close(fd)
-    tmp_path = Path(tmp)
+    tmp_path = temporary_beside(final)
     try:
         yield tmp_path
-        with open(tmp_path, "rb+") as fh:
-            os.fsync(fh.fileno())
-        # mkstemp makes 0600 files; colleagues sharing the folder read what the umask allows.
-        os.chmod(tmp_path, 0o666 & ~_umask())
+        finish_file(tmp_path)
         os.replace(tmp_path, final)
     except BaseException as exc:
         with contextlib.suppress(OSError):

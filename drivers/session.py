@@ -27,7 +27,7 @@ import math
 import platform
 import socket
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -37,9 +37,9 @@ import h5py
 import numpy as np
 import yaml
 
-from drivers.atomic import atomic_path
 from drivers.config import safe_load
 from drivers.errors import FormatError
+from drivers.h5write import atomic_h5
 from drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
 
 __all__ = [
@@ -123,6 +123,7 @@ def write_session(
     truth: Mapping[str, Any] | None = None,
     video_mode: str = "link",
     command: str | None = None,
+    extend: Callable[[h5py.File], None] | None = None,
 ) -> Path:
     """Write one test to the session file `path`, atomically.
 
@@ -149,6 +150,8 @@ def write_session(
         How the video is stored.
     command : str, optional
         The command line that made the file, for the provenance.
+    extend : callable, optional
+        ``extend(h5)`` adds groups to the open file before it is written (the roving hits).
 
     Returns
     -------
@@ -159,25 +162,29 @@ def write_session(
         raise FormatError(f"video_mode must be 'link' or 'copy', got {video_mode!r}")
     final = Path(path)
     complete = all(r is None or r.complete for r in (daq, video))
-    with atomic_path(final) as tmp:
-        with h5py.File(tmp, "w") as h5:
-            h5.attrs["schema_version"] = SCHEMA_VERSION
-            h5.attrs["complete"] = complete
-            if daq is not None:
-                write_daq_group(h5.create_group("daq"), daq)
-            if video is not None:
-                _write_video(h5.create_group("camera"), video, video_mode, final.parent)
-            if trigger is not None:
-                _write_trigger(h5.create_group("trigger"), trigger)
-            _write_structure(h5.create_group("structure"), structure)
-            h5.create_group("config").attrs["yaml"] = config_text
-            _write_provenance(h5.create_group("provenance"), command)
-            if truth is not None:
-                write_tree(h5.create_group("truth"), truth)
+    copied = video is not None and (video_mode == "copy" or video.source is None)
+    expected = (0 if daq is None else daq.data.nbytes) + (
+        int(np.prod(video.frames.shape)) * np.dtype(video.frames.dtype).itemsize if copied else 0)
+    with atomic_h5(final, expected) as h5:
+        h5.attrs["schema_version"] = SCHEMA_VERSION
+        h5.attrs["complete"] = complete
+        if daq is not None:
+            write_daq_group(h5.create_group("daq"), daq)
+        if video is not None:
+            _write_video(h5.create_group("camera"), video, video_mode, final.parent)
+        if trigger is not None:
+            _write_trigger(h5.create_group("trigger"), trigger)
+        _write_structure(h5.create_group("structure"), structure)
+        h5.create_group("config").attrs["yaml"] = config_text
+        _write_provenance(h5.create_group("provenance"), command)
+        if truth is not None:
+            write_tree(h5.create_group("truth"), truth)
+        if extend is not None:
+            extend(h5)
     return final
 
 
-def read_session(path: str | Path) -> Session:
+def read_session(path: str | Path, *, allow_external_video: bool = False) -> Session:
     """Open a session file.
 
     Parameters
@@ -185,6 +192,10 @@ def read_session(path: str | Path) -> Session:
     path : str or Path
         The ``.h5`` session file; it stays open (for the lazy frames) until
         the returned `Session` is closed.
+    allow_external_video : bool
+        Follow a linked video that lies outside the session file's folder (and the folders
+        below it). False by default: a session file received from elsewhere must not make
+        the reader open whatever path it names.
 
     Returns
     -------
@@ -195,7 +206,8 @@ def read_session(path: str | Path) -> Session:
     ------
     FormatError
         When the file is missing, not HDF5, of an unknown major schema
-        version, or lacks a required group.
+        version, or lacks a required group; when its linked video lies outside its
+        folder and `allow_external_video` is False.
     """
     path = Path(path)
     h5 = open_h5(path)
@@ -214,7 +226,7 @@ def read_session(path: str | Path) -> Session:
             if required not in h5:
                 raise FormatError(f"{path}: group /{required} is missing")
         daq = read_daq_group(h5["daq"], path) if "daq" in h5 else None
-        video = _read_video(h5["camera"], path, handles) if "camera" in h5 else None
+        video = _read_video(h5["camera"], path, handles, allow_external_video) if "camera" in h5 else None
         trigger = _read_trigger(h5["trigger"]) if "trigger" in h5 else None
         structure = safe_load(_text(h5["structure"].attrs["yaml"])) or {}
         config_text = _text(h5["config"].attrs.get("yaml", ""))
@@ -401,7 +413,16 @@ def _write_video(group: h5py.Group, video: VideoRecord, mode: str, base: Path) -
         dataset[start:start + step] = np.asarray(video.frames[start:start + step])
 
 
-def _read_video(group: h5py.Group, path: Path, handles: list) -> VideoRecord:
+def _inside(path: Path, folder: Path) -> bool:
+    """Whether `path`, links and ``..`` resolved, lies in `folder` or below it."""
+    try:
+        path.resolve().relative_to(folder.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def _read_video(group: h5py.Group, path: Path, handles: list, allow_external: bool = False) -> VideoRecord:
     header = read_tree(group["header"]) if "header" in group else {}
     mm = float(group.attrs["mm_per_px"])
     fps = float(group.attrs["fps"])
@@ -417,6 +438,10 @@ def _read_video(group: h5py.Group, path: Path, handles: list) -> VideoRecord:
         source_path = Path(_text(group.attrs["source"]))
         if not source_path.is_absolute():
             source_path = path.parent / source_path
+        if not allow_external and not _inside(source_path, path.parent):
+            raise FormatError(f"{path}: /camera links the video {source_path}, outside the session file's folder; "
+                              "a session file only opens videos beside or below it: move the video there, or "
+                              "pass --allow-external-video (allow_external_video=True) if you trust the file")
         from drivers.photron import open_video  # the codec is only needed for linked videos
 
         video_file = open_video(source_path)

@@ -32,7 +32,6 @@ from typing import Any
 import h5py
 import numpy as np
 
-from drivers.atomic import atomic_path
 from drivers.errors import FormatError
 from drivers.records import DaqRecord, TriggerEvent
 from drivers.session import open_h5, read_daq_group, write_daq_group, write_session
@@ -109,17 +108,16 @@ def write_session_ext(
         if any(n != names[0] for n in names):
             raise FormatError(f"roving session: every hit must have the same DAQ channels, got {names}")
         planned = np.asarray(planned_positions if planned_positions is not None else positions, float)
-    with atomic_path(final) as tmp:
-        # write_session's own atomic rename lands on `tmp`; it is ours until renamed.
-        write_session(tmp, **session)
-        with h5py.File(tmp, "a") as h5:
-            if complete is False:
+
+    def extend(h5: h5py.File) -> None:
+        if complete is False:
+            h5.attrs["complete"] = False
+        if hits is not None:
+            _write_roving(h5.create_group(ROVING_GROUP), hits, positions, triggers, planned)
+            if len(hits) < planned.size or not all(h.complete for h in hits):
                 h5.attrs["complete"] = False
-            if hits is not None:
-                _write_roving(h5.create_group(ROVING_GROUP), hits, positions, triggers, planned)
-                if len(hits) < planned.size or not all(h.complete for h in hits):
-                    h5.attrs["complete"] = False
-    return final
+
+    return write_session(final, **session, extend=extend)
 
 
 def _write_roving(group: h5py.Group, hits: list[DaqRecord], positions: np.ndarray,

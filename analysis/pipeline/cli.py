@@ -21,11 +21,13 @@ import numpy as np
 from analysis.errors import AnalysisError, ArgumentError
 from analysis.pipeline.inputs import add_roving, load_session
 from analysis.pipeline.offline import add_offline_arguments, describe_sync, load_offline, options_from_args
-from analysis.pipeline.results_file import read_cached_stages, write_results
+from analysis.pipeline.results_file import write_results
 from analysis.pipeline.runner import STAGES, RunResult, run
 from analysis.pipeline.settings import parse_settings, settings_yaml
-from drivers.atomic import check_writable, remove_stale_parts, write_bytes_atomic, write_text_atomic
+from analysis.pipeline.stage_cache import StageCache
+from drivers.atomic import check_writable
 from drivers.errors import FullfieldError
+from drivers.fileset import FileSet, tidy
 
 __all__ = ["build_parser", "export_uff", "format_summary", "main"]
 
@@ -50,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_offline_arguments(parser, help_prefix="offline: ")
     parser.add_argument("--roving", help="a roving-hammer session (acquire --preset roving-hammer) of the same "
                                          "structure: the accelerometer route then uses its hit positions")
+    parser.add_argument("--allow-external-video", action="store_true",
+                        help="follow a session's linked video even when it lies outside the session file's folder")
     parser.add_argument("--print-config", action="store_true", help="print the default analysis config and exit")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -73,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"analyze: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("analyze: interrupted; nothing was written under the final names", file=sys.stderr)
+        print("analyze: interrupted; the results in the output folder are those of the run before, and the "
+              "stages this run finished are kept: run it again to go on from there", file=sys.stderr)
         return 130
 
 
@@ -95,9 +100,8 @@ def _main(args: argparse.Namespace) -> int:
     out = Path(args.out)
     # Before any stage: a read-only or full output folder is said now, not after minutes of work.
     check_writable(out)
-    for folder in (out, out / "figures"):
-        for part in remove_stale_parts(folder):
-            print(f"analyze: note: removed {part}, left by a run killed while writing it", file=sys.stderr)
+    for note in tidy(out, ("figures",)):
+        print(f"analyze: note: {note}", file=sys.stderr)
     inputs = _load(args)
     if args.roving:
         try:
@@ -111,31 +115,37 @@ def _main(args: argparse.Namespace) -> int:
     if not inputs.complete:
         print(f"analyze: warning: {inputs.label} is marked incomplete (the test was interrupted); "
               "the results rest on a partial record", file=sys.stderr)
-    with inputs:
-        cached = read_cached_stages(out / "results.h5")
+    cache = StageCache(out)
+    with inputs, FileSet(out) as outputs:
         bars = _Bars(enabled=not args.quiet)
         started = time.perf_counter()
         try:
-            result = run(inputs, settings, cached=cached, start_from=args.start_from, progress=bars)
+            # Each stage is kept the moment it ends: a later failure or a kill costs no finished stage.
+            result = run(inputs, settings, start_from=args.start_from, progress=bars,
+                         lookup=cache.lookup, on_stage=cache.store)
         finally:
             bars.close()
         elapsed = time.perf_counter() - started
-        # The results first: a report that fails must not cost the computed stages.
-        metadata = {"input": inputs.label, "input_complete": inputs.complete, "settings": settings_yaml(settings)}
+        metadata = {"input": inputs.label, "input_complete": inputs.complete, "settings": settings_yaml(settings),
+                    "run_id": result.run_id}
         if inputs.sync is not None:
             metadata["synchronisation"] = describe_sync(inputs.sync)
-        write_results(out / "results.h5", {n: (result.keys[n], result.outputs[n]) for n in STAGES},
-                      result.summary, metadata)
+        # Results, UFF files, report and figures are written whole, then published together:
+        # a failure before the end leaves the previous run's set as it was, never a mix.
+        with outputs.file("results.h5") as tmp:
+            write_results(tmp, {n: (result.keys[n], result.outputs[n]) for n in STAGES}, result.summary, metadata)
         if settings.report.uff:
-            export_uff(out, result)
+            export_uff(outputs, result)
         html = None
         if settings.report.enabled:
             from analysis.pipeline.report import build_report  # matplotlib loads only when a report is made
 
             figures, html = build_report(inputs, settings, result)
             for name, png in figures.items():
-                write_bytes_atomic(out / "figures" / f"{name}.png", png)
-            write_text_atomic(out / "report.html", html)
+                outputs.write_bytes(f"figures/{name}.png", png)
+            outputs.write_text("report.html", html)
+        outputs.publish()
+    cache.clear()
     print(format_summary(result, elapsed))
     print(f"wrote {out / 'results.h5'}" + (f" and {out / 'report.html'}" if html else ""))
     return 0
@@ -159,17 +169,17 @@ def _load(args: argparse.Namespace):
     if given or args.scale_from_length:
         raise ArgumentError(f"{' '.join(given) or '--scale-from-length'}: for a video input; a session file holds its "
                             "DAQ, model, trigger and scale")
-    return load_session(path)
+    return load_session(path, allow_external_video=args.allow_external_video)
 
 
-def export_uff(out: Path, result: RunResult) -> None:
-    """FRFs and mode shapes of camera and accelerometers as UFF files in `out`.
+def export_uff(outputs: FileSet, result: RunResult) -> None:
+    """FRFs and mode shapes of camera and accelerometers as UFF files of the run's set.
 
     Parameters
     ----------
-    out : Path
-        Folder written to: ``camera_frf.uff``, ``accelerometer_frf.uff``,
-        ``camera_shapes.uff`` and ``accelerometer_shapes.uff``.
+    outputs : FileSet
+        The run's files: ``camera_frf.uff``, ``accelerometer_frf.uff``,
+        ``camera_shapes.uff`` and ``accelerometer_shapes.uff`` join it.
     result : RunResult
         The run whose ``"frf"`` and ``"ema"`` outputs are exported.
     """
@@ -177,15 +187,19 @@ def export_uff(out: Path, result: RunResult) -> None:
 
     f, e = result.outputs["frf"], result.outputs["ema"]
     freq = np.asarray(f["freq"])
-    write_frf_uff(out / "camera_frf.uff", np.asarray(f["cam_frf"]), freq, kind="receptance",
-                  response_direction=2, reference_direction=-2, description="fullfield camera FRF")
-    write_frf_uff(out / "accelerometer_frf.uff", np.asarray(f["acc_frf"]), freq, kind="accelerance",
-                  response_direction=2, reference_direction=-2, description="fullfield accelerometer FRF")
-    write_shapes_uff(out / "camera_shapes.uff", np.asarray(e["camera_shapes"]), np.asarray(e["frequencies_hz"]),
-                     np.asarray(e["damping_ratio"]), direction=2, description="fullfield camera shapes, unit-max")
-    write_shapes_uff(out / "accelerometer_shapes.uff", np.asarray(e["acc_shapes"]), np.asarray(e["frequencies_hz"]),
-                     np.asarray(e["damping_ratio"]), direction=2,
-                     description=f"fullfield accelerometer shapes, {e['acc_scaling']}")
+    with outputs.file("camera_frf.uff") as tmp:
+        write_frf_uff(tmp, np.asarray(f["cam_frf"]), freq, kind="receptance",
+                      response_direction=2, reference_direction=-2, description="fullfield camera FRF")
+    with outputs.file("accelerometer_frf.uff") as tmp:
+        write_frf_uff(tmp, np.asarray(f["acc_frf"]), freq, kind="accelerance",
+                      response_direction=2, reference_direction=-2, description="fullfield accelerometer FRF")
+    with outputs.file("camera_shapes.uff") as tmp:
+        write_shapes_uff(tmp, np.asarray(e["camera_shapes"]), np.asarray(e["frequencies_hz"]),
+                         np.asarray(e["damping_ratio"]), direction=2, description="fullfield camera shapes, unit-max")
+    with outputs.file("accelerometer_shapes.uff") as tmp:
+        write_shapes_uff(tmp, np.asarray(e["acc_shapes"]), np.asarray(e["frequencies_hz"]),
+                         np.asarray(e["damping_ratio"]), direction=2,
+                         description=f"fullfield accelerometer shapes, {e['acc_scaling']}")
 
 
 def _regions(positions: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:

@@ -15,7 +15,7 @@ from drivers.records import DaqRecord, VideoRecord
 from drivers.session import read_session
 from drivers.session_roving import read_roving_group
 
-__all__ = ["Inputs", "add_roving", "fingerprint", "load_session"]
+__all__ = ["Inputs", "add_roving", "check_on_beam", "fingerprint", "load_session"]
 
 
 @dataclass
@@ -76,7 +76,7 @@ class Inputs:
         self.close()
 
 
-def load_session(path: str | Path) -> Inputs:
+def load_session(path: str | Path, *, allow_external_video: bool = False) -> Inputs:
     """Inputs from a session file written by ``acquire``.
 
     Parameters
@@ -85,6 +85,9 @@ def load_session(path: str | Path) -> Inputs:
         The session's HDF5 file; it needs ``/camera``, ``/daq`` and ``/structure`` (``/truth``
         is read when present). It stays open, for the video's frames, until the `Inputs`
         are closed.
+    allow_external_video : bool
+        Follow a linked video outside the session file's folder (see
+        `drivers.session.read_session`).
 
     Raises
     ------
@@ -94,7 +97,7 @@ def load_session(path: str | Path) -> Inputs:
         When the file is damaged.
     """
     path = Path(path)
-    session = read_session(path)
+    session = read_session(path, allow_external_video=allow_external_video)
     try:
         if session.video is None:
             raise AnalysisError(
@@ -104,12 +107,40 @@ def load_session(path: str | Path) -> Inputs:
         if session.daq is None:
             raise AnalysisError(f"{path}: the session has no DAQ data (/daq); the force is needed for FRFs")
         spec = parse_spec(session.structure, f"{path}:/structure")
+        check_on_beam(session.daq, spec, f"{path}:/daq")
     except Exception:
         session.close()
         raise
     complete = session.complete and session.daq.complete and session.video.complete
     return Inputs(session.daq, session.video, spec, session.truth, str(path), fingerprint(path),
                   complete, _closers=[session.close])
+
+
+def check_on_beam(daq: DaqRecord, structure: BeamSpec, where: str) -> None:
+    """Refuse sensors (accelerometers, the hammer) placed off the beam, before any work.
+
+    Parameters
+    ----------
+    daq : DaqRecord
+        The channels; those with a position (m from the beam's left end) are checked.
+    structure : BeamSpec
+        The beam: positions must lie in ``[0, structure.length]``.
+    where : str
+        Where the channels came from, for the message (``"test.h5:/daq"``).
+
+    Raises
+    ------
+    FormatError
+        Naming each channel off the beam and its position.
+    """
+    off = [f"{c.name} at {c.position:g} m" for c in daq.channels
+           if c.position is not None and np.isfinite(c.position) and not 0.0 <= c.position <= structure.length]
+    odd = [c.name for c in daq.channels if c.position is not None and not np.isfinite(c.position)
+           and not np.isnan(c.position)]
+    if off or odd:
+        raise FormatError(f"{where}: {', '.join(off + [f'{n} at an infinite position' for n in odd])} "
+                          f"{'is' if len(off + odd) == 1 else 'are'} off the {structure.length:g} m beam "
+                          f"(positions are from its left end, 0 to {structure.length:g} m)")
 
 
 def fingerprint(*paths: Path) -> str:
@@ -164,6 +195,13 @@ def add_roving(inputs: Inputs, path: str | Path) -> Inputs:
     positions, hits, info = read_roving_group(path)
     if len(hits) < 3:
         raise AnalysisError(f"{path}: {len(hits)} roving hits are too few for shapes; record at least 3")
+    length = inputs.structure.length
+    outside = [f"{x:g} m" for x in np.asarray(positions, float) if not 0.0 <= x <= length]
+    if outside:
+        raise FormatError(f"{path}:/roving: hit positions {', '.join(outside)} are off the {length:g} m beam "
+                          f"(positions are from its left end, 0 to {length:g} m)")
+    for hit in hits:
+        check_on_beam(hit, inputs.structure, f"{path}:/roving")
     inputs.roving_positions = positions
     inputs.roving_hits = hits
     inputs.identity = hashlib.sha256((inputs.identity + fingerprint(Path(path))).encode()).hexdigest()[:16]

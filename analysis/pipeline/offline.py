@@ -28,7 +28,7 @@ import numpy as np
 
 from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import BeamSpec, parse_spec
-from analysis.pipeline.inputs import Inputs, fingerprint
+from analysis.pipeline.inputs import Inputs, check_on_beam, fingerprint
 from drivers.config import safe_load
 from drivers.errors import ConfigError
 from drivers.records import VideoRecord
@@ -312,6 +312,7 @@ def load_offline(video_path: str | Path, daq_path: str | Path, model_path: str |
     spec = read_model(model_path)
     channel_map = load_channel_map(opts.channels) if opts.channels is not None else None
     foreign = read_daq_file(daq_path, channel_map, trigger_sample=opts.trigger_sample)
+    check_on_beam(foreign.record, spec, str(opts.channels if opts.channels is not None else daq_path))
     video_file = open_video(video_path)
     try:
         sync = _synchronisation(foreign, video_file, video_path, daq_path, opts)

@@ -81,7 +81,8 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
             f"<figcaption>{html.escape(caption)}</figcaption></figure>"
         )
     page = (
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>fullfield report</title>"
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>"
+        f"<meta name='fullfield-run-id' content='{result.run_id}'><title>fullfield report</title>"
         f"<style>{_STYLE}</style></head><body><h1>fullfield: {html.escape(inputs.label)}</h1>"
         + "\n".join(sections)
         + "</body></html>"

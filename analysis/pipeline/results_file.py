@@ -3,15 +3,17 @@
 Layout::
 
     /                 attrs: schema_version, input (the analysed session or video), input_complete,
-                      settings (YAML)
+                      settings (YAML), run_id (also in report.html's ``fullfield-run-id`` meta)
     /stages/<name>    one group per stage (dic, frf, ema, update); attr ``key`` is the
                       stage's cache key: a hash of its settings and of every upstream key
     /summary          attrs: the headline figures (identified frequencies and damping,
                       updated global E, location and depth of the largest height
                       reduction, and the errors against /truth when known)
 
-The file is written whole and atomically at the end of a run; stages whose key
-is unchanged are carried over from the previous file instead of recomputed.
+The file is written whole at the end of a run and published with the report and the UFF
+files as one set (`drivers.fileset`); stages whose key is unchanged are carried over from the
+previous file (or from the stage cache, `analysis.pipeline.stage_cache`) instead of
+recomputed.
 """
 from __future__ import annotations
 
@@ -22,11 +24,11 @@ from typing import Any
 import h5py
 import numpy as np
 
-from drivers.atomic import atomic_path
 from drivers.errors import FormatError
+from drivers.h5write import atomic_h5, tree_nbytes
 from drivers.session import read_tree, write_tree
 
-__all__ = ["RESULTS_SCHEMA", "read_cached_stages", "read_summary", "write_results"]
+__all__ = ["RESULTS_SCHEMA", "read_cached_stages", "read_stage", "read_summary", "write_results"]
 
 RESULTS_SCHEMA = "1.0"
 
@@ -58,6 +60,32 @@ def read_cached_stages(path: Path) -> dict[str, tuple[str, dict[str, Any]]]:
         return {}
 
 
+def read_stage(path: Path, name: str, key: str) -> dict[str, Any] | None:
+    """The outputs of stage `name` in a ``results.h5`` when its cache key is `key`, else None.
+
+    Parameters
+    ----------
+    path : Path
+        A ``results.h5`` (it need not exist; a damaged one gives None).
+    name : str
+        Stage name.
+    key : str
+        The cache key wanted.
+    """
+    if not path.is_file():
+        return None
+    try:
+        with h5py.File(path, "r") as h5:
+            if str(h5.attrs.get("schema_version", "")).split(".")[0] != RESULTS_SCHEMA.split(".")[0]:
+                return None
+            group = h5.get(f"stages/{name}")
+            if group is None or str(group.attrs.get("key", "")) != key:
+                return None
+            return _without_key(read_tree(group))
+    except (OSError, KeyError):
+        return None
+
+
 def write_results(path: Path, stages: Mapping[str, tuple[str, Mapping[str, Any]]],
                   summary: Mapping[str, Any], attrs: Mapping[str, Any]) -> None:
     """Write ``results.h5`` atomically.
@@ -73,20 +101,20 @@ def write_results(path: Path, stages: Mapping[str, tuple[str, Mapping[str, Any]]
     attrs : mapping
         Root attributes (the session analysed, the settings' YAML).
     """
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as h5:
-            h5.attrs["schema_version"] = RESULTS_SCHEMA
-            for key, value in attrs.items():
-                h5.attrs[key] = value
-            group = h5.create_group("stages")
-            for name, (key, outputs) in stages.items():
-                stage = group.create_group(name)
-                stage.attrs["key"] = key
-                write_tree(stage, outputs)
-            summary_group = h5.create_group("summary")
-            for key, value in summary.items():
-                summary_group.attrs[key] = "null" if value is None else np.asarray(value) if isinstance(
-                    value, (list, tuple)) else value
+    expected = sum(tree_nbytes(outputs) for _, outputs in stages.values())
+    with atomic_h5(path, expected) as h5:
+        h5.attrs["schema_version"] = RESULTS_SCHEMA
+        for key, value in attrs.items():
+            h5.attrs[key] = value
+        group = h5.create_group("stages")
+        for name, (key, outputs) in stages.items():
+            stage = group.create_group(name)
+            stage.attrs["key"] = key
+            write_tree(stage, outputs)
+        summary_group = h5.create_group("summary")
+        for key, value in summary.items():
+            summary_group.attrs[key] = "null" if value is None else np.asarray(value) if isinstance(
+                value, (list, tuple)) else value
 
 
 def read_summary(path: Path) -> dict[str, Any]:

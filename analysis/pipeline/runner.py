@@ -13,8 +13,9 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+import uuid
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from analysis.errors import ArgumentError
@@ -51,6 +52,9 @@ class RunResult:
         The headline figures (see `analysis.pipeline.summary.summarise`).
     seconds : dict
         Stage name -> wall time of the stages that ran, s.
+    run_id : str
+        A name of this run, unique (32 hex digits): ``results.h5`` and ``report.html`` of one
+        run both carry it, so a file of another run beside them is told apart.
     """
 
     outputs: dict[str, dict[str, Any]]
@@ -58,11 +62,14 @@ class RunResult:
     recomputed: list[str]
     summary: dict[str, Any]
     seconds: dict[str, float]
+    run_id: str = field(default_factory=lambda: uuid.uuid4().hex)
 
 
 def run(inputs: Inputs, settings: AnalysisSettings, *,
         cached: Mapping[str, tuple[str, Mapping[str, Any]]] | None = None,
-        start_from: str | None = None, progress: Progress | None = None) -> RunResult:
+        start_from: str | None = None, progress: Progress | None = None,
+        lookup: Callable[[str, str], Mapping[str, Any] | None] | None = None,
+        on_stage: Callable[[str, str, Mapping[str, Any]], None] | None = None) -> RunResult:
     """Run every stage on `inputs`, reusing `cached` stages whose key is unchanged.
 
     Parameters
@@ -77,6 +84,12 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
         Re-run this stage and all after it even if cached.
     progress : callable, optional
         ``progress(stage, done, total)`` for progress bars.
+    lookup : callable, optional
+        ``lookup(stage, key)`` -> the outputs kept for that stage and key, or None
+        (`analysis.pipeline.stage_cache.StageCache.lookup`); asked when `cached` has no match.
+    on_stage : callable, optional
+        ``on_stage(stage, key, outputs)``, called the moment each recomputed stage ends, to keep
+        its outputs (`analysis.pipeline.stage_cache.StageCache.store`).
 
     Raises
     ------
@@ -97,18 +110,28 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
     for name, (section, function) in STAGES.items():
         forced = forced or name == start_from
         key = _key(previous, section_dict(settings, section))
-        hit = cached.get(name)
-        if not forced and hit is not None and hit[0] == key:
-            outputs[name] = dict(hit[1])
+        kept = None if forced else _kept(cached.get(name), key, lambda: lookup and lookup(name, key))
+        if kept is not None:
+            outputs[name] = dict(kept)
         else:
             started = time.perf_counter()
             outputs[name] = function(inputs, settings, outputs, progress)
             seconds[name] = time.perf_counter() - started
             recomputed.append(name)
             forced = True  # everything downstream of a recomputed stage is stale
+            if on_stage is not None:
+                on_stage(name, key, outputs[name])
         keys[name] = key
         previous = key
     return RunResult(outputs, keys, recomputed, summarise(inputs, settings, outputs), seconds)
+
+
+def _kept(hit: tuple[str, Mapping[str, Any]] | None, key: str,
+          look: Callable[[], Mapping[str, Any] | None]) -> Mapping[str, Any] | None:
+    """The outputs kept for a stage under `key`: `hit` when its key matches, else `look()`."""
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    return look() or None
 
 
 def _key(previous: str, section: Mapping[str, Any]) -> str:

@@ -27,6 +27,7 @@ import os
 import stat
 import struct
 import xml.etree.ElementTree as ET
+from xml.parsers import expat
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -155,10 +156,34 @@ def _cihx_xml_block(data: bytes, source: str) -> bytes:
     return xml_blocks[0]
 
 
+class _DeclaresDtd(Exception):
+    """Raised from expat's handlers to stop at the first DTD or entity declaration."""
+
+
+def _refuse_dtd(xml: bytes) -> bool:
+    """Whether `xml` declares a DTD or an entity, in whatever encoding it is written."""
+
+    def stop(*_: object) -> None:
+        raise _DeclaresDtd
+
+    # expat decodes first (UTF-8, UTF-16 with its BOM, Latin-1), so a byte search would miss a
+    # declaration a UTF-16 file spells in two-byte characters; it stops before expanding anything.
+    parser = expat.ParserCreate()
+    parser.StartDoctypeDeclHandler = stop
+    parser.EntityDeclHandler = stop
+    try:
+        parser.Parse(xml, True)
+    except _DeclaresDtd:
+        return True
+    except (expat.ExpatError, ValueError, LookupError):
+        return False  # malformed: the parse that follows says how
+    return False
+
+
 def _parse_xml(xml: bytes, source: str) -> dict[str, Any]:
     # Photron headers never declare entities; refusing DTDs keeps entity
     # expansion (and its memory bombs) out of the parser entirely.
-    if b"<!DOCTYPE" in xml or b"<!ENTITY" in xml:
+    if _refuse_dtd(xml):
         raise FormatError(f"{source}: the XML header declares a DTD, which Photron headers never do")
     try:
         root = ET.fromstring(xml)

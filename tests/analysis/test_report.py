@@ -18,7 +18,7 @@ def test_building_a_report_keeps_the_users_backend_and_pyplot_unloaded():
         from analysis.pipeline.report import build_report
         import analysis.pipeline.cli  # the command's module too
         outputs = {"update": {"camera": {"cost_history": [3.0, 2.0, 1.5]}}}
-        result = SimpleNamespace(outputs=outputs, summary={})
+        result = SimpleNamespace(outputs=outputs, summary={}, run_id="0" * 32)
         figures, page = build_report(SimpleNamespace(label="t"), AnalysisSettings(), result)
         assert figures["convergence"][:8] == b"\\x89PNG\\r\\n\\x1a\\n", "not a PNG"
         assert "data:image/png;base64," in page
