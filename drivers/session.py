@@ -351,8 +351,13 @@ def read_daq_group(group: h5py.Group, path: Path) -> DaqRecord:
     kinds = [_text(n) for n in group.attrs["channel_kind"]]
     units = [_text(n) for n in group.attrs["channel_unit"]]
     directions = [_text(n) for n in group.attrs["channel_direction"]]
-    sens = np.asarray(group.attrs["channel_sensitivity"], float)
-    pos = np.asarray(group.attrs["channel_position"], float)
+    where = f"{path}: /{group.name.strip('/')}"
+    sens = _real_array(group.attrs["channel_sensitivity"], f"{where}: channel_sensitivity")
+    pos = _real_array(group.attrs["channel_position"], f"{where}: channel_position")
+    lengths = {len(names), len(kinds), len(units), len(directions), sens.size, pos.size}
+    if len(lengths) != 1:
+        raise FormatError(f"{where}: the channel attributes list {sorted(lengths)} channels: one value per channel "
+                          "in each")
     channels = tuple(
         ChannelInfo(n, k, u, float(s), None if np.isnan(p) else float(p), d)
         for n, k, u, s, p, d in zip(names, kinds, units, sens, pos, directions)
@@ -380,6 +385,15 @@ def read_daq_group(group: h5py.Group, path: Path) -> DaqRecord:
                          complete=bool(group.attrs.get("complete", True)))
     except FormatError as exc:
         raise FormatError(f"{path}: /daq: {exc}") from exc
+
+
+def _real_array(value: Any, where: str) -> np.ndarray:
+    """A 1-D array of real numbers stored as an attribute, or a FormatError naming `where`."""
+    array = np.atleast_1d(np.asarray(value))
+    if array.ndim != 1 or np.iscomplexobj(array) or array.dtype.kind not in "fiub":
+        raise FormatError(f"{where} holds {array.dtype} values of shape {array.shape}; expected real numbers, "
+                          "one per channel")
+    return array.astype(float)
 
 
 def _index(value: Any, where: str) -> int:
@@ -431,6 +445,9 @@ def _read_video(group: h5py.Group, path: Path, handles: list, allow_external: bo
     if not (math.isfinite(fps) and fps > 0):
         raise FormatError(f"{path}: /camera: frame rate {fps!r} fps is not a finite positive rate")
     trigger_frame = _index(group.attrs["trigger_frame"], f"{path}: /camera: trigger frame")
+    bits = _index(group.attrs["effective_bits"], f"{path}: /camera: effective bits")
+    if not 1 <= bits <= 16:
+        raise FormatError(f"{path}: /camera: {bits} effective bits per pixel; a camera records 1 to 16")
     source = None
     if "frames" in group:
         frames = group["frames"]
@@ -449,6 +466,9 @@ def _read_video(group: h5py.Group, path: Path, handles: list, allow_external: bo
         if not math.isclose(video_file.fps, fps, rel_tol=1e-6):
             raise FormatError(f"{path}: /camera says {fps:g} fps but its linked video {source_path.name} says "
                               f"{video_file.fps:g}: the link points at another recording")
+        if video_file.effective_bits != bits:
+            raise FormatError(f"{path}: /camera says {bits} effective bits but its linked video {source_path.name} "
+                              f"says {video_file.effective_bits}: the link points at another recording")
         frames = video_file.frames
         source = str(source_path)
     else:
@@ -456,7 +476,7 @@ def _read_video(group: h5py.Group, path: Path, handles: list, allow_external: bo
     return VideoRecord(
         frames=frames,
         fps=fps,
-        effective_bits=int(group.attrs["effective_bits"]),
+        effective_bits=bits,
         mm_per_px=None if np.isnan(mm) else mm,
         trigger_frame=trigger_frame,
         source=source,

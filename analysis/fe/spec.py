@@ -23,6 +23,7 @@ from analysis.fe.beam import (DEFAULT_POISSON, DEFAULT_SHEAR_COEFFICIENT, DEFAUL
                               PointMass, parse_supports)
 from analysis.fe.elements import THEORIES
 from drivers.config import FieldError, from_mapping
+from drivers.errors import ConfigError
 
 __all__ = ["BeamSpec", "PointMassSpec", "beam_from_spec", "parse_spec"]
 
@@ -145,6 +146,9 @@ def parse_spec(structure: Mapping[str, Any], source: str = "structure") -> BeamS
     ConfigError
         On an unknown key, a value of the wrong type or out of its range, naming the key.
     """
+    if not isinstance(structure, Mapping):
+        raise ConfigError(f"{source}: the structure must be a mapping of keys such as length, height, E; got "
+                          f"{type(structure).__name__}")
     return from_mapping(BeamSpec, dict(structure), source)
 
 
