@@ -23,6 +23,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from drivers.atomic import temporary_beside
 from drivers.errors import FullfieldError, StorageError
 
 __all__ = [
@@ -146,10 +147,7 @@ def save_without_overwrite(final: str | os.PathLike, write: Callable[[Path], obj
 
 def _save_in(final: Path, write: Callable[[Path], object]) -> Path:
     """`save_without_overwrite` in one folder."""
-    final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.{os.getpid()}.", suffix=".part", dir=final.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    tmp = temporary_beside(final)
     try:
         write(tmp)
         base = incomplete_name(final)

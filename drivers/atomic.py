@@ -8,12 +8,12 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from drivers.errors import FullfieldError, StorageError
 
-__all__ = ["atomic_path", "check_writable", "finish_file", "process_running", "remove_stale_parts",
+__all__ = ["abandoned_files", "atomic_path", "check_writable", "finish_file", "process_running", "remove_stale_parts",
            "temporary_beside",
            "write_bytes_atomic", "write_text_atomic"]
 
@@ -48,19 +48,38 @@ def remove_stale_parts(folder: str | os.PathLike) -> list[Path]:
         The files removed.
     """
     removed = []
-    folder = Path(folder)
-    if not folder.is_dir():
-        return removed
-    for part in folder.glob(".*.part"):
-        pieces = part.name[:-len(".part")].rsplit(".", 2)
-        if len(pieces) != 3 or not pieces[1].isdigit() or process_running(int(pieces[1])):
-            continue
+    for part in abandoned_files(folder, ".*.part", lambda name: name[:-len(".part")].rsplit(".", 2)[1:2]):
         try:
             part.unlink()
             removed.append(part)
         except OSError:
             pass  # another run's cleanup got there first, or no permission: leave it
     return removed
+
+
+def abandoned_files(folder: str | os.PathLike, pattern: str,
+                    writer_of: Callable[[str], list[str]]) -> list[Path]:
+    """The files in `folder` matching `pattern` whose writing process no longer runs.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder (not searched below it); a missing folder has none.
+    pattern : str
+        A glob pattern of the names (``".*.part"``).
+    writer_of : callable
+        ``writer_of(name)`` -> ``[pid]`` as text, the writer's process id the name records,
+        or ``[]`` when the name records none (such files are never listed).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    found = []
+    for path in sorted(folder.glob(pattern)):
+        pid = writer_of(path.name)
+        if pid and pid[0].isdigit() and not process_running(int(pid[0])):
+            found.append(path)
+    return found
 
 
 def process_running(pid: int) -> bool:
@@ -167,7 +186,7 @@ def finish_file(path: str | os.PathLike) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, *, rename: bool = True) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success rename it onto `path`.
 
     The caller writes the whole file to the yielded path (with any library:
@@ -180,6 +199,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         Final path of the file; its folder is created if missing and the
         temporary file (``.<name>.<pid>.<random>.part``) is made in it. The file gets
         the permissions a plain ``open`` would give it (0666 less the umask).
+    rename : bool
+        False: the finished temporary file is left where it is, for the caller to put in
+        place (`drivers.fileset.FileSet` publishes several together).
 
     Raises
     ------
@@ -192,7 +214,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield tmp_path
         finish_file(tmp_path)
-        os.replace(tmp_path, final)
+        if rename:
+            os.replace(tmp_path, final)
     except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp_path.unlink()

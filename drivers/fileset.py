@@ -25,7 +25,7 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
-from drivers.atomic import finish_file, process_running, remove_stale_parts, temporary_beside, write_text_atomic
+from drivers.atomic import abandoned_files, atomic_path, remove_stale_parts, write_text_atomic
 from drivers.errors import FullfieldError, StorageError
 
 __all__ = ["FileSet", "MANIFEST", "published_files", "recover", "tidy"]
@@ -67,17 +67,8 @@ class FileSet:
         StorageError
             On an `OSError` while writing (the temporary file is removed).
         """
-        final = self._final(relative)
-        tmp = temporary_beside(final)
-        try:
+        with atomic_path(self._final(relative), rename=False) as tmp:
             yield tmp
-            finish_file(tmp)
-        except BaseException as exc:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-            if isinstance(exc, OSError) and not isinstance(exc, FullfieldError):
-                raise StorageError.of(exc, final, "write the file") from exc
-            raise
         if relative in self._staged:
             with contextlib.suppress(OSError):
                 self._staged[relative].unlink()
@@ -192,12 +183,7 @@ def recover(folder: str | os.PathLike) -> list[Path]:
     """
     finished = []
     folder = Path(folder)
-    if not folder.is_dir():
-        return finished
-    for journal_path in sorted(folder.glob(".publish.*.json")):
-        pid = journal_path.name.split(".")[2]
-        if not pid.isdigit() or process_running(int(pid)):
-            continue
+    for journal_path in abandoned_files(folder, ".publish.*.json", lambda name: name.split(".")[2:3]):
         try:
             journal = json.loads(journal_path.read_text())
             _apply(folder, journal)
