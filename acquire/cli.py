@@ -32,6 +32,7 @@ from pathlib import Path
 
 from acquire.partial import AcquisitionAborted
 from drivers.errors import FullfieldError
+from drivers.version import package_version
 
 __all__ = ["EXIT_ERROR", "main"]
 
@@ -43,7 +44,9 @@ def _parser() -> argparse.ArgumentParser:
         prog="acquire",
         description="Record one impact test (camera + DAQ, started by a trigger) into a session file.",
         epilog="'acquire config [--preset NAME]' prints the default lab config; "
-               "'acquire check --config FILE' (or --sim) opens each device and says what it found.",
+               "'acquire check --config FILE' (or --sim) opens each device and says what it found. "
+               "Exit status: 0 done; 2 a usage error, bad input or a device failure (a stopped test's "
+               "records saved, marked incomplete); 130 interrupted (Ctrl-C).",
     )
     p.add_argument("--sim", action="store_true", help="run on the virtual lab (the embedded default config)")
     p.add_argument("--config", metavar="FILE", help="lab config (YAML); merged over the default with --sim")
@@ -52,6 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.h5", help="the session file to write")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     return p
 
 

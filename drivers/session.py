@@ -29,7 +29,6 @@ import socket
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +40,7 @@ from drivers.config import safe_load
 from drivers.errors import FormatError
 from drivers.h5write import atomic_h5
 from drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
+from drivers.version import package_version
 
 __all__ = [
     "SCHEMA_VERSION", "Session", "open_h5", "read_daq_group", "read_session", "read_tree",
@@ -513,12 +513,8 @@ def _write_structure(group: h5py.Group, structure: Mapping[str, Any]) -> None:
 
 
 def _write_provenance(group: h5py.Group, command: str | None) -> None:
-    try:
-        version = metadata.version("fullfield")
-    except metadata.PackageNotFoundError:
-        version = "unknown"
     group.attrs["software"] = "fullfield"
-    group.attrs["version"] = version
+    group.attrs["version"] = package_version()
     group.attrs["time"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     group.attrs["host"] = socket.gethostname()
     group.attrs["user"] = _user()

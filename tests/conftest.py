@@ -28,11 +28,14 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)
 
 
-def analyze_fails(args: list[str], capsys) -> str:
-    """Run ``analyze`` with `args`, check that it refused them in one line (exit 2), return the line."""
+def analyze_fails(args: list[str], capsys, status: int = 2) -> str:
+    """Run ``analyze`` with `args`, check that it stopped in one line with `status`, return the line.
+
+    2: bad input (refused before any work); 3: a stage found no trustworthy result.
+    """
     from analysis.pipeline.cli import main as analyze_main
 
-    assert analyze_main(args) == 2
+    assert analyze_main(args) == status
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0, err
     return err

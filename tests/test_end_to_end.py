@@ -49,9 +49,9 @@ def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, cap
     assert (out / "figures" / "parameters.png").stat().st_size > 1000
     from analysis.pipeline import read_uff
 
-    shapes = read_uff(out / "camera_shapes.uff")
-    assert len(shapes) == found.size and all(d["type"] == 55 for d in shapes)
-    assert len(read_uff(out / "accelerometer_frf.uff")) == 2
+    shapes = [d for d in read_uff(out / "camera_shapes.uff") if d["type"] == 55]
+    assert len(shapes) == found.size
+    assert [d["type"] for d in read_uff(out / "accelerometer_frf.uff")] == [164, 2411, 58, 58]
     # Only the update runs again when only its settings change.
     assert analyze_main([str(session), "--out", str(out), *FAST, "--set", "updating.weighting=unitary",
                          "--set", "updating.anomaly_width_m=0.02"]) == 0
@@ -80,7 +80,7 @@ def test_session_without_camera_is_refused(session, tmp_path, capsys):
 
 def test_band_without_modes_is_refused(session, tmp_path, capsys):
     out = tmp_path / "res"
-    err = analyze_fails([str(session), "--out", str(out), *FAST, "--set", "frf.band_hz=[0, 200]"], capsys)
+    err = analyze_fails([str(session), "--out", str(out), *FAST, "--set", "frf.band_hz=[0, 200]"], capsys, status=3)
     assert "no stable poles" in err and "frf.band_hz" in err
     assert not (out / "results.h5").exists() and not (out / "report.html").exists()
 
@@ -93,7 +93,7 @@ def test_offline_recording_with_a_model_that_does_not_pair(session, tmp_path, ca
     model.write_text(yaml.safe_dump(structure))
     out = tmp_path / "res"
     err = analyze_fails([str(session.with_suffix(".cihx")), "--daq", str(session), "--model", str(model),
-                  "--out", str(out), *FAST], capsys)
+                  "--out", str(out), *FAST], capsys, status=3)
     assert "pair" in err and "mode" in err
     assert not (out / "results.h5").exists()
 

@@ -63,7 +63,8 @@ def refine_poles(poles: Poles, frf: np.ndarray, freq: np.ndarray, *, kind: FrfKi
     Returns
     -------
     Poles
-        Same modes, refined ``lambdas`` (rad/s, as in the FRFs), same ``window_decay``.
+        Same modes, refined ``lambdas`` (rad/s, as in the FRFs), same ``window_decay``, and
+        ``lambda_std`` from the fit's covariance (so ``damping_std`` and ``frequency_std``).
     """
     power = kind_power(kind, "FRF")
     lam0 = pole_lambdas(poles)
@@ -79,17 +80,35 @@ def refine_poles(poles: Poles, frf: np.ndarray, freq: np.ndarray, *, kind: FrfKi
     if not np.all(np.isfinite(h)):
         raise ArgumentError("FRFs contain NaN/inf inside the band; repair them or narrow the band")
     if method == "local":
-        lam = np.array([_refine_local(lam0, r, h, f, bandwidths, min_lines, max_iterations)
-                        for r in range(lam0.size)])
+        fits = [_refine_local(lam0, r, h, f, bandwidths, min_lines, max_iterations) for r in range(lam0.size)]
+        lam = np.array([fit[0] for fit in fits])
+        std = np.array([fit[1] for fit in fits])
     elif method == "global":
-        lam = _refine_global(lam0, h, f, power, residuals, max_iterations)
+        lam, std = _refine_global(lam0, h, f, power, residuals, max_iterations)
     else:
         raise ArgumentError(f"refinement method {method!r} is unknown; use 'local' or 'global'")
     if np.any(np.abs(lam.imag / lam0.imag - 1) > 0.05):
         raise AnalysisError("pole refinement moved a pole by more than 5 % in frequency: the start was "
                             "not a physical pole of these FRFs; check the selection")
     order = np.argsort(lam.imag)
-    return Poles(lam[order], poles.window_decay, poles.support[order], poles.frequency_spread[order])
+    return Poles(lam[order], poles.window_decay, poles.support[order], poles.frequency_spread[order],
+                 lambda_std=std[order])
+
+
+def _parameter_std(sol) -> np.ndarray:
+    """Standard deviations of a least-squares solution's parameters, from J^T J and the residual.
+
+    The residual's lines are treated as independent with one variance, estimated from the
+    fit itself; correlated noise between lines (a window spreads it) makes this an estimate.
+    """
+    jac = np.asarray(sol.jac, float)
+    dof = max(jac.shape[0] - jac.shape[1], 1)
+    variance = float(np.sum(sol.fun ** 2)) / dof
+    try:
+        covariance = np.linalg.pinv(jac.T @ jac) * variance
+    except np.linalg.LinAlgError:
+        return np.full(jac.shape[1], np.nan)
+    return np.sqrt(np.clip(np.diag(covariance), 0.0, None))
 
 
 def _normalised(h: np.ndarray) -> np.ndarray:
@@ -108,7 +127,7 @@ def _projection_residual(d: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _refine_local(lam0: np.ndarray, r: int, h: np.ndarray, f: np.ndarray, bandwidths: float,
-                  min_lines: int, max_iterations: int) -> complex:
+                  min_lines: int, max_iterations: int) -> tuple[complex, complex]:
     lam_r = lam0[r]
     fr = lam_r.imag / (2 * np.pi)
     df = np.min(np.diff(f)) if f.size > 1 else 1.0
@@ -139,11 +158,12 @@ def _refine_local(lam0: np.ndarray, r: int, h: np.ndarray, f: np.ndarray, bandwi
                         x_scale="jac", max_nfev=max_iterations * 3)
     if not sol.success:
         raise AnalysisError(f"pole refinement at {fr:.6g} Hz did not converge ({sol.message}); use the LSCF poles")
-    return complex(-sol.x[0] * scale[0] + 1j * sol.x[1] * scale[1])
+    std = _parameter_std(sol) * scale
+    return complex(-sol.x[0] * scale[0] + 1j * sol.x[1] * scale[1]), complex(std[0], std[1])
 
 
 def _refine_global(lam0: np.ndarray, h: np.ndarray, f: np.ndarray, power: int, residuals: bool,
-                   max_iterations: int) -> np.ndarray:
+                   max_iterations: int) -> tuple[np.ndarray, np.ndarray]:
     b = _normalised(h)  # (2 F, n_loc)
     nm = lam0.size
     # Unknowns: decay rates and damped frequencies, scaled by their starting values.
@@ -162,4 +182,5 @@ def _refine_global(lam0: np.ndarray, h: np.ndarray, f: np.ndarray, power: int, r
     if not sol.success:
         raise AnalysisError(f"pole refinement did not converge ({sol.message}); use the LSCF poles")
     x = sol.x * scale
-    return -x[:nm] + 1j * x[nm:]
+    std = _parameter_std(sol) * scale
+    return -x[:nm] + 1j * x[nm:], std[:nm] + 1j * std[nm:]

@@ -44,12 +44,17 @@ class Poles:
         Number of model orders at which each pole was found stable.
     frequency_spread : ndarray, shape (n_modes,)
         Relative spread (interquartile range / median) of the natural frequency in the cluster.
+    lambda_std : ndarray, shape (n_modes,), complex, or None
+        Standard deviation of each pole's real part (decay rate) and imaginary part (damped
+        frequency), rad/s, as ``std_real + 1j * std_imag``; from the fit's covariance when
+        the poles were refined (`analysis.modal.refine_poles`), None otherwise.
     """
 
     lambdas: np.ndarray
     window_decay: float
     support: np.ndarray
     frequency_spread: np.ndarray
+    lambda_std: np.ndarray | None = None
 
     @property
     def physical_lambdas(self) -> np.ndarray:
@@ -65,6 +70,24 @@ class Poles:
     def damping(self) -> np.ndarray:
         """Damping ratios (fraction of critical), shape (n_modes,)."""
         return pole_frequency_damping(self.physical_lambdas)[1]
+
+    @property
+    def damping_std(self) -> np.ndarray:
+        """Standard deviation of the damping ratios, shape (n_modes,); NaN when not known.
+
+        To first order ``zeta = -Re(lambda) / |lambda|``; the decay rate's deviation
+        dominates for light damping, so ``std(zeta) ~ std(Re lambda) / |lambda|``.
+        """
+        if self.lambda_std is None:
+            return np.full(self.lambdas.shape, np.nan)
+        return np.abs(np.real(self.lambda_std)) / np.abs(self.physical_lambdas)
+
+    @property
+    def frequency_std(self) -> np.ndarray:
+        """Standard deviation of the natural frequencies, Hz, shape (n_modes,); NaN when not known."""
+        if self.lambda_std is None:
+            return np.full(self.lambdas.shape, np.nan)
+        return np.abs(np.imag(self.lambda_std)) / (2 * np.pi)
 
     def __len__(self) -> int:
         return int(self.lambdas.size)

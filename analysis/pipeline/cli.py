@@ -26,10 +26,19 @@ from analysis.pipeline.runner import STAGES, RunResult, run
 from analysis.pipeline.settings import parse_settings, settings_yaml
 from analysis.pipeline.stage_cache import StageCache
 from drivers.atomic import check_writable
-from drivers.errors import FullfieldError
+from drivers.errors import FullfieldError, StorageError
 from drivers.fileset import FileSet, tidy
+from drivers.version import package_version
 
-__all__ = ["build_parser", "export_uff", "format_summary", "main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_NO_RESULT", "build_parser", "export_uff",
+           "format_summary", "main"]
+
+#: Exit status of a usage error or bad input (arguments, settings, files, the output folder).
+EXIT_BAD_INPUT = 2
+#: Exit status of an analysis that could not produce a trustworthy result on its data.
+EXIT_NO_RESULT = 3
+#: Exit status of a run stopped by Ctrl-C (the shell's 128 + SIGINT).
+EXIT_INTERRUPTED = 130
 
 VIDEO_SUFFIXES = (".cih", ".cihx", ".mraw")
 SESSION_SUFFIXES = (".h5", ".hdf5")
@@ -39,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="analyze",
         description="DIC -> FRFs -> hybrid EMA -> FE model updating, from a session file or a recording.",
+        epilog=f"Exit status: 0 done; {EXIT_BAD_INPUT} a usage error or bad input (arguments, settings, files, "
+               f"an output folder that cannot be written); {EXIT_NO_RESULT} the analysis could not produce a "
+               f"trustworthy result on these data (the message says why); {EXIT_INTERRUPTED} interrupted (Ctrl-C).",
     )
     parser.add_argument("input", nargs="?", help="session .h5, or a Photron .cihx/.cih/.mraw (with --daq, --model)")
     parser.add_argument("--out", help="folder for results.h5, report.html and figures/")
@@ -57,11 +69,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--print-config", action="store_true", help="print the default analysis config and exit")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``analyze``; returns the exit status (0 done, 2 on an error, 130 when interrupted).
+    """Run ``analyze``; returns the exit status.
+
+    0 done; `EXIT_BAD_INPUT` (2) a usage error or bad input, found before or while loading;
+    `EXIT_NO_RESULT` (3) a stage found that the data give no trustworthy result (an
+    `AnalysisError` from the stage chain); `EXIT_INTERRUPTED` (130) Ctrl-C.
 
     Parameters
     ----------
@@ -75,11 +92,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             traceback.print_exc()
         print(f"analyze: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_NO_RESULT if isinstance(exc, _NoResult) else EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("analyze: interrupted; the results in the output folder are those of the run before, and the "
               "stages this run finished are kept: run it again to go on from there", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+
+
+class _NoResult(FullfieldError):
+    """A stage found that these data give no trustworthy answer (the input itself was usable)."""
 
 
 def _main(args: argparse.Namespace) -> int:
@@ -94,7 +115,7 @@ def _main(args: argparse.Namespace) -> int:
         try:
             config_text = config_path.read_text()
         except OSError as exc:
-            raise AnalysisError(f"{config_path}: cannot read the analysis config ({exc})") from exc
+            raise StorageError.of(exc, config_path, "read the analysis config") from exc
         config_name = str(config_path)
     settings = parse_settings(config_text, config_name, args.set)
     out = Path(args.out)
@@ -123,6 +144,8 @@ def _main(args: argparse.Namespace) -> int:
             # Each stage is kept the moment it ends: a later failure or a kill costs no finished stage.
             result = run(inputs, settings, start_from=args.start_from, progress=bars,
                          lookup=cache.lookup, on_stage=cache.store)
+        except AnalysisError as exc:
+            raise _NoResult(str(exc)) from exc
         finally:
             bars.close()
         elapsed = time.perf_counter() - started
@@ -179,27 +202,15 @@ def export_uff(outputs: FileSet, result: RunResult) -> None:
     ----------
     outputs : FileSet
         The run's files: ``camera_frf.uff``, ``accelerometer_frf.uff``,
-        ``camera_shapes.uff`` and ``accelerometer_shapes.uff`` join it.
+        ``camera_shapes.uff`` and ``accelerometer_shapes.uff`` join it, each with its units
+        (164) and nodes (2411), one node numbering for the run
+        (`analysis.pipeline.uff_export.write_run_uff`).
     result : RunResult
-        The run whose ``"frf"`` and ``"ema"`` outputs are exported.
+        The run whose ``"dic"``, ``"frf"`` and ``"ema"`` outputs are exported.
     """
-    from analysis.pipeline.uff_export import write_frf_uff, write_shapes_uff
+    from analysis.pipeline.uff_export import write_run_uff
 
-    f, e = result.outputs["frf"], result.outputs["ema"]
-    freq = np.asarray(f["freq"])
-    with outputs.file("camera_frf.uff") as tmp:
-        write_frf_uff(tmp, np.asarray(f["cam_frf"]), freq, kind="receptance",
-                      response_direction=2, reference_direction=-2, description="fullfield camera FRF")
-    with outputs.file("accelerometer_frf.uff") as tmp:
-        write_frf_uff(tmp, np.asarray(f["acc_frf"]), freq, kind="accelerance",
-                      response_direction=2, reference_direction=-2, description="fullfield accelerometer FRF")
-    with outputs.file("camera_shapes.uff") as tmp:
-        write_shapes_uff(tmp, np.asarray(e["camera_shapes"]), np.asarray(e["frequencies_hz"]),
-                         np.asarray(e["damping_ratio"]), direction=2, description="fullfield camera shapes, unit-max")
-    with outputs.file("accelerometer_shapes.uff") as tmp:
-        write_shapes_uff(tmp, np.asarray(e["acc_shapes"]), np.asarray(e["frequencies_hz"]),
-                         np.asarray(e["damping_ratio"]), direction=2,
-                         description=f"fullfield accelerometer shapes, {e['acc_scaling']}")
+    write_run_uff(outputs, result.outputs["frf"], result.outputs["ema"], result.outputs["dic"])
 
 
 def _regions(positions: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -222,11 +233,14 @@ def format_summary(result: RunResult, elapsed: float) -> str:
     ran = ", ".join(f"{name} {result.seconds[name]:.1f} s" for name in result.recomputed)
     lines = [f"stages run: {ran or 'none (all cached)'}; {elapsed:.1f} s in all"]
     freqs, damping = np.atleast_1d(s.get("frequencies_hz", [])), np.atleast_1d(s.get("damping_ratio", []))
+    damping_std = np.atleast_1d(s.get("damping_std", np.full(damping.shape, np.nan)))
     errors = np.atleast_1d(s.get("frequency_errors", [np.nan] * len(freqs)))
-    lines.append("mode  frequency [Hz]  damping [%]  error vs truth [%]")
+    lines.append("mode  frequency [Hz]       damping [%]  error vs truth [%]")
     for i, (f, z) in enumerate(zip(freqs, damping)):
         err = errors[i] if i < len(errors) else np.nan
-        lines.append(f"{i + 1:>4}  {f:>14.2f}  {100 * z:>11.3f}  {'' if np.isnan(err) else f'{100 * err:+.3f}':>18}")
+        sd = damping_std[i] if i < len(damping_std) else np.nan
+        zeta = f"{100 * z:.3f}" + ("" if np.isnan(sd) else f" +- {100 * sd:.2g}")
+        lines.append(f"{i + 1:>4}  {f:>14.2f}  {zeta:>16}  {'' if np.isnan(err) else f'{100 * err:+.3f}':>18}")
     update = result.outputs.get("update", {})
     for route in ("camera", "accelerometer"):
         if f"{route}_E_global" not in s:
@@ -275,6 +289,9 @@ def format_summary(result: RunResult, elapsed: float) -> str:
 class _Bars:
     """tqdm bars per stage, fed by the pipeline's progress callback."""
 
+    #: Stage -> (unit of its counts, whether tqdm abbreviates them as k, M).
+    UNITS = {"dic": (" subset-frames", True), "update": (" iterations", False)}
+
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled
         self.bars: dict[str, object] = {}
@@ -286,7 +303,10 @@ class _Bars:
 
         bar = self.bars.get(stage)
         if bar is None:
-            bar = self.bars[stage] = tqdm(total=total, desc=stage, unit="", leave=False, file=sys.stderr)
+            unit, scale = self.UNITS.get(stage, ("step", False))
+            bar = self.bars[stage] = tqdm(total=total, desc=stage, unit=unit, unit_scale=scale, leave=False,
+                                          file=sys.stderr)
+        bar.total = total
         bar.n = done
         bar.refresh()
 

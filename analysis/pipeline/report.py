@@ -58,15 +58,20 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
         ("first_frame", "First frame with the centres of the tracked subsets.", _plot_first_frame),
         ("displacement", "Vertical displacement at the location of largest response, and its spectrum.",
          _plot_displacement),
-        ("frfs", "FRFs: accelerometers (accelerance) and a few camera locations (receptance).", _plot_frfs),
-        ("stabilization", "Stabilization chart of LSCF on the accelerometer FRFs, selected poles marked.",
-         _plot_stabilization),
+        ("frfs", "FRFs, magnitude and phase: accelerometers (accelerance) and four camera locations "
+         "(receptance), from the hammer's force.", _plot_frfs),
+        ("stabilization", "Stabilization chart of LSCF on the accelerometer FRFs: each pole by the criteria it "
+         "meets between consecutive orders (frequency, damping, shape), the selected poles as red lines, the "
+         "FRFs' sum behind (right axis).", _plot_stabilization),
         ("shapes", "Measured shapes (camera and accelerometers) against the updated FE shapes.", _plot_shapes),
-        ("mac", "MAC of the measured camera shapes against the FE model, before and after updating.", _plot_mac),
+        ("mac", "MAC of the measured camera shapes against the FE model's modes (numbered from 1), before "
+         "and after updating.", _plot_mac),
         ("parameters", "Updated height along the beam with its +-2 standard deviation band, the largest "
          "reduction and the next dip elsewhere, and the truth where known; with updating.refine, the "
          "localisation's profile (dotted) and the anomalies it found (shaded), quantified alone.", _plot_parameters),
-        ("convergence", "Cost of the update per iteration.", _plot_convergence),
+        ("modulus", "Updated Young's modulus along the beam with its +-2 standard deviation band, and the "
+         "truth where known (when E is updated per element).", _plot_modulus),
+        ("convergence", "Cost of the update per iteration, and the rule that stopped it.", _plot_convergence),
     ]
     for name, caption, plot in plots:
         fig = plot(out, inputs)
@@ -85,6 +90,7 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
         f"<meta name='fullfield-run-id' content='{result.run_id}'><title>fullfield report</title>"
         f"<style>{_STYLE}</style></head><body><h1>fullfield: {html.escape(inputs.label)}</h1>"
         + "\n".join(sections)
+        + _run_section(inputs, settings, result)
         + "</body></html>"
     )
     return figures, page
@@ -102,13 +108,19 @@ def _summary_section(inputs: Any, result: Any) -> str:
     rows = []
     freqs = np.atleast_1d(s.get("frequencies_hz", []))
     damping = np.atleast_1d(s.get("damping_ratio", []))
+    damping_std = np.atleast_1d(s.get("damping_std", np.full(damping.shape, np.nan)))
     errors = np.atleast_1d(s.get("frequency_errors", [np.nan] * len(freqs)))
     for i, (f, z) in enumerate(zip(freqs, damping)):
         err = errors[i] if i < len(errors) else np.nan
+        sd = damping_std[i] if i < len(damping_std) else np.nan
         rows.append(f"<tr><td>{i + 1}</td><td>{f:.2f}</td><td>{100 * z:.3f}</td>"
+                    f"<td>{'' if np.isnan(sd) else f'{100 * sd:.2g}'}</td>"
                     f"<td>{'' if np.isnan(err) else f'{100 * err:+.3f}'}</td></tr>")
+    refinement = str(result.outputs.get("ema", {}).get("pole_refinement", "none"))
     table = ("<h2>Identified modes</h2><table><tr><th>mode</th><th>frequency [Hz]</th><th>damping [%]</th>"
-             "<th>error vs truth [%]</th></tr>" + "".join(rows) + "</table>")
+             "<th>damping std [%]</th><th>error vs truth [%]</th></tr>" + "".join(rows) + "</table>"
+             f"<p>Poles: LSCF on the accelerometers, refinement: {html.escape(refinement)} (the standard "
+             "deviation is the refinement's least-squares estimate).</p>")
     route_rows = []
     for route in ("camera", "accelerometer"):
         if f"{route}_E_global" not in s:
@@ -167,6 +179,8 @@ def _plot_displacement(out: Mapping, inputs: Any):
     spectrum = np.abs(np.fft.rfft(np.nan_to_num(x - np.nanmean(x))))
     freq = np.fft.rfftfreq(len(x), d=float(time[1] - time[0]))
     b.semilogy(freq, spectrum + 1e-30, lw=0.6)
+    # Six decades below the peak: the zero line and round-off would drag the axis to 1e-10.
+    b.set_ylim(max(spectrum.max(), 1e-30) * 1e-6, max(spectrum.max(), 1e-30) * 2)
     b.set_xlabel("frequency [Hz]")
     b.set_ylabel("|X| [a.u.]")
     return fig
@@ -177,17 +191,31 @@ def _plot_frfs(out: Mapping, inputs: Any):
     if "freq" not in frf:
         return None
     freq = np.asarray(frf["freq"])
-    fig, (a, b) = _subplots(1, 2, figsize=(11, 3.2))
+    fig, axes = _subplots(2, 2, figsize=(11, 5), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    names = str(frf.get("acc_names", "")).split(",")
+    positions = np.atleast_1d(frf.get("acc_positions", []))
     for i, row in enumerate(np.atleast_2d(frf["acc_frf"])):
-        a.semilogy(freq, np.abs(row), lw=0.7, label=f"acc {i + 1}")
-    a.set_xlabel("frequency [Hz]")
-    a.set_ylabel("|H| [m/s²/N]")
-    a.legend()
+        name = names[i] if i < len(names) and names[i] else f"acc {i + 1}"
+        where = f" at {1000 * positions[i]:.0f} mm" if i < positions.size else ""
+        axes[0, 0].semilogy(freq, np.abs(row), lw=0.7, label=name + where)
+        axes[1, 0].plot(freq, np.degrees(np.angle(row)), lw=0.6)
     cam = np.atleast_2d(frf["cam_frf"])
-    for i in np.linspace(0, cam.shape[0] - 1, 4).astype(int):
-        b.semilogy(freq, np.abs(cam[i]), lw=0.6)
-    b.set_xlabel("frequency [Hz]")
-    b.set_ylabel("|H| [m/N]")
+    x = np.asarray(out.get("dic", {}).get("positions_m", np.full(cam.shape[0], np.nan)))
+    for i in np.unique(np.linspace(0, cam.shape[0] - 1, 4).astype(int)):
+        axes[0, 1].semilogy(freq, np.abs(cam[i]), lw=0.6, label=f"camera at {1000 * x[i]:.0f} mm")
+        axes[1, 1].plot(freq, np.degrees(np.angle(cam[i])), lw=0.5)
+    force = frf.get("force_position", np.nan)
+    hit = "" if not np.isfinite(force) else f", force at {1000 * float(force):.0f} mm"
+    axes[0, 0].set_title(f"accelerometers (accelerance{hit})", fontsize=9)
+    axes[0, 1].set_title("camera (receptance)", fontsize=9)
+    axes[0, 0].set_ylabel("|H| [m/s²/N]")
+    axes[0, 1].set_ylabel("|H| [m/N]")
+    for ax in axes[1]:
+        ax.set_ylabel("phase [°]")
+        ax.set_yticks([-180, -90, 0, 90, 180])
+        ax.set_xlabel("frequency [Hz]")
+    for ax in axes[0]:
+        ax.legend(fontsize=7)
     return fig
 
 
@@ -195,20 +223,33 @@ def _plot_stabilization(out: Mapping, inputs: Any):
     ema = out.get("ema", {})
     if "stab_freq" not in ema:
         return None
-    fig, ax = _subplots(figsize=(11, 3.5))
-    f, order, stable = (np.asarray(ema[k]) for k in ("stab_freq", "stab_order", "stab_stable"))
-    ax.plot(f[~stable], order[~stable], "x", ms=3, color="0.6", label="not stable")
-    ax.plot(f[stable], order[stable], "o", ms=3, mfc="none", color="tab:green", label="stable")
-    for fr in np.atleast_1d(ema["frequencies_hz"]):
-        ax.axvline(fr, color="tab:red", lw=0.8)
+    fig, ax = _subplots(figsize=(11, 3.8))
+    f, order = np.asarray(ema["stab_freq"]), np.asarray(ema["stab_order"])
+    shape = np.asarray(ema["stab_stable"], bool)
+    freq_ok = np.asarray(ema.get("stab_stable_freq", shape), bool)
+    damp_ok = np.asarray(ema.get("stab_stable_damping", shape), bool)
+    # The usual symbols, each pole drawn once by the most criteria it meets.
+    all_ok = freq_ok & damp_ok & shape
+    groups = [
+        (~freq_ok, ".", "0.65", "new pole"),
+        (freq_ok & ~damp_ok & ~shape, "_", "tab:blue", "stable in frequency"),
+        (freq_ok & damp_ok & ~shape, "x", "tab:orange", "frequency and damping"),
+        (freq_ok & shape & ~damp_ok, "^", "tab:purple", "frequency and shape"),
+        (all_ok, "o", "tab:green", "stable in all three"),
+    ]
+    for mask, marker, colour, label in groups:
+        if mask.any():
+            ax.plot(f[mask], order[mask], marker, ms=4, mfc="none", color=colour, label=label, lw=0)
+    for i, fr in enumerate(np.atleast_1d(ema["frequencies_hz"])):
+        ax.axvline(fr, color="tab:red", lw=0.8, label="selected poles" if i == 0 else None)
     if "acc_frf" in out.get("frf", {}):
         twin = ax.twinx()
         freq = np.asarray(out["frf"]["freq"])
         twin.semilogy(freq, np.abs(np.atleast_2d(out["frf"]["acc_frf"])).sum(axis=0), color="0.3", lw=0.5)
-        twin.set_yticks([])
+        twin.set_ylabel("sum of |accelerance| [m/s²/N]", fontsize=8)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("model order")
-    ax.legend(loc="upper left")
+    ax.legend(loc="upper left", fontsize=7, ncol=3)
     return fig
 
 
@@ -255,6 +296,9 @@ def _plot_mac(out: Mapping, inputs: Any):
         ax.set_title(title)
         ax.set_xlabel("FE mode")
         ax.set_ylabel("measured mode")
+        # Modes numbered from 1, as every modal engineer counts them.
+        ax.set_xticks(range(matrix.shape[1]), [str(k + 1) for k in range(matrix.shape[1])])
+        ax.set_yticks(range(matrix.shape[0]), [str(k + 1) for k in range(matrix.shape[0])])
         for (r, c), v in np.ndenumerate(matrix):
             ax.text(c, r, f"{v:.2f}", ha="center", va="center", fontsize=7, color="w" if v < 0.5 else "k")
     fig.colorbar(image, ax=axes, shrink=0.8)
@@ -311,11 +355,67 @@ def _plot_convergence(out: Mapping, inputs: Any):
     routes = [r for r in ("camera", "accelerometer") if "cost_history" in update.get(r, {})]
     if not routes:
         return None
-    fig, ax = _subplots(figsize=(6, 3))
+    fig, ax = _subplots(figsize=(8, 3))
     for route in routes:
         cost = np.asarray(update[route]["cost_history"])
-        ax.semilogy(np.arange(len(cost)), cost / cost[0], ".-", label=route)
+        reason = str(update[route].get("stop_reason", ""))
+        ax.semilogy(np.arange(len(cost)), cost / cost[0], ".-", label=f"{route}: stopped, {reason}")
     ax.set_xlabel("iteration")
     ax.set_ylabel("cost / initial cost")
-    ax.legend()
+    ax.legend(fontsize=7)
     return fig
+
+
+def _plot_modulus(out: Mapping, inputs: Any):
+    """The Young's modulus along the beam, when the update gave each element its own."""
+    update = out.get("update", {})
+    routes = [r for r in ("camera", "accelerometer") if "E" in update.get(r, {})
+              and np.ptp(np.asarray(update[r]["E"], float)) > 0]
+    if not routes:
+        return None
+    fig, ax = _subplots(figsize=(11, 3))
+    ax.axhline(inputs.structure.E / 1e9, color="0.5", lw=0.8, ls="--", label="initial")
+    truth = inputs.truth or {}
+    if "element_E" in truth and "element_centres" in truth:
+        ax.plot(np.asarray(truth["element_centres"]) * 1e3, np.asarray(truth["element_E"]) / 1e9, color="k",
+                lw=1.2, label="true")
+    for route in routes:
+        r = update[route]
+        x, e = np.asarray(r["element_centres"]) * 1e3, np.asarray(r["E"], float) / 1e9
+        (line,) = ax.plot(x, e, lw=0.9, label=f"updated ({route})")
+        if "E_std" in r:
+            std = np.asarray(r["E_std"], float) / 1e9
+            ax.fill_between(x, e - 2 * std, e + 2 * std, color=line.get_color(), alpha=0.2, lw=0,
+                            label=f"+-2 std ({route})")
+    ax.set_xlabel("position [mm]")
+    ax.set_ylabel("E [GPa]")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _run_section(inputs: Any, settings: Any, result: Any) -> str:
+    """How the result was made: version, input, time per stage, why each update stopped, settings."""
+    from analysis.pipeline.settings import settings_yaml
+    from drivers.version import package_version
+
+    seconds = getattr(result, "seconds", {}) or {}
+    ran = ", ".join(f"{name} {seconds[name]:.1f} s" for name in getattr(result, "recomputed", []) if name in seconds)
+    stops = "".join(
+        f"<tr><td>{html.escape(route)}</td><td>{int(r.get('iterations', 0))}</td>"
+        f"<td>{html.escape(str(r.get('stop_reason', '')))}</td></tr>"
+        for route, r in _routes(result.outputs))
+    rows = [("fullfield version", package_version()), ("input", str(inputs.label)),
+            ("input fingerprint", str(getattr(inputs, "identity", ""))), ("run id", str(result.run_id)),
+            ("stages run", ran or "none (all cached)")]
+    table = "".join(f"<tr><th>{html.escape(k)}</th><td style='text-align:left'>{html.escape(v)}</td></tr>"
+                    for k, v in rows)
+    return ("<h2>This run</h2><table>" + table + "</table>"
+            + ("<h3>Updates</h3><table><tr><th>route</th><th>iterations</th><th>why it stopped</th></tr>"
+               + stops + "</table>" if stops else "")
+            + "<h3>Settings</h3><pre>" + html.escape(settings_yaml(settings)) + "</pre>")
+
+
+def _routes(outputs: Mapping) -> list[tuple[str, Mapping]]:
+    """The update's routes in `outputs` as (name, outputs) pairs, camera first."""
+    update = outputs.get("update", {})
+    return [(r, update[r]) for r in ("camera", "accelerometer") if isinstance(update.get(r), Mapping)]

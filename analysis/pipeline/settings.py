@@ -177,6 +177,11 @@ class EmaSettings:
         LSFD fits from this fraction of the lowest selected pole's frequency up.
     residuals : bool
         Fit the LSFD's lower and upper residuals.
+    refine_poles : {"local", "global", "none"}
+        Refine the selected poles by nonlinear least squares on the accelerometers' FRFs
+        (`analysis.modal.refine_poles`): LSCF's linearised fit biases the damping of lightly
+        damped modes, and the refinement gives each pole's uncertainty. ``"none"``: the LSCF
+        poles as selected.
     """
 
     max_order: int = 40
@@ -186,6 +191,7 @@ class EmaSettings:
     # it (lightly damped, not among the poles) would leak into the shapes.
     lsfd_start_fraction: float = 0.5
     residuals: bool = True
+    refine_poles: Literal["local", "global", "none"] = "local"
 
     def __post_init__(self) -> None:
         _check("ema", self, {

@@ -60,8 +60,8 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
         passes them); not used (DIC is the first stage).
     progress : callable or None
-        ``progress(stage, done, total)``, called with stage ``"dic"`` and the frames tracked
-        of the video's after each chunk; None: no reports.
+        ``progress(stage, done, total)``, called with stage ``"dic"`` after each chunk, in
+        subset-frames (points tracked x frames); None: no reports.
     """
     s = settings.dic
     video = inputs.video
@@ -83,7 +83,9 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         roi = [int(v) for v in s.roi]
         points = dic.grid_points(roi, (max(1, roi[2] // max(s.rows, 1)), s.step), subset, reference.shape)
     n_frames = video.frames.shape[0]
-    report = (lambda d, t: progress("dic", d, t)) if progress else None
+    n_points = len(points)
+    # In subset-frames (points x frames): the unit DIC throughput is quoted in.
+    report = (lambda d, t: progress("dic", d * n_points, t * n_points)) if progress else None
     result = dic.track(video.frames, points, subset, s.reference, tol=s.tolerance, max_iter=s.max_iterations,
                        chunk_frames=s.chunk_frames, progress=report)
     columns, averaged = dic.average_rows(result)
@@ -246,6 +248,15 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         raise AnalysisError(f"no stable poles between {band[0]:.0f} and {band[1]:.0f} Hz in the accelerometer "
                             "FRFs: widen frf.band_hz, raise ema.max_order, or give ema.approx_frequencies_hz"
                             + ("" if poles is not None else f" (pole selection: {reason})"))
+    lscf_poles, refinement = poles, "none"
+    if s.refine_poles != "none":
+        try:
+            poles = modal.refine_poles(poles, np.asarray(f["acc_frf"]), freq, kind="accelerance",
+                                       method=s.refine_poles, band=band)
+            refinement = s.refine_poles
+        except AnalysisError as exc:
+            # The LSCF poles stay usable; the reason is kept with the results.
+            refinement = f"failed, LSCF poles kept: {exc}"
     fit_band = (max(band[0], s.lsfd_start_fraction * float(np.min(poles.frequencies))), band[1])
     cam = modal.lsfd(np.asarray(f["cam_frf"]), freq, poles, kind="receptance", residuals=s.residuals,
                    band=fit_band, window_decay=f["window_decay"])
@@ -267,6 +278,11 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "frequencies_hz": poles.frequencies,
         "lsfd_band_hz": np.asarray(fit_band),
         "damping_ratio": poles.damping,
+        "damping_std": poles.damping_std,
+        "frequency_std_hz": poles.frequency_std,
+        "lscf_frequencies_hz": lscf_poles.frequencies,
+        "lscf_damping_ratio": lscf_poles.damping,
+        "pole_refinement": refinement,
         "lambdas": poles.lambdas,
         "support": poles.support,
         "camera_shapes": cam_shapes.shapes,
@@ -278,6 +294,9 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "stab_freq": stability.frequency,
         "stab_order": stability.order,
         "stab_stable": np.asarray(stability.stable_shape, bool),
+        "stab_stable_freq": np.asarray(stability.stable_freq, bool),
+        "stab_stable_damping": np.asarray(stability.stable_damping, bool),
+        "stab_physical": np.asarray(stability.physical, bool),
     }
 
 
@@ -295,9 +314,10 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
         Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
         passes them); reads ``done["dic"]``, ``done["frf"]`` and ``done["ema"]``.
     progress : callable or None
-        ``progress(stage, done, total)``, called with stage ``"update"`` and the routes
-        updated of ``settings.updating.routes`` before each route and at the end; None: no
-        reports.
+        ``progress(stage, done, total)``, called with stage ``"update"`` after every
+        iteration: ``done`` counts the iterations against ``total``, the budget of every
+        update run (``max_iterations`` per run, two runs per route with ``refine``); a run
+        that stops early jumps to its budget's end. None: no reports.
     """
     s = settings.updating
     e, d, f = done["ema"], done["dic"], done["frf"]
@@ -346,16 +366,25 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
     # heights, held at nominal (E h^2 is what the bending modes determine).
     hold = ((centres >= span[0]) & (centres <= span[1])
             if s.nominal_section and {"height", "E_global"} <= set(s.parameters) else None)
-    for number, route in enumerate(s.routes):
+    # One tick per iteration against the iteration budget (the cap of every update run); a
+    # run that stops early jumps to its budget's end.
+    budget = s.max_iterations * (2 if s.refine == "anomalies" else 1)
+    ticks = {"done": 0}
+
+    def tick(iteration: int, cost: float) -> None:
         if progress:
-            progress("update", number, len(s.routes))
+            progress("update", ticks["done"] + iteration, budget * len(s.routes))
+
+    for number, route in enumerate(s.routes):
+        ticks["done"] = number * budget
+        tick(0, np.nan)
         measured = sets[route]
         stop = s.stop if measured.noise_std is not None or s.stop != "discrepancy" else "cost"
         common = dict(parameters=tuple(s.parameters), normalisation=s.normalisation,
                       max_iterations=s.max_iterations, mac_threshold=s.mac_threshold, stop=stop,
                       tolerance=s.tolerance, discrepancy_factor=s.discrepancy_factor, hold_median=hold)
         result = update(beam, measured, regularisation=s.regularisation, prior=s.prior, smoothness=s.smoothness,
-                        **common)
+                        on_iteration=tick, **common)
         localisation = None
         if s.refine == "anomalies" and "height" in result.parameters:
             # Localise, then quantify: hold the elements outside the located anomalies at their
@@ -364,8 +393,9 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
                                       fraction=s.refine_fraction, noise_factor=s.refine_significance,
                                       pad=s.refine_pad_m)
             localisation = (result, support)
+            ticks["done"] = number * budget + s.max_iterations
             result = update(beam, measured, regularisation="paper", prior=np.where(support, 0.0, s.refine_hold),
-                            **common)
+                            on_iteration=tick, **common)
         out[route] = _route_outputs(beam, result, measured, sets["camera"], initial)
         if localisation is not None:
             first, support = localisation
@@ -373,7 +403,7 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
                               localisation_iterations=int(first.iterations),
                               localisation_stop_reason=first.stop_reason, support=support)
     if progress:
-        progress("update", len(s.routes), len(s.routes))
+        progress("update", budget * len(s.routes), budget * len(s.routes))
     return out
 
 
@@ -408,6 +438,8 @@ def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes,
         out["E_global"] = float(np.mean(out["E"]))
     if "height" in result.std:
         out["height_std"] = np.asarray(result.std["height"])
+    if "E" in result.std:
+        out["E_std"] = np.asarray(result.std["E"])
     return out
 
 

@@ -194,7 +194,8 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
     Returns
     -------
     dict
-        Flat mapping of names to scalars or 1-D arrays: ``frequencies_hz``, ``damping_ratio``
+        Flat mapping of names to scalars or 1-D arrays: ``frequencies_hz``, ``damping_ratio``,
+        ``damping_std`` (its standard deviation from the pole refinement; NaN without one)
         and, per updated route (``camera``, ``accelerometer``), ``<route>_E_global`` (Pa),
         ``<route>_anomaly_position_m`` / ``_anomaly_depth_m`` (the largest smoothed height
         reduction, :func:`largest_reduction`), ``<route>_anomaly_compliance_m`` (the excess
@@ -218,6 +219,7 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
     summary: dict[str, Any] = {
         "frequencies_hz": np.asarray(ema.get("frequencies_hz", [])),
         "damping_ratio": np.asarray(ema.get("damping_ratio", [])),
+        "damping_std": np.asarray(ema.get("damping_std", np.full(np.shape(ema.get("damping_ratio", [])), np.nan))),
     }
     spec = inputs.structure
     truth = inputs.truth or {}

@@ -19,7 +19,7 @@ the last iterate that paired and says so.
 from __future__ import annotations
 
 import difflib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -250,7 +250,7 @@ class UpdateResult:
 
 
 def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], options: UpdateOptions | None = None,
-           **choices) -> UpdateResult:
+           *, on_iteration: Callable[[int, float], None] | None = None, **choices) -> UpdateResult:
     """Update a beam model to measured modes by weighted, regularised Gauss-Newton steps.
 
     Parameters
@@ -262,6 +262,9 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
         positions at every iteration, each with its own weighting if it names one.
     options : UpdateOptions, optional
         Every other choice; the defaults of `UpdateOptions` when not given.
+    on_iteration : callable, optional
+        ``on_iteration(iteration, cost)`` after each accepted iteration (1-based), for a
+        progress bar; it must not change anything.
     **choices
         Fields of `UpdateOptions` given by name (``parameters=("height", "E_global")``), on top
         of `options`.
@@ -329,6 +332,8 @@ def update(model: Beam, measured: MeasuredModes | Sequence[MeasuredModes], optio
         thetas.append(theta.copy())
         regs.append(c)
         ev = ev_new
+        if on_iteration is not None:
+            on_iteration(it + 1, float(ev.cost))
         why = stop_reason(opts.stop, costs, ev.expected, opts.tolerance, opts.discrepancy_factor,
                           objectives if penalty.active else None)
         if why is not None:

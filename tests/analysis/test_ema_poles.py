@@ -113,3 +113,21 @@ def test_bad_input_is_refused(noisy):
     pure_noise = rng.standard_normal((3, 2001)) + 1j * rng.standard_normal((3, 2001))
     with pytest.raises(AnalysisError, match="no pole is stable"):
         select_poles(lscf(pure_noise, noisy.freq, 30))
+
+
+def test_the_refined_damping_uncertainty_matches_its_scatter_over_noise_realisations():
+    # Monte Carlo: the same modes under 24 noise realisations; the spread of the refined damping
+    # is what the fit's covariance predicts (within the factor a window's correlated noise allows).
+    refined = []
+    predicted = []
+    for seed in range(24):
+        t = synth(np.random.default_rng(100 + seed), n_cam=5, acc_noise=0.03)
+        poles = select_poles(lscf(t.acc, t.freq, 60, kind="accelerance"))
+        local = refine_poles(poles, t.acc, t.freq, kind="accelerance")
+        refined.append(local.damping)
+        predicted.append(local.damping_std)
+        assert local.lambda_std is not None and np.all(np.isfinite(local.damping_std))
+    scatter = np.std(np.asarray(refined), axis=0, ddof=1)
+    ratio = np.median(np.asarray(predicted), axis=0) / scatter
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
+    assert np.all(np.isnan(poles.damping_std)) and np.all(np.isnan(poles.frequency_std))  # LSCF's: not known
