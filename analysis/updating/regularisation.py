@@ -235,7 +235,7 @@ def solve_step(a: np.ndarray, b: np.ndarray, c: float, smooth_op: np.ndarray | N
     n, m = a.shape
     if prior_grad is not None:
         h = a.T @ a + c * smooth_op
-        return -sla.solve(h, a.T @ b + prior_grad, assume_a="pos")
+        return -_solve_positive(h, a.T @ b + prior_grad)
     if smooth_op is None and m > n:
         # Dual form: (a^T a + c I)^-1 a^T = a^T (a a^T + c I)^-1, an n x n system.
         g = a @ a.T
@@ -243,7 +243,13 @@ def solve_step(a: np.ndarray, b: np.ndarray, c: float, smooth_op: np.ndarray | N
         return -(a.T @ sla.solve(g, b, assume_a="pos"))
     h = a.T @ a
     h += c * (np.eye(m) if smooth_op is None else smooth_op)
-    return -sla.solve(h, a.T @ b, assume_a="pos")
+    return -_solve_positive(h, a.T @ b)
+
+
+def _solve_positive(h: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    # Cholesky without the condition estimate and symmetry checks of solve(assume_a="pos"):
+    # half the time at a thousand parameters; a matrix that is not positive definite still raises.
+    return sla.cho_solve(sla.cho_factor(h, check_finite=False), rhs, check_finite=False)
 
 
 def parameter_std(a: np.ndarray, cost: float, c: float, smooth_op: np.ndarray | None) -> np.ndarray:

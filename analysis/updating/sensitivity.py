@@ -35,11 +35,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg.lapack import dgbtrf as _gbtrf, dgbtrs as _gbtrs
+from scipy.linalg.lapack import dgbtrf as _gbtrf
 
 from analysis.fe import elements as el
 from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import Beam, Modes
+from analysis.updating.banded import contract_elements, solve_factored
 
 __all__ = ["KINDS", "ElementDerivatives", "ModalSensitivity", "element_derivatives", "finite_difference_sensitivity", "modal_sensitivities", "modal_sensitivity"]
 
@@ -221,7 +222,11 @@ def modal_sensitivities(beam: Beam, modes: Modes, positions: np.ndarray, kinds=K
         e_j, n_c = beam.shape_functions_at(positions, height=beam.height + 1j * step)
         interp = (e_j, n_c.imag / step[e_j][:, None])
     d_lam = {k: np.empty((len(idx), n_e)) for k in kinds}
-    d_w = {k: np.empty((len(idx), c_rows.shape[0], n_e)) for k in kinds}
+    # Stored element-major (each element's row over the locations is written at once by the
+    # kernel); exposed as (mode, location, element).
+    d_w_t = {k: np.empty((len(idx), n_e, c_rows.shape[0])) for k in kinds}
+    d_w = {k: v.transpose(0, 2, 1) for k, v in d_w_t.items()}
+    rhs_rows = np.ascontiguousarray(c_rows.T)                          # (n_dof, n_pos)
 
     def one(out_r):
         out, r = out_r
@@ -236,10 +241,9 @@ def modal_sensitivities(beam: Beam, modes: Modes, positions: np.ndarray, kinds=K
             wvecs.append(der.apply(pe) - lam * np.einsum("eij,ej->ei", der.dm, pe))
             qs.append(np.einsum("ei,eij,ej->e", pe, der.dm, pe))
             d_lam[k][out] = der.energy(pe) - lam * qs[-1]
-        outs = [d_w[k][out] for k in kinds]
-        _nelson_contracted(kg, mg, held, lam, phi, c_rows, wvecs, outs)
-        for k, q, o in zip(kinds, qs, outs):
-            o -= 0.5 * np.outer(w_at, q)
+        outs = [d_w_t[k][out] for k in kinds]
+        _nelson_contracted(kg, mg, held, lam, phi, c_rows, rhs_rows, wvecs, qs, outs)
+        for k, o in zip(kinds, (d_w[k][out] for k in kinds)):
             if k == "height" and interp is not None:
                 # Timoshenko: the deflection functions themselves depend on the height.
                 e_j, dn = interp
@@ -256,8 +260,9 @@ def modal_sensitivities(beam: Beam, modes: Modes, positions: np.ndarray, kinds=K
 
 
 def _nelson_contracted(kg: sp.csr_matrix, mg: sp.csr_matrix, held: np.ndarray, lam: float,
-                       phi: np.ndarray, c_rows: np.ndarray, wvecs: list, outs: list) -> None:
-    """``-a_j^T w_e`` for every location j and element e, ``a_j = G_r c_j``.
+                       phi: np.ndarray, c_rows: np.ndarray, rhs_rows: np.ndarray, wvecs: list,
+                       qs: list, outs: list) -> None:
+    """``-a_j^T w_e - (q_e / 2) w_r(x_j)`` for every location j and element e, ``a_j = G_r c_j``.
 
     ``G_r c`` solves ``(K - lam M) a = P^T c`` (``P^T c = c - M phi (phi^T c)``) on the free
     DOFs, with ``a`` mass-orthogonal to ``phi``. Nelson's method: ``K - lam M`` is singular
@@ -266,7 +271,7 @@ def _nelson_contracted(kg: sp.csr_matrix, mg: sp.csr_matrix, held: np.ndarray, l
     held the same way (identity rows and columns), so the solve runs in the global DOF
     numbering and element DOFs are plain strided slices. The two rank-one projections are
     applied after the contraction with the element vectors, so nothing of size
-    (DOF x location) is formed beyond the one block solve.
+    (DOF x location) is formed beyond the one block solve (`analysis.updating.banded`).
 
     Parameters
     ----------
@@ -280,10 +285,15 @@ def _nelson_contracted(kg: sp.csr_matrix, mg: sp.csr_matrix, held: np.ndarray, l
         Mass-normalised mode, zero at held DOFs.
     c_rows : ndarray, shape (n_pos, n_dof)
         Interpolation vectors of the positions (rows), zero at held DOFs.
+    rhs_rows : ndarray, shape (n_dof, n_pos)
+        The same, transposed and C-ordered (the solve's right-hand sides).
     wvecs : list of ndarray, shape (n_e, 4)
         ``(dk_e - lam dm_e) phi_e`` of every element, one array per property kind.
-    outs : list of ndarray, shape (n_pos, n_e)
-        Written with the result, one per entry of ``wvecs``.
+    qs : list of ndarray, shape (n_e,)
+        ``phi_e^T dm_e phi_e`` of every element, one per property kind (the normalisation's
+        derivative).
+    outs : list of ndarray, shape (n_e, n_pos)
+        Written with the result (element-major), one per entry of ``wvecs``.
     """
     n = kg.shape[0]
     n_e = wvecs[0].shape[0]
@@ -310,27 +320,20 @@ def _nelson_contracted(kg: sp.csr_matrix, mg: sp.csr_matrix, held: np.ndarray, l
     mphi = mg @ phi
     mphi[held] = 0.0
     n_pos = c_rows.shape[0]
-    # Right-hand sides as the rows of a C-order array: its transpose is LAPACK's column-major
-    # block, solved in place, and each location's solution is then a contiguous row.
-    rhs_t = np.empty((n_pos + 1, n))
-    rhs_t[:n_pos] = c_rows
-    rhs_t[n_pos] = mphi
-    rhs_t[:, hold] = 0.0
-    sol, info = _gbtrs(lu, 3, 3, rhs_t.T, piv, overwrite_b=True)
-    sol_t = sol.T
-    x_t = sol_t[:n_pos]                # row j: Nelson's particular solution for c_j
-    z = sol_t[n_pos]
+    # Right-hand sides along the rows' contiguous axis: each elimination step sweeps them all.
+    sol = np.empty((n, n_pos + 1))
+    sol[:, :n_pos] = rhs_rows
+    sol[:, n_pos] = mphi
+    sol[hold, :] = 0.0
+    solve_factored(np.ascontiguousarray(lu), piv.astype(np.int64), 3, 3, sol)
+    z = sol[:, n_pos].copy()
     w = c_rows @ phi                   # phi^T c_j
-    g = x_t @ mphi - (mphi @ z) * w
-    for wvec, out in zip(wvecs, outs):
-        out[...] = 0.0
-        for k in range(4):
-            out -= x_t[:, k:k + 2 * n_e:2] * wvec[:, k]
+    g = mphi @ sol[:, :n_pos] - (mphi @ z) * w
+    for wvec, q, out in zip(wvecs, qs, outs):
         bz = sum(z[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4))
         bphi = sum(phi[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4))
         # a = X - z w^T - phi ((M phi)^T X - (M phi . z) w)^T, contracted with the w_e.
-        out += np.outer(w, bz)
-        out += np.outer(g, bphi)
+        contract_elements(sol, n_pos, np.ascontiguousarray(wvec), w, bz, g, bphi, 0.5 * q, out)
 
 
 def finite_difference_sensitivity(beam: Beam, positions: np.ndarray, kind: str, n_modes: int,
