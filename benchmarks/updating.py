@@ -4,7 +4,8 @@
   measured points, dataset B of the paper's numerical experiment on that mesh): the wall
   time of ``update(..., max_iterations=k)`` minus that of ``max_iterations=0``, over k;
 - speed ratio of analytic to forward finite-difference sensitivities at 999 elements (one
-  Jacobian each, as one iteration of the paper's method needs);
+  Jacobian each, as one iteration of the paper's method needs; the analytic one timed warm,
+  its first call, which loads the compiled kernels, beside it);
 - time and zone errors of the whole numerical experiment (dataset B, square weighting,
   the default stopping rule), and of the total-variation prior option beside it.
 
@@ -37,12 +38,16 @@ def per_iteration(n_elements: int, iterations: int) -> float:
     return (time.perf_counter() - t0 - base) / iterations
 
 
-def sensitivity_ratio() -> tuple[float, float, float]:
+def sensitivity_ratio() -> tuple[float, float, float, float]:
     data = paper.dataset_b(np.random.default_rng(1))
     layout = ParameterLayout(paper.initial_beam(), "E")
     ev = Evaluator(layout, [data], "square", "relative", 0.6, 8)
     theta = layout.theta0()
     e = ev.evaluate(theta)
+    # The first call loads the compiled kernels from numba's disk cache (or compiles them).
+    t0 = time.perf_counter()
+    ev.jacobian(theta, e)
+    t_first = time.perf_counter() - t0
     t0 = time.perf_counter()
     ja = ev.jacobian(theta, e)
     t_an = time.perf_counter() - t0
@@ -50,7 +55,7 @@ def sensitivity_ratio() -> tuple[float, float, float]:
     jf = ev.fd_jacobian(theta, e)
     t_fd = time.perf_counter() - t0
     diff = float(np.abs(ja - jf).max() / np.abs(ja).max())
-    return t_an, t_fd, diff
+    return t_an, t_fd, diff, t_first
 
 
 def experiment(**kw) -> dict:
@@ -64,7 +69,7 @@ def experiment(**kw) -> dict:
 
 
 def main() -> None:
-    t_an, t_fd, diff = sensitivity_ratio()
+    t_an, t_fd, diff, t_first = sensitivity_ratio()
     out = {
         "benchmark": "updating",
         "machine": f"{platform.machine()} {os.cpu_count()} cores",
@@ -72,6 +77,7 @@ def main() -> None:
         "s_per_iteration_999": round(per_iteration(999, 5), 3),
         "s_per_iteration_10000": round(per_iteration(10_000, 2), 2),
         "analytic_jacobian_s_999": round(t_an, 3),
+        "analytic_jacobian_first_call_s_999": round(t_first, 3),
         "fd_jacobian_s_999": round(t_fd, 2),
         "analytic_over_fd_speedup_999": round(t_fd / t_an, 1),
         "analytic_vs_fd_max_rel_diff": float(f"{diff:.2e}"),
