@@ -298,7 +298,7 @@ def expose(image: np.ndarray, normal: np.ndarray, settings: SimCameraSettings, o
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _expose(image, normal, full_well, read_var, gain, offset, top, out):
     h, w = image.shape
     for r in range(h):

@@ -45,18 +45,52 @@ coordinates at its instant.
 """
 from __future__ import annotations
 
-import contextlib
+import collections
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from drivers.errors import ArgumentError
-from sim.camera_model import SimCameraSettings, check_beam_in_view, vignetting_gain
+from sim.camera_model import SimCameraSettings, check_beam_in_view, expose, vignetting_gain
 from sim.lab import VirtualLab
 from sim.speckle import SpecklePattern, make_pattern, render_density
 
-__all__ = ["FrameRenderer", "psf_weights"]
+__all__ = ["FaceOutline", "FrameRenderer", "default_render_threads", "psf_weights"]
+
+
+class FaceOutline(NamedTuple):
+    """Where the lit face is in one frame, px (pixel-centre coordinates, see `sim.frames`).
+
+    Attributes
+    ----------
+    top, bottom : numpy.ndarray, shape (width,)
+        Rows of the face's top and bottom edges at every column's centre.
+    ends : numpy.ndarray, shape (2,)
+        Columns of the beam's left and right ends (with a tilt: at row 0 of their slanted lines).
+    top_walls, bottom_walls : numpy.ndarray, shape (n_notches, 2)
+        Columns of each notch's two walls in its top and its bottom cut (at row 0 with a tilt).
+    depth_top, depth_bottom : numpy.ndarray, shape (n_notches,)
+        Each notch's depth below the top edge and above the bottom edge, px (0: no cut there).
+    slope_rows : float
+        The edges' slope, rows per column (0 without tilt).
+    slope_cols : float
+        The ends' and walls' slope, columns per row (0 without tilt).
+    """
+
+    top: np.ndarray
+    bottom: np.ndarray
+    ends: np.ndarray
+    top_walls: np.ndarray
+    bottom_walls: np.ndarray
+    depth_top: np.ndarray
+    depth_bottom: np.ndarray
+    slope_rows: float
+    slope_cols: float
 
 
 class FrameRenderer:
@@ -72,11 +106,11 @@ class FrameRenderer:
         The speckles on the face, in image px (reference position, where the tilted
         face is when ``tilt_deg`` is set); by default made from ``sim.speckle`` with
         the lab's ``speckle`` random stream (drawn on the level face, then turned with it).
-    threads : int
-        Threads of the speckle renderer while streaming frames. One frame of
-        1024 x 72 px is too small a job to share: on a loaded machine a
-        parallel render waits for the busiest core (measured 2 ms on one
-        thread, 30 ms on two, with the other core busy).
+    threads : int or None
+        Frames rendered at once by `frames`, each on a thread of its own (the speckles, the
+        face and the noise of one frame on one thread: a 1024 x 72 px frame is too small a job
+        to share, and on a loaded machine a frame split across threads waits for the busiest
+        core). None: `default_render_threads`. The frames do not depend on it.
 
     Notes
     -----
@@ -88,9 +122,9 @@ class FrameRenderer:
     """
 
     def __init__(self, lab: VirtualLab, settings: SimCameraSettings,
-                 pattern: SpecklePattern | None = None, threads: int = 1) -> None:
+                 pattern: SpecklePattern | None = None, threads: int | None = None) -> None:
         self.lab = lab
-        self.threads = int(threads)
+        self.threads = default_render_threads() if threads is None else int(threads)
         self.settings = settings
         c = lab.config
         self.scale = settings.mm_per_px / 1000.0                     # m per px
@@ -179,6 +213,7 @@ class FrameRenderer:
         self._vignette = vignetting_gain(self.shape, settings.vignetting) if settings.vignetting > 0 else None
         self.times = (np.arange(settings.n_frames) - settings.trigger_frame) / settings.fps
         self._q: np.ndarray | None = None
+        self._local = threading.local()
 
     def _image_px(self, along_px, above_px):
         """(rows, cols) in the image of beam points `along_px` along the axis from the left end, `above_px` above it."""
@@ -250,6 +285,47 @@ class FrameRenderer:
             self._q = self.lab.modal_coordinates(self.times)
         return self._q
 
+    def outline(self, q: np.ndarray, extra_shift: tuple[float, float] = (0.0, 0.0)) -> "FaceOutline":
+        """The lit face's outline for modal coordinates `q`: its edges, ends and notch walls, px.
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (n_modes,)
+            Modal coordinates (zeros: the beam at rest).
+        extra_shift : (float, float)
+            A uniform rigid displacement (dy, dx) px added to the whole beam (see `image`).
+        """
+        q = np.asarray(q, dtype=float)
+        ey, ex = float(extra_shift[0]), float(extra_shift[1])
+        length_px = self.lab.config.beam.length / self.scale
+        n_notches = len(self._notches)
+        top_walls = np.zeros((n_notches, 2))
+        bottom_walls = np.zeros((n_notches, 2))
+        depth_top = np.array([n["depth_top"] for n in self._notches], dtype=float)
+        depth_bottom = np.array([n["depth_bottom"] for n in self._notches], dtype=float)
+        if self.tilt == 0.0:
+            dy = self.column_shift(q) + ey
+            top = self.axis - self.half_height_px + dy
+            bottom = self.axis + self.half_height_px + dy
+            ends = np.array([self.left + ex, self.left + length_px + ex])
+            across, slope_rows, slope_cols = ex, 0.0, 0.0
+        else:
+            ct, st = self._cos, self._sin
+            slope_rows, slope_cols = -st / ct, st / ct      # edges: rows per column; ends, walls: columns per row
+            # A uniform shift (ey, ex) moves a line of slope m by ey - m ex at a fixed column,
+            # and one of slope k (columns per row) by ex - k ey at a fixed row.
+            top, bottom = self.edge_rows(q)
+            top = top + (ey - slope_rows * ex)
+            bottom = bottom + (ey - slope_rows * ex)
+            across = ex - slope_cols * ey
+            base = self.left - slope_cols * self.axis + across             # the left end's column at row 0
+            ends = np.array([base, base + length_px / ct])
+        for i, n in enumerate(self._notches):
+            top_walls[i] = n["cols"] + n["dx_top"] @ q + across
+            bottom_walls[i] = n["cols"] + n["dx_bottom"] @ q + across
+        return FaceOutline(top, bottom, ends, top_walls, bottom_walls, depth_top, depth_bottom,
+                           slope_rows, slope_cols)
+
     # -- images --------------------------------------------------------------
     def image(self, q: np.ndarray, extra_shift: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
         """The noise-free image for modal coordinates `q`.
@@ -268,56 +344,52 @@ class FrameRenderer:
             Intensities as fractions of the full well, blurred by the optics
             (``psf_sigma``) and vignetted (``vignetting``), before the sensor's noise.
         """
+        return self._image(q, extra_shift, parallel=True)
+
+    def _image(self, q, extra_shift, parallel: bool, work: dict | None = None) -> np.ndarray:
+        """`image`, its speckles on numba's threads (`parallel`) or on the calling thread only.
+
+        `work` (from `_workspace`): the calling thread's arrays to render into; the image returned
+        is then one of them, overwritten by the next call.
+        """
         q = np.asarray(q, dtype=float)
         ey, ex = float(extra_shift[0]), float(extra_shift[1])
         shift = self.speckle_shift(q)
         shift[:, 0] += ey
         shift[:, 1] += ex
         sp = self.lab.config.speckle
-        density = render_density(self.pattern, self.shape, shift=shift)
-        length_px = self.lab.config.beam.length / self.scale
-        n_notches = len(self._notches)
-        top_walls = np.zeros((n_notches, 2))
-        bottom_walls = np.zeros((n_notches, 2))
-        depth_top = np.zeros(n_notches)
-        depth_bottom = np.zeros(n_notches)
-        out = np.empty(self.shape)
+        if work is None:
+            work = {name: np.empty(self.shape) for name in ("density", "out", "tmp", "blurred")}
+        density = render_density(self.pattern, self.shape, shift=shift, parallel=parallel,
+                                 out=None if parallel else work["density"])
+        o = self.outline(q, extra_shift)
+        out = work["out"]
         if self.tilt == 0.0:
-            dy = self.column_shift(q) + ey
-            top = self.axis - self.half_height_px + dy
-            bottom = self.axis + self.half_height_px + dy
-            ends = np.array([self.left + ex, self.left + length_px + ex])
-            for i, n in enumerate(self._notches):
-                top_walls[i] = n["cols"] + n["dx_top"] @ q + ex
-                bottom_walls[i] = n["cols"] + n["dx_bottom"] @ q + ex
-                depth_top[i], depth_bottom[i] = n["depth_top"], n["depth_bottom"]
-            _compose(density, sp.background, sp.contrast, top, bottom, ends, top_walls, bottom_walls,
-                     depth_top, depth_bottom, sp.dark, out)
+            _compose(density, sp.background, sp.contrast, o.top, o.bottom, o.ends, o.top_walls, o.bottom_walls,
+                     o.depth_top, o.depth_bottom, sp.dark, out)
         else:
-            ct, st = self._cos, self._sin
-            slope_rows, slope_cols = -st / ct, st / ct      # edges: rows per column; ends, walls: columns per row
-            # A uniform shift (ey, ex) moves a line of slope m by ey - m ex at a fixed column,
-            # and one of slope k (columns per row) by ex - k ey at a fixed row.
-            top, bottom = self.edge_rows(q)
-            top = top + (ey - slope_rows * ex)
-            bottom = bottom + (ey - slope_rows * ex)
-            across = ex - slope_cols * ey
-            base = self.left - slope_cols * self.axis + across             # the left end's column at row 0
-            ends = np.array([base, base + length_px / ct])
-            for i, n in enumerate(self._notches):
-                top_walls[i] = n["cols"] + n["dx_top"] @ q + across
-                bottom_walls[i] = n["cols"] + n["dx_bottom"] @ q + across
-                depth_top[i], depth_bottom[i] = n["depth_top"], n["depth_bottom"]
-            _compose_tilted(density, sp.background, sp.contrast, top, bottom, abs(slope_rows) / 2, slope_cols,
-                            ends, top_walls, bottom_walls, depth_top, depth_bottom, sp.dark, out)
+            _compose_tilted(density, sp.background, sp.contrast, o.top, o.bottom, abs(o.slope_rows) / 2,
+                            o.slope_cols, o.ends, o.top_walls, o.bottom_walls, o.depth_top, o.depth_bottom,
+                            sp.dark, out)
         if self._psf is not None:
             # The optics: one fixed separable Gaussian filter, the same for every frame.
-            blurred = np.empty_like(out)
-            _blur(out, self._psf, np.empty_like(out), blurred)
-            out = blurred
+            _blur(out, self._psf, work["tmp"], work["blurred"])
+            out = work["blurred"]
         if self._vignette is not None:
             out *= self._vignette
         return out
+
+    def _workspace(self) -> dict:
+        """The calling thread's arrays for `_image`, made on its first frame and kept.
+
+        Fresh memory for every frame costs page faults, which the kernel serialises between the
+        threads that render at once.
+        """
+        work = getattr(self._local, "work", None)
+        if work is None:
+            work = {name: np.empty(self.shape) for name in ("density", "out", "tmp", "blurred")}
+            self._local.work = work
+        return work
 
     def frame_at(self, index: int) -> np.ndarray:
         """The noise-free image of frame `index` (0 .. n_frames - 1), float64 (height, width).
@@ -333,30 +405,49 @@ class FrameRenderer:
     def frames(self, rng: np.random.Generator):
         """Yield every frame as the camera records it: noisy, quantized, uint16 (height, width).
 
+        Frames are rendered `threads` at a time, each on one thread; the noise is drawn here,
+        frame by frame in order, so the frames do not depend on the number of threads.
+
         Parameters
         ----------
         rng : numpy.random.Generator
             Source of the camera noise (drawn frame by frame, in order).
         """
-        from sim.camera_model import expose
-
         q = self.modal_coordinates()
-        for k in range(q.shape[1]):
-            normal = rng.standard_normal(self.shape)
-            with _threads(self.threads):
-                image = self.image(q[:, k])
-            yield expose(image, normal, self.settings, np.empty(self.shape, np.uint16))
+        if self.threads <= 1:
+            for k in range(q.shape[1]):
+                yield self._recorded(q[:, k], rng.standard_normal(self.shape))
+            return
+        in_flight = 2 * self.threads
+        # The noise of frame k goes into buffer k mod (in_flight + 1): frame k - in_flight - 1
+        # that used it last has been collected by then.
+        noise = np.empty((in_flight + 1,) + self.shape)
+        pool = ThreadPoolExecutor(self.threads, thread_name_prefix="sim-camera")
+        pending: collections.deque = collections.deque()
+        try:
+            for k in range(q.shape[1]):
+                normal = rng.standard_normal(out=noise[k % (in_flight + 1)])
+                pending.append(pool.submit(self._recorded, q[:, k], normal))
+                if len(pending) >= in_flight:
+                    yield pending.popleft().result()
+            while pending:
+                yield pending.popleft().result()
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    def _recorded(self, q: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """The frame for modal coordinates `q` with the sensor noise `normal`, uint16 (height, width)."""
+        image = self._image(q, (0.0, 0.0), parallel=False, work=self._workspace())
+        return expose(image, normal, self.settings, np.empty(self.shape, np.uint16))
 
 
-@contextlib.contextmanager
-def _threads(n: int):
-    """Run numba's parallel kernels on `n` threads (numba's setting is per calling thread)."""
-    previous = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+def default_render_threads() -> int:
+    """Frames the simulated camera renders at once: the CPUs this process may use, at most 4."""
     try:
-        yield
-    finally:
-        numba.set_num_threads(previous)
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:                     # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(4, cpus))
 
 
 def psf_weights(sigma: float) -> np.ndarray:
@@ -374,25 +465,37 @@ def psf_weights(sigma: float) -> np.ndarray:
     return w / w.sum()
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _blur(src, weights, tmp, out):
-    """Separable convolution of `src` with `weights` along rows then columns, edges repeated."""
+    """Separable convolution of `src` with `weights` along rows then columns, edges repeated.
+
+    Each output sums its taps in the order of `weights`, so the result does not depend on how
+    the loops run; they run tap by tap over whole rows, which the compiler vectorises.
+    """
     h, w = src.shape
     r = weights.size // 2
+    padded = np.empty(w + 2 * r)
+    for i in range(h):
+        # The row with its end pixels repeated r times: the taps then read it without bounds tests.
+        for j in range(r):
+            padded[j] = src[i, 0]
+            padded[w + r + j] = src[i, w - 1]
+        for j in range(w):
+            padded[r + j] = src[i, j]
+        for j in range(w):
+            tmp[i, j] = 0.0
+        for k in range(2 * r + 1):
+            wk = weights[k]
+            for j in range(w):
+                tmp[i, j] += wk * padded[j + k]
     for i in range(h):
         for j in range(w):
-            acc = 0.0
-            for k in range(-r, r + 1):
-                jj = min(max(j + k, 0), w - 1)
-                acc += weights[k + r] * src[i, jj]
-            tmp[i, j] = acc
-    for i in range(h):
-        for j in range(w):
-            acc = 0.0
-            for k in range(-r, r + 1):
-                ii = min(max(i + k, 0), h - 1)
-                acc += weights[k + r] * tmp[ii, j]
-            out[i, j] = acc
+            out[i, j] = 0.0
+        for k in range(-r, r + 1):
+            ii = min(max(i + k, 0), h - 1)
+            wk = weights[k + r]
+            for j in range(w):
+                out[i, j] += wk * tmp[ii, j]
 
 
 def _sticker(pattern: SpecklePattern, origin: tuple[float, float], size: tuple[float, float]) -> SpecklePattern:
@@ -409,14 +512,14 @@ def _sticker(pattern: SpecklePattern, origin: tuple[float, float], size: tuple[f
     return SpecklePattern(c[keep], pattern.sigmas[keep], pattern.amplitudes[keep])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _overlap(lo, hi, a, b):
     """Length of [lo, hi] inside [a, b]."""
     v = min(hi, b) - max(lo, a)
     return v if v > 0.0 else 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _compose(density, background, contrast, top, bottom, ends, top_walls, bottom_walls,
              depth_top, depth_bottom, dark, out):
     """out = dark + coverage * (texture - dark), coverage the lit face's area in each pixel.
@@ -428,23 +531,33 @@ def _compose(density, background, contrast, top, bottom, ends, top_walls, bottom
     """
     h, w = density.shape
     n_notches = depth_top.size
-    f_top = np.zeros(n_notches)
-    f_bot = np.zeros(n_notches)
+    # The columns' covered fractions first, then the image row by row (as it lies in memory).
+    f_beam = np.empty(w)
+    f_top = np.zeros((n_notches, w))
+    f_bot = np.zeros((n_notches, w))
     for c in range(w):
         lo, hi = c - 0.5, c + 0.5
-        f_beam = _overlap(lo, hi, ends[0], ends[1])
+        f_beam[c] = _overlap(lo, hi, ends[0], ends[1])
         for i in range(n_notches):
-            f_top[i] = _overlap(lo, hi, top_walls[i, 0], top_walls[i, 1]) if depth_top[i] > 0 else 0.0
-            f_bot[i] = _overlap(lo, hi, bottom_walls[i, 0], bottom_walls[i, 1]) if depth_bottom[i] > 0 else 0.0
-        t, b = top[c], bottom[c]
-        for r in range(h):
-            rl, rh = r - 0.5, r + 0.5
-            cov = f_beam * _overlap(rl, rh, t, b)
-            for i in range(n_notches):
-                if f_top[i] > 0.0:
-                    cov -= f_top[i] * _overlap(rl, rh, t, t + depth_top[i])
-                if f_bot[i] > 0.0:
-                    cov -= f_bot[i] * _overlap(rl, rh, b - depth_bottom[i], b)
+            f_top[i, c] = _overlap(lo, hi, top_walls[i, 0], top_walls[i, 1]) if depth_top[i] > 0 else 0.0
+            f_bot[i, c] = _overlap(lo, hi, bottom_walls[i, 0], bottom_walls[i, 1]) if depth_bottom[i] > 0 else 0.0
+    cover = np.empty(w)
+    for r in range(h):
+        rl, rh = r - 0.5, r + 0.5
+        # The row's coverage in one branch-free sweep (a notch's term is exactly 0 off its walls),
+        # then the texture only where the face is lit.
+        for c in range(w):
+            t, b = top[c], bottom[c]
+            cover[c] = f_beam[c] * _overlap(rl, rh, t, b)
+        for i in range(n_notches):
+            if depth_top[i] > 0:
+                for c in range(w):
+                    cover[c] -= f_top[i, c] * _overlap(rl, rh, top[c], top[c] + depth_top[i])
+            if depth_bottom[i] > 0:
+                for c in range(w):
+                    cover[c] -= f_bot[i, c] * _overlap(rl, rh, bottom[c] - depth_bottom[i], bottom[c])
+        for c in range(w):
+            cov = cover[c]
             if cov > 0.0:
                 texture = background * (1.0 - contrast * (1.0 - np.exp(-density[r, c])))
                 out[r, c] = dark + cov * (texture - dark)
@@ -452,7 +565,7 @@ def _compose(density, background, contrast, top, bottom, ends, top_walls, bottom
                 out[r, c] = dark
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _ramp_integral(u):
     """int_0^u clamp(v, 0, 1) dv."""
     if u <= 0.0:
@@ -462,7 +575,7 @@ def _ramp_integral(u):
     return u - 0.5
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _below(a, half_spread):
     """Mean over a column of clamp(a + s xi, 0, 1), xi in [-1/2, 1/2], |s| / 2 = `half_spread`.
 
@@ -482,7 +595,7 @@ def _below(a, half_spread):
     return (_ramp_integral(hi) - _ramp_integral(lo)) / (2.0 * half_spread)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _compose_tilted(density, background, contrast, top, bottom, half_spread, slope_cols, ends,
                     top_walls, bottom_walls, depth_top, depth_bottom, dark, out):
     """`_compose` for a tilted beam: slanted edges (exact coverage), slanted ends and walls.

@@ -22,10 +22,12 @@ Conventions
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+from scipy.special import erfcx
 
 from drivers.errors import ArgumentError
 
@@ -144,70 +146,167 @@ def make_pattern(
     return SpecklePattern(centres, diameters / FWHM_PER_SIGMA, np.full(n, float(amplitude)))
 
 
-@numba.njit(cache=True)
-def _erf_diffs(centre: float, sigma: float, lo: int, n: int, out: np.ndarray) -> None:
-    """Integral of exp(-(x - centre)^2 / (2 sigma^2)) over [k - 0.5, k + 0.5], k = lo..lo+n-1."""
+def _erfcx_pieces(n_pieces: int = 13, degree: int = 12) -> np.ndarray:
+    """Coefficients of erfcx(x) = exp(x^2) erfc(x) on the pieces [k/2, (k+1)/2] of [0, 6.5], (n_pieces + 1, 13).
+
+    Row k: the power series in ``t = x - (k/2 + 1/4)``, a Chebyshev fit to scipy's erfcx on 48
+    nodes, within 4e-15 of it relative; the last row is zero (beyond 6.5 erfc is below 4e-20).
+    """
+    nodes = np.cos(np.pi * (np.arange(48) + 0.5) / 48)
+    table = np.zeros((n_pieces + 1, degree + 1))
+    for k in range(n_pieces):
+        cheb = np.polynomial.chebyshev.chebfit(nodes, erfcx((k + 0.5 + nodes / 2) / 2), degree)
+        table[k] = np.polynomial.chebyshev.cheb2poly(cheb) * 4.0 ** np.arange(degree + 1)
+    return table
+
+
+# Why not numba's math.erf: its series and continued fraction take 20-30 ns a call, and a frame
+# needs 50 000 calls; this takes half of that (checked against scipy's erf in tests/sim).
+_ERFCX = _erfcx_pieces()
+
+
+@numba.njit(cache=True, nogil=True, inline="always", fastmath={"contract"})
+def _erf_from_gaussian(u, gauss, table):
+    """erf(u) given ``gauss = exp(-u^2)``: ``1 - gauss erfcx(|u|)``, with the sign of u."""
+    x = abs(u)
+    k = min(int(x * 2.0), table.shape[0] - 1)
+    t = x - (k * 0.5 + 0.25)
+    c = table[k]
+    # Horner unrolled: constant indices, no bounds arithmetic in the chain
+    a = c[12]
+    a = a * t + c[11]
+    a = a * t + c[10]
+    a = a * t + c[9]
+    a = a * t + c[8]
+    a = a * t + c[7]
+    a = a * t + c[6]
+    a = a * t + c[5]
+    a = a * t + c[4]
+    a = a * t + c[3]
+    a = a * t + c[2]
+    a = a * t + c[1]
+    a = a * t + c[0]
+    tail = gauss * a
+    return 1.0 - tail if u >= 0.0 else tail - 1.0
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def _erf_diffs(centre: float, sigma: float, lo: int, n: int, out: np.ndarray, table: np.ndarray) -> None:
+    """Integral of exp(-(x - centre)^2 / (2 sigma^2)) over [k - 0.5, k + 0.5], k = lo..lo+n-1.
+
+    The pixel boundaries are equally spaced (by ``d`` in the erf's argument u), so their
+    Gaussian factors follow ``exp(-(u + d)^2) = exp(-u^2) exp(-2 u d - d^2)``, the second
+    factor multiplied by ``exp(-2 d^2)`` at each step: three exps a profile, not one a
+    boundary. Within 3e-14 of scipy's erf differences (the products' rounding over a window).
+    """
     inv = 1.0 / (math.sqrt(2.0) * sigma)
     scale = sigma * math.sqrt(math.pi / 2.0)
-    prev = math.erf((lo - 0.5 - centre) * inv)
+    u = (lo - 0.5 - centre) * inv
+    gauss = math.exp(-u * u)
+    step = math.exp(-2.0 * u * inv - inv * inv)
+    ratio = math.exp(-2.0 * inv * inv)
+    prev = _erf_from_gaussian(u, gauss, table)
     for i in range(n):
-        nxt = math.erf((lo + i + 0.5 - centre) * inv)
+        gauss *= step
+        step *= ratio
+        nxt = _erf_from_gaussian((lo + i + 0.5 - centre) * inv, gauss, table)
         out[i] = scale * (nxt - prev)
         prev = nxt
 
 
-@numba.njit(cache=True, parallel=True)
-def _density_kernel(pos: np.ndarray, sigmas: np.ndarray, amps: np.ndarray,
-                    h: int, w: int, win_sigmas: float, n_threads: int) -> np.ndarray:
+@numba.njit(cache=True, nogil=True)
+def _windows(pos, sigmas, h, w, win_sigmas):
+    """Each speckle's window, clipped to the image: first and last rows and columns, (n,) int64 each."""
     n = pos.shape[0]
-    # Windows per speckle, clipped to the image; first a parallel pass computing the 1-D
-    # pixel-integrated profiles (the costly erf part), then a parallel accumulation over bands
-    # of rows, so that no two threads write the same pixel.
-    hw = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        hw[k] = int(math.ceil(win_sigmas * sigmas[k])) + 1
-    maxw = 1
-    for k in range(n):
-        if 2 * hw[k] + 1 > maxw:
-            maxw = 2 * hw[k] + 1
     r0 = np.empty(n, dtype=np.int64)
     r1 = np.empty(n, dtype=np.int64)
     c0 = np.empty(n, dtype=np.int64)
     c1 = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        half = int(math.ceil(win_sigmas * sigmas[k])) + 1
+        ir = int(math.floor(pos[k, 0] + 0.5))
+        ic = int(math.floor(pos[k, 1] + 0.5))
+        r0[k] = max(ir - half, 0)
+        r1[k] = min(ir + half, h - 1)
+        c0[k] = max(ic - half, 0)
+        c1[k] = min(ic + half, w - 1)
+    return r0, r1, c0, c1
+
+
+@numba.njit(cache=True, nogil=True)
+def _profiles(k, pos, sigmas, amps, r0, r1, c0, c1, gy, gx, table):
+    """Speckle k's pixel-integrated profiles down its rows (times its amplitude) and along its columns."""
+    if r1[k] >= r0[k] and c1[k] >= c0[k]:
+        _erf_diffs(pos[k, 0], sigmas[k], r0[k], r1[k] - r0[k] + 1, gy[k], table)
+        _erf_diffs(pos[k, 1], sigmas[k], c0[k], c1[k] - c0[k] + 1, gx[k], table)
+        for i in range(r1[k] - r0[k] + 1):
+            gy[k, i] *= amps[k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _accumulate(lo, hi, r0, r1, c0, c1, gy, gx, out):
+    """Add every speckle's separable window to rows lo..hi of `out`, speckle by speckle in order."""
+    for k in range(r0.size):
+        a = max(r0[k], lo)
+        b = min(r1[k], hi)
+        if b < a or c1[k] < c0[k]:
+            continue
+        width = c1[k] - c0[k] + 1
+        gxk = gx[k, :width]
+        for r in range(a, b + 1):
+            wy = gy[k, r - r0[k]]
+            # slices indexed from 0: no negative-index checks, so the loop vectorises
+            row = out[r, c0[k]:c0[k] + width]
+            for j in range(width):
+                row[j] += wy * gxk[j]
+
+
+@numba.njit(cache=True, parallel=True)
+def _density_kernel(pos, sigmas, amps, h, w, win_sigmas, n_threads, table):
+    # A parallel pass computing the 1-D pixel-integrated profiles (the costly erf part), then a
+    # parallel accumulation over bands of rows, so that no two threads write the same pixel.
+    n = pos.shape[0]
+    r0, r1, c0, c1 = _windows(pos, sigmas, h, w, win_sigmas)
+    maxw = 2 * int(math.ceil(win_sigmas * (np.max(sigmas) if n else 0.0))) + 3
     gy = np.zeros((n, maxw))
     gx = np.zeros((n, maxw))
     for k in numba.prange(n):
-        ir = int(math.floor(pos[k, 0] + 0.5))
-        ic = int(math.floor(pos[k, 1] + 0.5))
-        a = max(ir - hw[k], 0)
-        b = min(ir + hw[k], h - 1)
-        c = max(ic - hw[k], 0)
-        d = min(ic + hw[k], w - 1)
-        r0[k] = a
-        r1[k] = b
-        c0[k] = c
-        c1[k] = d
-        if b >= a and d >= c:
-            _erf_diffs(pos[k, 0], sigmas[k], a, b - a + 1, gy[k])
-            _erf_diffs(pos[k, 1], sigmas[k], c, d - c + 1, gx[k])
-            for i in range(b - a + 1):
-                gy[k, i] *= amps[k]
+        _profiles(k, pos, sigmas, amps, r0, r1, c0, c1, gy, gx, table)
     out = np.zeros((h, w))
     nb = min(h, 4 * n_threads)
     band = (h + nb - 1) // nb
     for bi in numba.prange(nb):
-        lo = bi * band
-        hi = min(lo + band, h) - 1
-        for k in range(n):
-            a = max(r0[k], lo)
-            b = min(r1[k], hi)
-            if b < a or c1[k] < c0[k]:
-                continue
-            for r in range(a, b + 1):
-                wy = gy[k, r - r0[k]]
-                for j in range(c1[k] - c0[k] + 1):
-                    out[r, c0[k] + j] += wy * gx[k, j]
+        _accumulate(bi * band, min(bi * band + band, h) - 1, r0, r1, c0, c1, gy, gx, out)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _density_serial(pos, sigmas, amps, win_sigmas, table, out, gy, gx):
+    # `_density_kernel` on the calling thread, without the GIL, for callers rendering several frames
+    # at once on threads of their own (numba's default threading layer must not be entered from two
+    # threads at the same time); the sums run in the same order, so the image is the same to the bit.
+    # It writes into the caller's arrays: fresh memory for every frame costs page faults, which the
+    # kernel serialises between threads.
+    h, w = out.shape
+    r0, r1, c0, c1 = _windows(pos, sigmas, h, w, win_sigmas)
+    for k in range(pos.shape[0]):
+        _profiles(k, pos, sigmas, amps, r0, r1, c0, c1, gy, gx, table)
+    out[:] = 0.0
+    _accumulate(0, h - 1, r0, r1, c0, c1, gy, gx, out)
+    return out
+
+
+# Each thread's profile scratch for `_density_serial`, kept between calls.
+_SCRATCH = threading.local()
+
+
+def _profile_scratch(n: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Two (n, width) float64 arrays of this thread's, reused while n and width stay the same."""
+    gy, gx = getattr(_SCRATCH, "arrays", (None, None))
+    if gy is None or gy.shape != (n, width):
+        gy, gx = np.empty((n, width)), np.empty((n, width))
+        _SCRATCH.arrays = (gy, gx)
+    return gy, gx
 
 
 def _positions(pattern: SpecklePattern, shift) -> np.ndarray:
@@ -234,7 +333,8 @@ def _shape(shape) -> tuple[int, int]:
     return h, w
 
 
-def render_density(pattern: SpecklePattern, shape: tuple[int, int], shift=None) -> np.ndarray:
+def render_density(pattern: SpecklePattern, shape: tuple[int, int], shift=None,
+                   parallel: bool = True, out: np.ndarray | None = None) -> np.ndarray:
     """Summed pixel-integrated speckle density (the linear part of :func:`render`).
 
     Parameters
@@ -245,6 +345,12 @@ def render_density(pattern: SpecklePattern, shape: tuple[int, int], shift=None) 
         Image ``(height, width)`` in px.
     shift : None, array_like (2,) or (n, 2)
         Displacement ``(dy, dx)`` in px, of all speckles or of each one.
+    parallel : bool
+        Spread the work on numba's threads (default); False renders on the calling thread
+        only, without holding the GIL, for callers that render frames on threads of their own.
+        Both give the same image to the last bit.
+    out : numpy.ndarray, shape (height, width), float64, optional
+        Where to write the density (``parallel=False`` only), instead of a new array.
 
     Returns
     -------
@@ -255,8 +361,18 @@ def render_density(pattern: SpecklePattern, shape: tuple[int, int], shift=None) 
     pos = np.ascontiguousarray(_positions(pattern, shift))
     if not np.all(np.isfinite(pos)):
         raise ArgumentError("render: shift must be finite")
+    if not parallel:
+        if out is None:
+            out = np.empty((h, w))
+        elif out.shape != (h, w) or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ArgumentError(f"render_density: out must be a C-contiguous float64 ({h}, {w}) array")
+        width = 2 * int(math.ceil(_WINDOW_SIGMAS * (np.max(pattern.sigmas) if pattern.n else 0.0))) + 3
+        gy, gx = _profile_scratch(pattern.n, width)
+        return _density_serial(pos, pattern.sigmas, pattern.amplitudes, _WINDOW_SIGMAS, _ERFCX, out, gy, gx)
+    if out is not None:
+        raise ArgumentError("render_density: out is for parallel=False")
     return _density_kernel(pos, pattern.sigmas, pattern.amplitudes, h, w, _WINDOW_SIGMAS,
-                           numba.get_num_threads())
+                           numba.get_num_threads(), _ERFCX)
 
 
 def _face_coverage(face, h: int, w: int) -> np.ndarray:

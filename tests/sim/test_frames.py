@@ -9,6 +9,7 @@ from drivers.errors import ConfigError
 from sim.camera_model import SimCameraSettings, expose
 from sim.frames import FrameRenderer
 from sim.lab import VirtualLab
+from sim.plain_render import plain_frame, plain_image
 
 CAMERA = SimCameraSettings(duration=0.02)
 
@@ -119,6 +120,39 @@ def test_same_seed_same_frames_other_seed_other_frames():
     assert all(np.array_equal(x, y) for x, y in zip(fa, fb))
     assert not np.array_equal(fa[0], fc[0])
     assert fa[0].dtype == np.uint16 and fa[0].shape == (72, 1024)
+
+
+@pytest.mark.parametrize("lab_config, camera", [
+    (None, {}),
+    ({"notch": [{"position": 0.2, "width": 0.01, "depth": 0.004},
+                {"position": 0.35, "width": 0.005, "depth": 0.002, "sides": "top"}]}, {"vignetting": 0.3}),
+])
+def test_frames_equal_the_plain_numpy_renderer_s_whatever_the_threads(lab_config, camera):
+    # The compiled kernels against the same formulas in whole-array numpy and scipy (their
+    # sums in another order: equal within rounding), and 1 or 3 frames at a time alike.
+    settings = SimCameraSettings(duration=0.002, pretrigger=0.0, **camera)
+    frames = {}
+    for threads in (1, 3):
+        r = FrameRenderer(_fired(lab_config), settings, threads=threads)
+        frames[threads] = np.stack(list(r.frames(np.random.default_rng(11))))
+    assert np.array_equal(frames[1], frames[3])
+    rng = np.random.default_rng(11)
+    q = r.modal_coordinates()
+    plain = np.stack([plain_frame(r, q[:, k], rng.standard_normal(r.shape)) for k in range(q.shape[1])])
+    assert len(plain) == 16 and np.ptp(plain) > 1000
+    difference = np.abs(plain.astype(np.int64) - frames[1])
+    assert difference.max() <= 1 and np.count_nonzero(difference) <= 1e-5 * difference.size
+    assert np.max(np.abs(plain_image(r, q[:, 9]) - r.image(q[:, 9]))) < 1e-12
+
+
+def test_a_consumer_that_stops_early_leaves_no_thread_behind():
+    import threading
+
+    r = FrameRenderer(_fired(), CAMERA, threads=2)
+    frames = r.frames(r.lab.rng("camera"))
+    next(frames)
+    frames.close()
+    assert not [t for t in threading.enumerate() if t.name.startswith("sim-camera")]
 
 
 @pytest.mark.parametrize("settings, match", [

@@ -36,6 +36,22 @@ def test_density_matches_untruncated_erf_reference(small_pattern):
     assert np.max(np.abs(got - ref)) < 1e-7 * np.max(ref)
 
 
+def test_both_density_kernels_equal_scipy_s_erf_over_the_same_windows():
+    # The compiled erf (erfcx pieces and a Gaussian recurrence) against scipy's, through the plain
+    # numpy renderer's same 6-sigma windows; speckles from 1 to 4 px wide, cut by the image's edges.
+    from sim.plain_render import plain_density
+
+    rng = np.random.default_rng(8)
+    pattern = make_pattern(30, 90, grid_step=5.0, speckle_size=4.0, size_variation=0.6, rng=rng)
+    shift = rng.uniform(-2.0, 2.0, (pattern.n, 2))
+    parallel = render_density(pattern, (30, 90), shift=shift)
+    serial = render_density(pattern, (30, 90), shift=shift, parallel=False, out=np.full((30, 90), np.nan))
+    assert np.array_equal(parallel, serial)
+    assert np.max(np.abs(serial - plain_density(pattern, (30, 90), shift))) < 1e-12
+    with pytest.raises(ArgumentError, match="out must be"):
+        render_density(pattern, (30, 90), shift=shift, parallel=False, out=np.empty((30, 91)))
+
+
 @pytest.mark.parametrize("axis", [0, 1])
 def test_small_shift_changes_image_by_analytic_derivative(small_pattern, axis):
     shape, h = (24, 40), 0.01
