@@ -22,6 +22,15 @@ per second times the subset's pixels) and, noise-free, its ratio to the 31 px sq
 (throughput per pixel) from square runs timed alternately with the rectangle's.
 ``square_17x17_noisy``: the noisy video with 17 x 17 px subsets at the same centres, the
 largest square that fits that face: the noise a rectangle removes.
+
+``pyidi``: pyIDI's Lucas-Kanade (``pip install .[compare]``) on the same noise-free video,
+points and 31 x 31 subsets, in the same process right after ours: its compiled kernel (numba,
+parallel over points; the default since pyIDI 1.4) on every frame after a warm-up call, and its
+NumPy path on the first ``--pyidi-numpy-frames`` frames (it runs about a thousand subset-frames
+a second). Each figure is the whole ``get_displacements`` call (its reference interpolation
+included, as ours includes our reference precomputation), with its errors, and our throughput
+as a multiple of it. ``first_call_s``: a fresh interpreter's first ``track`` call (the
+compiled kernels loaded from numba's cache on disk) against its second.
 """
 from __future__ import annotations
 
@@ -66,6 +75,8 @@ def main() -> None:
     ap.add_argument("--noise", type=float, default=0.005, help="camera noise sigma (intensity 0..1)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--interpolant", default="bspline7")
+    ap.add_argument("--pyidi-numpy-frames", type=int, default=12,
+                    help="frames given to pyIDI's NumPy path (about 20 s for 12)")
     args = ap.parse_args()
 
     h, w = 72, 1024
@@ -133,8 +144,65 @@ def main() -> None:
     # subset-frames per CPU-second of that single-thread run: what one core delivers when it
     # is not shared (still inflated by other jobs' cache and memory traffic)
     out["noise_free"]["subset_frames_per_cpu_s"] = n_sf / (time.process_time() - c0)
+    out["pyidi"] = pyidi_comparison(clean, pts, true, args.pyidi_numpy_frames, out["noise_free"]["subset_frames_per_s"])
+    out["first_call_s"] = first_call()
     out["load_average_1min"] = os.getloadavg()[0]
     print(json.dumps(out))
+
+
+def pyidi_comparison(video: np.ndarray, pts: np.ndarray, true: np.ndarray, numpy_frames: int,
+                     ours: float) -> dict:
+    """pyIDI's Lucas-Kanade on the same video and points: throughput, errors, our speed-up."""
+    try:
+        import pyidi
+    except ImportError:
+        return {"skipped": "pyidi is not installed (pip install .[compare])"}
+    import contextlib
+    import io
+    import tempfile
+
+    result = {"version": pyidi.__version__}
+    with tempfile.TemporaryDirectory() as tmp:
+        reader = pyidi.VideoReader(video, root=tmp)
+        for name, compiled, frames in (("compiled", True, len(video)), ("numpy", False, numpy_frames)):
+            lk = pyidi.LucasKanade(reader)
+            lk.set_points(np.asarray(pts, dtype=float))
+
+            def configure(frame_range):
+                # every option in each call: configure() resets those it is not given to its defaults
+                lk.configure(roi_size=(31, 31), show_pbar=False, verbose=0, processes=1,
+                             use_compiled_kernel=compiled, frame_range=frame_range)
+
+            with contextlib.redirect_stdout(io.StringIO()):
+                if compiled:
+                    configure((0, 8))
+                    lk.get_displacements(autosave=False)           # compile its kernel
+                configure((0, frames))
+                t0 = time.perf_counter()
+                disp = lk.get_displacements(autosave=False)
+                seconds = time.perf_counter() - t0
+            rate = len(pts) * (frames - 1) / seconds             # its frame 0 is the reference
+            f = figures(disp[:, 1:frames], true[1:frames])
+            result[name] = {"frames": frames, "subset_frames_per_s": rate, "rms_error_px": f["rms_error_px"],
+                            "gain_bias_pct": f["gain_bias_pct"], "valid_fraction": f["valid_fraction"],
+                            "ours_speedup": ours / rate}
+    result["target_speedup"] = 50
+    return result
+
+
+def first_call() -> dict:
+    """Seconds of a fresh interpreter's first and second ``track`` calls on a small video."""
+    import subprocess
+    import sys
+
+    code = ("import time, numpy as np; t0 = time.perf_counter(); from analysis.dic import track, grid_points; "
+            "v = np.random.default_rng(0).random((6, 72, 200)).astype(np.float32); "
+            "p = grid_points((20, 20, 29, 150), 8, 31, (72, 200), 'bspline7'); t1 = time.perf_counter(); "
+            "track(v, p); t2 = time.perf_counter(); track(v, p); t3 = time.perf_counter(); "
+            "print(t1 - t0, t2 - t1, t3 - t2)")
+    done = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    imports, first, second = (float(v) for v in done.stdout.split())
+    return {"import": round(imports, 3), "first": round(first, 3), "second": round(second, 4)}
 
 
 if __name__ == "__main__":
