@@ -240,16 +240,18 @@ def solve_step(a: np.ndarray, b: np.ndarray, c: float, smooth_op: np.ndarray | N
         # Dual form: (a^T a + c I)^-1 a^T = a^T (a a^T + c I)^-1, an n x n system.
         g = a @ a.T
         g[np.diag_indices(n)] += c
-        return -(a.T @ sla.solve(g, b, assume_a="pos"))
+        return -(a.T @ _solve_positive(g, b, overwrite=True))
     h = a.T @ a
     h += c * (np.eye(m) if smooth_op is None else smooth_op)
     return -_solve_positive(h, a.T @ b)
 
 
-def _solve_positive(h: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+def _solve_positive(h: np.ndarray, rhs: np.ndarray, overwrite: bool = False) -> np.ndarray:
     # Cholesky without the condition estimate and symmetry checks of solve(assume_a="pos"):
     # half the time at a thousand parameters; a matrix that is not positive definite still raises.
-    return sla.cho_solve(sla.cho_factor(h, check_finite=False), rhs, check_finite=False)
+    # `overwrite`: factor h in place (a 5000 x 5000 dual Gram matrix is 200 MB to copy).
+    factor = sla.cho_factor(h, check_finite=False, overwrite_a=overwrite)
+    return sla.cho_solve(factor, rhs, check_finite=False)
 
 
 def parameter_std(a: np.ndarray, cost: float, c: float, smooth_op: np.ndarray | None) -> np.ndarray:
