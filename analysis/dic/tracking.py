@@ -40,6 +40,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
@@ -230,6 +231,8 @@ def track(
     max_cond: float = 100.0,
     chunk_frames: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    scheduler: Any = None,
+    block_points: int | None = None,
 ) -> DicResult:
     """Track subsets through a video against a fixed reference frame.
 
@@ -267,7 +270,14 @@ def track(
     chunk_frames : int, optional
         Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames).
     progress : callable(frames_done, n_frames), optional
-        Called after each chunk (for a progress bar in the CLI layer).
+        Called after each chunk (for a progress bar in the CLI layer); on a cluster, as blocks
+        of points finish (their share of the points, in frames).
+    scheduler : str or distributed.Client, optional
+        Track on a Dask cluster (``tcp://HOST:8786`` or a client): the points split into
+        blocks of `block_points`, one task each (`analysis.dic.distributed`); the result is
+        the local one to the last bit. None (default): here, without Dask.
+    block_points : int, optional
+        Points per task on a cluster (default: one task per worker thread).
 
     Returns
     -------
@@ -277,6 +287,18 @@ def track(
     """
     if not hasattr(frames, "shape"):
         frames = np.asarray(frames)  # e.g. a list of 2-D frames
+    if scheduler is not None:
+        from analysis.dic.distributed import track_distributed
+
+        n_all = int(frames.shape[0]) if len(getattr(frames, "shape", ())) == 3 else 0
+        by_points = None
+        if progress is not None:
+            def by_points(done_points, n_points):
+                progress(n_all * done_points // max(n_points, 1), n_all)
+        return track_distributed(frames, points, subset, reference, scheduler=scheduler, block_points=block_points,
+                                 progress=by_points, interpolant=interpolant, tol=tol, max_iter=max_iter,
+                                 zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond,
+                                 chunk_frames=chunk_frames)
     shape = getattr(frames, "shape", None)
     if shape is None or len(shape) != 3:
         raise ArgumentError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")

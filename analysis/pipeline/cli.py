@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", help="analysis config YAML (defaults: `analyze --print-config`)")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override one setting, e.g. updating.weighting=unitary (repeatable)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="track the video on a Dask cluster, e.g. tcp://HOST:8786 (dic.scheduler; "
+                             "needs pip install fullfield[dask], and the workers must see the video's path)")
     parser.add_argument("--from", dest="start_from", choices=list(STAGES),
                         help="re-run this stage and all after it, even if cached")
     parser.add_argument("--daq", help="offline: the DAQ file (a session .h5, plain HDF5, NI .tdms, UFF 58)")
@@ -117,7 +120,8 @@ def _main(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise StorageError.of(exc, config_path, "read the analysis config") from exc
         config_name = str(config_path)
-    settings = parse_settings(config_text, config_name, args.set)
+    overrides = list(args.set) + ([f"dic.scheduler={args.scheduler}"] if args.scheduler else [])
+    settings = parse_settings(config_text, config_name, overrides)
     out = Path(args.out)
     # Before any stage: a read-only or full output folder is said now, not after minutes of work.
     check_writable(out)

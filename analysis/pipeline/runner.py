@@ -109,7 +109,8 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
     forced = False
     for name, (section, function) in STAGES.items():
         forced = forced or name == start_from
-        key = _key(previous, section_dict(settings, section))
+        key = _key(previous, {k: v for k, v in section_dict(settings, section).items()
+                              if (section, k) not in NOT_IN_KEY})
         kept = None if forced else _kept(cached.get(name), key, lambda: lookup and lookup(name, key))
         if kept is not None:
             outputs[name] = dict(kept)
@@ -124,6 +125,10 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
         keys[name] = key
         previous = key
     return RunResult(outputs, keys, recomputed, summarise(inputs, settings, outputs), seconds)
+
+
+#: Settings that choose where a stage runs, not what it computes: left out of its cache key.
+NOT_IN_KEY = {("dic", "scheduler")}
 
 
 def _kept(hit: tuple[str, Mapping[str, Any]] | None, key: str,

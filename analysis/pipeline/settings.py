@@ -97,6 +97,11 @@ class DicSettings:
         crosses the face's axis line; positions are measured along that line).
     chunk_frames : int or None
         Frames read and tracked per chunk; None: about 2 MB of coefficients.
+    scheduler : str or None
+        A Dask scheduler's address (``tcp://HOST:8786``): track on its workers, the points in
+        blocks (`analysis.dic.distributed`; the workers must see the video at the same path).
+        None: on this machine. Where the tracking runs does not change its result, so it is
+        not part of the stage's cache key.
     """
 
     roi: list[int] | Literal["auto"] = "auto"
@@ -110,6 +115,7 @@ class DicSettings:
     tolerance: float = 1e-2  # px of the last Gauss-Newton step; the error left is of order tol^2
     beam_left_px: float | Literal["auto"] = "auto"
     chunk_frames: int | None = None  # frames per read; None: about 2 MB
+    scheduler: str | None = None
 
     def __post_init__(self) -> None:
         _check("dic", self, {
@@ -124,6 +130,7 @@ class DicSettings:
             "tolerance": (_positive, "> 0 px"),
             "beam_left_px": (lambda v: v == "auto" or v >= 0, "auto or >= 0 px"),
             "chunk_frames": (lambda v: v is None or v >= 1, "null or at least 1 frame"),
+            "scheduler": (lambda v: v is None or "://" in v, "null or a scheduler address such as tcp://HOST:8786"),
         })
 
 

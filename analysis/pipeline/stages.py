@@ -87,7 +87,7 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     # In subset-frames (points x frames): the unit DIC throughput is quoted in.
     report = (lambda d, t: progress("dic", d * n_points, t * n_points)) if progress else None
     result = dic.track(video.frames, points, subset, s.reference, tol=s.tolerance, max_iter=s.max_iterations,
-                       chunk_frames=s.chunk_frames, progress=report)
+                       chunk_frames=s.chunk_frames, progress=report, scheduler=s.scheduler)
     columns, averaged = dic.average_rows(result)
     metres = dic.to_metres(averaged, video.mm_per_px)
     if face.tilt == 0.0:

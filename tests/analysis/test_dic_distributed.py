@@ -1,0 +1,108 @@
+"""DIC on a Dask cluster (two worker processes of a LocalCluster) against the local run."""
+from __future__ import annotations
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed")  # in the test extras: skipped only outside `make test`
+
+from analysis.dic import grid_points, track  # noqa: E402
+from analysis.dic.distributed import point_blocks  # noqa: E402
+from analysis.errors import ArgumentError  # noqa: E402
+from drivers.photron import open_video, save_video  # noqa: E402
+from sim.speckle import make_pattern, render  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A 12-bit Photron recording of a speckle pattern moving by known sub-pixel shifts, and points on it."""
+    h, w, n = 72, 260, 40
+    pattern = make_pattern(h, w, rng=np.random.default_rng(4))
+    t = np.arange(n)
+    shifts = np.stack([0.4 * np.sin(t / 4.0), 0.15 * np.cos(t / 6.0)], axis=1)
+    frames = np.stack([render(pattern, (h, w), shift=s) for s in shifts])
+    path = save_video(tmp_path_factory.mktemp("video") / "speckle.cihx",
+                      np.round(frames * 4000).astype(np.uint16), fps=5000.0, bits=12)
+    points = grid_points((20, 20, 29, w - 42), 4, 31, (h, w), "bspline7")
+    return path, points, shifts
+
+
+def _cluster():
+    return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                    silence_logs=40)
+
+
+def _same(a, b) -> None:
+    assert np.array_equal(a.points, b.points)
+    assert np.array_equal(a.displacement, b.displacement, equal_nan=True)
+    for name in ("zncc", "iterations", "status", "noise_gain"):
+        assert np.array_equal(getattr(a.quality, name), getattr(b.quality, name), equal_nan=True)
+    assert a.reason == b.reason
+
+
+def test_two_workers_reading_the_recording_by_path_give_the_local_result_to_the_bit(recording):
+    path, points, shifts = recording
+    with open_video(path) as video:
+        local = track(video.frames, points)
+        moved = shifts - shifts[0]                          # relative to the reference frame 0
+        assert np.sqrt(np.nanmean((local.displacement - moved[None]) ** 2)) < 2e-3   # it did track
+        done = []
+        with _cluster() as cluster, distributed.Client(cluster) as client:
+            remote = track(video.frames, points, scheduler=client, block_points=37,
+                           progress=lambda d, n: done.append((d, n)))
+    _same(remote, local)
+    assert done[-1] == (40, 40) and len(done) == len(point_blocks(len(points), 37))
+
+
+def test_a_worker_killed_mid_run_changes_nothing(recording):
+    path, points, _ = recording
+    with open_video(path) as video:
+        local = track(video.frames, points)
+        with _cluster() as cluster, distributed.Client(cluster) as client:
+            pids = client.run(os.getpid)
+            killed = []
+
+            def kill_one(done, total):
+                # at the first finished block: SIGKILL one worker's process; its blocks are run
+                # again elsewhere (its nanny starts a new worker)
+                if not killed:
+                    pid = next(iter(pids.values()))
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+
+            remote = track(video.frames, points, scheduler=client, block_points=8, progress=kill_one)
+            assert killed and killed[0] not in client.run(os.getpid).values()
+    _same(remote, local)
+
+
+def test_bad_cluster_settings_are_refused_before_any_work(recording):
+    path, points, _ = recording
+    with open_video(path) as video:
+        with pytest.raises(ArgumentError, match="scheduler must be an address"):
+            track(video.frames, points, scheduler=8786)
+        with pytest.raises(ArgumentError, match="subset"):
+            track(video.frames, [[1, 1]], scheduler="tcp://127.0.0.1:1")     # the points first
+    with pytest.raises(ArgumentError, match="block_points"):
+        point_blocks(10, 0)
+
+
+def test_analyze_s_dic_stage_on_the_cluster_equals_the_local_one(short_session):
+    # dic.scheduler (analyze --scheduler) through the stage: the same outputs to the bit
+    from analysis.pipeline import load_session, parse_settings
+    from analysis.pipeline.settings import section_dict
+    from analysis.pipeline.stages import run_dic
+
+    inputs = load_session(short_session)
+    coarse = ["dic.step=16", "dic.rows=1"]                    # fewer points: the same path, sooner
+    local = run_dic(inputs, parse_settings(overrides=coarse), {}, None)
+    with _cluster() as cluster:
+        settings = parse_settings(overrides=coarse + [f"dic.scheduler={cluster.scheduler_address}"])
+        assert "scheduler" in section_dict(settings, "dic")
+        remote = run_dic(inputs, settings, {}, None)
+    for name in ("points", "positions_m", "displacement_m", "horizontal_m", "zncc_min"):
+        assert np.array_equal(local[name], remote[name]), name
+    with pytest.raises(Exception, match="scheduler address"):
+        parse_settings(overrides=["dic.scheduler=localhost"])
