@@ -6,11 +6,13 @@ Usage::
                                  [--from STAGE] [--debug]
     analyze VIDEO.cihx --daq DAQFILE [--channels CHANNELS.yaml] --model MODEL.yaml --out DIR
             [--trigger-sample N] [--trigger-frame N | --sync hit] [--scale S | --scale-from-length]
+    analyze S1.h5 S2.h5 ... --out DIR [options]     (a campaign: analysis.pipeline.campaign)
     analyze --print-config
 """
 from __future__ import annotations
 
 import argparse
+import glob
 import sys
 import time
 import traceback
@@ -52,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
                f"an output folder that cannot be written); {EXIT_NO_RESULT} the analysis could not produce a "
                f"trustworthy result on these data (the message says why); {EXIT_INTERRUPTED} interrupted (Ctrl-C).",
     )
-    parser.add_argument("input", nargs="?", help="session .h5, or a Photron .cihx/.cih/.mraw (with --daq, --model)")
+    parser.add_argument("input", nargs="*", help="session .h5, or a Photron .cihx/.cih/.mraw (with --daq, --model); "
+                                                 "several sessions (or a quoted glob): a campaign, each into DIR/NAME")
     parser.add_argument("--out", help="folder for results.h5, report.html and figures/")
     parser.add_argument("--config", help="analysis config YAML (defaults: `analyze --print-config`)")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -112,16 +115,10 @@ def _main(args: argparse.Namespace) -> int:
         return 0
     if not args.input or not args.out:
         raise ArgumentError("give the input and --out DIR, e.g. `analyze test.h5 --out results`")
-    config_text, config_name = "", "<defaults>"
-    if args.config:
-        config_path = Path(args.config)
-        try:
-            config_text = config_path.read_text()
-        except OSError as exc:
-            raise StorageError.of(exc, config_path, "read the analysis config") from exc
-        config_name = str(config_path)
-    overrides = list(args.set) + ([f"dic.scheduler={args.scheduler}"] if args.scheduler else [])
-    settings = parse_settings(config_text, config_name, overrides)
+    if len(args.input) > 1 or any(glob.has_magic(item) for item in args.input):
+        return _campaign(args)
+    args.input = args.input[0]
+    settings = _settings(args, [f"dic.scheduler={args.scheduler}"] if args.scheduler else [])
     out = Path(args.out)
     # Before any stage: a read-only or full output folder is said now, not after minutes of work.
     check_writable(out)
@@ -178,7 +175,60 @@ def _main(args: argparse.Namespace) -> int:
     return 0
 
 
+def _settings(args: argparse.Namespace, extra: list[str]):
+    """The analysis settings of --config and --set (then `extra` overrides), checked."""
+    config_text, config_name = "", "<defaults>"
+    if args.config:
+        config_path = Path(args.config)
+        try:
+            config_text = config_path.read_text()
+        except OSError as exc:
+            raise StorageError.of(exc, config_path, "read the analysis config") from exc
+        config_name = str(config_path)
+    return parse_settings(config_text, config_name, list(args.set) + extra)
+
+
 OFFLINE_OPTIONS = ("daq", "channels", "model", "trigger_sample", "trigger_frame", "scale", "sync")
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    """Several sessions: each analysed into its own folder, then the campaign's table."""
+    from analysis.pipeline.campaign import expand_sessions, run_campaign, write_campaign
+
+    given = [f"--{name.replace('_', '-')}" for name in OFFLINE_OPTIONS if getattr(args, name) is not None]
+    if given or args.scale_from_length or args.roving:
+        raise ArgumentError(f"{' '.join(given) or '--scale-from-length or --roving'}: a campaign takes session "
+                            "files only; analyze each offline recording on its own (or import it with "
+                            "`acquire import` first)")
+    sessions = expand_sessions(args.input)
+    for path in sessions:
+        if path.suffix.lower() not in SESSION_SUFFIXES:
+            raise ArgumentError(f"{path}: a campaign takes session files ({', '.join(SESSION_SUFFIXES)})")
+    out = Path(args.out)
+    check_writable(out)
+    # Settings are checked once here, before any session starts; --scheduler runs sessions as tasks
+    # (each session's DIC then runs on the worker that has it).
+    _settings(args, [])
+    options = [option for item in args.set for option in ("--set", item)]
+    for flag, value in (("--config", args.config), ("--from", args.start_from)):
+        if value:
+            options += [flag, value]
+    options += ["--allow-external-video"] if args.allow_external_video else []
+    where = f"on {args.scheduler}" if args.scheduler else "here, one after the other"
+    print(f"campaign: {len(sessions)} sessions into {out}, {where}")
+
+    def said(row) -> None:
+        print(f"  {row.session}: " + ("done" if row.status == 0 else f"failed ({row.status}): {row.error}"))
+
+    rows = run_campaign(sessions, out, options, args.scheduler, report=said)
+    files = write_campaign(out, rows)
+    print(f"wrote {', '.join(str(out / f) for f in files)}")
+    failed = sum(r.status != 0 for r in rows)
+    if failed:
+        print(f"analyze: warning: {failed} of {len(rows)} sessions failed (see campaign.csv)", file=sys.stderr)
+    if failed < len(rows):
+        return 0
+    return EXIT_NO_RESULT if any(r.status == EXIT_NO_RESULT for r in rows) else EXIT_BAD_INPUT
 
 
 def _load(args: argparse.Namespace):

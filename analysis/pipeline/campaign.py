@@ -1,0 +1,295 @@
+"""A test campaign: many sessions, each analysed on its own, and one table across them.
+
+``analyze S1.h5 S2.h5 ... --out DIR`` (or a quoted glob) analyses each session into
+``DIR/<session name>/`` exactly as ``analyze S.h5 --out DIR/<name>`` would, one after the
+other here, or each as its own task on a Dask cluster (``--scheduler``: the workers run the
+whole analysis of a session, and must see the session files and ``DIR`` at the same paths).
+A session that fails is a row with its error; the others go on. Then ``DIR`` gets
+``campaign.csv`` and ``campaign.html`` (one row per session: frequencies, the updated E,
+the largest anomaly's position and depth, and the errors against the truth where the session
+knows it) and ``campaign_profile.png`` (each session's identified height profile along the beam).
+"""
+from __future__ import annotations
+
+import base64
+import contextlib
+import csv
+import glob
+import html
+import io
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from analysis.errors import ArgumentError
+from analysis.pipeline.results_file import read_summary
+from drivers.errors import FormatError
+from drivers.fileset import FileSet
+
+__all__ = ["CampaignRow", "analyze_one", "campaign_table", "expand_sessions", "run_campaign", "write_campaign"]
+
+#: Route figures of each row, in the table's order (name in the summary after ``<route>_``, column title).
+ROUTE_COLUMNS = (("E_global", "E (GPa)"), ("anomaly_position_m", "anomaly at (m)"),
+                 ("anomaly_depth_m", "depth (mm)"), ("position_error", "position error (% of L)"),
+                 ("depth_error", "depth error (%)"), ("E_error", "E error (%)"))
+ROUTES = ("camera", "accelerometer")
+
+
+@dataclass
+class CampaignRow:
+    """One session of a campaign.
+
+    Attributes
+    ----------
+    session : str
+        The session file, as given.
+    folder : str
+        Its results' folder.
+    status : int
+        ``analyze``'s exit status for it (0: done).
+    error : str
+        Why it failed (empty when it did not).
+    summary : dict
+        Its ``results.h5`` /summary (empty when it failed).
+    profiles : dict of str to (positions, heights)
+        Each route's updated height profile, m along the beam and m.
+    """
+
+    session: str
+    folder: str
+    status: int
+    error: str = ""
+    summary: dict[str, Any] = field(default_factory=dict)
+    profiles: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+
+def expand_sessions(inputs: Sequence[str]) -> list[Path]:
+    """The session files named by `inputs` (paths or glob patterns), in order, each once.
+
+    Parameters
+    ----------
+    inputs : sequence of str
+        Session paths, or patterns such as ``"tests/*.h5"`` (for a shell that left them as they are).
+
+    Raises
+    ------
+    ArgumentError
+        For a pattern that matches nothing, or a path that is not an existing file.
+    """
+    found: list[Path] = []
+    for item in inputs:
+        matches = sorted(glob.glob(item)) if glob.has_magic(item) else [item]
+        if not matches:
+            raise ArgumentError(f"{item}: no session file matches this pattern")
+        for match in matches:
+            path = Path(match)
+            if not path.is_file():
+                raise ArgumentError(f"{path}: no such session file")
+            if path.resolve() not in {p.resolve() for p in found}:
+                found.append(path)
+    return found
+
+
+def _folders(sessions: Sequence[Path], out: Path) -> list[Path]:
+    """One results folder per session under `out`, named after it (``name``, ``name-2`` ... on a clash)."""
+    used: dict[str, int] = {}
+    folders = []
+    for path in sessions:
+        stem = path.stem
+        used[stem] = used.get(stem, 0) + 1
+        folders.append(out / (stem if used[stem] == 1 else f"{stem}-{used[stem]}"))
+    return folders
+
+
+def analyze_one(argv: list[str]) -> tuple[int, str]:
+    """``analyze`` with `argv` in this process (a campaign's task): its exit status and its error lines.
+
+    Parameters
+    ----------
+    argv : list of str
+        The arguments, as after ``analyze`` on a command line.
+    """
+    from analysis.pipeline.cli import main
+
+    errors = io.StringIO()
+    with contextlib.redirect_stderr(errors), contextlib.redirect_stdout(io.StringIO()):
+        status = main(argv)
+    prefix = "analyze: error: "
+    lines = [line[len(prefix):] for line in errors.getvalue().splitlines() if line.startswith(prefix)]
+    return status, " ".join(lines)
+
+
+def _profiles(results: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Each route's (element centres, height) from a ``results.h5``."""
+    out = {}
+    with h5py.File(results, "r") as h5:
+        for route in ROUTES:
+            group = h5.get(f"stages/update/{route}")
+            if group is not None and "height" in group and "element_centres" in group:
+                out[route] = (np.asarray(group["element_centres"]), np.asarray(group["height"]))
+    return out
+
+
+def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], scheduler: str | None = None,
+                 report: Callable[[CampaignRow], None] | None = None) -> list[CampaignRow]:
+    """Analyse every session into its own folder under `out`; a row each, in the sessions' order.
+
+    Parameters
+    ----------
+    sessions : sequence of Path
+        The session files.
+    out : Path
+        The campaign's folder.
+    options : list of str
+        ``analyze`` options given to every session (``--config``, ``--set``, ...), without
+        ``--out`` and ``--scheduler``.
+    scheduler : str, optional
+        A Dask scheduler's address: each session is one task there.
+    report : callable(CampaignRow), optional
+        Called as each session ends (in the order they end on a cluster).
+    """
+    folders = _folders(sessions, out)
+    argvs = [[str(s), "--out", str(f), *options, "--quiet"] for s, f in zip(sessions, folders)]
+    if scheduler is None:
+        statuses = []
+        for i, argv in enumerate(argvs):
+            statuses.append(analyze_one(argv))
+            if report is not None:
+                report(_row(sessions[i], folders[i], *statuses[-1]))
+    else:
+        from distributed import Client, as_completed
+
+        with Client(scheduler, timeout="20s") as client:
+            futures = [client.submit(analyze_one, argv, pure=False) for argv in argvs]
+            index = {f.key: i for i, f in enumerate(futures)}
+            for future in as_completed(futures):
+                if report is not None:
+                    i = index[future.key]
+                    report(_row(sessions[i], folders[i], *future.result()))
+            statuses = client.gather(futures)
+    return [_row(s, f, *st) for s, f, st in zip(sessions, folders, statuses)]
+
+
+def _row(session: Path, folder: Path, status: int, error: str) -> CampaignRow:
+    row = CampaignRow(str(session), str(folder), int(status), error)
+    if status == 0:
+        try:
+            row.summary = read_summary(folder / "results.h5")
+            row.profiles = _profiles(folder / "results.h5")
+        except (FormatError, OSError) as exc:
+            row.status, row.error = -1, f"its results.h5 cannot be read: {exc}"
+    return row
+
+
+def _number(value: Any, scale: float = 1.0, digits: int = 4) -> str:
+    try:
+        v = float(value) * scale
+    except (TypeError, ValueError):
+        return ""
+    return "" if not math.isfinite(v) else f"{v:.{digits}g}"
+
+
+def campaign_table(rows: Sequence[CampaignRow]) -> tuple[list[str], list[list[str]]]:
+    """The campaign's table: column titles and one row of text per session.
+
+    Parameters
+    ----------
+    rows : sequence of CampaignRow
+        The sessions.
+
+    Returns
+    -------
+    header : list of str
+        Session, status, each identified frequency (Hz), the largest frequency error against
+        the truth (%), then each route's E (GPa), anomaly position (m) and depth (mm) and, where
+        the truth is known, their errors (position in % of the length, depth and E in %).
+    body : list of list of str
+        A row per session; blank where a figure is not known.
+    """
+    n_modes = max((np.size(r.summary.get("frequencies_hz", [])) for r in rows), default=0)
+    header = ["session", "status"] + [f"f{k + 1} (Hz)" for k in range(n_modes)] + ["max frequency error (%)"]
+    header += [f"{route} {title}" for route in ROUTES for _, title in ROUTE_COLUMNS]
+    body = []
+    for r in rows:
+        s = r.summary
+        line = [r.session, "ok" if r.status == 0 else f"failed ({r.status}): {r.error}"]
+        freqs = np.atleast_1d(s.get("frequencies_hz", []))
+        line += [_number(freqs[k], digits=6) if k < freqs.size else "" for k in range(n_modes)]
+        errors = np.atleast_1d(s.get("frequency_errors", []))
+        line.append(_number(np.max(np.abs(errors)), 100.0) if errors.size else "")
+        scales = {"E_global": 1e-9, "anomaly_depth_m": 1e3, "position_error": 100.0, "depth_error": 100.0,
+                  "E_error": 100.0}
+        for route in ROUTES:
+            line += [_number(s.get(f"{route}_{name}"), scales.get(name, 1.0)) for name, _ in ROUTE_COLUMNS]
+        body.append(line)
+    return header, body
+
+
+def _profile_png(rows: Sequence[CampaignRow], dpi: int = 110) -> bytes | None:
+    """Each session's updated height profile (camera route, else the accelerometers'), as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    drawn = [(r, r.profiles.get("camera") or r.profiles.get("accelerometer")) for r in rows]
+    drawn = [(r, p) for r, p in drawn if p is not None]
+    if not drawn:
+        return None
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    for r, (x, height) in drawn:
+        ax.plot(x, height * 1e3, label=Path(r.session).stem, lw=1.2)
+    ax.set_xlabel("position along the beam (m)")
+    ax.set_ylabel("identified height (mm)")
+    ax.set_title("identified height profile across the campaign")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=min(4, len(drawn)))
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def write_campaign(out: Path, rows: Sequence[CampaignRow]) -> list[str]:
+    """Write ``campaign.csv``, ``campaign.html`` and ``campaign_profile.png`` into `out`, as one set.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign's folder.
+    rows : sequence of CampaignRow
+        The sessions.
+
+    Returns
+    -------
+    list of str
+        The files written, relative to `out`.
+    """
+    header, body = campaign_table(rows)
+    text = io.StringIO()
+    writer = csv.writer(text)
+    writer.writerow(header)
+    writer.writerows(body)
+    png = _profile_png(rows)
+    cells = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    lines = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in line) + "</tr>" for line in body)
+    figure = ("" if png is None else
+              f'<figure><img alt="campaign_profile" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
+              "<figcaption>Each session's identified height profile along the beam.</figcaption></figure>")
+    page = ("<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>fullfield campaign</title>"
+            "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
+            "td,th{border:1px solid #ccc;padding:3px 6px;font-size:13px}</style></head><body>"
+            f"<h1>Campaign of {len(rows)} sessions</h1><table><tr>{cells}</tr>{lines}</table>{figure}"
+            "<p>Each session's own report is in its folder.</p></body></html>")
+    with FileSet(out) as files:
+        files.write_text("campaign.csv", text.getvalue())
+        files.write_text("campaign.html", page)
+        if png is not None:
+            files.write_bytes("campaign_profile.png", png)
+        files.publish()
+    return ["campaign.csv", "campaign.html"] + (["campaign_profile.png"] if png is not None else [])
