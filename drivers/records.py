@@ -13,7 +13,7 @@ import numpy as np
 
 from drivers.errors import FormatError
 
-__all__ = ["CHANNEL_KINDS", "ChannelInfo", "DaqRecord", "SI_UNITS", "TriggerEvent", "VideoRecord"]
+__all__ = ["CHANNEL_KINDS", "ChannelInfo", "DaqRecord", "FrameWindow", "SI_UNITS", "TriggerEvent", "VideoRecord"]
 
 CHANNEL_KINDS = ("force", "acceleration", "velocity", "displacement", "voltage")
 SI_UNITS = {
@@ -193,6 +193,57 @@ class VideoRecord:
     def time(self) -> np.ndarray:
         """Time of each frame relative to the trigger, s, shape (n_frames,)."""
         return (np.arange(self.n_frames) - self.trigger_frame) / self.fps
+
+
+class FrameWindow:
+    """Frames ``start .. stop - 1`` of a video, as lazy as the video: indexing reads only what it names.
+
+    Parameters
+    ----------
+    frames : array-like, shape (n_frames, height, width)
+        The whole video's frames (a numpy array or a lazily decoded Photron video).
+    start, stop : int
+        The window, ``0 <= start < stop <= n_frames``; frame 0 of the window is `start`.
+
+    Notes
+    -----
+    It pickles as the frames it views and the window (a Photron video's frames pickle as their
+    path), so workers on other machines read the same frames.
+    """
+
+    def __init__(self, frames: Any, start: int, stop: int) -> None:
+        n = int(frames.shape[0])
+        if not 0 <= start < stop <= n:
+            raise FormatError(f"frame window {start}:{stop} is not inside the video's {n} frames")
+        self.frames, self.start, self.stop = frames, int(start), int(stop)
+        self.shape = (self.stop - self.start,) + tuple(frames.shape[1:])
+        self.dtype = getattr(frames, "dtype", None)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        rest: tuple = ()
+        if isinstance(key, tuple):
+            key, rest = key[0], key[1:]
+        n = self.shape[0]
+        if isinstance(key, slice):
+            a, b, step = key.indices(n)
+            out = np.asarray(self.frames[self.start + a:self.start + max(a, b)])[::step] if step > 0 else \
+                np.asarray(self.frames[self.start:self.stop])[key]
+        else:
+            k = int(key)
+            if not -n <= k < n:
+                raise IndexError(f"frame {key} outside the window's {n} frames")
+            out = np.asarray(self.frames[self.start + (k % n)])
+        return out[(slice(None),) * (out.ndim - 2) + rest] if rest else out
+
+    def __array__(self, dtype: Any = None, copy: bool | None = None) -> np.ndarray:
+        out = self[:]
+        return out if dtype is None else out.astype(dtype, copy=False)
+
+    def __reduce__(self):
+        return (type(self), (self.frames, self.start, self.stop))
 
 
 @dataclass(frozen=True)

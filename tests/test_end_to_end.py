@@ -162,3 +162,25 @@ def test_an_output_folder_that_cannot_be_written_is_said_before_any_work(session
     assert acquire_main(["--sim", "--out", str(blocker / "test.h5"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "a-file: cannot write into this folder" in err, err
+
+
+def test_frames_window_analyses_part_of_the_video_lined_up_with_the_daq(session, tmp_path, capsys):
+    # --frames 40:1200: the trigger frame (80) moves to 40 of the window; the FRFs still line the
+    # video up with the DAQ, so the modes are those of the whole record.
+    quick = [*FAST, "--set", "dic.step=16", "--set", "dic.rows=1", "--set", "report.enabled=false"]
+    out = tmp_path / "window"
+    assert analyze_main([str(session), "--out", str(out), "--frames", "40:1200", *quick]) == 0
+    with h5py.File(out / "results.h5", "r") as h5:
+        dic = h5["stages/dic"]
+        assert dic["time_s"].shape == (1160,) and int(dic.attrs["trigger_frame"]) == 40
+        assert np.isclose(dic["time_s"][40], 0.0)
+    with read_session(session) as s:
+        modes = s.truth["modes"]
+        kinds = str(modes["kinds"]).split(",")
+        elastic = np.asarray(modes["frequencies"])[[k == "elastic" for k in kinds]]
+    found = read_summary(out / "results.h5")["frequencies_hz"]
+    assert np.max(np.abs(found / elastic[:len(found)] - 1)) < 2e-3
+    assert "leaves out the trigger frame 80" in analyze_fails(
+        [str(session), "--out", str(tmp_path / "x"), "--frames", "100:400", *quick], capsys)
+    assert "give START:STOP" in analyze_fails(
+        [str(session), "--out", str(tmp_path / "x"), "--frames", "100", *quick], capsys)

@@ -16,7 +16,8 @@ The public API (``from analysis.dic import track``):
 
 Modules: `tracking` (the driver), `subsets` (subset specs, borders, grids), `interpolation`
 (B-spline/OMOMS kernels and prefilter), `kernel` (the numba Gauss-Newton kernels),
-`beam_face`, `onset`.
+`beam_face`, `onset`, `distributed` (``track(..., scheduler=...)``: the points in blocks on
+Dask workers; imported only then).
 """
 from analysis.dic.beam_face import Face, face_grid, find_face, subset_height_inside
 from analysis.dic.onset import motion_onset

@@ -102,8 +102,8 @@ def track_distributed(frames, points, subset: int | tuple[int, int] = 31, refere
         The scheduler's address (``tcp://HOST:8786``) or a connected client.
     block_points : int, optional
         Points per task; by default one task per worker thread. Each task reads and prefilters
-        every frame (measured here on 1024 x 72 px frames: as long as tracking 300 points
-        through it), so fewer, larger blocks waste less; smaller ones share the work out better
+        every frame (1.1 ms for a 1024 x 72 px 12-bit frame on one thread, as long as tracking
+        about 900 points through it: `benchmarks/scale.py`), so fewer, larger blocks waste less; smaller ones share the work out better
         when the workers differ, and lose less to a worker that dies.
     progress : callable(points_done, n_points), optional
         Called as blocks finish, in points (each tracked through every frame).
@@ -128,7 +128,9 @@ def track_distributed(frames, points, subset: int | tuple[int, int] = 31, refere
             threads = max(1, sum(client.nthreads().values()))
             block_points = max(1, math.ceil(len(pts) / threads))
         blocks = point_blocks(len(pts), block_points)
-        data = client.scatter(frames, broadcast=True) if isinstance(frames, np.ndarray) else frames
+        # hash=False: a key of its own (the same frames scattered again by a later call must not
+        # share a key that this call releases when it ends)
+        data = client.scatter(frames, broadcast=True, hash=False) if isinstance(frames, np.ndarray) else frames
         run = uuid.uuid4().hex[:12]
         futures = [client.submit(track, data, pts[a:b], subset, reference, key=f"fullfield-dic-{run}-{i}",
                                  **options) for i, (a, b) in enumerate(blocks)]

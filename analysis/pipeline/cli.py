@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.errors import AnalysisError, ArgumentError
-from analysis.pipeline.inputs import add_roving, load_session
+from analysis.pipeline.inputs import add_roving, frame_window, load_session, parse_frames
 from analysis.pipeline.offline import add_offline_arguments, describe_sync, load_offline, options_from_args
 from analysis.pipeline.results_file import write_results
 from analysis.pipeline.runner import STAGES, RunResult, run
@@ -60,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", help="analysis config YAML (defaults: `analyze --print-config`)")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override one setting, e.g. updating.weighting=unitary (repeatable)")
+    parser.add_argument("--frames", metavar="START:STOP",
+                        help="analyse only these frames of the video (STOP excluded; it must hold the trigger "
+                             "frame): a quick look at a long recording; the DAQ record is used whole")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="track the video on a Dask cluster, e.g. tcp://HOST:8786 (dic.scheduler; "
                              "needs pip install fullfield[dask], and the workers must see the video's path)")
@@ -125,6 +128,12 @@ def _main(args: argparse.Namespace) -> int:
     for note in tidy(out, ("figures",)):
         print(f"analyze: note: {note}", file=sys.stderr)
     inputs = _load(args)
+    if args.frames:
+        try:
+            inputs = frame_window(inputs, *parse_frames(args.frames, inputs.video.n_frames))
+        except Exception:
+            inputs.close()
+            raise
     if args.roving:
         try:
             add_roving(inputs, args.roving)
@@ -210,7 +219,7 @@ def _campaign(args: argparse.Namespace) -> int:
     # (each session's DIC then runs on the worker that has it).
     _settings(args, [])
     options = [option for item in args.set for option in ("--set", item)]
-    for flag, value in (("--config", args.config), ("--from", args.start_from)):
+    for flag, value in (("--config", args.config), ("--from", args.start_from), ("--frames", args.frames)):
         if value:
             options += [flag, value]
     options += ["--allow-external-video"] if args.allow_external_video else []

@@ -2,20 +2,20 @@
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from analysis.errors import AnalysisError
+from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import BeamSpec, parse_spec
 from drivers.errors import FormatError
-from drivers.records import DaqRecord, VideoRecord
+from drivers.records import DaqRecord, FrameWindow, VideoRecord
 from drivers.session import read_session
 from drivers.session_roving import read_roving_group
 
-__all__ = ["Inputs", "add_roving", "check_on_beam", "fingerprint", "load_session"]
+__all__ = ["Inputs", "add_roving", "check_on_beam", "fingerprint", "frame_window", "load_session", "parse_frames"]
 
 
 @dataclass
@@ -207,3 +207,60 @@ def add_roving(inputs: Inputs, path: str | Path) -> Inputs:
     inputs.identity = hashlib.sha256((inputs.identity + fingerprint(Path(path))).encode()).hexdigest()[:16]
     inputs.complete = inputs.complete and info["complete"]
     return inputs
+
+
+def parse_frames(text: str, n_frames: int) -> tuple[int, int]:
+    """The window ``START:STOP`` of ``--frames`` as ``(start, stop)``, checked against the video.
+
+    Parameters
+    ----------
+    text : str
+        ``START:STOP`` (frame indices, STOP excluded, as a Python slice; either may be left out,
+        and a negative one counts from the end).
+    n_frames : int
+        Frames in the video.
+
+    Raises
+    ------
+    ArgumentError
+        For text that is not such a window, or an empty window.
+    """
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        bounds = [int(p) if p.strip() else None for p in parts]
+    except ValueError:
+        raise ArgumentError(f"--frames {text!r}: give START:STOP, frame indices (STOP excluded), "
+                            "e.g. --frames 0:2000") from None
+    start, stop, _ = slice(*bounds).indices(n_frames)
+    if stop - start < 2:
+        raise ArgumentError(f"--frames {text}: the window {start}:{stop} of the video's {n_frames} frames holds "
+                            "fewer than 2 frames")
+    return start, stop
+
+
+def frame_window(inputs: Inputs, start: int, stop: int) -> Inputs:
+    """`inputs` with only the video's frames ``start .. stop - 1`` (the DAQ record whole).
+
+    The trigger frame moves with the window, so the FRFs still line the video up with the
+    DAQ; the window joins the inputs' identity (a cached full-length DIC is not reused).
+
+    Parameters
+    ----------
+    inputs : Inputs
+        The records.
+    start, stop : int
+        The window (from `parse_frames`).
+
+    Raises
+    ------
+    ArgumentError
+        When the window leaves out the trigger frame (the FRFs need the hit).
+    """
+    video = inputs.video
+    if not start <= video.trigger_frame < stop:
+        raise ArgumentError(f"--frames {start}:{stop} leaves out the trigger frame {video.trigger_frame}: the "
+                            "window must hold the hit (the FRFs are taken from it on)")
+    window = replace(video, frames=FrameWindow(video.frames, start, stop), trigger_frame=video.trigger_frame - start)
+    return replace(inputs, video=window, identity=f"{inputs.identity}|frames {start}:{stop}")

@@ -53,8 +53,13 @@ def test_two_workers_reading_the_recording_by_path_give_the_local_result_to_the_
         with _cluster() as cluster, distributed.Client(cluster) as client:
             remote = track(video.frames, points, scheduler=client, block_points=37,
                            progress=lambda d, n: done.append((d, n)))
+            # an array in memory is scattered to the workers, and the same array again by the next call
+            in_memory = np.asarray(video.frames[:6])
+            twice = [track(in_memory, points[:50], scheduler=client) for _ in range(2)]
     _same(remote, local)
     assert done[-1] == (40, 40) and len(done) == len(point_blocks(len(points), 37))
+    for result in twice:
+        assert np.array_equal(result.displacement, local.displacement[:50, :6], equal_nan=True)
 
 
 def test_a_worker_killed_mid_run_changes_nothing(recording):

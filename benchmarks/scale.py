@@ -1,0 +1,174 @@
+"""Benchmark of DIC beyond one process: local against Dask workers, task costs, memory, a projection.
+
+Prints one JSON line. The recording: a 12-bit Photron video (``.cihx`` + ``.mraw``) of the
+default 1024 x 72 px beam face, a speckle pattern moving by a known sub-pixel motion, written to
+a temporary folder that the workers read by path (as they would read shared storage).
+
+- ``throughput``: subset-frames per second of `analysis.dic.track` on ``--frames`` frames and the
+  benchmark's 31 x 31 grid (step 4 px, 1 968 points): here (numba on every core), and on a
+  ``distributed.LocalCluster`` of 1 worker with 2 threads and of 2 workers with 1 thread each
+  (one block of points per worker thread); each result is checked equal to the local one.
+- ``task_costs``: from tracking 1 and 1 000 points on that cluster of 2 workers: the fixed cost of a
+  task (scheduling, opening the video; s), the cost of each frame a task reads and prefilters
+  (s per frame), and the tracking cost (s per subset-frame per worker thread).
+- ``peak_memory``: peak resident memory (MiB, the kernel's VmHWM) of a fresh process tracking
+  984 points (rows 4 px and columns 8 px apart) on videos of 2 000, 8 000 and 32 000 frames, and the bytes per point-frame beyond the
+  2 000-frame run.
+- ``projection``: the paper's recording, 100 000 frames and 7 352 subsets, on 1, 8 and 64 workers
+  of one thread each, from the measured costs: one task per worker, each reading every frame:
+  ``task + frames * per_frame + points / workers * frames * per_subset_frame`` (network and
+  storage bandwidth beyond this machine's not included).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from analysis.dic import grid_points, track
+from drivers.photron import open_video, save_video
+from sim.speckle import make_pattern, render
+
+H, W = 72, 1024
+
+
+def write_video(folder: Path, n_frames: int, name: str) -> Path:
+    """A 12-bit recording of `n_frames` frames moving sub-pixel (the pattern cycles every 50 frames)."""
+    pattern = make_pattern(H, W, rng=np.random.default_rng(2026))
+    t = np.arange(50)
+    shifts = np.stack([0.3 * np.sin(2 * np.pi * t / 50), 0.1 * np.cos(2 * np.pi * t / 50)], axis=1)
+    cycle = np.stack([np.round(render(pattern, (H, W), shift=s) * 4000) for s in shifts]).astype(np.uint16)
+
+    def frames():
+        for k in range(n_frames):
+            yield cycle[k % 50]
+    return save_video(folder / f"{name}.cihx", frames(), fps=8000.0, bits=12)
+
+
+def _cluster(workers: int, threads: int):
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=threads, processes=True,
+                           dashboard_address=None, silence_logs=40)
+    return cluster, Client(cluster)
+
+
+def throughput(path: Path, points: np.ndarray, repeat: int) -> dict:
+    """Subset-frames per second here and on 1 x 2 and 2 x 1 Dask workers; the results checked equal."""
+    out = {}
+    with open_video(path) as video:
+        n_sf = len(points) * video.shape[0]
+        track(video.frames[:8], points)
+        best, local = 0.0, None
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            local = track(video.frames, points)
+            best = max(best, n_sf / (time.perf_counter() - t0))
+        out["local"] = round(best)
+        for workers, threads in ((1, 2), (2, 1)):
+            cluster, client = _cluster(workers, threads)
+            try:
+                track(video.frames[:8], points, scheduler=client)             # workers load the kernels
+                best, same = 0.0, True
+                for _ in range(repeat):
+                    t0 = time.perf_counter()
+                    remote = track(video.frames, points, scheduler=client)
+                    best = max(best, n_sf / (time.perf_counter() - t0))
+                    same = same and np.array_equal(remote.displacement, local.displacement, equal_nan=True)
+                out[f"dask_{workers}x{threads}"] = round(best)
+                out[f"dask_{workers}x{threads}_equal_to_local"] = bool(same)
+            finally:
+                client.close()
+                cluster.close()
+    out["dask_2x1_over_local"] = round(out["dask_2x1"] / out["local"], 3)
+    return out
+
+
+def task_costs(path: Path, points: np.ndarray) -> dict:
+    """Fixed cost per task, per frame read, and per subset-frame, on 2 workers of 1 thread."""
+    cluster, client = _cluster(2, 1)
+    try:
+        with open_video(path) as video:
+            n_frames = video.shape[0]
+            short = video.frames
+            track(short[:8], points[:2], scheduler=client, block_points=1)
+            timings = {}
+            for n_points, frames in ((1, 8), (1, n_frames), (1000, n_frames)):
+                sub = short if frames == n_frames else short[:frames]
+                t0 = time.perf_counter()
+                track(sub, points[:n_points], scheduler=client, block_points=n_points)
+                timings[(n_points, frames)] = time.perf_counter() - t0
+    finally:
+        client.close()
+        cluster.close()
+    per_frame = (timings[(1, n_frames)] - timings[(1, 8)]) / (n_frames - 8)
+    task = timings[(1, 8)] - 8 * per_frame
+    per_sf = (timings[(1000, n_frames)] - timings[(1, n_frames)]) / (999 * n_frames)
+    return {"task_s": round(task, 4), "per_frame_s": float(f"{per_frame:.3g}"),
+            "per_subset_frame_s": float(f"{per_sf:.3g}"), "frames": n_frames}
+
+
+def peak_memory(folder: Path, lengths: list[int]) -> dict:
+    """Peak RSS (MiB) of a fresh process tracking 492 points on videos of each length."""
+    # VmHWM, not getrusage's ru_maxrss: Linux carries the latter over from the forking parent
+    code = ("import re, sys; from analysis.dic import grid_points, track; "
+            "from drivers.photron import open_video; v = open_video(sys.argv[1]); "
+            "p = grid_points((20, 20, 29, 982), (4, 8), 31, (72, 1024), 'bspline7'); track(v.frames, p); "
+            "print(len(p), re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1))")
+    out = {}
+    for n in lengths:
+        path = write_video(folder, n, f"memory_{n}")
+        done = subprocess.run([sys.executable, "-c", code, str(path)], check=True, capture_output=True, text=True)
+        n_points, kib = (int(v) for v in done.stdout.split())
+        out[str(n)] = round(kib / 1024, 1)
+        for f in (path, path.with_suffix(".mraw")):
+            f.unlink()
+    first, last = lengths[0], lengths[-1]
+    out["points"] = n_points
+    out["bytes_per_point_frame_beyond_first"] = round(
+        (out[str(last)] - out[str(first)]) * 2**20 / (n_points * (last - first)), 1)
+    return out
+
+
+def projection(costs: dict, frames: int = 100_000, points: int = 7352) -> dict:
+    """Hours of the paper's recording on 1, 8 and 64 one-thread workers, from the measured costs."""
+    out = {}
+    for workers in (1, 8, 64):
+        seconds = costs["task_s"] + frames * costs["per_frame_s"] + points / workers * frames * costs["per_subset_frame_s"]
+        out[f"{workers}_workers_h"] = round(seconds / 3600, 3)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=1000)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--memory-lengths", default="2000,8000,32000")
+    args = ap.parse_args()
+    load_start = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        path = write_video(folder, args.frames, "speckle")
+        points = grid_points((20, 20, 29, W - 42), 4, 31, (H, W), "bspline7")
+        result = {"benchmark": "scale", "cpus": os.cpu_count(), "frames": args.frames, "points": int(len(points)),
+                  "throughput_subset_frames_per_s": throughput(path, points, args.repeat)}
+        costs = task_costs(path, points)
+        result["task_costs"] = costs
+        result["peak_memory_mib"] = peak_memory(folder, [int(v) for v in args.memory_lengths.split(",")])
+        result["projection_paper_100k_frames_7352_points"] = projection(costs)
+    result["load_average_1min"] = round(load_start, 2)
+    result["load_average_1min_end"] = round(os.getloadavg()[0], 2)
+    result["max_rss_mib_this_process"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
