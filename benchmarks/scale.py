@@ -12,8 +12,9 @@ a temporary folder that the workers read by path (as they would read shared stor
   task (scheduling, opening the video; s), the cost of each frame a task reads and prefilters
   (s per frame), and the tracking cost (s per subset-frame per worker thread).
 - ``peak_memory``: peak resident memory (MiB, the kernel's VmHWM) of a fresh process tracking
-  984 points (rows 4 px and columns 8 px apart) on videos of 2 000, 8 000 and 32 000 frames, and the bytes per point-frame beyond the
-  2 000-frame run.
+  984 points (rows 4 px and columns 8 px apart, 8 rows) on videos of 2 000, 8 000 and 32 000
+  frames, with `track` (every point's record) and with `track_columns` (each column's sums, as
+  ``analyze`` tracks here), and the bytes per point-frame beyond the 2 000-frame run.
 - ``projection``: the paper's recording, 100 000 frames and 7 352 subsets, on 1, 8 and 64 workers
   of one thread each, from the measured costs: one task per worker, each reading every frame:
   ``task + frames * per_frame + points / workers * frames * per_subset_frame`` (network and
@@ -117,24 +118,35 @@ def task_costs(path: Path, points: np.ndarray) -> dict:
 
 
 def peak_memory(folder: Path, lengths: list[int]) -> dict:
-    """Peak RSS (MiB) of a fresh process tracking 492 points on videos of each length."""
+    """Peak RSS (MiB) of fresh processes tracking 984 points on videos of each length.
+
+    ``track``: every point's record (the `DicResult`); ``track_columns``: each column's sums only,
+    as ``analyze`` tracks on one machine.
+    """
     # VmHWM, not getrusage's ru_maxrss: Linux carries the latter over from the forking parent
-    code = ("import re, sys; from analysis.dic import grid_points, track; "
+    code = ("import re, sys; from analysis.dic import grid_points, track, track_columns; "
             "from drivers.photron import open_video; v = open_video(sys.argv[1]); "
-            "p = grid_points((20, 20, 29, 982), (4, 8), 31, (72, 1024), 'bspline7'); track(v.frames, p); "
-            "print(len(p), re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1))")
-    out = {}
+            "p = grid_points((20, 20, 29, 982), (4, 8), 31, (72, 1024), 'bspline7'); "
+            "r = (track if sys.argv[2] == 'track' else track_columns)(v.frames, p); "
+            "print(len(p), len(r.columns) if hasattr(r, 'columns') else 0, "
+            "re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1))")
+    out: dict = {"track": {}, "track_columns": {}}
     for n in lengths:
         path = write_video(folder, n, f"memory_{n}")
-        done = subprocess.run([sys.executable, "-c", code, str(path)], check=True, capture_output=True, text=True)
-        n_points, kib = (int(v) for v in done.stdout.split())
-        out[str(n)] = round(kib / 1024, 1)
+        for mode in ("track", "track_columns"):
+            done = subprocess.run([sys.executable, "-c", code, str(path), mode], check=True, capture_output=True,
+                                  text=True)
+            n_points, n_cols, kib = (int(v) for v in done.stdout.split())
+            out[mode][str(n)] = round(kib / 1024, 1)
+            if n_cols:
+                out["columns"] = n_cols
         for f in (path, path.with_suffix(".mraw")):
             f.unlink()
     first, last = lengths[0], lengths[-1]
     out["points"] = n_points
-    out["bytes_per_point_frame_beyond_first"] = round(
-        (out[str(last)] - out[str(first)]) * 2**20 / (n_points * (last - first)), 1)
+    for mode in ("track", "track_columns"):
+        out[f"{mode}_bytes_per_point_frame_beyond_first"] = round(
+            (out[mode][str(last)] - out[mode][str(first)]) * 2**20 / (n_points * (last - first)), 1)
     return out
 
 

@@ -7,6 +7,8 @@ The public API (``from analysis.dic import track``):
   number or NaN with a reason (:data:`STATUS`);
 - :func:`grid_points` lays a grid of subset centres over a region of interest
   ``(row0, col0, height, width)`` px;
+- :func:`track_columns` tracks and averages each column's points chunk by chunk (the same
+  means as :func:`track` then :func:`average_rows`, in a fraction of the memory);
 - :func:`average_rows` averages the points at the same column (the same position along the
   beam), :func:`to_metres` converts px to m;
 - :func:`find_face` finds the bright face of a beam on a dark background, and its tilt;
@@ -20,9 +22,10 @@ Modules: `tracking` (the driver), `subsets` (subset specs, borders, grids), `int
 Dask workers; imported only then).
 """
 from analysis.dic.beam_face import Face, face_grid, find_face, subset_height_inside
+from analysis.dic.columns import ColumnTrack, columns_of, track_columns
 from analysis.dic.onset import motion_onset
 from analysis.dic.subsets import grid_points
 from analysis.dic.tracking import STATUS, DicQuality, DicResult, average_rows, to_metres, track
 
-__all__ = ["STATUS", "DicQuality", "DicResult", "Face", "average_rows", "face_grid", "find_face", "grid_points",
-           "motion_onset", "subset_height_inside", "to_metres", "track"]
+__all__ = ["STATUS", "ColumnTrack", "DicQuality", "DicResult", "Face", "average_rows", "columns_of", "face_grid", "find_face", "grid_points",
+           "motion_onset", "subset_height_inside", "to_metres", "track", "track_columns"]

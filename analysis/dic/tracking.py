@@ -189,12 +189,12 @@ def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], mi
     return fh, ay, ax, b, inactive, quality
 
 
-def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: float, max_cond: float,
-             zncc_min: float) -> list[str]:
+def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, min_contrast: float, max_cond: float,
+             zncc_min: float, n_frames: int) -> list[str]:
     """One line per point: empty when valid in every frame, else why not."""
     out = []
-    for i in range(status.shape[0]):
-        refused = int(status[i, reference])
+    for i in range(len(inactive)):
+        refused = int(inactive[i])
         if refused == kernel.NO_TEXTURE:
             out.append(f"no texture: contrast {quality['contrast'][i]:.3g} < min_contrast {min_contrast:g}")
             continue
@@ -205,14 +205,14 @@ def _reasons(status: np.ndarray, quality: dict, reference: int, min_contrast: fl
         if refused == kernel.NON_FINITE:
             out.append("non-finite data in the reference frame within the subset's reach")
             continue
-        bad = np.flatnonzero(status[i] != 0)
-        if bad.size == 0:
+        per_code = counts.counts[i]
+        n_bad = int(per_code[1:].sum())
+        if n_bad == 0:
             out.append("")
             continue
-        counts = np.bincount(status[i, bad], minlength=len(STATUS))
-        parts = ", ".join(f"{STATUS[c]} x{counts[c]}" for c in np.flatnonzero(counts))
-        extra = f" (ZNCC threshold {zncc_min:g})" if counts[kernel.LOW_CORRELATION] else ""
-        out.append(f"invalid in {bad.size} of {status.shape[1]} frames, first at frame {int(bad[0])}: "
+        parts = ", ".join(f"{STATUS[c]} x{per_code[c]}" for c in np.flatnonzero(per_code) if c != 0)
+        extra = f" (ZNCC threshold {zncc_min:g})" if per_code[kernel.LOW_CORRELATION] else ""
+        out.append(f"invalid in {n_bad} of {n_frames} frames, first at frame {int(counts.first_invalid[i])}: "
                    f"{parts}{extra}")
     return out
 
@@ -299,6 +299,142 @@ def track(
                                  progress=by_points, interpolant=interpolant, tol=tol, max_iter=max_iter,
                                  zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond,
                                  chunk_frames=chunk_frames)
+    run = start_tracking(frames, points, subset, reference, interpolant=interpolant, tol=tol, max_iter=max_iter,
+                         zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond,
+                         chunk_frames=chunk_frames, progress=progress)
+    n, n_frames = len(run.points), run.n_frames
+    disp = np.empty((n, n_frames, 2))
+    zncc = np.empty((n, n_frames), dtype=np.float32)
+    iters = np.zeros((n, n_frames), dtype=np.uint8)
+    status = np.zeros((n, n_frames), dtype=np.uint8)
+    for chunk in run.chunks:
+        frames_of = slice(chunk.start, chunk.stop)
+        disp[:, frames_of] = chunk.displacement
+        zncc[:, frames_of] = chunk.zncc
+        iters[:, frames_of] = chunk.iterations
+        status[:, frames_of] = chunk.status
+    quality = DicQuality(zncc=zncc, iterations=iters, status=status, **run.quality)
+    return DicResult(points=run.points, displacement=disp, quality=quality,
+                     reason=run.reasons(status_counts(n, n_frames, status)),
+                     subset=run.subset, reference=run.reference, interpolant=run.interpolant)
+
+
+@dataclass(frozen=True)
+class TrackChunk:
+    """The results of one chunk of frames, ``start .. stop - 1`` (ascending), for every point.
+
+    Attributes
+    ----------
+    start, stop : int
+        The chunk's frames.
+    displacement : ndarray (n_points, stop - start, 2), float64
+        ``(dy, dx)`` px, NaN where the status is not ``ok``.
+    zncc : ndarray (n_points, stop - start), float32
+    iterations, status : ndarray (n_points, stop - start), uint8
+    """
+
+    start: int
+    stop: int
+    displacement: np.ndarray
+    zncc: np.ndarray
+    iterations: np.ndarray
+    status: np.ndarray
+
+
+@dataclass
+class TrackingRun:
+    """A tracking run set up from its reference frame: its points, their quality, its chunks.
+
+    Attributes
+    ----------
+    points : ndarray (n_points, 2), int64
+        The checked subset centres ``(row, col)`` px.
+    n_frames : int
+        Frames in the video.
+    quality : dict of str to ndarray (n_points,)
+        ``hessian_cond``, ``contrast``, ``texture``, ``noise_gain`` (see `DicQuality`).
+    chunks : iterator of TrackChunk
+        The reference frame first, then the chunks forwards from it, then backwards; tracking
+        happens as they are taken, each chunk's arrays new (the caller may keep them).
+    subset, reference, interpolant
+        As given to `start_tracking`.
+    inactive : ndarray (n_points,), uint8
+        0, or the code of the point's refusal at the reference frame.
+    thresholds : (float, float, float)
+        ``min_contrast``, ``max_cond``, ``zncc_min`` (for the reasons).
+    """
+
+    points: np.ndarray
+    n_frames: int
+    quality: dict
+    chunks: Any
+    subset: int | tuple[int, int]
+    reference: int
+    interpolant: str
+    inactive: np.ndarray
+    thresholds: tuple[float, float, float]
+
+    def reasons(self, counts: "StatusCounts") -> list[str]:
+        """One line per point from its status counts: empty when valid in every frame, else why not."""
+        min_contrast, max_cond, zncc_min = self.thresholds
+        return _reasons(counts, self.inactive, self.quality, min_contrast, max_cond, zncc_min, self.n_frames)
+
+
+@dataclass
+class StatusCounts:
+    """Per point: frames per status code, and the first invalid frame.
+
+    Attributes
+    ----------
+    counts : ndarray (n_points, len(STATUS)), int64
+    first_invalid : ndarray (n_points,), int64
+        The first frame whose status is not ``ok`` (``n_frames`` when none).
+    """
+
+    counts: np.ndarray
+    first_invalid: np.ndarray
+
+    def add(self, start: int, status: np.ndarray) -> None:
+        """Count a chunk's statuses (n_points, m) of frames ``start ..``."""
+        for code in range(1, len(STATUS)):
+            self.counts[:, code] += np.count_nonzero(status == code, axis=1)
+        bad = status != 0
+        first = np.where(bad.any(axis=1), start + np.argmax(bad, axis=1), self.first_invalid)
+        np.minimum(self.first_invalid, first, out=self.first_invalid)
+
+
+def status_counts(n_points: int, n_frames: int, status: np.ndarray | None = None) -> StatusCounts:
+    """`StatusCounts` of `status` (n_points, n_frames), or empty ones to `add` chunks to.
+
+    Parameters
+    ----------
+    n_points, n_frames : int
+        Points and frames of the run.
+    status : ndarray (n_points, n_frames), uint8, optional
+        Every frame's status; None: nothing counted yet.
+    """
+    counts = StatusCounts(np.zeros((n_points, len(STATUS)), np.int64), np.full(n_points, n_frames, np.int64))
+    if status is not None:
+        counts.add(0, status)
+    return counts
+
+
+def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference: int = 0, *,
+                   interpolant: str = "bspline7", tol: float = 1e-2, max_iter: int = 20, zncc_min: float = 0.9,
+                   min_contrast: float = 0.01, max_cond: float = 100.0, chunk_frames: int | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> TrackingRun:
+    """Check the inputs and set up from the reference frame; the frames are tracked as `chunks` is taken.
+
+    For callers that reduce the results as they come (`analysis.dic.track_columns`) instead
+    of holding every point and frame (`track`). The parameters are `track`'s; the checks happen
+    here, before any frame but the reference is read.
+
+    Returns
+    -------
+    TrackingRun
+    """
+    if not hasattr(frames, "shape"):
+        frames = np.asarray(frames)  # e.g. a list of 2-D frames
     shape = getattr(frames, "shape", None)
     if shape is None or len(shape) != 3:
         raise ArgumentError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")
@@ -317,21 +453,6 @@ def track(
         raise ArgumentError(f"DIC max_iter must be an integer in [1, 255], got {max_iter!r}")
     pts = check_points(points, subset, (h, w), interpolant)
     n = len(pts)
-
-    half, reach = (sh // 2, sw // 2), _reach(interpolant)
-    ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
-    ref_tainted = _clean(ref[None], pts, half, reach)[:, 0]
-    fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond)
-    inactive[ref_tainted != 0] = kernel.NON_FINITE
-
-    disp = np.empty((n, n_frames, 2))
-    zncc = np.empty((n, n_frames), dtype=np.float32)
-    iters = np.zeros((n, n_frames), dtype=np.uint8)
-    status = np.zeros((n, n_frames), dtype=np.uint8)
-    disp[:, reference] = np.where(inactive[:, None] == 0, 0.0, np.nan)
-    zncc[:, reference] = np.where(inactive == 0, 1.0, np.nan)
-    status[:, reference] = inactive
-
     if chunk_frames is None:
         # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
         # (bigger chunks measured slower), and >= 4 frames per launch
@@ -341,43 +462,59 @@ def track(
         chunk_frames = -(-chunk_frames // threads) * threads
     if not (isinstance(chunk_frames, (int, np.integer)) and chunk_frames >= 1):
         raise ArgumentError(f"DIC chunk_frames must be an integer >= 1, got {chunk_frames!r}")
-    coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
-    work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
-    done = 1
-    if progress is not None:
-        progress(done, n_frames)
-    # forwards from the reference, then backwards from it; each pass restarts the predictor
-    for direction, start, stop in ((1, reference + 1, n_frames), (-1, reference - 1, -1)):
-        hist = np.zeros((n, kernel.HISTORY, 2))
-        nhist = np.ones(n, dtype=np.int64)
-        pos = start
-        while pos != stop:
-            end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
-            lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
-            raw = np.array(np.asarray(frames[lo:hi]), dtype=np.float32, order="C")
-            tainted = _clean(raw, pts, half, reach)
-            m = hi - lo
-            c = prefilter(raw, interpolant, out=coef[:m], work=work)
-            local = np.arange(m, dtype=np.int64)
-            if direction < 0:
-                local = local[::-1].copy()
-            # small dynamic chunks (blocks of 16 points): a thread descheduled by other load on
-            # the machine then delays its few points only, not half of the frame
-            old = numba.set_parallel_chunksize(1)
-            try:
-                kernel.track_chunk(raw, c, ref, local, local + lo, pts, fhat, ay, ax, sw, b, inactive, tainted,
-                               wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist, disp,
-                               zncc, iters, status, 16)
-            finally:
-                numba.set_parallel_chunksize(old)
-            done += m
-            if progress is not None:
-                progress(done, n_frames)
-            pos = end
-    quality = DicQuality(zncc=zncc, iterations=iters, status=status, **qual)
-    reasons = _reasons(status, qual, reference, min_contrast, max_cond, zncc_min)
-    return DicResult(points=pts, displacement=disp, quality=quality, reason=reasons, subset=spec,
-                     reference=int(reference), interpolant=interpolant)
+
+    half, reach = (sh // 2, sw // 2), _reach(interpolant)
+    ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
+    ref_tainted = _clean(ref[None], pts, half, reach)[:, 0]
+    fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond)
+    inactive[ref_tainted != 0] = kernel.NON_FINITE
+
+    def chunks():
+        yield TrackChunk(reference, reference + 1, np.where(inactive[:, None, None] == 0, 0.0, np.nan) * np.ones((1, 1, 2)),
+                         np.where(inactive == 0, 1.0, np.nan).astype(np.float32)[:, None],
+                         np.zeros((n, 1), np.uint8), inactive[:, None].copy())
+        coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
+        work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
+        done = 1
+        if progress is not None:
+            progress(done, n_frames)
+        # forwards from the reference, then backwards from it; each pass restarts the predictor
+        for direction, start, stop in ((1, reference + 1, n_frames), (-1, reference - 1, -1)):
+            hist = np.zeros((n, kernel.HISTORY, 2))
+            nhist = np.ones(n, dtype=np.int64)
+            pos = start
+            while pos != stop:
+                end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
+                lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
+                raw = np.array(np.asarray(frames[lo:hi]), dtype=np.float32, order="C")
+                tainted = _clean(raw, pts, half, reach)
+                m = hi - lo
+                c = prefilter(raw, interpolant, out=coef[:m], work=work)
+                local = np.arange(m, dtype=np.int64)
+                if direction < 0:
+                    local = local[::-1].copy()
+                disp = np.empty((n, m, 2))
+                zncc = np.empty((n, m), dtype=np.float32)
+                iters = np.zeros((n, m), dtype=np.uint8)
+                status = np.zeros((n, m), dtype=np.uint8)
+                # small dynamic chunks (blocks of 16 points): a thread descheduled by other load on
+                # the machine then delays its few points only, not half of the frame
+                old = numba.set_parallel_chunksize(1)
+                try:
+                    kernel.track_chunk(raw, c, ref, local, local, pts, fhat, ay, ax, sw, b, inactive, tainted,
+                                       wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist, disp,
+                                       zncc, iters, status, 16)
+                finally:
+                    numba.set_parallel_chunksize(old)
+                done += m
+                if progress is not None:
+                    progress(done, n_frames)
+                yield TrackChunk(lo, hi, disp, zncc, iters, status)
+                pos = end
+
+    return TrackingRun(points=pts, n_frames=n_frames, quality=qual, chunks=chunks(), subset=spec,
+                       reference=int(reference), interpolant=interpolant, inactive=inactive,
+                       thresholds=(min_contrast, max_cond, zncc_min))
 
 
 def average_rows(result_or_disp, points=None) -> tuple[np.ndarray, np.ndarray]:
@@ -410,15 +547,34 @@ def average_rows(result_or_disp, points=None) -> tuple[np.ndarray, np.ndarray]:
         raise ArgumentError(f"average_rows: displacement {disp.shape} must be (n_points, n_frames, 2) "
                             f"and points {pts.shape} (n_points, 2)")
     cols, inverse = np.unique(pts[:, 1], return_inverse=True)
-    valid = np.isfinite(disp)
     total = np.zeros((len(cols),) + disp.shape[1:])
     count = np.zeros_like(total)
-    np.add.at(total, inverse, np.where(valid, disp, 0.0))
-    np.add.at(count, inverse, valid)
+    add_to_columns(total, count, inverse, disp)
+    return cols.astype(np.float64), column_means(total, count)
+
+
+def add_to_columns(total: np.ndarray, count: np.ndarray, column_of: np.ndarray, disp: np.ndarray) -> None:
+    """Add each point's valid displacements to its column's sums, in the points' order, in place.
+
+    Parameters
+    ----------
+    total, count : ndarray (n_cols, m, 2), float64
+        Sums of the valid values, and how many there were (views of a longer record will do).
+    column_of : ndarray (n_points,), int
+        Each point's column index.
+    disp : ndarray (n_points, m, 2)
+        The points' displacements over the same m frames (NaN: not valid).
+    """
+    valid = np.isfinite(disp)
+    np.add.at(total, column_of, np.where(valid, disp, 0.0))
+    np.add.at(count, column_of, valid)
+
+
+def column_means(total: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """``total / count`` where count > 0, NaN elsewhere (the sums of `add_to_columns`), a new array."""
     with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
         warnings.simplefilter("ignore")
-        mean = np.where(count > 0, total / np.maximum(count, 1), np.nan)
-    return cols.astype(np.float64), mean
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
 def to_metres(disp_px, mm_per_px) -> np.ndarray:

@@ -86,10 +86,15 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     n_points = len(points)
     # In subset-frames (points x frames): the unit DIC throughput is quoted in.
     report = (lambda d, t: progress("dic", d * n_points, t * n_points)) if progress else None
-    result = dic.track(video.frames, points, subset, s.reference, tol=s.tolerance, max_iter=s.max_iterations,
-                       chunk_frames=s.chunk_frames, progress=report, scheduler=s.scheduler)
-    columns, averaged = dic.average_rows(result)
-    metres = dic.to_metres(averaged, video.mm_per_px)
+    options = dict(tol=s.tolerance, max_iter=s.max_iterations, chunk_frames=s.chunk_frames, progress=report)
+    if s.scheduler is None:
+        # Each column's sums only, chunk by chunk: not every point's record (`analysis.dic.columns`).
+        result = dic.track_columns(video.frames, points, subset, s.reference, **options)
+    else:
+        result = dic.columns_of(dic.track(video.frames, points, subset, s.reference, scheduler=s.scheduler,
+                                          **options))
+    columns = result.columns
+    metres = dic.to_metres(result.displacement, video.mm_per_px)
     if face.tilt == 0.0:
         deflection = -metres[:, :, 0]
         axial = metres[:, :, 1]
@@ -99,8 +104,7 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         ct, st = np.cos(face.tilt), np.sin(face.tilt)
         deflection = -(metres[:, :, 0] * ct + metres[:, :, 1] * st)
         axial = metres[:, :, 1] * ct - metres[:, :, 0] * st
-        mean_row = np.asarray([result.points[result.points[:, 1] == c, 0].mean() for c in columns])
-        along_px = (columns - left) * ct - (mean_row - float(face.axis_row(left))) * st
+        along_px = (columns - left) * ct - (result.mean_row - float(face.axis_row(left))) * st
         positions = along_px * video.mm_per_px / 1000.0
     keep = np.all(np.isfinite(deflection), axis=1)
     if keep.sum() < max(10, 0.5 * keep.size):
@@ -122,8 +126,8 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "time_s": time,
         "fps": float(video.fps),
         "trigger_frame": int(video.trigger_frame),
-        "zncc_min": np.nanmin(result.quality.zncc, axis=1),
-        "noise_gain": result.quality.noise_gain,
+        "zncc_min": result.zncc_min,
+        "noise_gain": result.noise_gain,
         "n_invalid_points": int((~result.valid).sum()),
     }
 
