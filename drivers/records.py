@@ -227,10 +227,11 @@ class FrameWindow:
         if isinstance(key, tuple):
             key, rest = key[0], key[1:]
         n = self.shape[0]
-        if isinstance(key, slice):
+        if isinstance(key, slice) and key.indices(n)[2] > 0:
             a, b, step = key.indices(n)
-            out = np.asarray(self.frames[self.start + a:self.start + max(a, b)])[::step] if step > 0 else \
-                np.asarray(self.frames[self.start:self.stop])[key]
+            out = np.asarray(self.frames[self.start + a:self.start + max(a, b)])[::step]
+        elif isinstance(key, slice):              # backwards: read the window, then step
+            out = np.asarray(self.frames[self.start:self.stop])[key]
         else:
             k = int(key)
             if not -n <= k < n:

@@ -358,8 +358,7 @@ class FrameRenderer:
         shift[:, 0] += ey
         shift[:, 1] += ex
         sp = self.lab.config.speckle
-        if work is None:
-            work = {name: np.empty(self.shape) for name in ("density", "out", "tmp", "blurred")}
+        work = work if work is not None else self._new_workspace()
         density = render_density(self.pattern, self.shape, shift=shift, parallel=parallel,
                                  out=None if parallel else work["density"])
         o = self.outline(q, extra_shift)
@@ -387,9 +386,12 @@ class FrameRenderer:
         """
         work = getattr(self._local, "work", None)
         if work is None:
-            work = {name: np.empty(self.shape) for name in ("density", "out", "tmp", "blurred")}
-            self._local.work = work
+            work = self._local.work = self._new_workspace()
         return work
+
+    def _new_workspace(self) -> dict:
+        """Frame-sized arrays for `_image`: the speckles' density, the face, and the blur's two passes."""
+        return {name: np.empty(self.shape) for name in ("density", "out", "tmp", "blurred")}
 
     def frame_at(self, index: int) -> np.ndarray:
         """The noise-free image of frame `index` (0 .. n_frames - 1), float64 (height, width).

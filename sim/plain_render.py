@@ -14,6 +14,7 @@ from scipy.ndimage import correlate1d
 from scipy.special import erf
 
 from drivers.errors import ArgumentError
+from sim.camera_model import vignetting_gain
 from sim.frames import FrameRenderer, psf_weights
 from sim.speckle import SpecklePattern
 
@@ -107,8 +108,6 @@ def plain_image(renderer: FrameRenderer, q: np.ndarray) -> np.ndarray:
         taps = psf_weights(s.psf_sigma)
         image = correlate1d(correlate1d(image, taps, axis=1, mode="nearest"), taps, axis=0, mode="nearest")
     if s.vignetting > 0:
-        from sim.camera_model import vignetting_gain
-
         image = image * vignetting_gain((h, w), s.vignetting)
     return image
 

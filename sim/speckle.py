@@ -262,17 +262,14 @@ def _accumulate(lo, hi, r0, r1, c0, c1, gy, gx, out):
 
 
 @numba.njit(cache=True, parallel=True)
-def _density_kernel(pos, sigmas, amps, h, w, win_sigmas, n_threads, table):
+def _density_kernel(pos, sigmas, amps, win_sigmas, table, out, gy, gx, n_threads):
     # A parallel pass computing the 1-D pixel-integrated profiles (the costly erf part), then a
     # parallel accumulation over bands of rows, so that no two threads write the same pixel.
-    n = pos.shape[0]
+    h, w = out.shape
     r0, r1, c0, c1 = _windows(pos, sigmas, h, w, win_sigmas)
-    maxw = 2 * int(math.ceil(win_sigmas * (np.max(sigmas) if n else 0.0))) + 3
-    gy = np.zeros((n, maxw))
-    gx = np.zeros((n, maxw))
-    for k in numba.prange(n):
+    for k in numba.prange(pos.shape[0]):
         _profiles(k, pos, sigmas, amps, r0, r1, c0, c1, gy, gx, table)
-    out = np.zeros((h, w))
+    out[:] = 0.0
     nb = min(h, 4 * n_threads)
     band = (h + nb - 1) // nb
     for bi in numba.prange(nb):
@@ -296,7 +293,7 @@ def _density_serial(pos, sigmas, amps, win_sigmas, table, out, gy, gx):
     return out
 
 
-# Each thread's profile scratch for `_density_serial`, kept between calls.
+# Each calling thread's profile scratch for the density kernels, kept between calls.
 _SCRATCH = threading.local()
 
 
@@ -350,7 +347,7 @@ def render_density(pattern: SpecklePattern, shape: tuple[int, int], shift=None,
         only, without holding the GIL, for callers that render frames on threads of their own.
         Both give the same image to the last bit.
     out : numpy.ndarray, shape (height, width), float64, optional
-        Where to write the density (``parallel=False`` only), instead of a new array.
+        Where to write the density, instead of a new array.
 
     Returns
     -------
@@ -361,18 +358,16 @@ def render_density(pattern: SpecklePattern, shape: tuple[int, int], shift=None,
     pos = np.ascontiguousarray(_positions(pattern, shift))
     if not np.all(np.isfinite(pos)):
         raise ArgumentError("render: shift must be finite")
-    if not parallel:
-        if out is None:
-            out = np.empty((h, w))
-        elif out.shape != (h, w) or out.dtype != np.float64 or not out.flags.c_contiguous:
-            raise ArgumentError(f"render_density: out must be a C-contiguous float64 ({h}, {w}) array")
-        width = 2 * int(math.ceil(_WINDOW_SIGMAS * (np.max(pattern.sigmas) if pattern.n else 0.0))) + 3
-        gy, gx = _profile_scratch(pattern.n, width)
-        return _density_serial(pos, pattern.sigmas, pattern.amplitudes, _WINDOW_SIGMAS, _ERFCX, out, gy, gx)
-    if out is not None:
-        raise ArgumentError("render_density: out is for parallel=False")
-    return _density_kernel(pos, pattern.sigmas, pattern.amplitudes, h, w, _WINDOW_SIGMAS,
-                           numba.get_num_threads(), _ERFCX)
+    if out is None:
+        out = np.empty((h, w))
+    elif out.shape != (h, w) or out.dtype != np.float64 or not out.flags.c_contiguous:
+        raise ArgumentError(f"render_density: out must be a C-contiguous float64 ({h}, {w}) array")
+    width = 2 * int(math.ceil(_WINDOW_SIGMAS * (np.max(pattern.sigmas) if pattern.n else 0.0))) + 3
+    gy, gx = _profile_scratch(pattern.n, width)
+    if parallel:
+        return _density_kernel(pos, pattern.sigmas, pattern.amplitudes, _WINDOW_SIGMAS, _ERFCX, out, gy, gx,
+                               numba.get_num_threads())
+    return _density_serial(pos, pattern.sigmas, pattern.amplitudes, _WINDOW_SIGMAS, _ERFCX, out, gy, gx)
 
 
 def _face_coverage(face, h: int, w: int) -> np.ndarray:

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.dic.tracking import DicResult, add_to_columns, average_rows, start_tracking, status_counts
+from analysis.dic.tracking import (DicResult, add_to_columns, average_rows, column_means, start_tracking,
+                                   status_counts)
 
 __all__ = ["ColumnTrack", "columns_of", "track_columns"]
 
@@ -99,12 +100,8 @@ def track_columns(frames, points, subset: int | tuple[int, int] = 31, reference:
                        chunk.displacement)
         counts.add(chunk.start, chunk.status)
         np.fmin(zncc_min, np.fmin.reduce(chunk.zncc, axis=1), out=zncc_min)
-    # column_means in place (the same divisions): no second record-long array
-    empty = count == 0
-    np.maximum(count, 1.0, out=count)
-    mean = np.divide(total, count, out=total)
-    mean[empty] = np.nan
-    del count, empty
+    mean = column_means(total, count)
+    del count
     valid = counts.counts[:, 1:].sum(axis=1) == 0
     return ColumnTrack(columns.astype(np.float64), mean, _mean_rows(pts, columns), pts, zncc_min,
                        run.quality["noise_gain"], valid, run.reasons(counts))

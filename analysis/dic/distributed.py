@@ -21,12 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from analysis.dic.interpolation import KERNELS
 from analysis.dic.subsets import check_points
 from analysis.dic.tracking import DicQuality, DicResult, track
 from analysis.errors import AnalysisError, ArgumentError
 
-__all__ = ["merge_blocks", "point_blocks", "track_distributed"]
+__all__ = ["connect", "merge_blocks", "point_blocks", "track_distributed"]
 
 
 def point_blocks(n_points: int, block_points: int) -> list[tuple[int, int]]:
@@ -65,8 +64,21 @@ def merge_blocks(parts: list[DicResult]) -> DicResult:
                      subset=first.subset, reference=first.reference, interpolant=first.interpolant)
 
 
-def _client(scheduler: Any):
-    """A `distributed.Client` for `scheduler` (an address, or a client used as it is), and whether it is ours."""
+def connect(scheduler: Any):
+    """A `distributed.Client` for `scheduler`, and whether the caller must close it.
+
+    Parameters
+    ----------
+    scheduler : str or distributed.Client
+        The scheduler's address (``tcp://HOST:8786``), or a client (used as it is, not closed).
+
+    Raises
+    ------
+    AnalysisError
+        Without Dask installed, or when the scheduler cannot be reached.
+    ArgumentError
+        For a `scheduler` that is neither.
+    """
     try:
         from distributed import Client
     except ImportError:
@@ -118,11 +130,8 @@ def track_distributed(frames, points, subset: int | tuple[int, int] = 31, refere
     shape = getattr(frames, "shape", None)
     if shape is None or len(shape) != 3:
         raise ArgumentError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")
-    interpolant = options.get("interpolant", "bspline7")
-    if interpolant not in KERNELS:
-        raise ArgumentError(f"DIC interpolant must be one of {sorted(KERNELS)}, got {interpolant!r}")
-    pts = check_points(points, subset, tuple(int(v) for v in shape[1:]), interpolant)
-    client, own = _client(scheduler)
+    pts = check_points(points, subset, tuple(int(v) for v in shape[1:]), options.get("interpolant", "bspline7"))
+    client, own = connect(scheduler)
     try:
         if block_points is None:
             threads = max(1, sum(client.nthreads().values()))

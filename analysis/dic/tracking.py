@@ -37,7 +37,6 @@ moved off the frame); 6 ``non-finite data`` (NaN or inf pixels).
 """
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -210,7 +209,7 @@ def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, min_co
         if n_bad == 0:
             out.append("")
             continue
-        parts = ", ".join(f"{STATUS[c]} x{per_code[c]}" for c in np.flatnonzero(per_code) if c != 0)
+        parts = ", ".join(f"{STATUS[c]} x{per_code[c]}" for c in np.flatnonzero(per_code))
         extra = f" (ZNCC threshold {zncc_min:g})" if per_code[kernel.LOW_CORRELATION] else ""
         out.append(f"invalid in {n_bad} of {n_frames} frames, first at frame {int(counts.first_invalid[i])}: "
                    f"{parts}{extra}")
@@ -470,9 +469,11 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     inactive[ref_tainted != 0] = kernel.NON_FINITE
 
     def chunks():
-        yield TrackChunk(reference, reference + 1, np.where(inactive[:, None, None] == 0, 0.0, np.nan) * np.ones((1, 1, 2)),
-                         np.where(inactive == 0, 1.0, np.nan).astype(np.float32)[:, None],
-                         np.zeros((n, 1), np.uint8), inactive[:, None].copy())
+        # the reference frame: zero motion, perfect correlation, refused points NaN with their code
+        active = (inactive == 0)[:, None]
+        yield TrackChunk(reference, reference + 1, np.where(active[:, :, None], 0.0, np.full((1, 1, 2), np.nan)),
+                         np.where(active, 1.0, np.nan).astype(np.float32), np.zeros((n, 1), np.uint8),
+                         inactive[:, None].copy())
         coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
         work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
         done = 1
@@ -571,10 +572,16 @@ def add_to_columns(total: np.ndarray, count: np.ndarray, column_of: np.ndarray, 
 
 
 def column_means(total: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """``total / count`` where count > 0, NaN elsewhere (the sums of `add_to_columns`), a new array."""
-    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
-        warnings.simplefilter("ignore")
-        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+    """``total / count`` where count > 0, NaN elsewhere (the sums of `add_to_columns`), in place.
+
+    `total` becomes the means and is returned; `count` is overwritten (no second record-long
+    array is made).
+    """
+    empty = count == 0
+    np.maximum(count, 1.0, out=count)
+    np.divide(total, count, out=total)
+    total[empty] = np.nan
+    return total
 
 
 def to_metres(disp_px, mm_per_px) -> np.ndarray:

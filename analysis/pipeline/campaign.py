@@ -26,6 +26,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from analysis.dic.distributed import connect
 from analysis.errors import ArgumentError
 from analysis.pipeline.results_file import read_summary
 from drivers.errors import FormatError
@@ -82,6 +83,7 @@ def expand_sessions(inputs: Sequence[str]) -> list[Path]:
         For a pattern that matches nothing, or a path that is not an existing file.
     """
     found: list[Path] = []
+    seen: set[Path] = set()
     for item in inputs:
         matches = sorted(glob.glob(item)) if glob.has_magic(item) else [item]
         if not matches:
@@ -90,7 +92,8 @@ def expand_sessions(inputs: Sequence[str]) -> list[Path]:
             path = Path(match)
             if not path.is_file():
                 raise ArgumentError(f"{path}: no such session file")
-            if path.resolve() not in {p.resolve() for p in found}:
+            if path.resolve() not in seen:
+                seen.add(path.resolve())
                 found.append(path)
     return found
 
@@ -162,9 +165,10 @@ def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], schedu
             if report is not None:
                 report(_row(sessions[i], folders[i], *statuses[-1]))
     else:
-        from distributed import Client, as_completed
+        from distributed import as_completed
 
-        with Client(scheduler, timeout="20s") as client:
+        client, own = connect(scheduler)
+        try:
             futures = [client.submit(analyze_one, argv, pure=False) for argv in argvs]
             index = {f.key: i for i, f in enumerate(futures)}
             for future in as_completed(futures):
@@ -172,6 +176,9 @@ def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], schedu
                     i = index[future.key]
                     report(_row(sessions[i], folders[i], *future.result()))
             statuses = client.gather(futures)
+        finally:
+            if own:
+                client.close()
     return [_row(s, f, *st) for s, f, st in zip(sessions, folders, statuses)]
 
 
