@@ -22,8 +22,12 @@ Options for robustness studies, all off by default (the default lab's frames
 and samples do not change): several notches (``sim.notch`` as a list), a
 smooth soft zone (``sim.soft_zone.profile``), a soft pendulum-like
 suspension (``sim.suspension``), a DSA anti-alias filter in the DAQ
-(``daq.anti_alias``), lens vignetting (``camera.vignetting``) and a beam
-tilted in the image (``camera.tilt_deg``).
+(``daq.anti_alias``), lens vignetting (``camera.vignetting``), a beam
+tilted in the image (``camera.tilt_deg``), the light drifting and flickering
+between frames (``camera.illumination_drift``, ``camera.flicker``,
+``camera.flicker_hz``), motion blur over an exposure (``camera.exposure``,
+``camera.exposure_samples``) and a face without speckle, its edges its only
+features (``sim.speckle.texture: edges``).
 """
 from drivers.registry import register
 

@@ -26,6 +26,22 @@ radial fall-off of illumination, ``1 - vignetting (rho / rho_corner)**2``
 that of a corner pixel's centre), multiplying the optics' image before the
 sensor; and ``tilt_deg``, the beam's axis turned in the image (the camera not
 quite square to the beam), see `sim.frames`.
+
+Two more of a real camera's effects, each off by default (with both off the frames are the
+same to the bit as without them):
+
+- the light changing between frames (`illumination_gain`): a slow linear ``illumination_drift``
+  (a lamp warming up or fading) and a ``flicker``, random from frame to frame (drawn from the
+  lab's own ``illumination`` random stream, so that the camera noise is unchanged) or a
+  sinusoid at ``flicker_hz`` (a mains-powered lamp at 100 Hz). The gain of a frame multiplies
+  its optics' image, like the vignetting, before the sensor's noise;
+- motion blur: an ``exposure`` time over which the sensor integrates the moving face, the
+  frame the mean of the noise-free images at ``exposure_samples`` instants spread over the
+  exposure window, which is centred on the frame's time (see `exposure_offsets`).
+
+An 8-bit sensor (``bits: 8``) works with all of them: 191 DN above the default black level of
+64 DN, the full well at 255 (a flash of flicker beyond it saturates there). The face without
+speckle, its edges only, is the ``sim.speckle.texture`` setting (`sim.config.SpeckleConfig`).
 """
 from __future__ import annotations
 
@@ -35,10 +51,12 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from drivers.errors import ConfigError
+from drivers.errors import ArgumentError, ConfigError
 
-__all__ = ["MAX_FPS", "MAX_TILT_DEG", "MAX_VIGNETTING", "PIXEL_RATE", "SimCameraSettings", "check_beam_in_view",
-           "expose", "old_roi_hint", "vignetting_gain"]
+__all__ = ["AUTO_EXPOSURE_STEP_PX", "MAX_AUTO_EXPOSURE_SAMPLES", "MAX_DRIFT", "MAX_EXPOSURE_SAMPLES", "MAX_FLICKER",
+           "MAX_FPS", "MAX_TILT_DEG", "MAX_VIGNETTING", "PIXEL_RATE", "SimCameraSettings", "auto_exposure_samples",
+           "check_beam_in_view", "expose", "exposure_offsets", "illumination_gain", "old_roi_hint",
+           "vignetting_gain"]
 
 # The sensor's throughput limits of the SA-Z: 1024 x 1024 px at 21 000 fps and at most 2.1 Mfps.
 PIXEL_RATE = 1024 * 1024 * 21000.0
@@ -47,6 +65,20 @@ MAX_FPS = 2.1e6
 MAX_VIGNETTING = 0.8
 #: Largest ``|camera.tilt_deg|``, degrees.
 MAX_TILT_DEG = 3.0
+#: Largest ``|camera.illumination_drift|``, relative change of the light per second.
+MAX_DRIFT = 1.0
+#: Largest ``camera.flicker``, relative rms of the light's fluctuation.
+MAX_FLICKER = 0.2
+#: Largest ``camera.exposure_samples`` that may be given.
+MAX_EXPOSURE_SAMPLES = 256
+#: The automatic ``camera.exposure_samples``: sub-instants at most this far apart in the fastest
+#: point's motion, px, ...
+AUTO_EXPOSURE_STEP_PX = 0.1
+#: ... but at most this many (and at least 2).
+MAX_AUTO_EXPOSURE_SAMPLES = 32
+# A random flicker's standard normal draws are clipped to +-this: the gain stays >= 1 - 4 * 0.2
+# = 0.2 > 0 (the clipping changes its rms by less than 1e-3 relative).
+_FLICKER_CLIP = 4.0
 
 
 def old_roi_hint(roi: list[int]) -> str:
@@ -156,6 +188,36 @@ class SimCameraSettings:
         and `beam_axis` put it (the image's centre by default). Everything drawn follows:
         the speckles, the face's edges, its ends and the notch walls, and the motion (a
         deflection w moves the face by ``(-w cos t, -w sin t) / scale`` px in (row, col)).
+    illumination_drift : float
+        Relative change of the light per second, linear in time from the first frame, within
+        +-1 per s (default 0: steady); -0.05 fades the light by 5 % of its first frame's per
+        second. The light must stay on over the record (``1 + drift * (n_frames - 1) / fps > 0``).
+        It multiplies the `flicker`'s factor (`illumination_gain`).
+    flicker : float
+        Relative rms amplitude of the light's fluctuation from frame to frame, in [0, 0.2]
+        (default 0: none). See `flicker_hz` and `illumination_gain`.
+    flicker_hz : float or None
+        None (default): the flicker is random, independent from frame to frame (white):
+        ``1 + flicker * n_k``, n_k standard normal draws (clipped to +-4) from the lab's
+        ``illumination`` random stream, one per frame in order. A frequency, Hz, > 0: the
+        flicker is the sinusoid ``1 + sqrt(2) flicker sin(2 pi flicker_hz (t - t_0))`` (rms
+        `flicker`; t_0 the first frame's time), e.g. 100 Hz for a lamp on 50 Hz mains (it is
+        sampled at the frames' times, aliased as a real camera aliases it). Either way the
+        light is one gain per frame, held over its `exposure` (its value at the frame's time,
+        the exposure's centre: at 100 Hz and 1/8000 s the sinusoid's mean over the exposure
+        differs from it by under 0.03 % of its amplitude).
+    exposure : float or None
+        Exposure time of a frame, s, in (0, 1 / fps] (default None: instantaneous frames, each
+        drawn at its time). With it each frame is motion-blurred: the mean of the noise-free
+        images at `exposure_samples` instants spread uniformly over a window of `exposure`
+        centred on the frame's time (so a blurred frame's mean displacement stays at the
+        frame's time, to second order in the exposure); see `exposure_offsets`.
+    exposure_samples : int or None
+        The instants averaged over the exposure, 1 to 256 (only with `exposure`). None
+        (default): enough that the fastest point of the face moves at most
+        `AUTO_EXPOSURE_STEP_PX` (0.1 px) between two of them, at least 2 and at most 32
+        (`auto_exposure_samples`). 1: one instant, at the frame's time: the frame is then the
+        instantaneous one, the same to the bit as without `exposure`.
     video_path : str or None
         The ``.cihx`` to write; None lets the test's session decide (``acquire``
         puts it beside the session file).
@@ -178,6 +240,11 @@ class SimCameraSettings:
     video_path: str | None = None
     vignetting: float = 0.0
     tilt_deg: float = 0.0
+    illumination_drift: float = 0.0
+    flicker: float = 0.0
+    flicker_hz: float | None = None
+    exposure: float | None = None
+    exposure_samples: int | None = None
 
     def __post_init__(self) -> None:
         for key in ("fps", "duration", "mm_per_px", "full_well"):
@@ -220,6 +287,53 @@ class SimCameraSettings:
             raise ConfigError(f"camera.gain must be positive, got {self.gain}")
         if self.offset >= 2**self.bits - 1:
             raise ConfigError(f"camera.offset {self.offset} DN leaves no room in {self.bits} bits")
+        self._check_light()
+        self._check_exposure()
+
+    def _check_light(self) -> None:
+        """Refuse a light drift or flicker out of range, or one that would put the light out."""
+        if not abs(self.illumination_drift) <= MAX_DRIFT:
+            raise ConfigError(
+                f"camera.illumination_drift must be within +-{MAX_DRIFT} per s (the light's relative "
+                f"change per second), got {self.illumination_drift}")
+        last = (self.n_frames - 1) / self.fps
+        if not 1.0 + self.illumination_drift * last > 0:
+            raise ConfigError(
+                f"camera.illumination_drift {self.illumination_drift} per s puts the light out within "
+                f"the {last:g} s record (the gain 1 + drift * t must stay positive); give a smaller "
+                "drift or a shorter camera.duration")
+        if not 0 <= self.flicker <= MAX_FLICKER:
+            raise ConfigError(
+                f"camera.flicker must be in [0, {MAX_FLICKER}] (the light's relative rms fluctuation), "
+                f"got {self.flicker}")
+        if self.flicker_hz is not None and not (math.isfinite(self.flicker_hz) and self.flicker_hz > 0):
+            raise ConfigError(
+                f"camera.flicker_hz must be a positive frequency, Hz (or null: a random flicker), "
+                f"got {self.flicker_hz}")
+
+    def _check_exposure(self) -> None:
+        """Refuse an exposure longer than a frame's period or sub-instants out of range."""
+        if self.exposure is not None:
+            period = 1.0 / self.fps
+            # (a relative 1e-9 of slack: an exposure written as 1 / fps in decimals)
+            if not (math.isfinite(self.exposure) and 0 < self.exposure <= period * (1 + 1e-9)):
+                raise ConfigError(
+                    f"camera.exposure must be in (0, 1 / fps] = (0, {period:g}] s (a frame's exposure "
+                    f"cannot outlast its period), got {self.exposure}")
+        if self.exposure_samples is not None:
+            if self.exposure is None:
+                raise ConfigError("camera.exposure_samples needs camera.exposure (the exposure time it "
+                                  "samples); give camera.exposure or remove exposure_samples")
+            n = self.exposure_samples
+            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_EXPOSURE_SAMPLES:
+                raise ConfigError(
+                    f"camera.exposure_samples must be an integer in [1, {MAX_EXPOSURE_SAMPLES}], got "
+                    f"{self.exposure_samples}")
+
+    @property
+    def steady_light(self) -> bool:
+        """True when the light is the same in every frame (no `illumination_drift`, no `flicker`)."""
+        return self.illumination_drift == 0.0 and self.flicker == 0.0
 
     @property
     def width(self) -> int:
@@ -272,6 +386,93 @@ def vignetting_gain(shape: tuple[int, int], vignetting: float) -> np.ndarray:
     if corner == 0:
         return np.ones((h, w))
     return 1.0 - vignetting * (r[:, None] ** 2 + c[None, :] ** 2) / corner
+
+
+def illumination_gain(settings: SimCameraSettings, times: np.ndarray,
+                      normal: np.ndarray | None = None) -> np.ndarray:
+    """The light's gain in each frame, relative to the first frame's steady light.
+
+    ``(1 + illumination_drift (t - t_0)) * f``, t_0 the first frame's time and the flicker
+    factor f ``1 + flicker * clip(n, -4, 4)`` (random, `flicker_hz` None) or
+    ``1 + sqrt(2) flicker sin(2 pi flicker_hz (t - t_0))`` (sinusoidal), 1 without flicker.
+    The gain is positive (`SimCameraSettings` keeps the drift's factor positive over the
+    record, and the flicker's factor is at least ``1 - 4 * 0.2 = 0.2``).
+
+    Parameters
+    ----------
+    settings : SimCameraSettings
+        The camera's `illumination_drift`, `flicker` and `flicker_hz`.
+    times : numpy.ndarray, shape (n_frames,)
+        The frames' times, s (any origin: only ``t - t[0]`` counts).
+    normal : numpy.ndarray, shape (n_frames,), optional
+        Standard normal draws, one per frame in order (the lab's ``illumination`` stream);
+        needed only for a random flicker (`flicker` > 0, `flicker_hz` None).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_frames,)
+        The gains; all exactly 1.0 with a steady light.
+    """
+    t = np.asarray(times, dtype=float)
+    elapsed = t - t[0] if t.size else t
+    gain = 1.0 + settings.illumination_drift * elapsed
+    if settings.flicker > 0:
+        if settings.flicker_hz is None:
+            if normal is None or np.shape(normal) != t.shape:
+                raise ArgumentError(f"illumination_gain: a random flicker needs {t.size} normal draws, one per frame")
+            factor = 1.0 + settings.flicker * np.clip(normal, -_FLICKER_CLIP, _FLICKER_CLIP)
+        else:
+            factor = 1.0 + math.sqrt(2.0) * settings.flicker * np.sin(2.0 * np.pi * settings.flicker_hz * elapsed)
+        gain = gain * factor
+    return gain
+
+
+def exposure_offsets(settings: SimCameraSettings, samples: int) -> np.ndarray:
+    """The instants averaged over a frame's exposure, from the frame's time, s.
+
+    The midpoint rule over the window ``[-exposure / 2, exposure / 2]`` centred on the frame's
+    time: ``exposure * ((j + 1/2) / samples - 1/2)``, j = 0 .. samples - 1 (so the instants are
+    ``exposure / samples`` apart and symmetric about 0; one sample is at 0).
+
+    Parameters
+    ----------
+    settings : SimCameraSettings
+        The camera's `exposure` (None: an instantaneous frame, ``[0.0]``).
+    samples : int
+        The number of instants, >= 1.
+
+    Returns
+    -------
+    numpy.ndarray, shape (samples,)
+    """
+    if settings.exposure is None:
+        return np.zeros(1)
+    samples = int(samples)
+    if samples < 1:
+        raise ArgumentError(f"exposure_offsets: samples must be >= 1, got {samples}")
+    return settings.exposure * ((np.arange(samples) + 0.5) / samples - 0.5)
+
+
+def auto_exposure_samples(max_speed: float, exposure: float) -> int:
+    """The instants to average over an `exposure` when ``camera.exposure_samples`` is not given.
+
+    Enough that a point moving at `max_speed` px/s moves at most `AUTO_EXPOSURE_STEP_PX` between
+    two of them, at least 2 and at most `MAX_AUTO_EXPOSURE_SAMPLES`.
+
+    Parameters
+    ----------
+    max_speed : float
+        The fastest image point's speed over the record, px/s.
+    exposure : float
+        The exposure time, s.
+
+    Returns
+    -------
+    int
+    """
+    travel = abs(float(max_speed)) * float(exposure)
+    n = int(math.ceil(travel / AUTO_EXPOSURE_STEP_PX)) if math.isfinite(travel) else MAX_AUTO_EXPOSURE_SAMPLES
+    return max(2, min(MAX_AUTO_EXPOSURE_SAMPLES, n))
 
 
 def expose(image: np.ndarray, normal: np.ndarray, settings: SimCameraSettings, out: np.ndarray) -> np.ndarray:

@@ -20,6 +20,7 @@ at 6.7 and 7.0 Hz, with ``damping: 0.005`` ringing through the whole record).
 """
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -28,7 +29,11 @@ from analysis.fe import BeamSpec, PointMassSpec
 from drivers.config import from_mapping
 from drivers.errors import ConfigError
 
-__all__ = ["DoubleHitConfig", "HammerConfig", "NotchConfig", "SimConfig", "SoftZoneConfig", "SpeckleConfig", "SuspensionConfig", "default_true_beam"]
+__all__ = ["DoubleHitConfig", "HammerConfig", "NotchConfig", "SimConfig", "SoftZoneConfig", "SpeckleConfig",
+           "SuspensionConfig", "TEXTURES", "default_true_beam"]
+
+#: The face's textures (``sim.speckle.texture``): the painted speckle, or the bare face's edges only.
+TEXTURES = ("speckle", "edges")
 
 
 def default_true_beam() -> BeamSpec:
@@ -243,6 +248,11 @@ class SpeckleConfig:
     dark : float
         Intensity of the black screen behind the beam, fraction of full scale, in [0, 1]
         (default 0.05).
+    texture : {"speckle", "edges"}
+        What the face shows. ``speckle`` (default): the painted speckle pattern. ``edges``: a
+        bare face, uniformly lit at `background` on the `dark` screen, with no speckle (the
+        pattern's keys and `contrast` are then unused): its top and bottom edges, its ends and
+        the notches' walls, drawn exactly as with speckle, are the only features to track.
     """
 
     grid_step: float = 6.0
@@ -252,8 +262,14 @@ class SpeckleConfig:
     background: float = 0.85
     contrast: float = 0.7
     dark: float = 0.05
+    texture: str = "speckle"
 
     def __post_init__(self) -> None:
+        if self.texture not in TEXTURES:
+            close = difflib.get_close_matches(str(self.texture), TEXTURES, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(f"sim.speckle.texture {self.texture!r} is not a texture{hint}; textures: "
+                              f"{', '.join(TEXTURES)}")
         _positive(self.grid_step, "sim.speckle.grid_step")
         _positive(self.speckle_size, "sim.speckle.speckle_size")
         for key in ("randomness", "background", "contrast", "dark"):

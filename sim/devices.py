@@ -24,6 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from drivers.config import from_mapping
 from drivers.errors import ConfigError, DriverError
 from drivers.protocols import Device
@@ -255,14 +257,26 @@ class SimCamera(Device):
             left end's column and the axis's row, as before. ``vignetting``
             (the corners' relative loss of light); ``mm_per_px``;
             ``rows_along`` = ``"-y"`` (image rows point down, the beam's y up,
-            before the tilt); the speckles' reference centres (n, 2) px.
+            before the tilt); the speckles' reference centres (n, 2) px (none, (0, 2),
+            with ``sim.speckle.texture: edges``). The camera's effects: ``bits``;
+            ``texture`` (``speckle`` or ``edges``); ``illumination_drift``, ``flicker``
+            and ``flicker_hz`` (null: random) as configured, and ``illumination``, the
+            light's gain in every frame (n_frames,) (all ones with a steady light);
+            ``exposure`` (s, null: instantaneous), ``exposure_samples`` (the instants
+            averaged, 1 when instantaneous) and ``exposure_offsets`` (s from each frame's
+            time, the window centred on it).
         """
         r = getattr(self, "renderer", None)
         if r is None:
             raise DriverError("sim camera: truth() is known after read()")
         return {"beam_left_px": r.left, "beam_axis_px": r.axis, "tilt_deg": float(self.settings.tilt_deg),
                 "vignetting": float(self.settings.vignetting), "mm_per_px": self.settings.mm_per_px,
-                "rows_along": "-y", "speckle_centres": r.pattern.centres}
+                "rows_along": "-y", "speckle_centres": r.pattern.centres,
+                "bits": int(self.settings.bits), "texture": self.lab.config.speckle.texture,
+                "illumination_drift": float(self.settings.illumination_drift),
+                "flicker": float(self.settings.flicker), "flicker_hz": self.settings.flicker_hz,
+                "illumination": np.array(r.illumination()), "exposure": self.settings.exposure,
+                "exposure_samples": r.exposure_samples, "exposure_offsets": r.exposure_offsets()}
 
     def _close(self) -> None:
         self.lab.disarm("camera")

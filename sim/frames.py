@@ -39,6 +39,28 @@ a wall meets an edge (at most ``tan|t| / 4``); a few tens of pixels per frame.
 Vignetting (``camera.vignetting``) multiplies the optics' image by the lens's
 radial fall-off (`sim.camera_model.vignetting_gain`), before the sensor.
 
+Real-camera effects, each off by default (the frames are then the same to the bit):
+
+- The light (``camera.illumination_drift``, ``camera.flicker``, ``camera.flicker_hz``): frame
+  k's optics' image is multiplied by its gain ``FrameRenderer.illumination()[k]``
+  (`sim.camera_model.illumination_gain`), after the vignetting, before the sensor. The gains
+  are computed once for the whole record, before any frame is rendered (a random flicker's
+  draws come from the lab's ``illumination`` stream, frame by frame in order), so they depend
+  on the seed only, not on the render threads.
+- Motion blur (``camera.exposure``): frame k is the mean of the face's scenes (drawn exactly,
+  as above) at the instants ``times[k] + FrameRenderer.exposure_offsets()``, uniformly
+  spread over the exposure window centred on ``times[k]``, then blurred by the optics and
+  vignetted (both linear: the mean of `FrameRenderer.image` at those instants, to rounding).
+  A tracked point's measured displacement is then, for motion small within the exposure,
+  the mean of its displacement over the window.
+- A bare face (``sim.speckle.texture: edges``): no speckle is drawn (`FrameRenderer.pattern`
+  is empty); the face is lit uniformly at ``background``, its exact edges, ends and notch walls
+  its only features. A level bare face is blurred by the lens before its pixels integrate it
+  (the exact integral of the Gaussian-blurred face over each pixel), not after as the speckled
+  face is: an edge's image then moves as the real one does, without the blend between
+  whole-pixel positions that a blur of the pixels' coverage gives (0.014 px of sub-pixel bias
+  at psf_sigma 0.8; a tilted bare face is still drawn that way).
+
 To render fast, the mode shapes are evaluated once at every speckle and every
 column; a frame is then a small matrix product of those with the modal
 coordinates at its instant.
@@ -56,7 +78,8 @@ import numba
 import numpy as np
 
 from drivers.errors import ArgumentError
-from sim.camera_model import SimCameraSettings, check_beam_in_view, expose, vignetting_gain
+from sim.camera_model import (SimCameraSettings, auto_exposure_samples, check_beam_in_view, expose, exposure_offsets,
+                              illumination_gain, vignetting_gain)
 from sim.lab import VirtualLab
 from sim.speckle import SpecklePattern, make_pattern, render_density
 
@@ -106,6 +129,8 @@ class FrameRenderer:
         The speckles on the face, in image px (reference position, where the tilted
         face is when ``tilt_deg`` is set); by default made from ``sim.speckle`` with
         the lab's ``speckle`` random stream (drawn on the level face, then turned with it).
+        With ``sim.speckle.texture: edges`` the face has no speckle: the pattern is empty and
+        one given is refused.
     threads : int or None
         Frames rendered at once by `frames`, each on a thread of its own (the speckles, the
         face and the noise of one frame on one thread: a 1024 x 72 px frame is too small a job
@@ -119,6 +144,11 @@ class FrameRenderer:
     right end higher); see the module's docstring for the mapping of the beam's
     points into the image. A tilt costs about 0.2 ms a frame (7 % of the
     rendering; the edges' exact slanted coverage), vignetting 0.04 ms.
+
+    `image` is one instant's noise-free image; `frame_at` and `frames` give the
+    frames, with the camera's per-frame effects: the light's gain (`illumination`)
+    and the motion blur over the exposure (`exposure_offsets`, `exposure_samples`),
+    which costs a scene per sub-instant.
     """
 
     def __init__(self, lab: VirtualLab, settings: SimCameraSettings,
@@ -145,7 +175,13 @@ class FrameRenderer:
         self.axis = axis0 + length_px / 2 * st
         self.half_height_px = height_px / 2
         sp = c.speckle
-        if pattern is None:
+        self.edges_only = sp.texture == "edges"
+        if self.edges_only:
+            if pattern is not None:
+                raise ArgumentError("FrameRenderer: sim.speckle.texture is 'edges' (a bare face): give no "
+                                    "speckle pattern, or use texture 'speckle'")
+            pattern = SpecklePattern(np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+        elif pattern is None:
             origin = (axis0 - height_px / 2, left0)
             pattern = _sticker(make_pattern(
                 height_px, length_px, grid_step=sp.grid_step, speckle_size=sp.speckle_size,
@@ -213,6 +249,20 @@ class FrameRenderer:
         self._vignette = vignetting_gain(self.shape, settings.vignetting) if settings.vignetting > 0 else None
         self.times = (np.arange(settings.n_frames) - settings.trigger_frame) / settings.fps
         self._q: np.ndarray | None = None
+        # The bare face's zero speckle density, shared read-only by every thread: its texture is
+        # then exactly `background` (exp(-0) = 1).
+        self._no_density = np.zeros(self.shape) if self.edges_only else None
+        # A level bare face is drawn already blurred (`_compose`'s sigma): the lens blurs the
+        # scene before the pixels integrate it. Blurring the pixels' coverage instead (as the
+        # speckled face is, where it does not matter) makes an edge's image blend linearly
+        # between whole-pixel positions as it moves, which shows as a sub-pixel bias of 0.014
+        # px (psf_sigma 0.8) in any tracker; a tilted bare face is still drawn that way.
+        self._edge_sigma = float(settings.psf_sigma) if self.edges_only and self.tilt == 0.0 else 0.0
+        if self._no_density is not None:
+            self._no_density.flags.writeable = False
+        self._gains: np.ndarray | None = None
+        self._samples: int | None = None
+        self._q_exposed: np.ndarray | None = None
         self._local = threading.local()
 
     def _image_px(self, along_px, above_px):
@@ -285,6 +335,84 @@ class FrameRenderer:
             self._q = self.lab.modal_coordinates(self.times)
         return self._q
 
+    # -- the camera's per-frame effects ------------------------------------------
+    def illumination(self) -> np.ndarray:
+        """The light's gain in every frame, shape (n_frames,), read-only (the truth of the light).
+
+        `sim.camera_model.illumination_gain` of the frames' `times`: 1 in the first frame but
+        for its flicker, all exactly 1.0 with a steady light (``camera.illumination_drift`` and
+        ``camera.flicker`` 0). A random flicker draws one standard normal per frame, in order,
+        from a fresh generator of the lab's ``illumination`` stream: the same seed gives the
+        same gains, whatever the threads or the frames asked for before.
+        """
+        if self._gains is None:
+            s = self.settings
+            normal = None
+            if s.flicker > 0 and s.flicker_hz is None:
+                normal = self.lab.rng("illumination").standard_normal(self.times.size)
+            gains = illumination_gain(s, self.times, normal)
+            gains.flags.writeable = False
+            self._gains = gains
+        return self._gains
+
+    @property
+    def exposure_samples(self) -> int:
+        """The instants averaged over a frame's exposure (1: instantaneous frames).
+
+        ``camera.exposure_samples`` when given, 1 without ``camera.exposure``; otherwise
+        `sim.camera_model.auto_exposure_samples` of `max_speed` (the lab must have been hit),
+        one number for the whole record.
+        """
+        s = self.settings
+        if s.exposure is None:
+            return 1
+        if s.exposure_samples is not None:
+            return int(s.exposure_samples)
+        if self._samples is None:
+            self._samples = auto_exposure_samples(self.max_speed(), s.exposure)
+        return self._samples
+
+    def exposure_offsets(self) -> np.ndarray:
+        """The instants averaged in each frame, s from the frame's time, shape (exposure_samples,).
+
+        The exposure window ``[-exposure / 2, exposure / 2]`` is centred on the frame's time:
+        the midpoint rule's instants ``exposure * ((j + 1/2) / n - 1/2)``, j = 0 .. n - 1
+        (`sim.camera_model.exposure_offsets`); ``[0.0]`` without ``camera.exposure`` or with
+        ``exposure_samples`` 1 (the frame is then the instantaneous one). Frame k's noise-free
+        image is the mean of ``image(lab.modal_coordinates(times[k] + offsets))`` over them.
+        """
+        return exposure_offsets(self.settings, self.exposure_samples)
+
+    def max_speed(self) -> float:
+        """The fastest image point's speed at the frames' instants, px/s (the lab must have been hit).
+
+        The speckles (their (dy, dx) speed), the face's edges at every column and the notch
+        walls; what the automatic `exposure_samples` is sized by.
+        """
+        qd = self.lab.modal_coordinates(self.times, derivative=1)
+        fastest = 0.0
+        # In chunks of frames: the speckles' speeds for the whole record at once would be large.
+        for k0 in range(0, qd.shape[1], 256):
+            v = qd[:, k0:k0 + 256]
+            if self.pattern.n:
+                fastest = max(fastest, float(np.max(np.hypot(self._dy_sp @ v, self._dx_sp @ v))))
+            for shape in [self._dy_col, self._dy_bottom] + [n[key] for n in self._notches
+                                                             for key in ("dx_top", "dx_bottom")]:
+                fastest = max(fastest, float(np.max(np.abs(shape @ v))))
+        return fastest
+
+    def _blurred(self) -> bool:
+        """True when the frames average several instants over their exposure."""
+        return self.settings.exposure is not None and self.exposure_samples > 1
+
+    def _exposure_coordinates(self) -> np.ndarray:
+        """Modal coordinates at every frame's sub-instants, shape (n_modes, n_frames, exposure_samples)."""
+        if self._q_exposed is None:
+            offsets = self.exposure_offsets()
+            t = (self.times[:, None] + offsets[None, :]).ravel()
+            self._q_exposed = self.lab.modal_coordinates(t).reshape(-1, self.times.size, offsets.size)
+        return self._q_exposed
+
     def outline(self, q: np.ndarray, extra_shift: tuple[float, float] = (0.0, 0.0)) -> "FaceOutline":
         """The lit face's outline for modal coordinates `q`: its edges, ends and notch walls, px.
 
@@ -352,31 +480,64 @@ class FrameRenderer:
         `work` (from `_workspace`): the calling thread's arrays to render into; the image returned
         is then one of them, overwritten by the next call.
         """
+        work = work if work is not None else self._new_workspace()
+        return self._optics(self._scene(q, extra_shift, parallel, work), work)
+
+    def _scene(self, q, extra_shift, parallel: bool, work: dict) -> np.ndarray:
+        """The face as it is at one instant, before the optics: ``work["out"]``."""
         q = np.asarray(q, dtype=float)
         ey, ex = float(extra_shift[0]), float(extra_shift[1])
-        shift = self.speckle_shift(q)
-        shift[:, 0] += ey
-        shift[:, 1] += ex
         sp = self.lab.config.speckle
-        work = work if work is not None else self._new_workspace()
-        density = render_density(self.pattern, self.shape, shift=shift, parallel=parallel,
-                                 out=None if parallel else work["density"])
+        if self.edges_only:
+            density = self._no_density
+        else:
+            shift = self.speckle_shift(q)
+            shift[:, 0] += ey
+            shift[:, 1] += ex
+            density = render_density(self.pattern, self.shape, shift=shift, parallel=parallel,
+                                     out=None if parallel else work["density"])
         o = self.outline(q, extra_shift)
         out = work["out"]
         if self.tilt == 0.0:
             _compose(density, sp.background, sp.contrast, o.top, o.bottom, o.ends, o.top_walls, o.bottom_walls,
-                     o.depth_top, o.depth_bottom, sp.dark, out)
+                     o.depth_top, o.depth_bottom, sp.dark, out, self._edge_sigma)
         else:
             _compose_tilted(density, sp.background, sp.contrast, o.top, o.bottom, abs(o.slope_rows) / 2,
                             o.slope_cols, o.ends, o.top_walls, o.bottom_walls, o.depth_top, o.depth_bottom,
                             sp.dark, out)
-        if self._psf is not None:
+        return out
+
+    def _optics(self, out: np.ndarray, work: dict) -> np.ndarray:
+        """The lens on a scene `out` (one of `work`'s arrays): its blur, then its vignetting."""
+        if self._psf is not None and self._edge_sigma == 0.0:
             # The optics: one fixed separable Gaussian filter, the same for every frame.
             _blur(out, self._psf, work["tmp"], work["blurred"])
             out = work["blurred"]
         if self._vignette is not None:
             out *= self._vignette
         return out
+
+    def _frame_image(self, index: int, parallel: bool, work: dict) -> np.ndarray:
+        """Frame `index`'s noise-free image: its exposure's mean scene through the optics, times its light."""
+        if self._blurred():
+            q = self._exposure_coordinates()[:, index, :]
+            # The scenes' mean, then the optics once: they are linear, and a blur per sub-instant
+            # would cost as much as the scene.
+            total = work["sum"]
+            for j in range(q.shape[1]):
+                scene = self._scene(q[:, j], (0.0, 0.0), parallel, work)
+                if j == 0:
+                    total[...] = scene
+                else:
+                    total += scene
+            total /= q.shape[1]
+            image = self._optics(total, work)
+        else:
+            image = self._image(self.modal_coordinates()[:, index], (0.0, 0.0), parallel, work)
+        if not self.settings.steady_light:
+            # The light's gain multiplies the optics' image, like the vignetting, before the sensor.
+            image *= self.illumination()[index]
+        return image
 
     def _workspace(self) -> dict:
         """The calling thread's arrays for `_image`, made on its first frame and kept.
@@ -390,35 +551,55 @@ class FrameRenderer:
         return work
 
     def _new_workspace(self) -> dict:
-        """Frame-sized arrays for `_image`: the speckles' density, the face, and the blur's two passes."""
-        return {name: np.empty(self.shape) for name in ("density", "out", "tmp", "blurred")}
+        """Frame-sized arrays for `_image`: speckle density, face, the blur's two passes, an exposure's sum."""
+        return {name: np.empty(self.shape) for name in ("density", "out", "tmp", "blurred", "sum")}
 
     def frame_at(self, index: int) -> np.ndarray:
         """The noise-free image of frame `index` (0 .. n_frames - 1), float64 (height, width).
 
+        What the sensor receives in that frame: the optics' image, motion-blurred over the
+        exposure (``camera.exposure``) and times the frame's light (`illumination`); without
+        those, ``image(modal_coordinates()[:, index])``.
+
         Parameters
         ----------
         index : int
-            Frame index, 0 .. n_frames - 1; frame ``trigger_frame`` is at the
-            trigger (time 0).
+            Frame index, 0 .. n_frames - 1 (negative: from the end); frame
+            ``trigger_frame`` is at the trigger (time 0).
         """
-        return self.image(self.modal_coordinates()[:, index])
+        n = self.times.size
+        index = int(index)
+        if not -n <= index < n:
+            raise ArgumentError(f"frame_at: index {index} is not a frame (0 .. {n - 1}, or from the end)")
+        index %= n
+        self._prepare()
+        return self._frame_image(index, parallel=True, work=self._new_workspace())
+
+    def _prepare(self) -> None:
+        """Compute what every frame shares before any is rendered (the threads then only read it)."""
+        self.modal_coordinates()
+        if not self.settings.steady_light:
+            self.illumination()
+        if self._blurred():
+            self._exposure_coordinates()
 
     def frames(self, rng: np.random.Generator):
         """Yield every frame as the camera records it: noisy, quantized, uint16 (height, width).
 
         Frames are rendered `threads` at a time, each on one thread; the noise is drawn here,
-        frame by frame in order, so the frames do not depend on the number of threads.
+        frame by frame in order, and the light's gains and the exposures' instants are computed
+        before the first frame, so the frames do not depend on the number of threads.
 
         Parameters
         ----------
         rng : numpy.random.Generator
             Source of the camera noise (drawn frame by frame, in order).
         """
-        q = self.modal_coordinates()
+        self._prepare()
+        n_frames = self.times.size
         if self.threads <= 1:
-            for k in range(q.shape[1]):
-                yield self._recorded(q[:, k], rng.standard_normal(self.shape))
+            for k in range(n_frames):
+                yield self._recorded(k, rng.standard_normal(self.shape))
             return
         in_flight = 2 * self.threads
         # The noise of frame k goes into buffer k mod (in_flight + 1): frame k - in_flight - 1
@@ -427,9 +608,9 @@ class FrameRenderer:
         pool = ThreadPoolExecutor(self.threads, thread_name_prefix="sim-camera")
         pending: collections.deque = collections.deque()
         try:
-            for k in range(q.shape[1]):
+            for k in range(n_frames):
                 normal = rng.standard_normal(out=noise[k % (in_flight + 1)])
-                pending.append(pool.submit(self._recorded, q[:, k], normal))
+                pending.append(pool.submit(self._recorded, k, normal))
                 if len(pending) >= in_flight:
                     yield pending.popleft().result()
             while pending:
@@ -437,9 +618,9 @@ class FrameRenderer:
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
 
-    def _recorded(self, q: np.ndarray, normal: np.ndarray) -> np.ndarray:
-        """The frame for modal coordinates `q` with the sensor noise `normal`, uint16 (height, width)."""
-        image = self._image(q, (0.0, 0.0), parallel=False, work=self._workspace())
+    def _recorded(self, index: int, normal: np.ndarray) -> np.ndarray:
+        """Frame `index` with the sensor noise `normal`, uint16 (height, width)."""
+        image = self._frame_image(index, parallel=False, work=self._workspace())
         return expose(image, normal, self.settings, np.empty(self.shape, np.uint16))
 
 
@@ -521,15 +702,44 @@ def _overlap(lo, hi, a, b):
     return v if v > 0.0 else 0.0
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _ramp_of_step(u, sigma):
+    """int_-inf^u Phi(v / sigma) dv: the integral of a step blurred by a Gaussian of std `sigma`."""
+    z = u / sigma
+    # beyond 8 std the Gaussian's tail (6e-16) is below float64's resolution of the result
+    if z > 8.0:
+        return u
+    if z < -8.0:
+        return 0.0
+    return u * 0.5 * (1.0 + math.erf(z * 0.7071067811865476)) + sigma * 0.3989422804014327 * math.exp(-0.5 * z * z)
+
+
+@numba.njit(cache=True, nogil=True)
+def _covered(lo, hi, a, b, sigma):
+    """How much of the pixel interval [lo, hi] the interval [a, b] covers, blurred first by a Gaussian.
+
+    `sigma` 0: the plain overlap (`_overlap`); else the integral over [lo, hi] of the
+    indicator of [a, b] convolved with a Gaussian of std `sigma` px (the lens blurs the scene,
+    then the pixel integrates it).
+    """
+    if sigma == 0.0:
+        return _overlap(lo, hi, a, b)
+    return ((_ramp_of_step(hi - a, sigma) - _ramp_of_step(lo - a, sigma))
+            - (_ramp_of_step(hi - b, sigma) - _ramp_of_step(lo - b, sigma)))
+
+
 @numba.njit(cache=True, nogil=True)
 def _compose(density, background, contrast, top, bottom, ends, top_walls, bottom_walls,
-             depth_top, depth_bottom, dark, out):
+             depth_top, depth_bottom, dark, out, sigma):
     """out = dark + coverage * (texture - dark), coverage the lit face's area in each pixel.
 
     The texture is `sim.speckle.render`'s, ``background (1 - contrast (1 - exp(-density)))``,
     computed here in the same pass. Notch i cuts ``depth_top[i]`` rows below the top edge
     between ``top_walls[i]`` and ``depth_bottom[i]`` above the bottom edge between
-    ``bottom_walls[i]`` (the notches do not overlap, so their cuts add).
+    ``bottom_walls[i]`` (the notches do not overlap, so their cuts add). `sigma` > 0: the
+    coverage of the face blurred by a Gaussian of that std, px, before the pixels integrate it
+    (`_covered`; the face and its cuts are rectangles, whose blur is the product of their
+    sides' blurs); 0: the plain coverage.
     """
     h, w = density.shape
     n_notches = depth_top.size
@@ -539,10 +749,11 @@ def _compose(density, background, contrast, top, bottom, ends, top_walls, bottom
     f_bot = np.zeros((n_notches, w))
     for c in range(w):
         lo, hi = c - 0.5, c + 0.5
-        f_beam[c] = _overlap(lo, hi, ends[0], ends[1])
+        f_beam[c] = _covered(lo, hi, ends[0], ends[1], sigma)
         for i in range(n_notches):
-            f_top[i, c] = _overlap(lo, hi, top_walls[i, 0], top_walls[i, 1]) if depth_top[i] > 0 else 0.0
-            f_bot[i, c] = _overlap(lo, hi, bottom_walls[i, 0], bottom_walls[i, 1]) if depth_bottom[i] > 0 else 0.0
+            f_top[i, c] = _covered(lo, hi, top_walls[i, 0], top_walls[i, 1], sigma) if depth_top[i] > 0 else 0.0
+            f_bot[i, c] = (_covered(lo, hi, bottom_walls[i, 0], bottom_walls[i, 1], sigma)
+                           if depth_bottom[i] > 0 else 0.0)
     cover = np.empty(w)
     for r in range(h):
         rl, rh = r - 0.5, r + 0.5
@@ -550,14 +761,14 @@ def _compose(density, background, contrast, top, bottom, ends, top_walls, bottom
         # then the texture only where the face is lit.
         for c in range(w):
             t, b = top[c], bottom[c]
-            cover[c] = f_beam[c] * _overlap(rl, rh, t, b)
+            cover[c] = f_beam[c] * _covered(rl, rh, t, b, sigma)
         for i in range(n_notches):
             if depth_top[i] > 0:
                 for c in range(w):
-                    cover[c] -= f_top[i, c] * _overlap(rl, rh, top[c], top[c] + depth_top[i])
+                    cover[c] -= f_top[i, c] * _covered(rl, rh, top[c], top[c] + depth_top[i], sigma)
             if depth_bottom[i] > 0:
                 for c in range(w):
-                    cover[c] -= f_bot[i, c] * _overlap(rl, rh, bottom[c] - depth_bottom[i], bottom[c])
+                    cover[c] -= f_bot[i, c] * _covered(rl, rh, bottom[c] - depth_bottom[i], bottom[c], sigma)
         for c in range(w):
             cov = cover[c]
             if cov > 0.0:

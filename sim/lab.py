@@ -28,9 +28,11 @@ from sim.structure import ModalModel, TrueStructure, build_structure, modal_mode
 __all__ = ["STREAMS", "VirtualLab"]
 
 #: Independent random streams of the lab, each derived from the seed alone, so
-#: that the same seed gives the same speckle pattern, DAQ noise and camera noise
-#: whatever else a test does.
-STREAMS = ("speckle", "daq", "camera")
+#: that the same seed gives the same speckle pattern, DAQ noise, camera noise and
+#: light flicker whatever else a test does. New streams go at the end: stream i
+#: is the seed's i-th spawned child whatever the number of streams, so adding one
+#: leaves the others' numbers unchanged.
+STREAMS = ("speckle", "daq", "camera", "illumination")
 
 # Resolution of the trigger's look at the force line when counting hits, s.
 _HIT_SCAN_STEP = 1e-6
@@ -67,8 +69,9 @@ class VirtualLab:
         Parameters
         ----------
         stream : str
-            ``"speckle"``, ``"daq"`` or ``"camera"``; each call gives a new
-            generator at the start of that stream's sequence.
+            ``"speckle"``, ``"daq"``, ``"camera"`` or ``"illumination"`` (the camera's
+            random light flicker, ``camera.flicker``); each call gives a new generator at
+            the start of that stream's sequence.
         """
         if stream not in STREAMS:
             raise ArgumentError(f"unknown random stream {stream!r}; streams: {', '.join(STREAMS)}")

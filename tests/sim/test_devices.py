@@ -102,7 +102,8 @@ def test_no_hit_without_the_trigger(tmp_path):
     ("trigger", {"level": 300.0}, "never fire"),
     ("camera", {"fps": 4000.0}, "Nyquist"),
     ("daq", {"channels": [{"name": "a", "kind": "acceleration", "position": 0.55}]}, "off the beam"),
-    ("camera", {"exposure": 1.0}, "unknown key 'exposure' in section 'camera'"),
+    ("camera", {"shutter": 1.0}, "unknown key 'shutter' in section 'camera'"),
+    ("camera", {"exposure": 1.0}, r"camera.exposure must be in \(0, 1 / fps\]"),
 ])
 def test_impossible_settings_fail_when_the_device_is_made(tmp_path, role, settings, match):
     shared = {"sim_config": SIM}
