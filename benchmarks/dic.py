@@ -31,6 +31,19 @@ a second). Each figure is the whole ``get_displacements`` call (its reference in
 included, as ours includes our reference precomputation), with its errors, and our throughput
 as a multiple of it. ``first_call_s``: a fresh interpreter's first ``track`` call (the
 compiled kernels loaded from numba's cache on disk) against its second.
+
+``directional``: texture of edges only, where a 2-D solve is ill-posed. ``edge_beam``: the
+virtual lab's bare beam (``sim.speckle.texture: edges``, no speckle: its top and bottom edges
+are the only features; 12-bit camera noise, the lens's blur before the pixels), 11 x 31 px
+subsets on the edges chosen by ``texture_points``; the true motion of each edge is the
+renderer's. ``real_ball``: the real Photron recording tests/data/photron/ball_12bit (a dark
+ball falling about 38 px through 15 frames in front of a bright wall), 11 x 21 px subsets
+picked by ``texture_points`` along the ball's top and bottom outline; no truth, so the figure
+is the agreement with pyIDI. Each case: ours with ``direction="auto"`` (and ``"y"``), the
+fraction of points tracked in every frame and of point-frames, the 2-D solve's refusals, and
+pyIDI's ``DirectionalLucasKanade`` (``dij=(1, 0)``, the same points and subset size, compiled
+kernel, warmed up) in the same process: its throughput, our speed-up, the rms difference and
+correlation of the vertical displacements (and each one's error where the truth is known).
 """
 from __future__ import annotations
 
@@ -145,6 +158,7 @@ def main() -> None:
     # is not shared (still inflated by other jobs' cache and memory traffic)
     out["noise_free"]["subset_frames_per_cpu_s"] = n_sf / (time.process_time() - c0)
     out["pyidi"] = pyidi_comparison(clean, pts, true, args.pyidi_numpy_frames, out["noise_free"]["subset_frames_per_s"])
+    out["directional"] = directional_cases(args.repeat)
     out["first_call_s"] = first_call()
     out["load_average_1min"] = os.getloadavg()[0]
     print(json.dumps(out))
@@ -187,6 +201,111 @@ def pyidi_comparison(video: np.ndarray, pts: np.ndarray, true: np.ndarray, numpy
                             "gain_bias_pct": f["gain_bias_pct"], "valid_fraction": f["valid_fraction"],
                             "ours_speedup": ours / rate}
     result["target_speedup"] = 50
+    return result
+
+
+def edge_beam_video(n_frames: int = 200):
+    """The virtual lab's bare beam (edges only): frames (n, 72, 1024) float32, the renderer, the modal coordinates."""
+    from sim.camera_model import SimCameraSettings
+    from sim.frames import FrameRenderer
+    from sim.lab import VirtualLab
+
+    lab = VirtualLab({"speckle": {"texture": "edges"}})
+    lab.arm("camera")
+    lab.fire(5.0)
+    renderer = FrameRenderer(lab, SimCameraSettings(duration=0.05))
+    start = renderer.settings.trigger_frame
+    frames = [f for k, f in zip(range(start + n_frames), renderer.frames(np.random.default_rng(5)))][start:]
+    return np.stack(frames).astype(np.float32), renderer, renderer.modal_coordinates()[:, start:start + n_frames]
+
+
+def directional_cases(repeat: int) -> dict:
+    """Ours ("auto") against pyIDI's DirectionalLucasKanade on edge-textured videos (see the docstring)."""
+    from analysis.dic import find_face, texture_points
+    from drivers.photron import open_video
+
+    out = {}
+    frames, renderer, q = edge_beam_video()
+    face = find_face(frames[0])
+    subset = (11, 31)
+    region = (int(face.top) - 8, int(face.left) + 22, int(face.bottom - face.top) + 16, int(face.right - face.left) - 44)
+    pts = texture_points(frames[0], region, subset, step=4, per_column=2).points
+    truth = np.stack([renderer.column_shift(q[:, k], "top") for k in range(q.shape[1])], axis=1)[pts[:, 1]]
+    out["edge_beam"] = directional_case(frames, pts, subset, repeat, truth - truth[:, :1])
+    video = open_video(os.path.join(os.path.dirname(__file__), "..", "tests", "data", "photron", "ball_12bit.cihx"))
+    ball = np.asarray(video.frames[:], dtype=np.float32)
+    subset = (11, 21)
+    pts = texture_points(ball[0], (40, 120, 140, 110), subset, step=3, per_column=2).points
+    out["real_ball"] = directional_case(ball, pts, subset, repeat, None)
+    out["target"] = {"speedup": 20, "rms_difference_px": 0.01, "correlation": 0.99, "tracked_fraction": 0.95}
+    return out
+
+
+def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int], repeat: int,
+                     truth: np.ndarray | None) -> dict:
+    """One directional case: ours (auto, y, 2-D) and pyIDI's directional LK on the same points."""
+    n_sf = len(pts) * (len(video) - 1)
+    track(video[:4], pts, subset, direction="auto")
+    rates = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        auto = track(video, pts, subset, direction="auto")
+        rates.append(n_sf / (time.perf_counter() - t0))
+    along_y = track(video, pts, subset, direction="y")
+    both = track(video, pts, subset)
+    dy = auto.displacement[:, :, 0]
+    result = {"image": list(video.shape[1:]), "n_points": int(len(pts)), "n_frames": int(len(video)),
+              "subset": list(subset), "subset_frames_per_s": max(rates),
+              "tracked_fraction": float(np.mean(np.isfinite(dy).all(axis=1))),
+              "tracked_point_frames": float(np.mean(np.isfinite(dy))),
+              "one_directional_fraction": float(np.mean(auto.quality.one_directional)),
+              "two_d_tracked_fraction": float(np.mean(np.isfinite(both.displacement[:, :, 0]).all(axis=1))),
+              "two_d_refusals": sorted({r.split(":")[0] for r in both.reason if r}),
+              "y_vs_auto_max_px": float(np.nanmax(np.abs(along_y.displacement[:, :, 0] - dy))),
+              # a rigid body's points move alike: the spread across points, median over frames
+              "spread_across_points_px": {"auto": float(np.nanmedian(np.nanstd(dy, axis=0))),
+                                          "y": float(np.nanmedian(np.nanstd(along_y.displacement[:, :, 0], axis=0)))}}
+    if truth is not None:
+        result["rms_error_px"] = float(np.sqrt(np.nanmean((dy - truth) ** 2)))
+        result["motion_rms_px"] = float(np.sqrt(np.mean(truth ** 2)))
+    try:
+        import pyidi
+    except ImportError:
+        result["pyidi"] = {"skipped": "pyidi is not installed (pip install .[compare])"}
+        return result
+    import contextlib
+    import io
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        reader = pyidi.VideoReader(video, root=tmp)
+
+        def run(frames):
+            method = pyidi.DirectionalLucasKanade(reader)
+            method.set_points(np.asarray(pts, dtype=float))
+            method.configure(roi_size=subset, dij=(1, 0), show_pbar=False, verbose=0, processes=1,
+                             frame_range=(0, frames), use_compiled_kernel=True)
+            with contextlib.redirect_stdout(io.StringIO()):
+                return method.get_displacements(autosave=False)
+
+        run(4)                                       # compile its kernel
+        t0 = time.perf_counter()
+        theirs = run(len(video))
+        seconds = time.perf_counter() - t0
+    their_dy = theirs[:, :, 0]
+    both_ok = np.isfinite(dy) & np.isfinite(their_dy)
+    rate = n_sf / seconds
+    y_dy = along_y.displacement[:, :, 0]
+    y_ok = np.isfinite(y_dy) & np.isfinite(their_dy)
+    result["pyidi"] = {"version": pyidi.__version__, "subset_frames_per_s": rate,
+                       "ours_speedup": max(rates) / rate,
+                       "tracked_fraction": float(np.mean(np.isfinite(their_dy).all(axis=1))),
+                       "rms_difference_px": float(np.sqrt(np.mean((dy[both_ok] - their_dy[both_ok]) ** 2))),
+                       "correlation": float(np.corrcoef(dy[both_ok], their_dy[both_ok])[0, 1]),
+                       "y_rms_difference_px": float(np.sqrt(np.mean((y_dy[y_ok] - their_dy[y_ok]) ** 2))),
+                       "y_correlation": float(np.corrcoef(y_dy[y_ok], their_dy[y_ok])[0, 1])}
+    if truth is not None:
+        result["pyidi"]["rms_error_px"] = float(np.sqrt(np.nanmean((their_dy - truth) ** 2)))
     return result
 
 

@@ -3,7 +3,8 @@
 The public API (``from analysis.dic import track``):
 
 - :func:`track` follows subsets through the frames (translation-only inverse-compositional
-  Gauss-Newton on ZNSSD, paper Eq. 1) and returns a :class:`DicResult` whose every value is a
+  Gauss-Newton on ZNSSD, paper Eq. 1; in 2-D, or 1-D along a direction where the texture is
+  edges or lines, ``direction=``) and returns a :class:`DicResult` whose every value is a
   number or NaN with a reason (:data:`STATUS`);
 - :func:`grid_points` lays a grid of subset centres over a region of interest
   ``(row0, col0, height, width)`` px;
@@ -14,18 +15,23 @@ The public API (``from analysis.dic import track``):
 - :func:`find_face` finds the bright face of a beam on a dark background, and its tilt;
   :func:`face_grid` lays subset centres along it (following a tilted face's axis) and
   :func:`subset_height_inside` sizes subsets to stay inside it;
-- :func:`motion_onset`: the first frame in which the scene moves (a hit's onset in a video).
+- :func:`motion_onset`: the first frame in which the scene moves (a hit's onset in a video);
+- :func:`texture_points` picks, at stations along the structure, the subsets whose texture
+  gives the least noisy displacement along a direction (edges, natural texture: the grid's
+  alternative), from :func:`texture_map`.
 
 Modules: `tracking` (the driver), `subsets` (subset specs, borders, grids), `interpolation`
 (B-spline/OMOMS kernels and prefilter), `kernel` (the numba Gauss-Newton kernels),
-`beam_face`, `onset`, `distributed` (``track(..., scheduler=...)``: the points in blocks on
+`beam_face`, `onset`, `selection`, `distributed` (``track(..., scheduler=...)``: the points in blocks on
 Dask workers; imported only then).
 """
 from analysis.dic.beam_face import Face, face_grid, find_face, subset_height_inside
 from analysis.dic.columns import ColumnTrack, columns_of, track_columns
 from analysis.dic.onset import motion_onset
+from analysis.dic.selection import TextureChoice, TextureMap, texture_map, texture_points
 from analysis.dic.subsets import grid_points
 from analysis.dic.tracking import STATUS, DicQuality, DicResult, average_rows, to_metres, track
 
-__all__ = ["STATUS", "ColumnTrack", "DicQuality", "DicResult", "Face", "average_rows", "columns_of", "face_grid", "find_face", "grid_points",
-           "motion_onset", "subset_height_inside", "to_metres", "track", "track_columns"]
+__all__ = ["STATUS", "ColumnTrack", "DicQuality", "DicResult", "Face", "TextureChoice", "TextureMap", "average_rows",
+           "columns_of", "face_grid", "find_face", "grid_points", "motion_onset", "subset_height_inside",
+           "texture_map", "texture_points", "to_metres", "track", "track_columns"]

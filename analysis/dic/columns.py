@@ -41,7 +41,11 @@ class ColumnTrack:
     valid : ndarray (n_points,), bool
         The point is valid in every frame.
     reason : list of str
-        Empty for a valid point, else why not (as `DicResult.reason`).
+        Empty for a valid 2-D point, else why not (as `DicResult.reason`).
+    direction : ndarray (n_points, 2), float64
+        The unit vector a 1-D point was tracked along, NaN for 2-D points (as
+        `DicQuality.direction`). A 1-D point adds to its column's mean only the component it
+        tracked (an oblique one adds none).
     """
 
     columns: np.ndarray
@@ -52,6 +56,7 @@ class ColumnTrack:
     noise_gain: np.ndarray
     valid: np.ndarray
     reason: list[str] = field(default_factory=list)
+    direction: np.ndarray | None = None
 
 
 def _mean_rows(points: np.ndarray, columns: np.ndarray) -> np.ndarray:
@@ -69,7 +74,7 @@ def columns_of(result: DicResult) -> ColumnTrack:
     columns, mean = average_rows(result)
     return ColumnTrack(columns, mean, _mean_rows(result.points, columns), result.points,
                        np.fmin.reduce(result.quality.zncc, axis=1), result.quality.noise_gain, result.valid,
-                       list(result.reason))
+                       list(result.reason), result.quality.direction)
 
 
 def track_columns(frames, points, subset: int | tuple[int, int] = 31, reference: int = 0, *,
@@ -82,7 +87,7 @@ def track_columns(frames, points, subset: int | tuple[int, int] = 31, reference:
         As for `track`.
     **options
         `track`'s other keyword options (``interpolant``, ``tol``, ``max_iter``, ``zncc_min``,
-        ``min_contrast``, ``max_cond``, ``chunk_frames``).
+        ``min_contrast``, ``max_cond``, ``direction``, ``max_leakage``, ``chunk_frames``).
 
     Returns
     -------
@@ -104,4 +109,4 @@ def track_columns(frames, points, subset: int | tuple[int, int] = 31, reference:
     del count
     valid = counts.counts[:, 1:].sum(axis=1) == 0
     return ColumnTrack(columns.astype(np.float64), mean, _mean_rows(pts, columns), pts, zncc_min,
-                       run.quality["noise_gain"], valid, run.reasons(counts))
+                       run.quality["noise_gain"], valid, run.reasons(counts), run.quality["direction"])

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from analysis.dic.subsets import check_points
-from analysis.dic.tracking import DicQuality, DicResult, track
+from analysis.dic.tracking import DicQuality, DicResult, direction_mode, track
 from analysis.errors import AnalysisError, ArgumentError
 
 __all__ = ["connect", "merge_blocks", "point_blocks", "track_distributed"]
@@ -56,12 +56,17 @@ def merge_blocks(parts: list[DicResult]) -> DicResult:
         raise ArgumentError("merge_blocks: no blocks to merge")
     first = parts[0]
     fields = {}
-    for name in ("zncc", "iterations", "status", "hessian_cond", "contrast", "texture", "noise_gain"):
+    for name in ("zncc", "iterations", "status", "hessian_cond", "contrast", "texture", "noise_gain", "direction",
+                 "leakage"):
         fields[name] = np.concatenate([getattr(p.quality, name) for p in parts])
+    along = None
+    if any(p.along is not None for p in parts):
+        along = np.concatenate([p.along if p.along is not None else np.full(p.displacement.shape[:2], np.nan)
+                                for p in parts])
     return DicResult(points=np.concatenate([p.points for p in parts]),
                      displacement=np.concatenate([p.displacement for p in parts]),
                      quality=DicQuality(**fields), reason=[r for p in parts for r in p.reason],
-                     subset=first.subset, reference=first.reference, interpolant=first.interpolant)
+                     subset=first.subset, reference=first.reference, interpolant=first.interpolant, along=along)
 
 
 def connect(scheduler: Any):
@@ -141,8 +146,12 @@ def track_distributed(frames, points, subset: int | tuple[int, int] = 31, refere
         # share a key that this call releases when it ends)
         data = client.scatter(frames, broadcast=True, hash=False) if isinstance(frames, np.ndarray) else frames
         run = uuid.uuid4().hex[:12]
+        direction = options.pop("direction", None)
+        direction_mode(direction, len(pts))  # a bad one refused here, not in every task
+        per_point = not (direction is None or isinstance(direction, str) or np.ndim(direction) == 1)
         futures = [client.submit(track, data, pts[a:b], subset, reference, key=f"fullfield-dic-{run}-{i}",
-                                 **options) for i, (a, b) in enumerate(blocks)]
+                                 direction=np.asarray(direction)[a:b] if per_point else direction, **options)
+                   for i, (a, b) in enumerate(blocks)]
         if progress is not None:
             from distributed import as_completed
 

@@ -13,7 +13,16 @@ Inverse-compositional step (reference gradients and Hessian computed once per su
 
 where ``A' = df H^-1 grad f`` with its subset mean removed (which makes the mean of ``g``
 drop out), ``b = sum(A' fhat)``, ``fhat = (f - mean f) / df``, ``df``, ``dg`` the
-subsets' root sums of squared deviations. A step smaller than ``tol`` ends the iteration:
+subsets' root sums of squared deviations.
+
+One-directional (1-D) points move along a unit vector ``u`` only: their unknown is the
+scalar ``s`` (``p = s u``). Storing ``A'_y = u_y A'_s`` and ``A'_x = u_x A'_s`` and ``b = u b_s``
+makes the same step formula move ``p`` by ``u ds``: the kernel tracks both kinds of point
+unchanged, and a 1-D point stays on its line. ``A'_s = J / sum(J^2)`` with ``J`` the exact
+derivative of the normalised subset along ``u``: the zero-mean ``(u . grad f) / df`` less its
+projection on ``fhat``, the change of the subset's contrast as its content moves. With a
+speckle that change is nil; with an edge inside the subset it is not, and the 2-D points'
+step (which leaves it out) would converge only linearly there. A step smaller than ``tol`` ends the iteration:
 Gauss-Newton converges quadratically near the solution, so the error left after it is far
 below ``tol``. The ZNCC reported is ``sum(fhat g) / dg`` at the last interpolated position.
 """
@@ -24,8 +33,8 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE", "NOT_CONVERGED", "NO_TEXTURE", "OK",
-           "ONE_DIRECTION", "reference_subsets", "track_chunk"]
+__all__ = ["AUTO", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE", "NOT_CONVERGED", "NO_TEXTURE",
+           "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "reference_subsets", "track_chunk"]
 
 
 # Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.
@@ -36,6 +45,14 @@ NOT_CONVERGED = 3
 LOW_CORRELATION = 4
 LEFT_IMAGE = 5
 NON_FINITE = 6
+NO_TEXTURE_ALONG = 7
+
+# How `reference_subsets` chooses each point's unknowns: both components (2-D), the
+# component along a given unit vector (1-D), or per point (2-D where the texture fixes both
+# directions, else 1-D along the image axis it fixes).
+TWO_D = 0
+FIXED = 1
+AUTO = 2
 
 
 #: Number of past results the predictor fits.
@@ -416,7 +433,7 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
 
 
 @numba.njit(cache=True, parallel=True)
-def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond):
+def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode, udir, max_leak):
     """Per point: what the inverse-compositional steps need, computed once from the reference.
 
     Parameters
@@ -429,6 +446,14 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond):
         Subset height (rows) and width (columns), and the padded row length (SP >= SW).
     min_contrast, max_cond : float
         Texture thresholds (see ``analysis.dic.track``).
+    mode : int
+        TWO_D, FIXED (every point 1-D along its row of `udir`) or AUTO (2-D where the
+        Hessian's condition is within `max_cond`, else 1-D along the image axis with the larger
+        Hessian diagonal if its leakage is within `max_leak`, else ONE_DIRECTION).
+    udir : float64 (n, 2)
+        Unit vectors ``(uy, ux)`` of the FIXED mode (ignored otherwise).
+    max_leak : float
+        AUTO's limit on a 1-D point's leakage (see `leakage` below).
 
     Returns
     -------
@@ -436,9 +461,16 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond):
         Normalised subset and zero-mean steepest-descent images (zero for refused points).
     b : float64 (n, 2)
     inactive : uint8 (n,)
-        0, or the refusal code (NON_FINITE, NO_TEXTURE, ONE_DIRECTION, in that priority).
+        0, or the refusal code (NON_FINITE, NO_TEXTURE, ONE_DIRECTION or NO_TEXTURE_ALONG, in
+        that priority).
     cond, contrast, texture, noise_gain : float64 (n,)
-        Quality figures (see ``analysis.dic.DicQuality``).
+        Quality figures (see ``analysis.dic.DicQuality``); a 1-D point's `texture` and
+        `noise_gain` are along its direction.
+    direction : float64 (n, 2)
+        The unit vector of each 1-D point; NaN for 2-D points.
+    leakage : float64 (n,)
+        A 1-D point's ``|u' H v| / (u' H u)``, ``v`` perpendicular to ``u``: the share of a
+        motion across ``u`` that the 1-D solution takes for motion along it; NaN for 2-D points.
     """
     n = pts.shape[0]
     RH = SH // 2
@@ -453,6 +485,8 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond):
     contrast = np.empty(n)
     texture = np.empty(n)
     noise_gain = np.empty(n)
+    direction = np.full((n, 2), np.nan)
+    leakage = np.full(n, np.nan)
     for i in numba.prange(n):
         r0 = pts[i, 0] - RH
         c0 = pts[i, 1] - RW
@@ -492,34 +526,81 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond):
             contrast[i] = np.inf if df > 0.0 else 0.0
         texture[i] = math.sqrt(lmin) / df if df > 0.0 else 0.0
         noise_gain[i] = 1.0 / math.sqrt(lmin) if lmin > 0.0 else np.inf
+        uy = 0.0
+        ux = 0.0
+        one_d = mode == FIXED
+        if one_d:
+            uy = udir[i, 0]
+            ux = udir[i, 1]
+        elif mode == AUTO and not (cond[i] <= max_cond):
+            one_d = True
+            if hyy >= hxx:
+                uy = 1.0
+            else:
+                ux = 1.0
+        h1 = uy * uy * hyy + 2.0 * uy * ux * hyx + ux * ux * hxx
+        if one_d:
+            direction[i, 0] = uy
+            direction[i, 1] = ux
+            # u' H v with v = (ux, -uy), perpendicular to u
+            leakage[i] = abs(uy * ux * (hyy - hxx) + (ux * ux - uy * uy) * hyx) / h1 if h1 > 0.0 else np.inf
+            texture[i] = math.sqrt(h1) / df if df > 0.0 else 0.0
+            noise_gain[i] = 1.0 / math.sqrt(h1) if h1 > 0.0 else np.inf
         if not finite:
             inactive[i] = NON_FINITE
         elif not (contrast[i] >= min_contrast and df > 0.0):
             inactive[i] = NO_TEXTURE
-        elif not (cond[i] <= max_cond):
+        elif mode == TWO_D and not (cond[i] <= max_cond):
             inactive[i] = ONE_DIRECTION
+        elif mode == AUTO and one_d and not (leakage[i] <= max_leak):
+            inactive[i] = ONE_DIRECTION
+        elif mode == FIXED and not (h1 * max_cond >= lmax and h1 > 0.0):
+            # the texture fixes u more than max_cond times worse than its best direction
+            inactive[i] = NO_TEXTURE_ALONG
         if inactive[i] != 0:
             continue
+        # 1-D: the exact Gauss-Newton step of the ZNSSD along u. J, the derivative of the
+        # normalised subset, is the zero-mean a / df less its projection on fhat (the subset's
+        # contrast changes as an edge moves inside it; neglected, the iteration converges only
+        # linearly on edges); A_s = J / sum(J^2), stored as u A_s (see the module's docstring),
+        # and b then vanishes to rounding. 2-D: A = df H^-1 grad f per pixel, its mean removed.
         det = hyy * hxx - hyx * hyx
-        # A = df H^-1 grad f per pixel, then its subset mean removed
         my = 0.0
         mx = 0.0
+        proj = 0.0
         for r in range(SH):
             for c in range(SW):
                 a = gy[r0 + r, c0 + c]
                 e = gx[r0 + r, c0 + c]
-                my += df * (hxx * a - hyx * e) / det
-                mx += df * (hyy * e - hyx * a) / det
+                if one_d:
+                    my += uy * a + ux * e
+                else:
+                    my += df * (hxx * a - hyx * e) / det
+                    mx += df * (hyy * e - hyx * a) / det
         my /= N
         mx /= N
+        jj = 0.0
+        if one_d:
+            for r in range(SH):
+                for c in range(SW):
+                    proj += ((ref[r0 + r, c0 + c] - mean) / df) * (uy * gy[r0 + r, c0 + c] + ux * gx[r0 + r, c0 + c] - my) / df
+            for r in range(SH):
+                for c in range(SW):
+                    j = (uy * gy[r0 + r, c0 + c] + ux * gx[r0 + r, c0 + c] - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df
+                    jj += j * j
         by = 0.0
         bx = 0.0
         for r in range(SH):
             for c in range(SW):
                 a = gy[r0 + r, c0 + c]
                 e = gx[r0 + r, c0 + c]
-                vy = np.float32(df * (hxx * a - hyx * e) / det - my)
-                vx = np.float32(df * (hyy * e - hyx * a) / det - mx)
+                if one_d:
+                    a_s = ((uy * a + ux * e - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df) / jj
+                    vy = np.float32(uy * a_s)
+                    vx = np.float32(ux * a_s)
+                else:
+                    vy = np.float32(df * (hxx * a - hyx * e) / det - my)
+                    vx = np.float32(df * (hyy * e - hyx * a) / det - mx)
                 fh = np.float32((ref[r0 + r, c0 + c] - mean) / df)
                 ay[i, r, c] = vy
                 ax[i, r, c] = vx
@@ -529,4 +610,4 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond):
                 bx += float(vx) * float(fh)
         b[i, 0] = by
         b[i, 1] = bx
-    return fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain
+    return fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage

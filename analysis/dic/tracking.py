@@ -33,7 +33,16 @@ it is never a silent wrong number. Status codes (``DicQuality.status``, names in
 texture`` (the Hessian's condition number above ``max_cond``: e.g. stripes, an edge);
 3 ``not converged`` (``max_iter`` steps without a step below ``tol``); 4 ``low correlation``
 (ZNCC below ``zncc_min``: lost, occluded, decorrelated); 5 ``left the image`` (the subset
-moved off the frame); 6 ``non-finite data`` (NaN or inf pixels).
+moved off the frame); 6 ``non-finite data`` (NaN or inf pixels); 7 ``no texture along the
+direction`` (1-D tracking along a direction the texture does not fix).
+
+Directional (1-D) tracking (``direction=``): a texture of edges or stripes fixes the motion
+across them only, and a 2-D solve there lets the free component wander and drag the other
+with it. A 1-D point solves for the displacement along one unit vector ``u`` (the other
+component is not an unknown: it is NaN, "not tracked"); ``"auto"`` makes each point 2-D where
+its Hessian's condition is within ``max_cond`` and 1-D along the image axis its texture fixes
+where not (when the motion across that axis leaks into the solution by at most
+``max_leakage``). `DicQuality.direction` records which points are 1-D and along what.
 """
 from __future__ import annotations
 
@@ -49,13 +58,17 @@ from analysis.dic.interpolation import KERNELS, n_taps, prefilter, reference_gra
 from analysis.dic.subsets import check_points, padded_width, subset_shape, subset_spec
 from analysis.errors import ArgumentError
 
-__all__ = ["STATUS", "DicQuality", "DicResult", "average_rows", "to_metres", "track"]
+__all__ = ["AXES", "STATUS", "DicQuality", "DicResult", "average_rows", "direction_mode", "split_components",
+           "to_metres", "track"]
 
 #: Names of the per (point, frame) status codes.
 STATUS: tuple[str, ...] = (
     "ok", "no texture", "one-directional texture", "not converged", "low correlation",
-    "left the image", "non-finite data",
+    "left the image", "non-finite data", "no texture along the direction",
 )
+
+#: Named directions of `track`'s ``direction`` (unit vectors ``(uy, ux)``).
+AXES: dict[str, tuple[float, float]] = {"y": (1.0, 0.0), "x": (0.0, 1.0)}
 
 
 @dataclass(frozen=True)
@@ -80,6 +93,13 @@ class DicQuality:
     noise_gain : ndarray (n_points,), px per intensity unit
         ``1 / sqrt(smallest Hessian eigenvalue)``: the displacement standard deviation per unit
         of independent pixel noise (multiply by the camera's noise to predict the noise floor).
+        For a 1-D point, along its direction (``1 / sqrt(u' H u)``), as is its `texture`.
+    direction : ndarray (n_points, 2), float64
+        The unit vector ``(uy, ux)`` a 1-D point was tracked along; NaN for a 2-D point.
+    leakage : ndarray (n_points,), float64
+        A 1-D point's ``|u' H v| / (u' H u)`` (``v`` perpendicular to ``u``, ``H`` the
+        reference subset's Hessian): a motion ``m`` across ``u`` shows as ``leakage * m`` along
+        it (0 for a texture of lines perpendicular to ``u``); NaN for a 2-D point.
     """
 
     zncc: np.ndarray
@@ -89,6 +109,13 @@ class DicQuality:
     contrast: np.ndarray
     texture: np.ndarray
     noise_gain: np.ndarray
+    direction: np.ndarray
+    leakage: np.ndarray
+
+    @property
+    def one_directional(self) -> np.ndarray:
+        """(n_points,) bool: the point was tracked along one direction."""
+        return np.isfinite(self.direction[:, 0])
 
 
 @dataclass(frozen=True)
@@ -102,6 +129,8 @@ class DicResult:
     displacement : ndarray (n_points, n_frames, 2), float64
         ``(dy, dx)`` px, positive down / right; exactly 0 in the reference frame; NaN where
         the status is not ``ok`` (a refused point is NaN in every frame, the reference too).
+        A 1-D point along an image axis has that component only (the other NaN: not
+        tracked); one along an oblique vector has neither (its value is in `along`).
     quality : DicQuality
         Per point and per (point, frame) figures.
     reason : list of str, length n_points
@@ -112,6 +141,9 @@ class DicResult:
         Index of the reference frame (all zeros).
     interpolant : str
         Interpolant used.
+    along : ndarray (n_points, n_frames), float64, or None
+        A 1-D point's displacement along ``quality.direction`` px (NaN for 2-D points and
+        where the status is not ``ok``); None when every point was tracked 2-D.
     """
 
     points: np.ndarray
@@ -121,6 +153,7 @@ class DicResult:
     subset: int | tuple[int, int] = 31
     reference: int = 0
     interpolant: str = "bspline7"
+    along: np.ndarray | None = None
 
     @property
     def valid(self) -> np.ndarray:
@@ -174,45 +207,149 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int) 
 
 
 def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], min_contrast: float,
-                    max_cond: float):
+                    max_cond: float, mode: int, udir: np.ndarray, max_leakage: float):
     """Per point: normalised subset, zero-mean steepest-descent images, b, refusal codes, quality.
 
-    ``shape`` is the subset's ``(height, width)`` px; the arrays are (n, height, padded width).
+    ``shape`` is the subset's ``(height, width)`` px; the arrays are (n, height, padded width);
+    `mode` and `udir` are `direction_mode`'s.
     """
     ref64 = np.ascontiguousarray(ref, dtype=np.float64)
     gy, gx = reference_gradient(ref64)
     sh, sw = shape
-    fh, ay, ax, b, inactive, cond, contrast, texture, noise_gain = kernel.reference_subsets(
-        ref64, gy, gx, pts, int(sh), int(sw), padded_width(sw), float(min_contrast), float(max_cond))
-    quality = dict(hessian_cond=cond, contrast=contrast, texture=texture, noise_gain=noise_gain)
+    fh, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage = kernel.reference_subsets(
+        ref64, gy, gx, pts, int(sh), int(sw), padded_width(sw), float(min_contrast), float(max_cond), int(mode),
+        udir, float(max_leakage))
+    quality = dict(hessian_cond=cond, contrast=contrast, texture=texture, noise_gain=noise_gain,
+                   direction=direction, leakage=leakage)
     return fh, ay, ax, b, inactive, quality
 
 
-def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, min_contrast: float, max_cond: float,
-             zncc_min: float, n_frames: int) -> list[str]:
-    """One line per point: empty when valid in every frame, else why not."""
+def direction_mode(direction, n_points: int) -> tuple[int, np.ndarray]:
+    """`track`'s ``direction`` as the kernel's mode and per-point unit vectors.
+
+    Parameters
+    ----------
+    direction : None, "y", "x", "auto", (uy, ux) or array_like (n_points, 2)
+        See `track`.
+    n_points : int
+        Points tracked.
+
+    Returns
+    -------
+    mode : int
+        ``kernel.TWO_D``, ``kernel.FIXED`` or ``kernel.AUTO``.
+    udir : ndarray (n_points, 2), float64
+        Unit vectors ``(uy, ux)`` (zeros unless FIXED).
+    """
+    zeros = np.zeros((n_points, 2))
+    if direction is None:
+        return kernel.TWO_D, zeros
+    if isinstance(direction, str):
+        if direction == "auto":
+            return kernel.AUTO, zeros
+        if direction in AXES:
+            return kernel.FIXED, np.tile(AXES[direction], (n_points, 1))
+        raise ArgumentError(f"DIC direction must be None, 'auto', 'y', 'x' or a vector (uy, ux), got {direction!r}")
+    try:
+        vec = np.array(direction, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"DIC direction must be None, 'auto', 'y', 'x' or a vector (uy, ux), "
+                            f"got {direction!r}") from None
+    if vec.shape == (2,):
+        vec = np.tile(vec, (n_points, 1))
+    if vec.shape != (n_points, 2):
+        raise ArgumentError(f"DIC direction as vectors must be (uy, ux) or one per point ({n_points}, 2), "
+                            f"got shape {vec.shape}")
+    norm = np.hypot(vec[:, 0], vec[:, 1])
+    if not np.all(np.isfinite(norm) & (norm > 0)):
+        bad = int(np.flatnonzero(~(np.isfinite(norm) & (norm > 0)))[0])
+        raise ArgumentError(f"DIC direction of point {bad} is {tuple(vec[bad])}: a direction needs a finite, "
+                            f"non-zero (uy, ux)")
+    return kernel.FIXED, vec / norm[:, None]
+
+
+def _direction_name(u: np.ndarray) -> str:
+    for name, axis in AXES.items():
+        if abs(abs(u[0] * axis[0] + u[1] * axis[1]) - 1.0) < 1e-12:
+            return name
+    return f"({u[0]:.3g}, {u[1]:.3g})"
+
+
+def split_components(disp: np.ndarray, direction: np.ndarray) -> np.ndarray | None:
+    """The 1-D points' displacement along their direction, their untracked components set to NaN, in place.
+
+    Parameters
+    ----------
+    disp : ndarray (n_points, m, 2), float64
+        ``(dy, dx)`` px as the kernel solved them (a 1-D point's ``s u``); overwritten.
+    direction : ndarray (n_points, 2)
+        `DicQuality.direction` (NaN rows: 2-D points).
+
+    Returns
+    -------
+    ndarray (n_points, m) or None
+        ``s`` of the 1-D points (NaN for 2-D points); None when there are none.
+    """
+    one_d = np.isfinite(direction[:, 0])
+    if not one_d.any():
+        return None
+    along = np.full(disp.shape[:2], np.nan)
+    u = direction[one_d]
+    along[one_d] = disp[one_d, :, 0] * u[:, :1] + disp[one_d, :, 1] * u[:, 1:]
+    idx = np.flatnonzero(one_d)
+    # a component is known only where u is that axis; an oblique u leaves both unknown
+    disp[idx[u[:, 1] != 0.0], :, 0] = np.nan
+    disp[idx[u[:, 0] != 0.0], :, 1] = np.nan
+    return along
+
+
+def _one_d_note(u: np.ndarray, cond: float, max_cond: float) -> str:
+    """What a 1-D point left out, and why it is 1-D."""
+    name = _direction_name(u)
+    untracked = {"y": "dx", "x": "dy"}.get(name, "dy, dx")
+    why = f"Hessian condition {cond:.3g} > max_cond {max_cond:g}" if cond > max_cond else "direction given"
+    return f"{untracked} not tracked (1-D along {name}: {why})"
+
+
+def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresholds: tuple,
+             n_frames: int) -> list[str]:
+    """One line per point: empty for a 2-D point valid in every frame, else why not (or what a 1-D point lacks)."""
+    min_contrast, max_cond, zncc_min, max_leakage = thresholds
     out = []
+    direction = quality["direction"]
     for i in range(len(inactive)):
         refused = int(inactive[i])
+        cond = quality["hessian_cond"][i]
         if refused == kernel.NO_TEXTURE:
             out.append(f"no texture: contrast {quality['contrast'][i]:.3g} < min_contrast {min_contrast:g}")
             continue
         if refused == kernel.ONE_DIRECTION:
-            out.append(f"one-directional texture: Hessian condition {quality['hessian_cond'][i]:.3g} > "
-                       f"max_cond {max_cond:g}")
+            if np.isfinite(direction[i, 0]):
+                out.append(f"one-directional texture oblique to the image axes: Hessian condition {cond:.3g} > "
+                           f"max_cond {max_cond:g}, and tracked along {_direction_name(direction[i])} the motion "
+                           f"across would leak in by {quality['leakage'][i]:.3g} > max_leakage {max_leakage:g}; "
+                           f"give direction=(uy, ux) across the texture")
+            else:
+                out.append(f"one-directional texture: Hessian condition {cond:.3g} > max_cond {max_cond:g} "
+                           f"(direction='auto' or 'y'/'x' tracks it along the direction it fixes)")
+            continue
+        if refused == kernel.NO_TEXTURE_ALONG:
+            out.append(f"no texture along {_direction_name(direction[i])}: its Hessian there is more than "
+                       f"max_cond {max_cond:g} times below the texture's best direction")
             continue
         if refused == kernel.NON_FINITE:
             out.append("non-finite data in the reference frame within the subset's reach")
             continue
+        note = _one_d_note(direction[i], cond, max_cond) if np.isfinite(direction[i, 0]) else ""
         per_code = counts.counts[i]
         n_bad = int(per_code[1:].sum())
         if n_bad == 0:
-            out.append("")
+            out.append(note)
             continue
         parts = ", ".join(f"{STATUS[c]} x{per_code[c]}" for c in np.flatnonzero(per_code))
         extra = f" (ZNCC threshold {zncc_min:g})" if per_code[kernel.LOW_CORRELATION] else ""
         out.append(f"invalid in {n_bad} of {n_frames} frames, first at frame {int(counts.first_invalid[i])}: "
-                   f"{parts}{extra}")
+                   f"{parts}{extra}" + (f"; {note}" if note else ""))
     return out
 
 
@@ -228,6 +365,8 @@ def track(
     zncc_min: float = 0.9,
     min_contrast: float = 0.01,
     max_cond: float = 100.0,
+    direction: Any = None,
+    max_leakage: float = 0.1,
     chunk_frames: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     scheduler: Any = None,
@@ -257,7 +396,8 @@ def track(
     tol : float
         Convergence: a Gauss-Newton step shorter than ``tol`` px ends the iteration. The
         convergence is quadratic, so the error left after the last step is of the order of
-        ``tol**2`` px: 1e-2 gives results identical to 1e-3 within 1e-6 px, in fewer steps.
+        ``tol**2`` px: 1e-2 gives results identical to 1e-3 within 1e-6 px, in fewer steps
+        (1-D points too, edges included: their step is the exact one, see `analysis.dic.kernel`).
     max_iter : int
         Iteration cap per point and frame (then the status is ``not converged``).
     zncc_min : float
@@ -265,7 +405,21 @@ def track(
     min_contrast : float
         Reference subsets with intensity std / mean below this have ``no texture``.
     max_cond : float
-        Reference subsets whose Hessian is worse conditioned have ``one-directional texture``.
+        Reference subsets whose Hessian is worse conditioned have ``one-directional texture``
+        (2-D), or are tracked 1-D (``"auto"``); along a given direction, a texture that fixes it
+        ``max_cond`` times worse than its best direction has ``no texture along the direction``.
+    direction : None, "auto", "y", "x", (uy, ux) or array_like (n_points, 2)
+        None (default): 2-D, both components. ``"y"`` / ``"x"`` / a vector (one for all
+        points or one per point, normalised here): 1-D Gauss-Newton along it (for a texture
+        of edges or lines across it); a component it leaves out is NaN ("not tracked"), an
+        oblique vector's value is in `DicResult.along`. ``"auto"``: per point, 2-D where the
+        Hessian's condition is within `max_cond`, else 1-D along the image axis (y or x) with
+        the larger Hessian diagonal, when its `leakage` is within `max_leakage` (else refused
+        as ``one-directional texture``).
+    max_leakage : float
+        ``"auto"``'s limit on a 1-D point's leakage ``|u' H v| / (u' H u)``: the share of a
+        motion across the axis that shows as motion along it (0.1: lines within about 6
+        degrees of perpendicular to the axis).
     chunk_frames : int, optional
         Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames).
     progress : callable(frames_done, n_frames), optional
@@ -297,25 +451,28 @@ def track(
         return track_distributed(frames, points, subset, reference, scheduler=scheduler, block_points=block_points,
                                  progress=by_points, interpolant=interpolant, tol=tol, max_iter=max_iter,
                                  zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond,
-                                 chunk_frames=chunk_frames)
+                                 direction=direction, max_leakage=max_leakage, chunk_frames=chunk_frames)
     run = start_tracking(frames, points, subset, reference, interpolant=interpolant, tol=tol, max_iter=max_iter,
-                         zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond,
-                         chunk_frames=chunk_frames, progress=progress)
+                         zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond, direction=direction,
+                         max_leakage=max_leakage, chunk_frames=chunk_frames, progress=progress)
     n, n_frames = len(run.points), run.n_frames
     disp = np.empty((n, n_frames, 2))
+    along = np.empty((n, n_frames)) if np.isfinite(run.quality["direction"][:, 0]).any() else None
     zncc = np.empty((n, n_frames), dtype=np.float32)
     iters = np.zeros((n, n_frames), dtype=np.uint8)
     status = np.zeros((n, n_frames), dtype=np.uint8)
     for chunk in run.chunks:
         frames_of = slice(chunk.start, chunk.stop)
         disp[:, frames_of] = chunk.displacement
+        if along is not None:
+            along[:, frames_of] = chunk.along
         zncc[:, frames_of] = chunk.zncc
         iters[:, frames_of] = chunk.iterations
         status[:, frames_of] = chunk.status
     quality = DicQuality(zncc=zncc, iterations=iters, status=status, **run.quality)
     return DicResult(points=run.points, displacement=disp, quality=quality,
                      reason=run.reasons(status_counts(n, n_frames, status)),
-                     subset=run.subset, reference=run.reference, interpolant=run.interpolant)
+                     subset=run.subset, reference=run.reference, interpolant=run.interpolant, along=along)
 
 
 @dataclass(frozen=True)
@@ -327,9 +484,12 @@ class TrackChunk:
     start, stop : int
         The chunk's frames.
     displacement : ndarray (n_points, stop - start, 2), float64
-        ``(dy, dx)`` px, NaN where the status is not ``ok``.
+        ``(dy, dx)`` px, NaN where the status is not ``ok`` and where a 1-D point did not track.
     zncc : ndarray (n_points, stop - start), float32
     iterations, status : ndarray (n_points, stop - start), uint8
+    along : ndarray (n_points, stop - start), float64, or None
+        A 1-D point's displacement along its direction px (NaN for 2-D points); None when
+        every point is 2-D.
     """
 
     start: int
@@ -338,6 +498,7 @@ class TrackChunk:
     zncc: np.ndarray
     iterations: np.ndarray
     status: np.ndarray
+    along: np.ndarray | None = None
 
 
 @dataclass
@@ -350,8 +511,9 @@ class TrackingRun:
         The checked subset centres ``(row, col)`` px.
     n_frames : int
         Frames in the video.
-    quality : dict of str to ndarray (n_points,)
-        ``hessian_cond``, ``contrast``, ``texture``, ``noise_gain`` (see `DicQuality`).
+    quality : dict of str to ndarray (n_points,) or (n_points, 2)
+        ``hessian_cond``, ``contrast``, ``texture``, ``noise_gain``, ``direction``, ``leakage``
+        (see `DicQuality`).
     chunks : iterator of TrackChunk
         The reference frame first, then the chunks forwards from it, then backwards; tracking
         happens as they are taken, each chunk's arrays new (the caller may keep them).
@@ -359,8 +521,8 @@ class TrackingRun:
         As given to `start_tracking`.
     inactive : ndarray (n_points,), uint8
         0, or the code of the point's refusal at the reference frame.
-    thresholds : (float, float, float)
-        ``min_contrast``, ``max_cond``, ``zncc_min`` (for the reasons).
+    thresholds : (float, float, float, float)
+        ``min_contrast``, ``max_cond``, ``zncc_min``, ``max_leakage`` (for the reasons).
     """
 
     points: np.ndarray
@@ -371,12 +533,11 @@ class TrackingRun:
     reference: int
     interpolant: str
     inactive: np.ndarray
-    thresholds: tuple[float, float, float]
+    thresholds: tuple[float, float, float, float]
 
     def reasons(self, counts: "StatusCounts") -> list[str]:
-        """One line per point from its status counts: empty when valid in every frame, else why not."""
-        min_contrast, max_cond, zncc_min = self.thresholds
-        return _reasons(counts, self.inactive, self.quality, min_contrast, max_cond, zncc_min, self.n_frames)
+        """One line per point from its status counts: empty for a 2-D point valid in every frame, else why not."""
+        return _reasons(counts, self.inactive, self.quality, self.thresholds, self.n_frames)
 
 
 @dataclass
@@ -420,7 +581,8 @@ def status_counts(n_points: int, n_frames: int, status: np.ndarray | None = None
 
 def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference: int = 0, *,
                    interpolant: str = "bspline7", tol: float = 1e-2, max_iter: int = 20, zncc_min: float = 0.9,
-                   min_contrast: float = 0.01, max_cond: float = 100.0, chunk_frames: int | None = None,
+                   min_contrast: float = 0.01, max_cond: float = 100.0, direction: Any = None,
+                   max_leakage: float = 0.1, chunk_frames: int | None = None,
                    progress: Callable[[int, int], None] | None = None) -> TrackingRun:
     """Check the inputs and set up from the reference frame; the frames are tracked as `chunks` is taken.
 
@@ -452,6 +614,9 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
         raise ArgumentError(f"DIC max_iter must be an integer in [1, 255], got {max_iter!r}")
     pts = check_points(points, subset, (h, w), interpolant)
     n = len(pts)
+    mode, udir = direction_mode(direction, n)
+    if not (max_leakage >= 0 and np.isfinite(max_leakage)):
+        raise ArgumentError(f"DIC max_leakage must be a number >= 0, got {max_leakage!r}")
     if chunk_frames is None:
         # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
         # (bigger chunks measured slower), and >= 4 frames per launch
@@ -465,15 +630,18 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     half, reach = (sh // 2, sw // 2), _reach(interpolant)
     ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
     ref_tainted = _clean(ref[None], pts, half, reach)[:, 0]
-    fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond)
+    fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond, mode, udir,
+                                                      max_leakage)
     inactive[ref_tainted != 0] = kernel.NON_FINITE
+    point_direction = qual["direction"]
 
     def chunks():
         # the reference frame: zero motion, perfect correlation, refused points NaN with their code
         active = (inactive == 0)[:, None]
-        yield TrackChunk(reference, reference + 1, np.where(active[:, :, None], 0.0, np.full((1, 1, 2), np.nan)),
-                         np.where(active, 1.0, np.nan).astype(np.float32), np.zeros((n, 1), np.uint8),
-                         inactive[:, None].copy())
+        zero = np.where(active[:, :, None], 0.0, np.full((1, 1, 2), np.nan))
+        along0 = split_components(zero, point_direction)
+        yield TrackChunk(reference, reference + 1, zero, np.where(active, 1.0, np.nan).astype(np.float32),
+                         np.zeros((n, 1), np.uint8), inactive[:, None].copy(), along0)
         coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
         work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
         done = 1
@@ -510,12 +678,13 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 done += m
                 if progress is not None:
                     progress(done, n_frames)
-                yield TrackChunk(lo, hi, disp, zncc, iters, status)
+                along = split_components(disp, point_direction)
+                yield TrackChunk(lo, hi, disp, zncc, iters, status, along)
                 pos = end
 
     return TrackingRun(points=pts, n_frames=n_frames, quality=qual, chunks=chunks(), subset=spec,
                        reference=int(reference), interpolant=interpolant, inactive=inactive,
-                       thresholds=(min_contrast, max_cond, zncc_min))
+                       thresholds=(min_contrast, max_cond, zncc_min, max_leakage))
 
 
 def average_rows(result_or_disp, points=None) -> tuple[np.ndarray, np.ndarray]:

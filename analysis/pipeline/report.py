@@ -55,7 +55,7 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
     figures: dict[str, bytes] = {}
     sections: list[str] = [_summary_section(inputs, result)]
     plots: list[tuple[str, str, Callable[..., None]]] = [
-        ("first_frame", "First frame with the centres of the tracked subsets.", _plot_first_frame),
+        ("first_frame", "First frame with the centres of the tracked subsets, and how each was tracked.", _plot_first_frame),
         ("displacement", "Vertical displacement at the location of largest response, and its spectrum.",
          _plot_displacement),
         ("frfs", "FRFs, magnitude and phase: accelerometers (accelerance) and four camera locations "
@@ -157,7 +157,16 @@ def _plot_first_frame(out: Mapping, inputs: Any):
     fig, ax = _subplots(figsize=(11, 2.2))
     ax.imshow(frame, cmap="gray", aspect="equal")
     points = np.asarray(dic["points"])
-    ax.plot(points[:, 1], points[:, 0], ".", ms=1.5, color="tab:orange")
+    direction = np.asarray(dic.get("point_direction", np.full(points.shape, np.nan)), dtype=float)
+    one_d = np.isfinite(direction[:, 0]) if direction.shape == points.shape else np.zeros(len(points), bool)
+    layout = str(dic.get("point_layout", "grid"))
+    if (~one_d).any():
+        ax.plot(points[~one_d, 1], points[~one_d, 0], ".", ms=1.5, color="tab:orange",
+                label=f"{int((~one_d).sum())} subsets in 2-D")
+    if one_d.any():
+        ax.plot(points[one_d, 1], points[one_d, 0], ".", ms=1.5, color="tab:cyan",
+                label=f"{int(one_d.sum())} along one direction only (edges, stripes)")
+    ax.legend(loc="upper right", fontsize=7, markerscale=4, title=f"placed by {layout}", title_fontsize=7)
     ax.set_xlabel("column [px]")
     ax.set_ylabel("row [px]")
     return fig

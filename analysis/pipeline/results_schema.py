@@ -184,6 +184,10 @@ GROUP_FIELDS: dict[str, dict[str, Field]] = {
                           ("point",)),
         "noise_gain": Field("displacement noise of each subset per grey level of image noise", "px", ("point",)),
         "n_invalid_points": Field("number of subsets not tracked in every frame", "1"),
+        "point_direction": Field("unit vector (row, column) each subset was tracked along alone; NaN: in 2-D", "1",
+                                 ("point", "image_axis")),
+        "point_layout": Field("how the subsets were placed: grid (rows of points) or texture (the least noisy)",
+                              None),
     },
     "frf": {
         "freq": Field("frequency lines of the FRFs", "Hz", ("frequency",)),

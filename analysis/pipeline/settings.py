@@ -102,6 +102,19 @@ class DicSettings:
         blocks (`analysis.dic.distributed`; the workers must see the video at the same path).
         None: on this machine. Where the tracking runs does not change its result, so it is
         not part of the stage's cache key.
+    direction : "auto", "y" or null
+        ``track``'s ``direction``: ``"auto"`` (default) tracks each subset in 2-D where its
+        texture fixes both directions and along the image axis it fixes where it does not (an
+        edge, stripes along the beam); ``"y"``: every subset along the image's rows only (the
+        bending direction of a level beam); null: 2-D only (one-directional subsets refused).
+        The chain needs the deflection only, so a subset tracked along y is a full result.
+    points : "auto", "grid" or "texture"
+        Where the subsets go: ``"grid"``, the rows of points of ``roi``; ``"texture"``, at
+        every ``step`` px along the beam, the ``rows`` subsets (at most) with the least noisy
+        vertical displacement among those that straddle or lie inside the face
+        (``analysis.dic.texture_points``: edges, natural texture); ``"auto"`` (default): the
+        grid, unless most of its subsets have no texture (a face without speckle), then
+        ``"texture"``.
     """
 
     roi: list[int] | Literal["auto"] = "auto"
@@ -116,6 +129,8 @@ class DicSettings:
     beam_left_px: float | Literal["auto"] = "auto"
     chunk_frames: int | None = None  # frames per read; None: about 2 MB
     scheduler: str | None = None
+    direction: Literal["auto", "y"] | None = "auto"
+    points: Literal["auto", "grid", "texture"] = "auto"
 
     def __post_init__(self) -> None:
         _check("dic", self, {

@@ -82,11 +82,16 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     else:
         roi = [int(v) for v in s.roi]
         points = dic.grid_points(roi, (max(1, roi[2] // max(s.rows, 1)), s.step), subset, reference.shape)
+    layout = "grid"
+    if s.points == "texture" or (s.points == "auto" and _untextured(reference, points, subset)):
+        points, roi = _texture_points(reference, face, subset, s)
+        layout = "texture"
     n_frames = video.frames.shape[0]
     n_points = len(points)
     # In subset-frames (points x frames): the unit DIC throughput is quoted in.
     report = (lambda d, t: progress("dic", d * n_points, t * n_points)) if progress else None
-    options = dict(tol=s.tolerance, max_iter=s.max_iterations, chunk_frames=s.chunk_frames, progress=report)
+    options = dict(tol=s.tolerance, max_iter=s.max_iterations, chunk_frames=s.chunk_frames, progress=report,
+                   direction=s.direction)
     if s.scheduler is None:
         # Each column's sums only, chunk by chunk: not every point's record (`analysis.dic.columns`).
         result = dic.track_columns(video.frames, points, subset, s.reference, **options)
@@ -102,7 +107,10 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     else:
         # Along the beam's normal and axis (see above); each column at its points' mean row.
         ct, st = np.cos(face.tilt), np.sin(face.tilt)
-        deflection = -(metres[:, :, 0] * ct + metres[:, :, 1] * st)
+        # Where only subsets tracked along y saw a column (no dx): across an edge along the
+        # axis, the y motion s is (d . normal) / cos t, which this gives exactly with dx = 0.
+        dx = np.where(np.isfinite(metres[:, :, 1]), metres[:, :, 1], 0.0)
+        deflection = -(metres[:, :, 0] * ct + dx * st)
         axial = metres[:, :, 1] * ct - metres[:, :, 0] * st
         along_px = (columns - left) * ct - (result.mean_row - float(face.axis_row(left))) * st
         positions = along_px * video.mm_per_px / 1000.0
@@ -129,7 +137,43 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "zncc_min": result.zncc_min,
         "noise_gain": result.noise_gain,
         "n_invalid_points": int((~result.valid).sum()),
+        "point_direction": result.direction,
+        "point_layout": layout,
     }
+
+
+#: A grid whose subsets mostly have less contrast than this is not on a speckle pattern or a
+#: surface texture (noise alone gives about 0.01); ``dic.points: auto`` then picks by texture.
+GRID_CONTRAST = 0.05
+
+
+def _untextured(reference: np.ndarray, points: np.ndarray, subset) -> bool:
+    """Most of the grid's subsets have too little contrast to track (`GRID_CONTRAST`)."""
+    contrast = dic.texture_map(reference, subset).contrast[points[:, 0], points[:, 1]]
+    return bool(np.mean(contrast >= GRID_CONTRAST) < 0.5)
+
+
+def _texture_points(reference: np.ndarray, face: Any, subset, s: Any) -> tuple[np.ndarray, list[int]]:
+    """`analysis.dic.texture_points` over the face and its edges: ``s.rows`` per station, ``s.step`` apart."""
+    half_h, half_w = (subset // 2, subset // 2) if np.isscalar(subset) else (subset[0] // 2, subset[1] // 2)
+    if s.roi == "auto":
+        margin = s.edge_margin
+        # subsets straddling the edges too: their centres up to a subset's half height outside
+        rows = np.concatenate([face.top_row(np.array([face.left, face.right])),
+                               face.bottom_row(np.array([face.left, face.right]))])
+        row0 = int(np.floor(rows.min())) - half_h
+        row1 = int(np.ceil(rows.max())) + half_h
+        col0 = int(np.ceil(face.left)) + half_w + margin
+        col1 = int(np.floor(face.right)) - half_w - margin
+        roi = [max(row0, 0), max(col0, 0), max(row1 - row0 + 1, 1), max(col1 - col0 + 1, 1)]
+    else:
+        roi = [int(v) for v in s.roi]
+    wanted = None if s.direction is None else "y"
+    choice = dic.texture_points(reference, roi, subset, step=s.step, per_column=s.rows, direction=wanted)
+    if len(choice.points) == 0:
+        raise AnalysisError(f"DIC found no subset with texture to track in {roi} (row0, col0, height, width) px; "
+                            f"check the video's focus and light, or give dic.roi")
+    return choice.points, roi
 
 
 def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:

@@ -1,0 +1,193 @@
+"""Directional (1-D) DIC and texture-picked points: edges and stripes, where a 2-D solve is ill-posed.
+
+Ground truth: analytic stripes (an exactly known shift of a pixel-integrated profile), the
+virtual lab's bare beam (``sim.speckle.texture: edges``; the renderer's edge motion), and the
+real Photron recordings of tests/data/photron (a rigid ball: all its points move alike).
+"""
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+from scipy.special import erf
+
+from analysis import dic
+from analysis.dic import STATUS, texture_map, texture_points, track
+from analysis.errors import ArgumentError
+from analysis.pipeline.settings import parse_settings
+from analysis.pipeline.stages import run_dic
+from drivers.photron import open_video
+from sim.camera_model import SimCameraSettings, expose
+from sim.frames import FrameRenderer
+from sim.lab import VirtualLab
+
+
+def _stripes(dy: float, dx: float, shape=(48, 160), sigma=1.2) -> np.ndarray:
+    """Two blurred horizontal edges (rows 15.3 and 32.6) shifted by (dy, dx): pixel-integrated, exact."""
+    h, w = shape
+    y = np.arange(h, dtype=float)[:, None] + np.zeros((1, w))
+
+    def ramp(u):  # integral of the blurred step
+        z = u / sigma
+        return u * 0.5 * (1 + erf(z / np.sqrt(2))) + sigma * np.exp(-z * z / 2) / np.sqrt(2 * np.pi)
+
+    band = (ramp(y + 0.5 - 15.3 - dy) - ramp(y - 0.5 - 15.3 - dy)) - (ramp(y + 0.5 - 32.6 - dy) - ramp(y - 0.5 - 32.6 - dy))
+    return (200.0 + 2500.0 * band).astype(np.float32)
+
+
+MOTION = 0.8 * np.sin(np.linspace(0, 3 * np.pi, 16))
+VIDEO = np.stack([_stripes(m, 0.3 * m) for m in MOTION])
+POINTS = np.array([[r, c] for r in (15, 33) for c in range(30, 131, 20)])
+
+
+def test_along_y_an_edge_moves_as_it_does_and_dx_is_not_tracked():
+    res = track(VIDEO, POINTS, (11, 21), direction="y")
+    assert np.max(np.abs(res.displacement[:, :, 0] - MOTION)) < 1e-3      # dx motion across the edges: invisible
+    assert np.all(np.isnan(res.displacement[:, :, 1]))
+    assert np.array_equal(res.along, res.displacement[:, :, 0])
+    assert np.all(res.quality.status == 0) and res.valid.all()
+    assert np.array_equal(res.quality.direction, np.tile([1.0, 0.0], (len(POINTS), 1)))
+    assert np.all(res.quality.leakage < 1e-6)
+    assert all(r.startswith("dx not tracked (1-D along y") for r in res.reason)
+    # the step is the ZNSSD's exact one: quadratic convergence on edges too, about one step a frame
+    assert np.mean(res.quality.iterations[:, 1:]) < 2.5
+
+
+def test_two_d_refuses_an_edge_with_the_reason_and_auto_tracks_it_along_y():
+    both = track(VIDEO, POINTS, (11, 21))
+    assert np.all(both.quality.status == STATUS.index("one-directional texture"))
+    assert all(r.startswith("one-directional texture: Hessian condition") for r in both.reason)
+    auto = track(VIDEO, POINTS, (11, 21), direction="auto")
+    assert auto.quality.one_directional.all()
+    assert np.array_equal(auto.displacement, track(VIDEO, POINTS, (11, 21), direction="y").displacement,
+                          equal_nan=True)
+    across = track(VIDEO, POINTS, (11, 21), direction="x")
+    assert np.all(across.quality.status == STATUS.index("no texture along the direction"))
+    assert all(r.startswith("no texture along x") for r in across.reason)
+
+
+def test_an_oblique_direction_gives_its_component_in_along_only():
+    u = np.array([np.cos(0.1), np.sin(0.1)])
+    res = track(VIDEO, POINTS, (11, 21), direction=tuple(2 * u))       # normalised here
+    assert np.allclose(res.quality.direction, u)
+    assert np.all(np.isnan(res.displacement))
+    # a pure edge fixes d . n only (n = y): the 1-D value along u is dy / uy, leakage tan(0.1)
+    assert np.max(np.abs(res.along - MOTION[None] / u[0])) < 2e-3
+    assert np.allclose(res.quality.leakage, np.tan(0.1), rtol=1e-3)
+    per_point = track(VIDEO, POINTS, (11, 21), direction=np.tile([1.0, 0.0], (len(POINTS), 1)))
+    assert np.array_equal(per_point.displacement, track(VIDEO, POINTS, (11, 21), direction="y").displacement,
+                          equal_nan=True)
+
+
+@pytest.mark.parametrize("bad, words", [("z", "must be None, 'auto', 'y', 'x'"), ((0.0, 0.0), "non-zero"),
+                                        ((1.0, 2.0, 3.0), "must be (uy, ux)"), ((np.nan, 1.0), "finite")])
+def test_a_bad_direction_is_refused_before_any_frame(bad, words):
+    with pytest.raises(ArgumentError, match=words.replace("(", r"\(").replace(")", r"\)")):
+        track(VIDEO, POINTS, (11, 21), direction=bad)
+
+
+def test_auto_changes_nothing_on_a_speckle_where_every_subset_is_2d(rng):
+    from sim.speckle import make_pattern, render
+    pattern = make_pattern(60, 200, rng=rng)
+    video = np.stack([render(pattern, (60, 200), shift=(0.2 * k, -0.1 * k)) for k in range(6)]).astype(np.float32)
+    pts = dic.grid_points((22, 30, 16, 140), 8, 21, (60, 200))
+    plain, auto = track(video, pts, 21), track(video, pts, 21, direction="auto")
+    assert not auto.quality.one_directional.any() and auto.along is None
+    assert np.array_equal(plain.displacement, auto.displacement) and plain.reason == auto.reason
+
+
+def test_the_texture_map_s_hessian_is_the_tracker_s():
+    tex = texture_map(VIDEO[0], (11, 21))
+    res = track(VIDEO, POINTS, (11, 21), direction="y")
+    h_y = tex.along("y")[POINTS[:, 0], POINTS[:, 1]]
+    assert np.allclose(1.0 / np.sqrt(h_y), res.quality.noise_gain, rtol=1e-9)
+
+
+def _edge_beam(frames_at, bits=12, **camera):
+    lab = VirtualLab({"speckle": {"texture": "edges"}})
+    lab.arm("camera")
+    lab.fire(5.0)
+    r = FrameRenderer(lab, SimCameraSettings(duration=0.04, bits=bits, **camera), threads=1)
+    q = r.modal_coordinates()
+    rng = np.random.default_rng(11)
+    images = [r.image(q[:, k]) * r.illumination()[k] for k in frames_at]
+    frames = np.stack([expose(im, rng.standard_normal(r.shape), r.settings, np.empty(r.shape, np.uint16))
+                       for im in images])
+    truth = np.stack([r.column_shift(q[:, k], "top") for k in frames_at], axis=1)
+    return r, frames, truth - truth[:, :1]
+
+
+FRAMES_AT = np.r_[0, 85, 100, 115, 130, 170, 250]
+
+
+def test_on_the_bare_beam_texture_points_sit_on_the_edges_and_track_its_motion_within_the_noise():
+    r, frames, truth = _edge_beam(FRAMES_AT)
+    face = dic.find_face(frames[0])
+    subset = (11, 31)
+    region = (int(face.top) - 8, int(face.left) + 22, int(face.bottom - face.top) + 16, 400)
+    choice = texture_points(frames[0], region, subset, step=8, per_column=3)
+    top, bottom = r.edge_rows(np.zeros(r.lab.modes.n_modes))
+    rows = choice.points[:, 0]
+    near = np.minimum(np.abs(rows - top[choice.points[:, 1]]), np.abs(rows - bottom[choice.points[:, 1]]))
+    assert np.all(near <= 1.0)                                  # on an edge, not inside the bare face
+    assert np.all(np.bincount(np.searchsorted(choice.stations, choice.points[:, 1])) == 2)  # one per edge
+    res = track(frames, choice.points, subset, direction="auto")
+    assert res.quality.one_directional.all() and res.valid.all()
+    error = res.displacement[:, :, 0] - truth[choice.points[:, 1]]
+    # the noise the tracker predicts: its noise gain times the camera's noise at the lit face
+    s = r.settings
+    sigma_dn = np.sqrt(0.85 * s.full_well + s.read_noise ** 2) * s.dn_per_electron
+    predicted = np.median(res.quality.noise_gain) * sigma_dn
+    assert np.sqrt(np.mean(error[:, 1:] ** 2)) < 1.5 * predicted
+    assert np.sqrt(np.mean(truth ** 2)) > 100 * predicted          # a real motion
+    two_d = track(frames, choice.points, subset)
+    assert np.mean(two_d.valid) < 0.2
+    assert any(r.startswith("one-directional texture") for r in two_d.reason)
+
+
+def test_flicker_drift_and_an_8_bit_camera_are_absorbed_by_the_znssd():
+    r, steady, truth = _edge_beam(FRAMES_AT, bits=8)
+    _, lit, _ = _edge_beam(FRAMES_AT, bits=8, flicker=0.04, flicker_hz=100.0, illumination_drift=-1.0)
+    pts = np.array([[21, c] for c in range(200, 800, 40)])
+    a, b = track(steady, pts, (11, 31), direction="y"), track(lit, pts, (11, 31), direction="y")
+    assert b.valid.all()
+    scale = np.sqrt(np.mean((a.displacement[:, :, 0] - truth[pts[:, 1]]) ** 2))
+    assert np.sqrt(np.mean((b.displacement[:, :, 0] - truth[pts[:, 1]]) ** 2)) < 1.5 * scale
+
+
+def test_the_dic_stage_on_a_bare_beam_picks_edge_points_and_gets_the_deflection():
+    r, frames, _ = _edge_beam(FRAMES_AT)
+    video = types.SimpleNamespace(frames=frames, mm_per_px=r.settings.mm_per_px, fps=r.settings.fps, trigger_frame=0)
+    out = run_dic(types.SimpleNamespace(video=video), parse_settings(overrides=["dic.step=16"]), {}, None)
+    assert out["point_layout"] == "texture"
+    # along y on the long edges; 2-D where an end or a notch's wall adds vertical edges
+    assert np.mean(np.isfinite(out["point_direction"][:, 0])) > 0.8
+    truth = r.lab.displacement(out["positions_m"], r.times[FRAMES_AT])
+    error = out["displacement_m"] - (truth - truth[:, :1])
+    assert np.sqrt(np.mean(error ** 2)) < 0.01 * np.sqrt(np.mean(truth ** 2))
+    with pytest.raises(Exception, match="DIC lost"):
+        run_dic(types.SimpleNamespace(video=video), parse_settings(overrides=["dic.step=16", "dic.points=grid"]),
+                {}, None)
+
+
+def test_on_the_real_photron_ball_1d_points_move_alike_and_auto_tracks_the_real_beam(photron_dir):
+    ball = np.asarray(open_video(photron_dir / "ball_12bit.cihx").frames[:], dtype=np.float32)
+    subset = (11, 21)
+    pts = texture_points(ball[0], (40, 120, 140, 110), subset, step=3, per_column=2).points
+    assert len(pts) > 60
+    y = track(ball, pts, subset, direction="y")
+    assert y.valid.all()
+    dy = y.displacement[:, :, 0]
+    assert np.mean(dy[:, -1]) > 30                                 # the ball falls some 37 px
+    # a rigid ball: its points move alike, to 0.15 px (2-D solves on its curved edges: 0.35)
+    assert np.median(np.std(dy, axis=0)) < 0.15
+    beam = np.asarray(open_video(photron_dir / "beam.cihx").frames[:], dtype=np.float32)
+    face = dic.find_face(beam[0])
+    # a column across the real beam's face and both edges: speckle in 2-D, the edges along y
+    rows = np.arange(int(face.top), int(face.bottom) + 2, 2)
+    pts = np.array([[r, c] for r in rows for c in range(100, 900, 50)])
+    auto, plain = track(beam, pts, (7, 21), direction="auto"), track(beam, pts, (7, 21))
+    two_d = ~auto.quality.one_directional
+    assert np.mean(np.isfinite(auto.displacement[:, :, 0]).all(axis=1)) >= 0.95
+    assert np.array_equal(auto.displacement[two_d], plain.displacement[two_d], equal_nan=True)
