@@ -22,6 +22,11 @@ camera:
   psf_sigma: 0.8         # px: the optics' Gaussian blur (lens + pixel crosstalk)
   vignetting: 0.0        # relative loss of light at the image's corners (0 to 0.8)
   tilt_deg: 0.0          # the beam's axis in the image, degrees (+: right end higher; |t| <= 3)
+  illumination_drift: 0.0  # relative change of the light per s (e.g. -0.05: it fades 5 %/s)
+  flicker: 0.0           # relative rms of the light from frame to frame (0 to 0.2)
+  flicker_hz: null       # null: random per frame; else a sinusoid at this frequency (100: mains lamps)
+  exposure: null         # s, <= 1/fps: motion blur over a window centred on each frame (null: none)
+  exposure_samples: null # instants averaged over the exposure (null: enough for 0.1 px between them)
 
 daq:
   backend: sim
@@ -100,3 +105,4 @@ sim:
     background: 0.85
     contrast: 0.7
     dark: 0.05
+    texture: speckle     # speckle, or edges: a bare face (its edges, ends and notches the only features)

@@ -13,8 +13,12 @@ a temporary folder that the workers read by path (as they would read shared stor
   (s per frame), and the tracking cost (s per subset-frame per worker thread).
 - ``peak_memory``: peak resident memory (MiB, the kernel's VmHWM) of a fresh process tracking
   984 points (rows 4 px and columns 8 px apart, 8 rows) on videos of 2 000, 8 000 and 32 000
-  frames, with `track` (every point's record) and with `track_columns` (each column's sums, as
-  ``analyze`` tracks here), and the bytes per point-frame beyond the 2 000-frame run.
+  frames, with `track` (every point's record), with `track_columns` (each column's sums), and
+  ``on_disk``: `track_columns` handing each chunk's means to the DIC stage's scratch file
+  (`analysis.pipeline.column_records.ColumnRecords`, as ``analyze`` runs on one machine), then
+  the record copied into a results file and read back by blocks (`drivers.disk_array`), as the
+  stage cache, ``results.h5`` and the FRF stage take it; and the bytes per point-frame beyond
+  the 2 000-frame run (0 for memory that does not grow with the recording).
 - ``projection``: the paper's recording, 100 000 frames and 7 352 subsets, on 1, 8 and 64 workers
   of one thread each, from the measured costs: one task per worker, each reading every frame:
   ``task + frames * per_frame + points / workers * frames * per_subset_frame`` (network and
@@ -124,27 +128,37 @@ def peak_memory(folder: Path, lengths: list[int]) -> dict:
     as ``analyze`` tracks on one machine.
     """
     # VmHWM, not getrusage's ru_maxrss: Linux carries the latter over from the forking parent
-    code = ("import re, sys; from analysis.dic import grid_points, track, track_columns; "
+    code = ("import re, sys, h5py, numpy as np; from pathlib import Path; "
+            "from analysis.dic import grid_points, track, track_columns; "
+            "from analysis.pipeline.column_records import ColumnRecords; from drivers.session import write_tree; "
             "from drivers.photron import open_video; v = open_video(sys.argv[1]); "
-            "p = grid_points((20, 20, 29, 982), (4, 8), 31, (72, 1024), 'bspline7'); "
-            "r = (track if sys.argv[2] == 'track' else track_columns)(v.frames, p); "
+            "p = grid_points((20, 20, 29, 982), (4, 8), 31, (72, 1024), 'bspline7'); mode = sys.argv[2]; "
+            "n_cols = len(np.unique(p[:, 1])); n = v.frames.shape[0]; "
+            "sink = ColumnRecords(Path(sys.argv[1]).parent, n_cols, n, lambda m: (m[:, :, 0], m[:, :, 1])) "
+            "if mode == 'on_disk' else None; "
+            "r = track(v.frames, p) if mode == 'track' else track_columns(v.frames, p, sink=sink); "
+            "records = sink.finish(np.ones(n_cols, bool)) if sink else None; "
+            "h5 = h5py.File(Path(sys.argv[1]).with_suffix('.out.h5'), 'w') if sink else None; "
+            "records and write_tree(h5, {'deflection': records[0], 'axial': records[1]}); "
+            "records and [np.nanstd(b, axis=1) for _, b in records[0].blocks()]; "
             "print(len(p), len(r.columns) if hasattr(r, 'columns') else 0, "
             "re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1))")
-    out: dict = {"track": {}, "track_columns": {}}
+    modes = ("track", "track_columns", "on_disk")
+    out: dict = {mode: {} for mode in modes}
     for n in lengths:
         path = write_video(folder, n, f"memory_{n}")
-        for mode in ("track", "track_columns"):
+        for mode in modes:
             done = subprocess.run([sys.executable, "-c", code, str(path), mode], check=True, capture_output=True,
                                   text=True)
             n_points, n_cols, kib = (int(v) for v in done.stdout.split())
             out[mode][str(n)] = round(kib / 1024, 1)
             if n_cols:
                 out["columns"] = n_cols
-        for f in (path, path.with_suffix(".mraw")):
-            f.unlink()
+        for f in (path, path.with_suffix(".mraw"), path.with_suffix(".out.h5"), *folder.glob("dic-records-*.h5")):
+            f.unlink(missing_ok=True)
     first, last = lengths[0], lengths[-1]
     out["points"] = n_points
-    for mode in ("track", "track_columns"):
+    for mode in modes:
         out[f"{mode}_bytes_per_point_frame_beyond_first"] = round(
             (out[mode][str(last)] - out[mode][str(first)]) * 2**20 / (n_points * (last - first)), 1)
     return out

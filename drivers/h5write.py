@@ -23,9 +23,10 @@ import h5py
 import numpy as np
 
 from drivers.atomic import atomic_path, write_bytes_atomic
+from drivers.disk_array import DiskArray
 from drivers.errors import StorageError
 
-__all__ = ["IN_MEMORY_LIMIT", "atomic_h5", "tree_nbytes"]
+__all__ = ["IN_MEMORY_LIMIT", "atomic_h5", "check_free_space", "holds_records", "tree_nbytes"]
 
 #: Files expected below this size (bytes) are built in memory, then written in one go.
 IN_MEMORY_LIMIT = 256 << 20
@@ -34,7 +35,7 @@ _MARGIN = 64 << 20
 
 
 @contextlib.contextmanager
-def atomic_h5(path: str | os.PathLike, expected_bytes: int = 0) -> Iterator[h5py.File]:
+def atomic_h5(path: str | os.PathLike, expected_bytes: int = 0, on_disk: bool = False) -> Iterator[h5py.File]:
     """Yield a new, empty HDF5 file for `path`; once the block ends, it replaces `path` whole.
 
     Parameters
@@ -45,6 +46,9 @@ def atomic_h5(path: str | os.PathLike, expected_bytes: int = 0) -> Iterator[h5py
         About how large the file will be (its arrays' bytes, `tree_nbytes`): below
         `IN_MEMORY_LIMIT` it is built in memory, else on the disk once the free space is
         checked.
+    on_disk : bool
+        Build it on the disk whatever its size (a tree holding records kept on disk,
+        `holds_records`: they are there not to be held in memory).
 
     Raises
     ------
@@ -53,16 +57,29 @@ def atomic_h5(path: str | os.PathLike, expected_bytes: int = 0) -> Iterator[h5py
         file, holds less free space than it needs; the final file is then untouched.
     """
     final = Path(path)
-    if expected_bytes < IN_MEMORY_LIMIT:
+    if expected_bytes < IN_MEMORY_LIMIT and not on_disk:
         buffer = io.BytesIO()
         with h5py.File(buffer, "w") as h5:
             yield h5
         write_bytes_atomic(final, buffer.getbuffer())
         return
-    _check_free_space(final, expected_bytes)
+    check_free_space(final, expected_bytes)
     with atomic_path(final) as tmp:
         with h5py.File(tmp, "w") as h5:
             yield h5
+
+
+def holds_records(tree: Any) -> bool:
+    """Whether a tree of mappings holds a `drivers.disk_array.DiskArray` anywhere.
+
+    Parameters
+    ----------
+    tree : mapping or value
+        As `drivers.session.write_tree` stores it.
+    """
+    if isinstance(tree, Mapping):
+        return any(holds_records(v) for v in tree.values())
+    return isinstance(tree, DiskArray)
 
 
 def tree_nbytes(tree: Any) -> int:
@@ -75,14 +92,31 @@ def tree_nbytes(tree: Any) -> int:
     """
     if isinstance(tree, Mapping):
         return sum(tree_nbytes(v) for v in tree.values())
-    if isinstance(tree, np.ndarray):
+    if isinstance(tree, (np.ndarray, DiskArray)):
         return int(tree.nbytes)
     if isinstance(tree, (list, tuple)):
         return sum(tree_nbytes(v) for v in tree)
     return 16
 
 
-def _check_free_space(final: Path, expected_bytes: int) -> None:
+def check_free_space(final: Path, expected_bytes: int) -> None:
+    """Refuse, before anything is written, a file of `expected_bytes` that its disk has no room for.
+
+    HDF5 writing in place on a disk that fills can crash the process; this check keeps that
+    case to the disk filling from elsewhere meanwhile.
+
+    Parameters
+    ----------
+    final : pathlib.Path
+        The file to be written (its folder, or the nearest existing one above, is probed).
+    expected_bytes : int
+        About how large it will be.
+
+    Raises
+    ------
+    StorageError
+        With less free space than `expected_bytes` and a margin, or when it cannot be probed.
+    """
     folder = final.parent
     probe = folder
     while not probe.exists() and probe.parent != probe:

@@ -37,6 +37,7 @@ import numpy as np
 import yaml
 
 from drivers.config import safe_load
+from drivers.disk_array import DiskArray, copy_dataset
 from drivers.errors import FormatError
 from drivers.h5write import atomic_h5
 from drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
@@ -271,12 +272,15 @@ def write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
         Open, writable group that receives the entries.
     tree : mapping
         Name -> value: None (stored as the text ``"null"``), scalar, text,
-        array-like (lists of text or mappings are stored as YAML text) or
-        nested mapping; a ``/`` in a name is stored as ``|``.
+        array-like (lists of text or mappings are stored as YAML text), a
+        `drivers.disk_array.DiskArray` (copied a block at a time, chunked and
+        compressed) or nested mapping; a ``/`` in a name is stored as ``|``.
     """
     for key, value in tree.items():
         key = str(key).replace("/", "|")  # a "/" would nest groups
-        if isinstance(value, Mapping):
+        if isinstance(value, DiskArray):
+            copy_dataset(group, key, value)
+        elif isinstance(value, Mapping):
             write_tree(group.create_group(key), value)
         elif value is None:
             group.attrs[key] = "null"
@@ -294,7 +298,7 @@ def write_tree(group: h5py.Group, tree: Mapping[str, Any]) -> None:
                 group.create_dataset(key, data=array)
 
 
-def read_tree(group: h5py.Group) -> dict[str, Any]:
+def read_tree(group: h5py.Group, lazy_bytes: int | None = None) -> dict[str, Any]:
     """Inverse of `write_tree`.
 
     Parameters
@@ -302,10 +306,18 @@ def read_tree(group: h5py.Group) -> dict[str, Any]:
     group : h5py.Group
         Group written by `write_tree`; attributes, datasets (read whole into
         memory) and subgroups become the entries of the returned dict.
+    lazy_bytes : int, optional
+        A 2-D dataset larger than this many bytes comes back as a `DiskArray` of the file
+        (read by blocks when used) instead of an array; None: every dataset is read whole.
     """
     out: dict[str, Any] = {k: _plain(v) for k, v in group.attrs.items()}
     for key, item in group.items():
-        out[key] = read_tree(item) if isinstance(item, h5py.Group) else item[()]
+        if isinstance(item, h5py.Group):
+            out[key] = read_tree(item, lazy_bytes)
+        elif lazy_bytes is not None and item.ndim == 2 and item.size * item.dtype.itemsize > lazy_bytes:
+            out[key] = DiskArray(item.file.filename, item.name)
+        else:
+            out[key] = item[()]
     return {k: (None if isinstance(v, str) and v == "null" else v) for k, v in out.items()}
 
 

@@ -28,8 +28,9 @@ class ColumnTrack:
     ----------
     columns : ndarray (n_cols,), float64
         The distinct columns of the points, ascending, px.
-    displacement : ndarray (n_cols, n_frames, 2), float64
+    displacement : ndarray (n_cols, n_frames, 2), float64, or None
         Mean ``(dy, dx)`` px of each column's valid points per frame; NaN where none is valid.
+        None when `track_columns` handed each chunk's means to its ``sink`` instead.
     mean_row : ndarray (n_cols,), float64
         Mean row of each column's points, px.
     points : ndarray (n_points, 2), int64
@@ -49,7 +50,7 @@ class ColumnTrack:
     """
 
     columns: np.ndarray
-    displacement: np.ndarray
+    displacement: np.ndarray | None
     mean_row: np.ndarray
     points: np.ndarray
     zncc_min: np.ndarray
@@ -78,13 +79,20 @@ def columns_of(result: DicResult) -> ColumnTrack:
 
 
 def track_columns(frames, points, subset: int | tuple[int, int] = 31, reference: int = 0, *,
-                  progress: Callable[[int, int], None] | None = None, **options) -> ColumnTrack:
+                  progress: Callable[[int, int], None] | None = None,
+                  sink: Callable[[int, int, np.ndarray], None] | None = None, **options) -> ColumnTrack:
     """`track` followed by `average_rows`, reduced chunk by chunk: the same means, a fraction of the memory.
 
     Parameters
     ----------
     frames, points, subset, reference, progress
         As for `track`.
+    sink : callable(start, stop, means), optional
+        Given each chunk's column means as it is tracked: ``means`` (n_cols, stop - start, 2)
+        ``(dy, dx)`` px of frames ``start .. stop - 1`` (the reference frame first, then the
+        chunks forwards from it, then backwards). Nothing record-long is then held here (a
+        few chunks' worth), and the result's `displacement` is None: the memory does not grow
+        with the recording's length. None (default): the means are returned.
     **options
         `track`'s other keyword options (``interpolant``, ``tol``, ``max_iter``, ``zncc_min``,
         ``min_contrast``, ``max_cond``, ``direction``, ``max_leakage``, ``chunk_frames``).
@@ -96,17 +104,27 @@ def track_columns(frames, points, subset: int | tuple[int, int] = 31, reference:
     run = start_tracking(frames, points, subset, reference, progress=progress, **options)
     pts, n_frames = run.points, run.n_frames
     columns, column_of = np.unique(pts[:, 1], return_inverse=True)
-    total = np.zeros((len(columns), n_frames, 2))
-    count = np.zeros_like(total)
+    if sink is None:
+        total = np.zeros((len(columns), n_frames, 2))
+        count = np.zeros_like(total)
     counts = status_counts(len(pts), n_frames)
     zncc_min = np.full(len(pts), np.nan, dtype=np.float32)
     for chunk in run.chunks:
-        add_to_columns(total[:, chunk.start:chunk.stop], count[:, chunk.start:chunk.stop], column_of,
-                       chunk.displacement)
+        if sink is None:
+            add_to_columns(total[:, chunk.start:chunk.stop], count[:, chunk.start:chunk.stop], column_of,
+                           chunk.displacement)
+        else:
+            # each frame's sums are complete once its chunk is: the same means, frame by frame
+            part = np.zeros((len(columns), chunk.stop - chunk.start, 2))
+            part_count = np.zeros_like(part)
+            add_to_columns(part, part_count, column_of, chunk.displacement)
+            sink(chunk.start, chunk.stop, column_means(part, part_count))
         counts.add(chunk.start, chunk.status)
         np.fmin(zncc_min, np.fmin.reduce(chunk.zncc, axis=1), out=zncc_min)
-    mean = column_means(total, count)
-    del count
+    mean = None
+    if sink is None:
+        mean = column_means(total, count)
+        del count
     valid = counts.counts[:, 1:].sum(axis=1) == 0
     return ColumnTrack(columns.astype(np.float64), mean, _mean_rows(pts, columns), pts, zncc_min,
                        run.quality["noise_gain"], valid, run.reasons(counts), run.quality["direction"])

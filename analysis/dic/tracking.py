@@ -185,8 +185,12 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int) 
     reach : int
         Reach beyond the subset's edge, px.
     """
-    bad = ~np.isfinite(raw)
     tainted = np.zeros((len(pts), raw.shape[0]), dtype=np.uint8)
+    # a NaN or inf anywhere makes the sum non-finite (so does an overflow, which the mask
+    # below then clears): one pass without a mask for the usual clean chunk
+    if np.isfinite(raw.sum()):
+        return tainted
+    bad = ~np.isfinite(raw)
     if not bad.any():
         return tainted
     m, h, w = raw.shape

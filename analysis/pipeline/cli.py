@@ -147,6 +147,9 @@ def _main(args: argparse.Namespace) -> int:
         print(f"analyze: warning: {inputs.label} is marked incomplete (the test was interrupted); "
               "the results rest on a partial record", file=sys.stderr)
     cache = StageCache(out)
+    # Record-long intermediates (the DIC's deflection records) go to the cache folder as they
+    # are made, not into memory; `cache.clear` removes them with the rest.
+    inputs.scratch = cache.scratch
     with inputs, FileSet(out) as outputs:
         bars = _Bars(enabled=not args.quiet)
         started = time.perf_counter()

@@ -47,6 +47,11 @@ class Inputs:
         sample and video frame at the trigger, the image scale (m/px), and where each came
         from (``*_from``: ``"file"``, ``"header"``, ``"stated"``, ``"length"``). None for a
         session, whose own records say.
+    scratch : pathlib.Path or None
+        A folder for the stages' record-long intermediate files (``analyze`` gives its
+        output's ``.cache``): the DIC stage then writes the deflection records there as it
+        tracks, and its outputs read them back by blocks (`drivers.disk_array.DiskArray`), so
+        the memory does not grow with the recording's length. None: in memory.
     _closers : list of callable
         Called, without arguments, by :meth:`close` (and on leaving a ``with`` block): they
         close the files the records read from lazily.
@@ -63,6 +68,7 @@ class Inputs:
     roving_hits: list[DaqRecord] | None = None
     _closers: list = field(default_factory=list, repr=False)
     sync: dict[str, Any] | None = None
+    scratch: Path | None = None
 
     def close(self) -> None:
         for close in self._closers:

@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 
 from analysis.pipeline.summary import (AMBIGUOUS_RATIO, END_MARGIN, SECOND_DIP_SEPARATION, largest_reduction,
                                        second_reduction)
+from drivers.disk_array import DiskArray
 
 __all__ = ["build_report"]
 
@@ -176,10 +177,13 @@ def _plot_displacement(out: Mapping, inputs: Any):
     dic = out.get("dic", {})
     if "displacement_m" not in dic:
         return None
-    disp = np.asarray(dic["displacement_m"])
+    disp = dic["displacement_m"]
     time = np.asarray(dic["time_s"])
-    index = int(np.nanargmax(np.nanstd(disp, axis=1)))
-    x = disp[index] * 1e6
+    # the location that moves most; a record on disk is read a block of rows at a time
+    blocks = disp.blocks() if isinstance(disp, DiskArray) else [(slice(None), np.asarray(disp))]
+    spread = np.concatenate([np.nanstd(values, axis=1) for _, values in blocks])
+    index = int(np.nanargmax(spread))
+    x = np.asarray(disp[index]) * 1e6
     fig, (a, b) = _subplots(1, 2, figsize=(11, 3))
     a.plot(time * 1e3, x, lw=0.6)
     a.set_xlabel("time from trigger [ms]")

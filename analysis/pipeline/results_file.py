@@ -45,7 +45,7 @@ from analysis.pipeline.results_schema import (
     DIMENSIONS, INDEX, LABELS, NO_VALUES, dimension_source, field_for, summary_units, units_json,
 )
 from drivers.errors import ArgumentError, FormatError
-from drivers.h5write import atomic_h5, tree_nbytes
+from drivers.h5write import atomic_h5, holds_records, tree_nbytes
 from drivers.session import read_tree, write_tree
 
 __all__ = ["DIMENSION_ROLE", "RESULTS_SCHEMA", "ROLE_ATTRIBUTE", "UNITS_OF", "read_cached_stages", "read_stage",
@@ -145,7 +145,7 @@ def write_results(path: Path, stages: Mapping[str, tuple[str, Mapping[str, Any]]
     if UNITS_OF in summary:
         raise ArgumentError(f"the summary uses the reserved name {UNITS_OF!r}; rename that figure")
     expected = sum(tree_nbytes(outputs) for outputs in everything.values())
-    with atomic_h5(path, expected) as h5:
+    with atomic_h5(path, expected, on_disk=any(holds_records(o) for o in everything.values())) as h5:
         h5.attrs["schema_version"] = RESULTS_SCHEMA
         for key, value in attrs.items():
             h5.attrs[key] = value
@@ -193,7 +193,8 @@ def read_summary(path: Path) -> dict[str, Any]:
 # -- reading back: the outputs written, without what describes them ---------------------
 def _read_outputs(group: h5py.Group) -> dict[str, Any]:
     """A stage group's outputs tree: `read_tree` less the cache key, ``units_of`` and the scales."""
-    tree = read_tree(group)
+    # records larger than 64 MB stay on disk, read by blocks (`drivers.disk_array.DiskArray`)
+    tree = read_tree(group, lazy_bytes=64 << 20)
     tree.pop("key", None)
     _strip(group, tree)
     return tree

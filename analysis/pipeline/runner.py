@@ -128,7 +128,7 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
 
 
 #: Settings that choose where a stage runs, not what it computes: left out of its cache key.
-NOT_IN_KEY = {("dic", "scheduler")}
+NOT_IN_KEY = {("dic", "scheduler"), ("dic", "memory_mb")}
 
 
 def _kept(hit: tuple[str, Mapping[str, Any]] | None, key: str,

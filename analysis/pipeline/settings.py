@@ -115,6 +115,13 @@ class DicSettings:
         (``analysis.dic.texture_points``: edges, natural texture); ``"auto"`` (default): the
         grid, unless most of its subsets have no texture (a face without speckle), then
         ``"texture"``.
+    memory_mb : float
+        The stage's record-long outputs (deflection and axial motion, 16 B per location and
+        frame) stay in memory up to this many MB (default 64); a longer recording's are
+        written to the output's ``.cache/records`` chunk by chunk as the tracking goes, and
+        read back by blocks (the FRF stage, the stage cache, ``results.h5``), so the memory
+        does not grow with the recording's length. Where they live does not change them: not
+        part of the stage's cache key.
     """
 
     roi: list[int] | Literal["auto"] = "auto"
@@ -131,6 +138,7 @@ class DicSettings:
     scheduler: str | None = None
     direction: Literal["auto", "y"] | None = "auto"
     points: Literal["auto", "grid", "texture"] = "auto"
+    memory_mb: float = 64.0
 
     def __post_init__(self) -> None:
         _check("dic", self, {
@@ -146,6 +154,7 @@ class DicSettings:
             "beam_left_px": (lambda v: v == "auto" or v >= 0, "auto or >= 0 px"),
             "chunk_frames": (lambda v: v is None or v >= 1, "null or at least 1 frame"),
             "scheduler": (lambda v: v is None or "://" in v, "null or a scheduler address such as tcp://HOST:8786"),
+            "memory_mb": (lambda v: v >= 0, ">= 0 MB"),
         })
 
 

@@ -16,13 +16,21 @@ from typing import Any
 import h5py
 
 from analysis.pipeline.results_file import RESULTS_SCHEMA, read_stage
-from drivers.h5write import atomic_h5, tree_nbytes
+from drivers.h5write import atomic_h5, holds_records, tree_nbytes
 from drivers.session import read_tree, write_tree
 
 __all__ = ["CACHE_FOLDER", "StageCache"]
 
 #: The cache's folder inside the output folder.
 CACHE_FOLDER = ".cache"
+
+#: Below the cache folder: the stages' record-long scratch files (a stage's own cache files are
+#: ``.cache/<stage>.h5``, nothing else).
+SCRATCH_FOLDER = "records"
+
+#: A kept record larger than this comes back on disk (`drivers.disk_array.DiskArray`), read by
+#: blocks, not loaded: a resumed run needs no more memory than a fresh one.
+LAZY_BYTES = 64 << 20
 
 
 class StageCache:
@@ -54,7 +62,7 @@ class StageCache:
                 with h5py.File(path, "r") as h5:
                     if (str(h5.attrs.get("schema_version", "")).split(".")[0] == RESULTS_SCHEMA.split(".")[0]
                             and str(h5.attrs.get("key", "")) == key):
-                        return read_tree(h5["outputs"])
+                        return read_tree(h5["outputs"], lazy_bytes=LAZY_BYTES)
             except (OSError, KeyError):
                 pass  # a damaged cache file is only a lost shortcut: the stage runs again
         return read_stage(self.out / "results.h5", name, key)
@@ -76,15 +84,21 @@ class StageCache:
         StorageError
             When the file cannot be written (disk full, no permission).
         """
-        with atomic_h5(self.folder / f"{name}.h5", tree_nbytes(outputs)) as h5:
+        with atomic_h5(self.folder / f"{name}.h5", tree_nbytes(outputs), on_disk=holds_records(outputs)) as h5:
             h5.attrs["schema_version"] = RESULTS_SCHEMA
             h5.attrs["key"] = key
             write_tree(h5.create_group("outputs"), outputs)
 
+    @property
+    def scratch(self) -> Path:
+        """The folder for the stages' record-long intermediate files (`Inputs.scratch`), inside the cache's."""
+        return self.folder / SCRATCH_FOLDER
+
     def clear(self) -> None:
-        """Remove the cache files (the published results hold their stages)."""
-        for path in self.folder.glob("*.h5"):
+        """Remove the cache files and the scratch files (the published results hold their stages)."""
+        for path in [*self.folder.glob("*.h5"), *self.scratch.glob("*.h5")]:
             with contextlib.suppress(OSError):
                 path.unlink()
-        with contextlib.suppress(OSError):
-            self.folder.rmdir()
+        for folder in (self.scratch, self.folder):
+            with contextlib.suppress(OSError):
+                folder.rmdir()

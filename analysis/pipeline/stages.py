@@ -22,7 +22,9 @@ from analysis import dic, modal
 from analysis.errors import AnalysisError
 from analysis.fe import beam_from_spec
 from analysis.updating import MeasuredModes, mac, update
+from analysis.pipeline.column_records import ColumnRecords
 from analysis.pipeline.summary import END_MARGIN
+from drivers.disk_array import DiskArray
 from analysis.updating.anomalies import anomaly_support
 from drivers.errors import FormatError
 
@@ -49,11 +51,16 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     column ``left``), ``(col - left) / cos t * scale`` on the axis; a column's
     location is that of its points' mean row.
 
+    Records longer than ``dic.memory_mb`` (16 B per location and frame) are written to
+    ``inputs.scratch`` as the tracking goes, and ``displacement_m`` / ``horizontal_m`` are then
+    `drivers.disk_array.DiskArray` records read back by blocks; the values are the same.
+
     Parameters
     ----------
     inputs : Inputs
         The records analysed (`analysis.pipeline.inputs.Inputs`): its video (frames,
-        ``mm_per_px``, ``fps``, ``trigger_frame``).
+        ``mm_per_px``, ``fps``, ``trigger_frame``) and its ``scratch`` folder (None, or absent:
+        every record in memory).
     settings : AnalysisSettings
         Every stage's settings; this stage reads ``settings.dic``.
     done : mapping
@@ -92,32 +99,46 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     report = (lambda d, t: progress("dic", d * n_points, t * n_points)) if progress else None
     options = dict(tol=s.tolerance, max_iter=s.max_iterations, chunk_frames=s.chunk_frames, progress=report,
                    direction=s.direction)
+    motion = _beam_motion(face.tilt, video.mm_per_px)
+    scratch = getattr(inputs, "scratch", None)
+    n_cols = len(np.unique(points[:, 1]))
+    records = None
     if s.scheduler is None:
-        # Each column's sums only, chunk by chunk: not every point's record (`analysis.dic.columns`).
-        result = dic.track_columns(video.frames, points, subset, s.reference, **options)
+        # Each column's sums only, chunk by chunk: not every point's record (`analysis.dic.columns`);
+        # a record longer than dic.memory_mb goes to the scratch folder as it comes (flat memory).
+        if scratch is not None and 16 * n_cols * n_frames > s.memory_mb * 2 ** 20:
+            records = ColumnRecords(scratch, n_cols, n_frames, motion)
+        try:
+            result = dic.track_columns(video.frames, points, subset, s.reference, sink=records, **options)
+        except BaseException:
+            if records is not None:
+                records.discard()
+            raise
     else:
         result = dic.columns_of(dic.track(video.frames, points, subset, s.reference, scheduler=s.scheduler,
                                           **options))
     columns = result.columns
-    metres = dic.to_metres(result.displacement, video.mm_per_px)
     if face.tilt == 0.0:
-        deflection = -metres[:, :, 0]
-        axial = metres[:, :, 1]
         positions = (columns - left) * video.mm_per_px / 1000.0
     else:
-        # Along the beam's normal and axis (see above); each column at its points' mean row.
+        # Each column at its points' mean row, along the tilted axis (see above).
         ct, st = np.cos(face.tilt), np.sin(face.tilt)
-        # Where only subsets tracked along y saw a column (no dx): across an edge along the
-        # axis, the y motion s is (d . normal) / cos t, which this gives exactly with dx = 0.
-        dx = np.where(np.isfinite(metres[:, :, 1]), metres[:, :, 1], 0.0)
-        deflection = -(metres[:, :, 0] * ct + dx * st)
-        axial = metres[:, :, 1] * ct - metres[:, :, 0] * st
         along_px = (columns - left) * ct - (result.mean_row - float(face.axis_row(left))) * st
         positions = along_px * video.mm_per_px / 1000.0
-    keep = np.all(np.isfinite(deflection), axis=1)
+    if records is None:
+        deflection, axial = motion(result.displacement)
+        keep = np.all(np.isfinite(deflection), axis=1)
+    else:
+        keep = records.finite
     if keep.sum() < max(10, 0.5 * keep.size):
+        if records is not None:
+            records.discard()
         raise AnalysisError(f"DIC lost {int((~keep).sum())} of {keep.size} locations; check the video's "
                             f"focus and light, or the region of interest (dic.roi)")
+    if records is None:
+        deflection, axial = deflection[keep], axial[keep]
+    else:
+        deflection, axial = records.finish(keep)
     time = (np.arange(n_frames) - video.trigger_frame) / video.fps
     return {
         "points": result.points,
@@ -128,8 +149,8 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "left_edge_px": left,
         "first_frame": np.asarray(video.frames[s.reference]),
         "positions_m": positions[keep],
-        "displacement_m": deflection[keep].astype(np.float64),
-        "horizontal_m": axial[keep],
+        "displacement_m": deflection,
+        "horizontal_m": axial,
         "lost_locations_m": positions[~keep],
         "time_s": time,
         "fps": float(video.fps),
@@ -140,6 +161,23 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "point_direction": result.direction,
         "point_layout": layout,
     }
+
+
+def _beam_motion(tilt: float, mm_per_px: float):
+    """``motion(means_px) -> (deflection, axial)`` m of column means (n_cols, m, 2) ``(dy, dx)`` px.
+
+    See `run_dic` for the formulas; the same for any block of frames.
+    """
+    def motion(means_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        metres = dic.to_metres(means_px, mm_per_px)
+        if tilt == 0.0:
+            return -metres[:, :, 0], metres[:, :, 1]
+        ct, st = np.cos(tilt), np.sin(tilt)
+        # Where only subsets tracked along y saw a column (no dx): across an edge along the
+        # axis, the y motion s is (d . normal) / cos t, which this gives exactly with dx = 0.
+        dx = np.where(np.isfinite(metres[:, :, 1]), metres[:, :, 1], 0.0)
+        return -(metres[:, :, 0] * ct + dx * st), metres[:, :, 1] * ct - metres[:, :, 0] * st
+    return motion
 
 
 #: A grid whose subsets mostly have less contrast than this is not on a speckle pattern or a
@@ -207,9 +245,10 @@ def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     force = daq.data[force_rows[0]]
     d = done["dic"]
     band = tuple(s.band_hz)
-    cam = modal.h1(force, np.asarray(d["displacement_m"]), daq.sample_rate, response_rate=d["fps"],
-                 trigger_index=daq.trigger_index, response_trigger_index=d["trigger_frame"], band=band,
-                 force_window=_force_window(s), exp_decay=_decay(s), kind="receptance")
+    cam = _by_blocks(d["displacement_m"], lambda rows: modal.h1(
+        force, rows, daq.sample_rate, response_rate=d["fps"], trigger_index=daq.trigger_index,
+        response_trigger_index=d["trigger_frame"], band=band, force_window=_force_window(s), exp_decay=_decay(s),
+        kind="receptance"))
     acc = modal.h1(force, daq.data[acc_rows], daq.sample_rate, trigger_index=daq.trigger_index, band=band,
                  start=cam.start, duration=cam.duration, force_window=_force_window(s), exp_decay=_decay(s),
                  kind="accelerance")
@@ -234,6 +273,19 @@ def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         "duration_s": float(cam.duration),
         "start_s": float(cam.start),
     }
+
+
+def _by_blocks(records: Any, estimate: Callable[[np.ndarray], Any]) -> Any:
+    """`estimate` of a (rows, samples) record a block of rows at a time, the blocks' FRFs joined.
+
+    A `drivers.disk_array.DiskArray` is read a block at a time (its rows' FRFs are
+    independent), an array in one go.
+    """
+    if not isinstance(records, DiskArray):
+        return estimate(np.asarray(records))
+    parts = [estimate(block) for _, block in records.blocks()]
+    coherence = None if parts[0].coherence is None else np.concatenate([p.coherence for p in parts])
+    return dataclasses.replace(parts[0], frf=np.concatenate([p.frf for p in parts]), coherence=coherence)
 
 
 def _roving_frfs(inputs: Any, s: Any, band: tuple, duration: float) -> dict[str, Any]:

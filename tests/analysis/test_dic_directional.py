@@ -191,3 +191,24 @@ def test_on_the_real_photron_ball_1d_points_move_alike_and_auto_tracks_the_real_
     two_d = ~auto.quality.one_directional
     assert np.mean(np.isfinite(auto.displacement[:, :, 0]).all(axis=1)) >= 0.95
     assert np.array_equal(auto.displacement[two_d], plain.displacement[two_d], equal_nan=True)
+
+
+def test_motion_blur_over_the_exposure_is_measured_as_the_exposure_s_mean_motion():
+    lab = VirtualLab({"speckle": {"texture": "edges"}})
+    lab.arm("camera")
+    lab.fire(5.0)
+    s = SimCameraSettings(duration=0.04, exposure=1 / 8000, exposure_samples=16)
+    r = FrameRenderer(lab, s, threads=1)
+    at = np.r_[0, 88, 95, 102, 110]
+    frames = np.stack([r.frame_at(int(k)) for k in at]) * 4000.0
+    pts = np.array([[21, c] for c in range(150, 900, 50)])
+    res = track(frames, pts, (11, 31), direction="y")
+    offsets = r.exposure_offsets()
+    q_mean = np.stack([lab.modal_coordinates(r.times[k] + offsets).mean(axis=1) for k in at], axis=1)
+    blurred = np.stack([r.column_shift(q_mean[:, j], "top") for j in range(len(at))], axis=1)[pts[:, 1]]
+    instant = np.stack([r.column_shift(r.modal_coordinates()[:, k], "top") for k in at], axis=1)[pts[:, 1]]
+    dy = res.displacement[:, :, 0]
+    err_mean = np.abs(dy - (blurred - blurred[:, :1])).max()
+    err_instant = np.abs(dy - (instant - instant[:, :1])).max()
+    # a window centred on the frame: the mean differs from the instant by the acceleration only
+    assert err_mean < 1e-3 and err_instant > 3 * err_mean
