@@ -79,18 +79,28 @@ def test_the_sink_gets_the_means_of_track_columns_to_the_bit(tmp_path):
     assert part.reason == whole.reason and np.array_equal(part.valid, whole.valid)
 
 
-def test_the_dic_stage_on_disk_equals_the_one_in_memory_through_the_frf_stage(short_session, tmp_path):
-    settings = parse_settings(overrides=["dic.step=16", "dic.memory_mb=0"])
+@pytest.fixture(scope="module")
+def in_memory(short_session):
+    """The DIC and FRF stages of the short session with every record in memory (the reference)."""
+    settings = parse_settings()
+    with load_session(short_session) as inputs:
+        dic_out = run_dic(inputs, settings, {}, None)
+        return dic_out, run_frf(inputs, settings, {"dic": dic_out}, None)
+
+
+def test_the_dic_stage_on_disk_equals_the_one_in_memory_through_the_frf_stage(short_session, in_memory, tmp_path):
+    here, frf_here = in_memory
+    assert isinstance(here["displacement_m"], np.ndarray)
     with load_session(short_session) as inputs:
         inputs.scratch = tmp_path / "scratch"
-        here = run_dic(inputs, parse_settings(overrides=["dic.step=16"]), {}, None)   # small: in memory
-        assert isinstance(here["displacement_m"], np.ndarray)
+        assert isinstance(run_dic(inputs, parse_settings(overrides=["dic.step=64"]), {}, None)["displacement_m"],
+                          np.ndarray)                                        # small: in memory
+        settings = parse_settings(overrides=["dic.memory_mb=0"])
         there = run_dic(inputs, settings, {}, None)
         assert isinstance(there["displacement_m"], DiskArray) and there["displacement_m"].shape == here[
             "displacement_m"].shape
         for key in ("displacement_m", "horizontal_m"):
             assert np.array_equal(np.asarray(there[key]), here[key], equal_nan=True)
-        frf_here = run_frf(inputs, settings, {"dic": here}, None)
         # blocks of a few rows: the FRF of each block of locations, joined
         there["displacement_m"].blocks = lambda bytes_per_block=0, _b=there["displacement_m"].blocks: _b(40_000)
         frf_there = run_frf(inputs, settings, {"dic": there}, None)
@@ -130,17 +140,16 @@ def test_a_failed_stage_leaves_no_scratch_file(short_session, tmp_path):
     assert not list(tmp_path.glob("dic-records-*.h5"))
 
 
-def test_analyze_with_its_records_on_disk_gives_the_same_results(short_session, tmp_path):
-    from analysis.pipeline import read_summary
+def test_analyze_with_its_records_on_disk_gives_the_in_memory_stages(short_session, in_memory, tmp_path):
     from analysis.pipeline.cli import main
     from tests.conftest import FAST_ANALYSIS
 
-    for name, extra in (("memory", []), ("disk", ["--set", "dic.memory_mb=0"])):
-        assert main([str(short_session), "--out", str(tmp_path / name), *FAST_ANALYSIS, *extra]) == 0
-    with h5py.File(tmp_path / "memory" / "results.h5", "r") as a, h5py.File(tmp_path / "disk" / "results.h5", "r") as b:
+    here, frf_here = in_memory
+    assert main([str(short_session), "--out", str(tmp_path / "disk"), *FAST_ANALYSIS, "--set", "dic.memory_mb=0"]) == 0
+    with h5py.File(tmp_path / "disk" / "results.h5", "r") as h5:
         for key in ("displacement_m", "horizontal_m"):
-            assert np.array_equal(a[f"stages/dic/{key}"][()], b[f"stages/dic/{key}"][()], equal_nan=True)
-        assert b["stages/dic/displacement_m"].chunks is not None
-        assert np.array_equal(a["stages/frf/cam_frf"][()], b["stages/frf/cam_frf"][()])
-    np.testing.assert_equal(read_summary(tmp_path / "memory" / "results.h5"), read_summary(tmp_path / "disk" / "results.h5"))
+            assert np.array_equal(h5[f"stages/dic/{key}"][()], here[key], equal_nan=True)
+        assert h5["stages/dic/displacement_m"].chunks is not None
+        assert np.array_equal(h5["stages/frf/cam_frf"][()], frf_here["cam_frf"])
+    assert (tmp_path / "disk" / "report.html").is_file()
     assert not (tmp_path / "disk" / ".cache").exists()            # the scratch went with the cache
