@@ -433,7 +433,7 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
 
 
 @numba.njit(cache=True, parallel=True)
-def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode, udir, max_leak):
+def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode, udir, max_leak, auto_cond):
     """Per point: what the inverse-compositional steps need, computed once from the reference.
 
     Parameters
@@ -448,12 +448,15 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode
         Texture thresholds (see ``analysis.dic.track``).
     mode : int
         TWO_D, FIXED (every point 1-D along its row of `udir`) or AUTO (2-D where the
-        Hessian's condition is within `max_cond`, else 1-D along the image axis with the larger
-        Hessian diagonal if its leakage is within `max_leak`, else ONE_DIRECTION).
+        Hessian's condition is within `auto_cond`; else 1-D along the image axis with the
+        larger Hessian diagonal if its leakage is within `max_leak`, else 2-D while the
+        condition is within `max_cond`, else ONE_DIRECTION).
     udir : float64 (n, 2)
         Unit vectors ``(uy, ux)`` of the FIXED mode (ignored otherwise).
     max_leak : float
         AUTO's limit on a 1-D point's leakage (see `leakage` below).
+    auto_cond : float
+        AUTO's condition above which a point is tracked 1-D where it can be.
 
     Returns
     -------
@@ -532,12 +535,18 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode
         if one_d:
             uy = udir[i, 0]
             ux = udir[i, 1]
-        elif mode == AUTO and not (cond[i] <= max_cond):
-            one_d = True
+        elif mode == AUTO and not (cond[i] <= auto_cond):
             if hyy >= hxx:
                 uy = 1.0
             else:
                 ux = 1.0
+            # along the axis when little of the motion across it leaks in; else 2-D while the
+            # texture still fixes both directions (max_cond), else refused below
+            h_axis = hyy if hyy >= hxx else hxx
+            one_d = abs(hyx) <= max_leak * h_axis or not (cond[i] <= max_cond)
+            if not one_d:
+                uy = 0.0
+                ux = 0.0
         h1 = uy * uy * hyy + 2.0 * uy * ux * hyx + ux * ux * hxx
         if one_d:
             direction[i, 0] = uy

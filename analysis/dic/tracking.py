@@ -40,9 +40,10 @@ Directional (1-D) tracking (``direction=``): a texture of edges or stripes fixes
 across them only, and a 2-D solve there lets the free component wander and drag the other
 with it. A 1-D point solves for the displacement along one unit vector ``u`` (the other
 component is not an unknown: it is NaN, "not tracked"); ``"auto"`` makes each point 2-D where
-its Hessian's condition is within ``max_cond`` and 1-D along the image axis its texture fixes
-where not (when the motion across that axis leaks into the solution by at most
-``max_leakage``). `DicQuality.direction` records which points are 1-D and along what.
+its Hessian's condition is within ``auto_cond`` (10: speckle and natural textures) and 1-D
+along the image axis its texture fixes where not (when the motion across that axis leaks into
+the solution by at most ``max_leakage``). `DicQuality.direction` records which points are 1-D
+and along what.
 """
 from __future__ import annotations
 
@@ -211,7 +212,7 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int) 
 
 
 def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], min_contrast: float,
-                    max_cond: float, mode: int, udir: np.ndarray, max_leakage: float):
+                    max_cond: float, mode: int, udir: np.ndarray, max_leakage: float, auto_cond: float):
     """Per point: normalised subset, zero-mean steepest-descent images, b, refusal codes, quality.
 
     ``shape`` is the subset's ``(height, width)`` px; the arrays are (n, height, padded width);
@@ -222,7 +223,7 @@ def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], mi
     sh, sw = shape
     fh, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage = kernel.reference_subsets(
         ref64, gy, gx, pts, int(sh), int(sw), padded_width(sw), float(min_contrast), float(max_cond), int(mode),
-        udir, float(max_leakage))
+        udir, float(max_leakage), float(auto_cond))
     quality = dict(hessian_cond=cond, contrast=contrast, texture=texture, noise_gain=noise_gain,
                    direction=direction, leakage=leakage)
     return fh, ay, ax, b, inactive, quality
@@ -307,18 +308,18 @@ def split_components(disp: np.ndarray, direction: np.ndarray) -> np.ndarray | No
     return along
 
 
-def _one_d_note(u: np.ndarray, cond: float, max_cond: float) -> str:
-    """What a 1-D point left out, and why it is 1-D."""
+def _one_d_note(u: np.ndarray, cond: float, auto_cond: float | None) -> str:
+    """What a 1-D point left out, and why it is 1-D (`auto_cond` None: its direction was given)."""
     name = _direction_name(u)
     untracked = {"y": "dx", "x": "dy"}.get(name, "dy, dx")
-    why = f"Hessian condition {cond:.3g} > max_cond {max_cond:g}" if cond > max_cond else "direction given"
+    why = "direction given" if auto_cond is None else f"Hessian condition {cond:.3g} > auto_cond {auto_cond:g}"
     return f"{untracked} not tracked (1-D along {name}: {why})"
 
 
 def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresholds: tuple,
              n_frames: int) -> list[str]:
     """One line per point: empty for a 2-D point valid in every frame, else why not (or what a 1-D point lacks)."""
-    min_contrast, max_cond, zncc_min, max_leakage = thresholds
+    min_contrast, max_cond, zncc_min, max_leakage, auto_cond = thresholds
     out = []
     direction = quality["direction"]
     for i in range(len(inactive)):
@@ -344,7 +345,7 @@ def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresh
         if refused == kernel.NON_FINITE:
             out.append("non-finite data in the reference frame within the subset's reach")
             continue
-        note = _one_d_note(direction[i], cond, max_cond) if np.isfinite(direction[i, 0]) else ""
+        note = _one_d_note(direction[i], cond, auto_cond) if np.isfinite(direction[i, 0]) else ""
         per_code = counts.counts[i]
         n_bad = int(per_code[1:].sum())
         if n_bad == 0:
@@ -371,6 +372,7 @@ def track(
     max_cond: float = 100.0,
     direction: Any = None,
     max_leakage: float = 0.1,
+    auto_cond: float = 10.0,
     chunk_frames: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     scheduler: Any = None,
@@ -417,13 +419,20 @@ def track(
         points or one per point, normalised here): 1-D Gauss-Newton along it (for a texture
         of edges or lines across it); a component it leaves out is NaN ("not tracked"), an
         oblique vector's value is in `DicResult.along`. ``"auto"``: per point, 2-D where the
-        Hessian's condition is within `max_cond`, else 1-D along the image axis (y or x) with
-        the larger Hessian diagonal, when its `leakage` is within `max_leakage` (else refused
-        as ``one-directional texture``).
+        Hessian's condition is within `auto_cond`; else 1-D along the image axis (y or x) with
+        the larger Hessian diagonal when its `leakage` is within `max_leakage`; else 2-D while
+        the condition is within `max_cond`, and refused as ``one-directional texture`` beyond.
     max_leakage : float
         ``"auto"``'s limit on a 1-D point's leakage ``|u' H v| / (u' H u)``: the share of a
         motion across the axis that shows as motion along it (0.1: lines within about 6
         degrees of perpendicular to the axis).
+    auto_cond : float
+        ``"auto"``'s Hessian condition above which a subset is tracked along one axis where it
+        can be (default 10). Measured: speckle subsets (virtual, four patterns, and the real
+        Photron beam, 11 x 21 to 31 x 31 px) have conditions up to 2.1, a natural surface
+        texture (the real ball recording's table) up to 6.3, edges 26 to 337; on the real
+        falling ball, 2-D solves of its edges (conditions 26-38) scatter 0.35 px between
+        points of the rigid ball, 1-D ones 0.07 px.
     chunk_frames : int, optional
         Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames).
     progress : callable(frames_done, n_frames), optional
@@ -455,10 +464,11 @@ def track(
         return track_distributed(frames, points, subset, reference, scheduler=scheduler, block_points=block_points,
                                  progress=by_points, interpolant=interpolant, tol=tol, max_iter=max_iter,
                                  zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond,
-                                 direction=direction, max_leakage=max_leakage, chunk_frames=chunk_frames)
+                                 direction=direction, max_leakage=max_leakage, auto_cond=auto_cond,
+                                 chunk_frames=chunk_frames)
     run = start_tracking(frames, points, subset, reference, interpolant=interpolant, tol=tol, max_iter=max_iter,
                          zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond, direction=direction,
-                         max_leakage=max_leakage, chunk_frames=chunk_frames, progress=progress)
+                         max_leakage=max_leakage, auto_cond=auto_cond, chunk_frames=chunk_frames, progress=progress)
     n, n_frames = len(run.points), run.n_frames
     disp = np.empty((n, n_frames, 2))
     along = np.empty((n, n_frames)) if np.isfinite(run.quality["direction"][:, 0]).any() else None
@@ -525,8 +535,9 @@ class TrackingRun:
         As given to `start_tracking`.
     inactive : ndarray (n_points,), uint8
         0, or the code of the point's refusal at the reference frame.
-    thresholds : (float, float, float, float)
-        ``min_contrast``, ``max_cond``, ``zncc_min``, ``max_leakage`` (for the reasons).
+    thresholds : (float, float, float, float, float or None)
+        ``min_contrast``, ``max_cond``, ``zncc_min``, ``max_leakage``, ``auto_cond`` (None
+        unless ``direction="auto"``), for the reasons.
     """
 
     points: np.ndarray
@@ -537,7 +548,7 @@ class TrackingRun:
     reference: int
     interpolant: str
     inactive: np.ndarray
-    thresholds: tuple[float, float, float, float]
+    thresholds: tuple[float, float, float, float, float | None]
 
     def reasons(self, counts: "StatusCounts") -> list[str]:
         """One line per point from its status counts: empty for a 2-D point valid in every frame, else why not."""
@@ -586,7 +597,7 @@ def status_counts(n_points: int, n_frames: int, status: np.ndarray | None = None
 def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference: int = 0, *,
                    interpolant: str = "bspline7", tol: float = 1e-2, max_iter: int = 20, zncc_min: float = 0.9,
                    min_contrast: float = 0.01, max_cond: float = 100.0, direction: Any = None,
-                   max_leakage: float = 0.1, chunk_frames: int | None = None,
+                   max_leakage: float = 0.1, auto_cond: float = 10.0, chunk_frames: int | None = None,
                    progress: Callable[[int, int], None] | None = None) -> TrackingRun:
     """Check the inputs and set up from the reference frame; the frames are tracked as `chunks` is taken.
 
@@ -621,6 +632,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     mode, udir = direction_mode(direction, n)
     if not (max_leakage >= 0 and np.isfinite(max_leakage)):
         raise ArgumentError(f"DIC max_leakage must be a number >= 0, got {max_leakage!r}")
+    if not auto_cond >= 1:
+        raise ArgumentError(f"DIC auto_cond must be a condition number >= 1, got {auto_cond!r}")
     if chunk_frames is None:
         # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
         # (bigger chunks measured slower), and >= 4 frames per launch
@@ -635,7 +648,7 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
     ref_tainted = _clean(ref[None], pts, half, reach)[:, 0]
     fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond, mode, udir,
-                                                      max_leakage)
+                                                      max_leakage, auto_cond)
     inactive[ref_tainted != 0] = kernel.NON_FINITE
     point_direction = qual["direction"]
 
@@ -688,7 +701,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
 
     return TrackingRun(points=pts, n_frames=n_frames, quality=qual, chunks=chunks(), subset=spec,
                        reference=int(reference), interpolant=interpolant, inactive=inactive,
-                       thresholds=(min_contrast, max_cond, zncc_min, max_leakage))
+                       thresholds=(min_contrast, max_cond, zncc_min, max_leakage,
+                                   auto_cond if mode == kernel.AUTO else None))
 
 
 def average_rows(result_or_disp, points=None) -> tuple[np.ndarray, np.ndarray]:
