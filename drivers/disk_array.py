@@ -16,11 +16,32 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-__all__ = ["BLOCK_BYTES", "DiskArray", "copy_dataset", "record_chunks"]
+__all__ = ["BLOCK_BYTES", "LAZY_BYTES", "DiskArray", "copy_dataset", "record_chunks", "row_blocks"]
 
 #: About how many bytes a block of rows holds when one is copied or processed: a fixed cap, so
 #: that the memory used does not grow with the recording (4 MB: 16 rows of 32 000 frames).
 BLOCK_BYTES = 4 << 20
+
+
+#: A kept record larger than this is read back as a `DiskArray` (by blocks), not loaded: a run
+#: resumed from kept stages needs no more memory than a fresh one.
+LAZY_BYTES = 64 << 20
+
+
+def row_blocks(values, bytes_per_block: int = BLOCK_BYTES) -> Iterator[tuple[slice, np.ndarray]]:
+    """``(rows, block)`` pairs of a 2-D record: a `DiskArray` a block of rows at a time, an array whole.
+
+    Parameters
+    ----------
+    values : DiskArray or array_like (rows, columns)
+        The record.
+    bytes_per_block : int
+        About how many bytes a `DiskArray`'s block holds.
+    """
+    if isinstance(values, DiskArray):
+        yield from values.blocks(bytes_per_block)
+    else:
+        yield slice(None), np.asarray(values)
 
 
 def record_chunks(shape: tuple[int, int]) -> tuple[int, int]:

@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 
 from analysis.pipeline.summary import (AMBIGUOUS_RATIO, END_MARGIN, SECOND_DIP_SEPARATION, largest_reduction,
                                        second_reduction)
-from drivers.disk_array import DiskArray
+from drivers.disk_array import row_blocks
 
 __all__ = ["build_report"]
 
@@ -180,8 +180,7 @@ def _plot_displacement(out: Mapping, inputs: Any):
     disp = dic["displacement_m"]
     time = np.asarray(dic["time_s"])
     # the location that moves most; a record on disk is read a block of rows at a time
-    blocks = disp.blocks() if isinstance(disp, DiskArray) else [(slice(None), np.asarray(disp))]
-    spread = np.concatenate([np.nanstd(values, axis=1) for _, values in blocks])
+    spread = np.concatenate([np.nanstd(values, axis=1) for _, values in row_blocks(disp)])
     index = int(np.nanargmax(spread))
     x = np.asarray(disp[index]) * 1e6
     fig, (a, b) = _subplots(1, 2, figsize=(11, 3))

@@ -45,6 +45,7 @@ from analysis.pipeline.results_schema import (
     DIMENSIONS, INDEX, LABELS, NO_VALUES, dimension_source, field_for, summary_units, units_json,
 )
 from drivers.errors import ArgumentError, FormatError
+from drivers.disk_array import LAZY_BYTES
 from drivers.h5write import atomic_h5, holds_records, tree_nbytes
 from drivers.session import read_tree, write_tree
 
@@ -193,8 +194,7 @@ def read_summary(path: Path) -> dict[str, Any]:
 # -- reading back: the outputs written, without what describes them ---------------------
 def _read_outputs(group: h5py.Group) -> dict[str, Any]:
     """A stage group's outputs tree: `read_tree` less the cache key, ``units_of`` and the scales."""
-    # records larger than 64 MB stay on disk, read by blocks (`drivers.disk_array.DiskArray`)
-    tree = read_tree(group, lazy_bytes=64 << 20)
+    tree = read_tree(group, lazy_bytes=LAZY_BYTES)
     tree.pop("key", None)
     _strip(group, tree)
     return tree

@@ -16,6 +16,7 @@ from typing import Any
 import h5py
 
 from analysis.pipeline.results_file import RESULTS_SCHEMA, read_stage
+from drivers.disk_array import LAZY_BYTES
 from drivers.h5write import atomic_h5, holds_records, tree_nbytes
 from drivers.session import read_tree, write_tree
 
@@ -28,9 +29,6 @@ CACHE_FOLDER = ".cache"
 #: ``.cache/<stage>.h5``, nothing else).
 SCRATCH_FOLDER = "records"
 
-#: A kept record larger than this comes back on disk (`drivers.disk_array.DiskArray`), read by
-#: blocks, not loaded: a resumed run needs no more memory than a fresh one.
-LAZY_BYTES = 64 << 20
 
 
 class StageCache:

@@ -19,12 +19,13 @@ from typing import Any
 import numpy as np
 
 from analysis import dic, modal
+from analysis.dic.subsets import subset_shape
 from analysis.errors import AnalysisError
 from analysis.fe import beam_from_spec
 from analysis.updating import MeasuredModes, mac, update
 from analysis.pipeline.column_records import ColumnRecords
 from analysis.pipeline.summary import END_MARGIN
-from drivers.disk_array import DiskArray
+from drivers.disk_array import row_blocks
 from analysis.updating.anomalies import anomaly_support
 from drivers.errors import FormatError
 
@@ -193,7 +194,7 @@ def _untextured(reference: np.ndarray, points: np.ndarray, subset) -> bool:
 
 def _texture_points(reference: np.ndarray, face: Any, subset, s: Any) -> tuple[np.ndarray, list[int]]:
     """`analysis.dic.texture_points` over the face and its edges: ``s.rows`` per station, ``s.step`` apart."""
-    half_h, half_w = (subset // 2, subset // 2) if np.isscalar(subset) else (subset[0] // 2, subset[1] // 2)
+    half_h, half_w = (side // 2 for side in subset_shape(subset))
     if s.roi == "auto":
         margin = s.edge_margin
         # subsets straddling the edges too: their centres up to a subset's half height outside
@@ -281,9 +282,9 @@ def _by_blocks(records: Any, estimate: Callable[[np.ndarray], Any]) -> Any:
     A `drivers.disk_array.DiskArray` is read a block at a time (its rows' FRFs are
     independent), an array in one go.
     """
-    if not isinstance(records, DiskArray):
-        return estimate(np.asarray(records))
-    parts = [estimate(block) for _, block in records.blocks()]
+    parts = [estimate(block) for _, block in row_blocks(records)]
+    if len(parts) == 1:
+        return parts[0]
     coherence = None if parts[0].coherence is None else np.concatenate([p.coherence for p in parts])
     return dataclasses.replace(parts[0], frf=np.concatenate([p.frf for p in parts]), coherence=coherence)
 
