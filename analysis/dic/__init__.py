@@ -21,7 +21,8 @@ The public API (``from analysis.dic import track``):
   alternative), from :func:`texture_map`.
 
 Modules: `tracking` (the driver), `subsets` (subset specs, borders, grids), `interpolation`
-(B-spline/OMOMS kernels and prefilter), `kernel` (the numba Gauss-Newton kernels),
+(B-spline/OMOMS kernels and prefilter), `kernel` (the numba Gauss-Newton kernels: 2-D and
+1-D along a vector), `axis_kernel` (1-D along an image axis, against the interpolated reference),
 `beam_face`, `onset`, `selection`, `distributed` (``track(..., scheduler=...)``: the points in blocks on
 Dask workers; imported only then).
 """

@@ -24,7 +24,8 @@ import numpy as np
 
 from analysis.errors import ArgumentError
 
-__all__ = ["KERNELS", "kernel_id", "n_taps", "prefilter", "reference_gradient", "weight_polynomials"]
+__all__ = ["KERNELS", "derivative_polynomials", "kernel_id", "n_taps", "prefilter", "prefilter_axis", "reference_gradient",
+           "weight_polynomials"]
 
 #: Interpolant names -> (id used inside the numba kernels, taps, prefilter poles).
 KERNELS: dict[str, tuple[int, int, tuple[float, ...]]] = {
@@ -168,6 +169,26 @@ def weight_polynomials(name: str) -> np.ndarray:
     return np.ascontiguousarray(coeffs.T)
 
 
+def derivative_polynomials(wpoly: np.ndarray) -> np.ndarray:
+    """The tap weights' derivatives with respect to the fractional offset, as polynomials.
+
+    Parameters
+    ----------
+    wpoly : ndarray (K, D), float64
+        Tap weights as polynomials of the offset (:func:`weight_polynomials`).
+
+    Returns
+    -------
+    ndarray (K, D), float64
+        ``d weights(t)[j] / dt = sum_m P[j, m] t**m`` (the last column zero), per px: with
+        them the interpolant's derivative along the axis comes from the same taps.
+    """
+    K, D = wpoly.shape
+    out = np.zeros((K, D))
+    out[:, :D - 1] = wpoly[:, 1:] * np.arange(1, D)[None, :]
+    return out
+
+
 @numba.njit(cache=True, fastmath={"nsz", "contract"})
 def _filter_axis0(x: np.ndarray, poles: np.ndarray, gain: float, tol: float) -> None:
     """In-place prefilter of every column of x (N, M) along axis 0, vectorised over columns."""
@@ -269,6 +290,40 @@ def prefilter(frames: np.ndarray, interpolant: str = "bspline7", out: np.ndarray
         work = (np.empty((m, w, h)), np.empty((m, h, w)))
     _prefilter_frames(frames, out, poles, gain, work[0], work[1])
     return out
+
+
+def prefilter_axis(image: np.ndarray, interpolant: str, axis: int) -> np.ndarray:
+    """Interpolation coefficients of an image along one axis only.
+
+    Along that axis the interpolant passes through every pixel; across it the coefficients
+    are the pixels themselves, so a sample at a fractional offset along the axis and an
+    integer position across it takes ``K`` taps (what 1-D tracking along an image axis reads).
+
+    Parameters
+    ----------
+    image : ndarray (height, width)
+        Intensities (any real dtype).
+    interpolant : str
+        One of :data:`KERNELS`.
+    axis : {0, 1}
+        0: along the columns (down the rows, y); 1: along the rows (x).
+
+    Returns
+    -------
+    ndarray (height, width), float32
+        The coefficients (prefiltered in float64).
+    """
+    kernel_id(interpolant)
+    if axis not in (0, 1):
+        raise ArgumentError(f"prefilter_axis: axis must be 0 (y) or 1 (x), got {axis!r}")
+    poles = np.array(KERNELS[interpolant][2])
+    gain = float(np.prod([(1.0 - z) * (1.0 - 1.0 / z) for z in poles]))
+    img = np.asarray(image, dtype=np.float64)
+    if img.ndim != 2:
+        raise ArgumentError(f"prefilter_axis: image must have shape (height, width), got {img.shape}")
+    work = np.array(img if axis == 0 else img.T, order="C")    # a copy: filtered in place
+    _filter_axis0(work, poles, gain, 1e-9)
+    return np.ascontiguousarray(work if axis == 0 else work.T, dtype=np.float32)
 
 
 def reference_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

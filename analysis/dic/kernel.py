@@ -18,7 +18,8 @@ subsets' root sums of squared deviations.
 One-directional (1-D) points move along a unit vector ``u`` only: their unknown is the
 scalar ``s`` (``p = s u``). Storing ``A'_y = u_y A'_s`` and ``A'_x = u_x A'_s`` and ``b = u b_s``
 makes the same step formula move ``p`` by ``u ds``: the kernel tracks both kinds of point
-unchanged, and a 1-D point stays on its line. ``A'_s = J / sum(J^2)`` with ``J`` the exact
+unchanged, and a 1-D point stays on its line. (Points 1-D along an image axis are tracked by
+`analysis.dic.axis_kernel` instead, with no prefiltered frames; `track_chunk` skips them.) ``A'_s = J / sum(J^2)`` with ``J`` the exact
 derivative of the normalised subset along ``u``: the zero-mean ``(u . grad f) / df`` less its
 projection on ``fhat``, the change of the subset's contrast as its content moves. With a
 speckle that change is nil; with an edge inside the subset it is not, and the 2-D points'
@@ -33,8 +34,9 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["AUTO", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE", "NOT_CONVERGED", "NO_TEXTURE",
-           "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "reference_subsets", "track_chunk"]
+__all__ = ["AUTO", "ELSEWHERE", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE", "NOT_CONVERGED", "NO_TEXTURE",
+           "FASTMATH", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "copy_frames", "prediction_weights",
+           "reference_subsets", "track_chunk"]
 
 
 # Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.
@@ -46,6 +48,9 @@ LOW_CORRELATION = 4
 LEFT_IMAGE = 5
 NON_FINITE = 6
 NO_TEXTURE_ALONG = 7
+
+#: `track_chunk`'s ``inactive`` code of a point another kernel tracks (left untouched).
+ELSEWHERE = 255
 
 # How `reference_subsets` chooses each point's unknowns: both components (2-D), the
 # component along a given unit vector (1-D), or per point (2-D where the texture fixes both
@@ -59,7 +64,7 @@ AUTO = 2
 HISTORY = 5
 
 
-def _prediction_weights(history: int) -> np.ndarray:
+def prediction_weights(history: int) -> np.ndarray:
     """Row n: weights on the last n results (newest first) extrapolating one frame ahead.
 
     Least-squares polynomial of degree min(n - 1, 2) through the samples at t = -1 .. -n,
@@ -73,13 +78,14 @@ def _prediction_weights(history: int) -> np.ndarray:
     return w
 
 
-_PREDICT = _prediction_weights(HISTORY)
+_PREDICT = prediction_weights(HISTORY)
 
-# fast-math without the no-NaN/no-inf assumptions: NaN in a frame must be detected, not optimised away
-_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+#: numba fast-math flags without the no-NaN/no-inf assumptions: NaN in a frame must be
+#: detected, not optimised away.
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _hpass4(coef, fi, ra, ca, P, SW, SP, w, tmp):
     w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
     for r in range(P):
@@ -95,7 +101,7 @@ def _hpass4(coef, fi, ra, ca, P, SW, SP, w, tmp):
             out[c] = 0.0
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _hpass6(coef, fi, ra, ca, P, SW, SP, w, tmp):
     w0, w1, w2, w3, w4, w5 = w[0], w[1], w[2], w[3], w[4], w[5]
     for r in range(P):
@@ -108,7 +114,7 @@ def _hpass6(coef, fi, ra, ca, P, SW, SP, w, tmp):
             out[c] = 0.0
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _vpass4(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
     sg = 0.0
@@ -139,7 +145,7 @@ def _vpass4(tmp, SH, SP, w, ay, ax, fhat, i):
     return sg, sgg, sy, sx, sf
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _vpass6(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3, w4, w5 = w[0], w[1], w[2], w[3], w[4], w[5]
     sg = 0.0
@@ -170,7 +176,7 @@ def _vpass6(tmp, SH, SP, w, ay, ax, fhat, i):
     return sg, sgg, sy, sx, sf
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _hpass8(coef, fi, ra, ca, P, SW, SP, w, tmp):
     w0, w1, w2, w3, w4, w5, w6, w7 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
     for r in range(P):
@@ -183,7 +189,7 @@ def _hpass8(coef, fi, ra, ca, P, SW, SP, w, tmp):
             out[c] = 0.0
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _vpass8(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3, w4, w5, w6, w7 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
     sg = 0.0
@@ -233,7 +239,7 @@ def _poly_weights(wpoly, t, acc, out):
         out[j] = acc[j]
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax, fhat, SW, b, i,
            tmp, wy, wx, wacc, p0, p1):
     """Gauss-Newton from (p0, p1) for point i in chunk frame fi -> (status, p0, p1, zncc, steps).
@@ -310,7 +316,7 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
     return st, p0, p1, zn, it
 
 
-@numba.njit(cache=True, parallel=True, fastmath=_FASTMATH)
+@numba.njit(cache=True, parallel=True, fastmath=FASTMATH)
 def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inactive, tainted,
                 wpoly, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status, block):
     """Track all points through the frames ``order`` of a chunk (see the module docstring).
@@ -334,7 +340,8 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
     b : float64 (n, 2)
         ``sum(A' fhat)`` per point.
     inactive : uint8 (n,)
-        Non-zero: the point is refused (that status code is written, with NaN).
+        Non-zero: the point is refused (that status code is written, with NaN); ELSEWHERE:
+        another kernel tracks it (nothing is written).
     tainted : uint8 (n, m)
         Non-zero: a non-finite pixel of chunk frame ``j`` lies within point ``i``'s reach
         (status NON_FINITE, NaN, and that frame is skipped).
@@ -382,6 +389,8 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
             fi = order[jj]
             col = out_col[jj]
             for i in range(blk * block, min(blk * block + block, n)):
+                if inactive[i] == ELSEWHERE:
+                    continue
                 pr = pts[i, 0]
                 pc = pts[i, 1]
                 if inactive[i] != 0 or tainted[i, fi] != 0:
@@ -430,6 +439,30 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
                     # a gap breaks the frame spacing of the extrapolation: restart from the
                     # last good result
                     nhist[i] = min(nh, 1)
+
+
+@numba.njit(cache=True, parallel=True)
+def copy_frames(src, out) -> bool:
+    """``out[:] = src`` as float32, in one pass; True when every value is finite.
+
+    Parameters
+    ----------
+    src : real array (m, H, W)
+        Frames of any integer or float dtype and layout.
+    out : float32 (m, H, W)
+    """
+    m, h, w = src.shape
+    bad = np.zeros(m, dtype=np.uint8)
+    for f in numba.prange(m):
+        for r in range(h):
+            ok = True
+            for c in range(w):
+                v = np.float32(src[f, r, c])
+                out[f, r, c] = v
+                ok &= math.isfinite(v)
+            if not ok:
+                bad[f] = 1
+    return not bad.any()
 
 
 @numba.njit(cache=True, parallel=True)

@@ -119,6 +119,19 @@ def _box_sums(values: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return out
 
 
+def _edges(tex: TextureMap, u: tuple[float, float], max_leakage: float, auto_cond: float) -> np.ndarray:
+    """Where ``track(..., direction="auto")`` goes 1-D along the axis `u` (bool (height, width)).
+
+    Auto's choice (`analysis.dic.kernel.reference_subsets`): 2-D within `auto_cond`, else 1-D
+    along the axis of the larger Hessian diagonal where its leakage is within `max_leakage`.
+    """
+    along_y = tex.hyy >= tex.hxx
+    on_axis = {(1.0, 0.0): along_y, (0.0, 1.0): ~along_y}.get((abs(u[0]), abs(u[1])), np.zeros_like(along_y))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        leakage = np.abs(tex.hyx) / np.where(along_y, tex.hyy, tex.hxx)
+    return on_axis & (leakage <= max_leakage) & ~(tex.smallest() * auto_cond >= tex.largest())
+
+
 def texture_map(frame, subset) -> TextureMap:
     """Texture figures of the subset centred at every pixel of a frame.
 
@@ -151,15 +164,21 @@ def texture_map(frame, subset) -> TextureMap:
 
 def texture_points(frame, region, subset, *, step: int, per_column: int = 2, direction="y",
                    min_contrast: float = 0.01, max_cond: float = 100.0, max_leakage: float = 0.1,
-                   interpolant: str = "bspline7") -> TextureChoice:
+                   auto_cond: float = 10.0, edges_only: bool = False, interpolant: str = "bspline7") -> TextureChoice:
     """The best-textured subsets at stations along the structure (the grid's alternative).
 
     At every ``step``-th column of `region`, the candidate centres are its rows; those that
-    ``track(..., direction="auto")`` would track (contrast ``>= min_contrast``; a Hessian
-    condition within ``max_cond``, or a texture that fixes `direction` with a leakage within
+    ``track(..., direction="auto")`` solves well for `direction` (contrast ``>= min_contrast``,
+    and either a Hessian condition within `auto_cond`, solved in 2-D, or a texture auto tracks
+    1-D along `direction` itself: its larger Hessian diagonal that axis, leakage within
     `max_leakage`) are taken in order of their core's noise gain along `direction`, skipping
     any that shares rows with one already taken, while each lowers the noise of the column's
-    mean, up to `per_column`.
+    mean, up to `per_column`. Left out: the subsets auto would solve in 2-D on an ill-posed
+    texture (a condition above `auto_cond`, oblique edges whose leakage bars 1-D): on the
+    real falling ball such solves scatter 0.35 px between points of the rigid ball, against
+    0.07 px along y. With ``direction=None`` a condition within `max_cond` is enough.
+    ``edges_only`` keeps only the 1-D candidates: the structure's edges, not a texture
+    elsewhere in the region (a background, a reflection that does not move with it).
 
     Parameters
     ----------
@@ -177,8 +196,10 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
     direction : "y", "x", (uy, ux) or None
         The displacement component wanted (its noise gain ranks the candidates); None: both
         (the Hessian's smallest eigenvalue, and a condition within `max_cond`).
-    min_contrast, max_cond, max_leakage : float
+    min_contrast, max_cond, max_leakage, auto_cond : float
         As for `track`.
+    edges_only : bool
+        Only candidates that auto tracks 1-D along `direction` (an axis; not with None).
     interpolant : str
         The interpolant `track` will use (its taps need a border).
 
@@ -195,6 +216,11 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
         raise ArgumentError(f"texture_points: step must be an integer >= 1 px, got {step!r}")
     if not (isinstance(per_column, (int, np.integer)) and per_column >= 1):
         raise ArgumentError(f"texture_points: per_column must be an integer >= 1, got {per_column!r}")
+    if edges_only and (direction is None or 0.0 not in _unit(direction)):
+        raise ArgumentError(f"texture_points: edges_only needs direction 'y' or 'x' (auto tracks edges along an "
+                            f"image axis), got {direction!r}")
+    if not auto_cond >= 1:
+        raise ArgumentError(f"texture_points: auto_cond must be a condition number >= 1, got {auto_cond!r}")
     tex = texture_map(image, subset)
     sh, sw = tex.subset
     core = texture_map(image, (max(3, (sh // 2) | 1), sw))
@@ -206,15 +232,16 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
         raise ArgumentError(f"texture_points: no centre of region {tuple(region)} leaves room for a "
                             f"{tex.subset[0]} x {tex.subset[1]} px subset in the {h} x {w} px image")
     largest, smallest = tex.largest(), tex.smallest()
-    two_d = smallest * max_cond >= largest
     if direction is None:
-        strength, usable = smallest, two_d
+        strength, usable = smallest, smallest * max_cond >= largest
     else:
         uy, ux = _unit(direction)
         strength = tex.along((uy, ux))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            leakage = np.abs(uy * ux * (tex.hyy - tex.hxx) + (ux * ux - uy * uy) * tex.hyx) / strength
-        usable = two_d | ((strength * max_cond >= largest) & (leakage <= max_leakage))
+        edge = _edges(tex, (uy, ux), max_leakage, auto_cond)
+        well_posed = smallest * auto_cond >= largest
+        # an edge only at the subset's border slides out of it as it moves: with edges only,
+        # the core must see the edge too
+        usable = edge & _edges(core, (uy, ux), max_leakage, auto_cond) if edges_only else well_posed | edge
     usable &= (tex.contrast >= min_contrast) & (strength > 0)
     core_strength = core.smallest() if direction is None else core.along(direction)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -43,7 +43,10 @@ component is not an unknown: it is NaN, "not tracked"); ``"auto"`` makes each po
 its Hessian's condition is within ``auto_cond`` (10: speckle and natural textures) and 1-D
 along the image axis its texture fixes where not (when the motion across that axis leaks into
 the solution by at most ``max_leakage``). `DicQuality.direction` records which points are 1-D
-and along what.
+and along what. A point 1-D along an image axis is tracked by `analysis.dic.axis_kernel`: the
+current frame read at whole pixels, the reference interpolated along the axis (prefiltered
+once), the same criterion with its exact Gauss-Newton step; a run whose every point is such
+prefilters no frame. Oblique 1-D points and 2-D points go through `analysis.dic.kernel`.
 """
 from __future__ import annotations
 
@@ -54,8 +57,9 @@ from typing import Any
 import numba
 import numpy as np
 
-from analysis.dic import kernel
-from analysis.dic.interpolation import KERNELS, n_taps, prefilter, reference_gradient, weight_polynomials
+from analysis.dic import axis_kernel, kernel
+from analysis.dic.interpolation import (KERNELS, derivative_polynomials, n_taps, prefilter, prefilter_axis,
+                                        reference_gradient, weight_polynomials)
 from analysis.dic.subsets import check_points, padded_width, subset_shape, subset_spec
 from analysis.errors import ArgumentError
 
@@ -173,7 +177,23 @@ def _reach(interpolant: str) -> int:
     return k // 2 + 4 + int(np.ceil(np.log(1e-7) / np.log(z)))
 
 
-def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int) -> np.ndarray:
+def _load_frames(frames, lo: int, hi: int, out: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+    """Frames ``lo .. hi - 1`` as C-ordered float32 (copied: `_clean` may write to them), and whether all are finite.
+
+    One pass (`kernel.copy_frames`) converts and checks; `out` (m >= hi - lo, height, width)
+    float32 is reused when given.
+    """
+    src = np.asarray(frames[lo:hi])
+    m = hi - lo
+    if src.ndim != 3 or src.dtype.kind not in "iuf" or src.dtype.itemsize > 8:
+        # anything numba cannot take as it is: numpy converts, then the check
+        raw = np.array(src, dtype=np.float32, order="C")
+        return raw, bool(np.isfinite(raw.sum()))
+    raw = np.empty(src.shape, dtype=np.float32) if out is None or out.shape[0] < m else out[:m]
+    return raw, bool(kernel.copy_frames(src, raw))
+
+
+def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int, finite: bool | None = None) -> np.ndarray:
     """Replace non-finite pixels in place; (n_points, m) uint8, 1 where a point is within reach.
 
     Parameters
@@ -185,11 +205,13 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int) 
         Subset half-height and half-width, px.
     reach : int
         Reach beyond the subset's edge, px.
+    finite : bool, optional
+        Already known: every pixel is finite (`_load_frames`); None: checked here.
     """
     tainted = np.zeros((len(pts), raw.shape[0]), dtype=np.uint8)
     # a NaN or inf anywhere makes the sum non-finite (so does an overflow, which the mask
     # below then clears): one pass without a mask for the usual clean chunk
-    if np.isfinite(raw.sum()):
+    if finite if finite is not None else np.isfinite(raw.sum()):
         return tainted
     bad = ~np.isfinite(raw)
     if not bad.any():
@@ -298,13 +320,14 @@ def split_components(disp: np.ndarray, direction: np.ndarray) -> np.ndarray | No
     one_d = np.isfinite(direction[:, 0])
     if not one_d.any():
         return None
-    along = np.full(disp.shape[:2], np.nan)
-    u = direction[one_d]
-    along[one_d] = disp[one_d, :, 0] * u[:, :1] + disp[one_d, :, 1] * u[:, 1:]
-    idx = np.flatnonzero(one_d)
+    # whole-array operations (no fancy indexing): this runs on every chunk
+    u = np.where(one_d[:, None], direction, 0.0)
+    along = disp[:, :, 0] * u[:, :1]
+    along += disp[:, :, 1] * u[:, 1:]
+    along[~one_d] = np.nan
     # a component is known only where u is that axis; an oblique u leaves both unknown
-    disp[idx[u[:, 1] != 0.0], :, 0] = np.nan
-    disp[idx[u[:, 0] != 0.0], :, 1] = np.nan
+    disp[:, :, 0] = np.where((u[:, 1] != 0.0)[:, None], np.nan, disp[:, :, 0])
+    disp[:, :, 1] = np.where((u[:, 0] != 0.0)[:, None], np.nan, disp[:, :, 1])
     return along
 
 
@@ -322,9 +345,15 @@ def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresh
     min_contrast, max_cond, zncc_min, max_leakage, auto_cond = thresholds
     out = []
     direction = quality["direction"]
+    # plain Python values: a loop over numpy scalars costs more than the formatting
+    refusals = inactive.tolist()
+    conds = quality["hessian_cond"].tolist()
+    one_d = np.isfinite(direction[:, 0]).tolist()
+    n_bads = counts.counts[:, 1:].sum(axis=1).tolist()
+    notes: dict = {}
     for i in range(len(inactive)):
-        refused = int(inactive[i])
-        cond = quality["hessian_cond"][i]
+        refused = refusals[i]
+        cond = conds[i]
         if refused == kernel.NO_TEXTURE:
             out.append(f"no texture: contrast {quality['contrast'][i]:.3g} < min_contrast {min_contrast:g}")
             continue
@@ -345,12 +374,18 @@ def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresh
         if refused == kernel.NON_FINITE:
             out.append("non-finite data in the reference frame within the subset's reach")
             continue
-        note = _one_d_note(direction[i], cond, auto_cond) if np.isfinite(direction[i, 0]) else ""
-        per_code = counts.counts[i]
-        n_bad = int(per_code[1:].sum())
+        note = ""
+        if one_d[i]:
+            # the same note for every point along one direction (and, with auto, condition)
+            key = (direction[i, 0], direction[i, 1], None if auto_cond is None else f"{cond:.3g}")
+            if key not in notes:
+                notes[key] = _one_d_note(direction[i], cond, auto_cond)
+            note = notes[key]
+        n_bad = n_bads[i]
         if n_bad == 0:
             out.append(note)
             continue
+        per_code = counts.counts[i]
         parts = ", ".join(f"{STATUS[c]} x{per_code[c]}" for c in np.flatnonzero(per_code))
         extra = f" (ZNCC threshold {zncc_min:g})" if per_code[kernel.LOW_CORRELATION] else ""
         out.append(f"invalid in {n_bad} of {n_frames} frames, first at frame {int(counts.first_invalid[i])}: "
@@ -396,7 +431,8 @@ def track(
         Index of the reference frame; frames after it are tracked forwards from it, frames
         before it backwards.
     interpolant : {"bspline7", "bspline5", "omoms3", "bspline3"}
-        Interpolant of the current frames (see :mod:`analysis.dic.interpolation`); septic B-spline by
+        Interpolant of the current frames (of the reference, along the axis, for points 1-D
+        along an image axis; see :mod:`analysis.dic.interpolation`); septic B-spline by
         default (the least bias: on 3.5 px speckle 0.02 % gain bias, against 0.07 % quintic,
         0.3 % cubic OMOMS, 0.46 % cubic B-spline), the others are faster.
     tol : float
@@ -651,6 +687,7 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                                                       max_leakage, auto_cond)
     inactive[ref_tainted != 0] = kernel.NON_FINITE
     point_direction = qual["direction"]
+    plan = _kernel_plan(ref, pts, half, inactive, point_direction, interpolant)
 
     def chunks():
         # the reference frame: zero motion, perfect correlation, refused points NaN with their code
@@ -660,6 +697,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
         yield TrackChunk(reference, reference + 1, zero, np.where(active, 1.0, np.nan).astype(np.float32),
                          np.zeros((n, 1), np.uint8), inactive[:, None].copy(), along0)
         coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
+        # each chunk's frames are handed on inside its TrackChunk only as results, so one buffer serves all
+        frame_buffer = np.empty((int(chunk_frames), h, w), dtype=np.float32)
         work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
         done = 1
         if progress is not None:
@@ -672,10 +711,11 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
             while pos != stop:
                 end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
                 lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
-                raw = np.array(np.asarray(frames[lo:hi]), dtype=np.float32, order="C")
-                tainted = _clean(raw, pts, half, reach)
+                raw, finite = _load_frames(frames, lo, hi, frame_buffer)
+                tainted = _clean(raw, pts, half, reach, finite)
                 m = hi - lo
-                c = prefilter(raw, interpolant, out=coef[:m], work=work)
+                # the 1-D points along an axis read the frames at whole pixels: no prefilter for them
+                c = prefilter(raw, interpolant, out=coef[:m], work=work) if plan.prefilter else raw
                 local = np.arange(m, dtype=np.int64)
                 if direction < 0:
                     local = local[::-1].copy()
@@ -687,9 +727,16 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 # the machine then delays its few points only, not half of the frame
                 old = numba.set_parallel_chunksize(1)
                 try:
-                    kernel.track_chunk(raw, c, ref, local, local, pts, fhat, ay, ax, sw, b, inactive, tainted,
-                                       wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist, disp,
-                                       zncc, iters, status, 16)
+                    if plan.prefilter or plan.refused:
+                        # (the 2-D kernel also writes the refused points' NaN and codes)
+                        kernel.track_chunk(raw, c, ref, local, local, pts, fhat, ay, ax, sw, b, plan.inactive,
+                                           tainted, wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist,
+                                           disp, zncc, iters, status, 16)
+                    if len(plan.on_axis):
+                        axis_kernel.track_chunk_axis(raw, *plan.runs, ref, plan.means, local, local, pts,
+                                                     plan.on_axis, plan.axis_of, int(sh), int(sw), tainted, wpoly,
+                                                     plan.dpoly, float(tol), int(max_iter), float(zncc_min), hist,
+                                                     nhist, disp, zncc, iters, status, 16)
                 finally:
                     numba.set_parallel_chunksize(old)
                 done += m
@@ -703,6 +750,63 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                        reference=int(reference), interpolant=interpolant, inactive=inactive,
                        thresholds=(min_contrast, max_cond, zncc_min, max_leakage,
                                    auto_cond if mode == kernel.AUTO else None))
+
+
+@dataclass(frozen=True)
+class KernelPlan:
+    """Which kernel tracks which point of a run.
+
+    Attributes
+    ----------
+    inactive : ndarray (n_points,), uint8
+        `kernel.track_chunk`'s codes: the refusals, and ``kernel.ELSEWHERE`` for the points
+        of `on_axis`.
+    on_axis : ndarray (s,), int64
+        The active 1-D points along an image axis, tracked by `axis_kernel.track_chunk_axis`
+        (the current frames at whole pixels, the reference interpolated).
+    axis_of : ndarray (n_points,), int64
+        0 (y) or 1 (x) for the points of `on_axis`, -1 elsewhere.
+    runs : (ndarray, ndarray, ndarray)
+        The strips, run sums and Gram matrices of the reference around each point of `on_axis`
+        (`axis_kernel.reference_runs`).
+    means : ndarray (n_points,), float32
+        Each point's reference subset mean (0 for points not on an axis).
+    dpoly : ndarray (K, D), float64
+        The interpolant's derivative weights.
+    prefilter : bool
+        Some active point is tracked by the 2-D kernel (2-D, or 1-D oblique): the frames
+        need their coefficients.
+    refused : bool
+        Some point is refused (the 2-D kernel writes its NaN and code in every chunk).
+    """
+
+    inactive: np.ndarray
+    on_axis: np.ndarray
+    axis_of: np.ndarray
+    runs: tuple[np.ndarray, np.ndarray, np.ndarray]
+    means: np.ndarray
+    dpoly: np.ndarray
+    prefilter: bool
+    refused: bool
+
+
+def _kernel_plan(ref: np.ndarray, pts: np.ndarray, half: tuple[int, int], inactive: np.ndarray, direction: np.ndarray,
+                 interpolant: str) -> KernelPlan:
+    """Split a run's points between the 2-D kernel and the axis kernel (see `KernelPlan`)."""
+    active = inactive == 0
+    axis_of = np.full(len(inactive), -1, dtype=np.int64)
+    axis_of[active & (direction[:, 0] == 1.0) & (direction[:, 1] == 0.0)] = 0
+    axis_of[active & (direction[:, 0] == 0.0) & (direction[:, 1] == 1.0)] = 1
+    on_axis = np.flatnonzero(axis_of >= 0).astype(np.int64)
+    codes = inactive.copy()
+    codes[on_axis] = kernel.ELSEWHERE
+    placeholder = np.zeros((1, 1), dtype=np.float32)
+    coef = [prefilter_axis(ref, interpolant, a) if np.any(axis_of == a) else placeholder for a in (0, 1)]
+    runs = axis_kernel.reference_runs(ref, coef[0], coef[1], pts, on_axis, axis_of, 2 * half[0] + 1, 2 * half[1] + 1,
+                                      n_taps(interpolant))
+    return KernelPlan(inactive=codes, on_axis=on_axis, axis_of=axis_of, runs=runs[:3], means=runs[3],
+                      dpoly=derivative_polynomials(weight_polynomials(interpolant)),
+                      prefilter=bool(np.any(active & (axis_of < 0))), refused=bool(np.any(~active)))
 
 
 def average_rows(result_or_disp, points=None) -> tuple[np.ndarray, np.ndarray]:

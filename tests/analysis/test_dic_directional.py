@@ -80,6 +80,58 @@ def test_an_oblique_direction_gives_its_component_in_along_only():
                           equal_nan=True)
 
 
+def test_along_x_is_along_y_transposed():
+    # the axis kernel lays a point along x out as one along y with rows and columns swapped
+    # (the same sums, only the current subset's float32 sums run in another order)
+    # rows added below so that the transposed points clear the 2-D kernel's wider right border
+    video = np.pad(VIDEO, ((0, 0), (0, 16), (0, 0)), mode="edge")
+    along_y = track(video, POINTS, (11, 21), direction="y")
+    along_x = track(np.ascontiguousarray(video.transpose(0, 2, 1)), POINTS[:, ::-1], (21, 11), direction="x")
+    assert np.max(np.abs(along_x.displacement[:, :, 1] - along_y.displacement[:, :, 0])) < 1e-6
+    assert np.all(np.isnan(along_x.displacement[:, :, 0]))
+    assert np.array_equal(along_x.quality.iterations, along_y.quality.iterations)
+
+
+@pytest.mark.parametrize("interpolant", ["bspline3", "omoms3", "bspline5", "bspline7"])
+def test_every_interpolant_tracks_an_edge_along_y_and_agrees_with_the_inverse_compositional_solve(interpolant):
+    # along an axis: the current frame at whole pixels, the reference interpolated; along a
+    # vector off the axis by 1e-9 rad: the 2-D kernel's inverse-compositional step on u
+    res = track(VIDEO, POINTS, (11, 21), direction="y", interpolant=interpolant)
+    assert res.valid.all()
+    assert np.max(np.abs(res.displacement[:, :, 0] - MOTION)) < 2e-3
+    near_y = track(VIDEO, POINTS, (11, 21), direction=(1.0, 1e-9), interpolant=interpolant)
+    assert np.max(np.abs(near_y.along - res.displacement[:, :, 0])) < 2e-3
+
+
+def test_a_still_frame_is_exactly_still_and_a_subset_leaving_the_frame_is_refused_with_its_reason():
+    moves = np.r_[0.0, 0.0, 3.0, 2.4, 6.0, 9.5, 12.0, 2.0]
+    video = np.stack([_stripes(m, 0.0) for m in moves])
+    pts = np.array([[15, 40], [15, 80], [33, 60]])
+    res = track(video, pts, (11, 21), direction="y")
+    dy = res.displacement[:, :, 0]
+    assert np.all(dy[:, 1] == 0.0)                      # the reference's pixels again: no motion, to the bit
+    assert np.max(np.abs(dy[:2] - moves)) < 2e-3        # the top edge stays in the frame
+    left = STATUS.index("left the image")
+    # the bottom point's subset (rows 28-38) is still in the 48 px frame 9.5 px down (its
+    # current pixels, rows 37-47, at 9 px and the reference interpolated), off it 12 px down
+    assert abs(dy[2, 5] - 9.5) < 2e-3
+    assert res.quality.status[2, 6] == left and np.isnan(dy[2, 6])
+    assert "left the image" in res.reason[2]
+
+
+def test_a_non_finite_pixel_spoils_only_the_frames_and_points_within_its_reach():
+    video = VIDEO.copy()
+    video[5, 14, 30] = np.nan
+    res = track(video, POINTS, (11, 21), direction="y")
+    bad = res.quality.status == STATUS.index("non-finite data")
+    assert bad[:, 5].any() and not bad[:, np.r_[0:5, 6:16]].any()
+    assert np.isnan(res.displacement[bad, 0]).all()
+    clean = track(VIDEO, POINTS, (11, 21), direction="y")
+    untouched = ~bad.any(axis=1)
+    assert untouched.any()
+    assert np.array_equal(res.displacement[untouched], clean.displacement[untouched], equal_nan=True)
+
+
 @pytest.mark.parametrize("bad, words", [("z", "must be None, 'auto', 'y', 'x'"), ((0.0, 0.0), "non-zero"),
                                         ((1.0, 2.0, 3.0), "must be (uy, ux)"), ((np.nan, 1.0), "finite")])
 def test_a_bad_direction_is_refused_before_any_frame(bad, words):
@@ -95,6 +147,14 @@ def test_auto_changes_nothing_on_a_speckle_where_every_subset_is_2d(rng):
     plain, auto = track(video, pts, 21), track(video, pts, 21, direction="auto")
     assert not auto.quality.one_directional.any() and auto.along is None
     assert np.array_equal(plain.displacement, auto.displacement) and plain.reason == auto.reason
+
+
+@pytest.mark.parametrize("options, words", [({"direction": None, "edges_only": True}, "edges_only needs direction"),
+                                             ({"direction": (1.0, 1.0), "edges_only": True}, "edges_only needs"),
+                                             ({"auto_cond": 0.5}, "auto_cond must be")])
+def test_texture_points_refuses_what_auto_cannot_do(options, words):
+    with pytest.raises(ArgumentError, match=words):
+        texture_points(VIDEO[0], (10, 20, 30, 100), (11, 21), step=10, **options)
 
 
 def test_the_texture_map_s_hessian_is_the_tracker_s():
@@ -171,17 +231,24 @@ def test_the_dic_stage_on_a_bare_beam_picks_edge_points_and_gets_the_deflection(
                 {}, None)
 
 
-def test_on_the_real_photron_ball_1d_points_move_alike_and_auto_tracks_the_real_beam(photron_dir):
+def test_on_the_real_photron_ball_its_outline_is_tracked_along_y_and_auto_tracks_the_real_beam(photron_dir):
     ball = np.asarray(open_video(photron_dir / "ball_12bit.cihx").frames[:], dtype=np.float32)
     subset = (11, 21)
-    pts = texture_points(ball[0], (40, 120, 140, 110), subset, step=3, per_column=2).points
-    assert len(pts) > 60
-    y = track(ball, pts, subset, direction="y")
-    assert y.valid.all()
-    dy = y.displacement[:, :, 0]
+    # the ball's outline from its top to its bottom (rows 47-173 in the first frame)
+    edges = texture_points(ball[0], (44, 120, 136, 110), subset, step=3, per_column=2, edges_only=True).points
+    assert len(edges) >= 10 and set(np.unique(edges[:, 0])) <= {47, 173, 177, 178}
+    auto = track(ball, edges, subset, direction="auto")
+    assert auto.quality.one_directional.all() and auto.valid.all()
+    assert np.array_equal(auto.displacement, track(ball, edges, subset, direction="y").displacement, equal_nan=True)
+    dy = auto.displacement[:, :, 0]
     assert np.mean(dy[:, -1]) > 30                                 # the ball falls some 37 px
-    # a rigid ball: its points move alike, to 0.15 px (2-D solves on its curved edges: 0.35)
-    assert np.median(np.std(dy, axis=0)) < 0.15
+    top = edges[:, 0] == 47
+    assert np.median(np.std(dy[top], axis=0)) < 0.02               # the top of a rigid ball moves as one
+    # any texture: never a subset that auto would solve in 2-D on an ill-posed texture (the
+    # steep parts of the outline, whose 2-D solves scatter 0.35 px)
+    choice = texture_points(ball[0], (40, 120, 140, 110), subset, step=3, per_column=2)
+    picked = track(ball[:2], choice.points, subset, direction="auto").quality
+    assert np.all((picked.hessian_cond <= 10) | picked.one_directional)
     beam = np.asarray(open_video(photron_dir / "beam.cihx").frames[:], dtype=np.float32)
     face = dic.find_face(beam[0])
     # a column across the real beam's face and both edges: speckle in 2-D, the edges along y
