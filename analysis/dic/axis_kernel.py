@@ -155,29 +155,19 @@ def _place(raw, fi, axis, pr, pc, k, SH, SW, mean, strip, n_across, gbuf, corr):
     RH = SH // 2
     RW = SW // 2
     N = SH * SW
-    sg = 0.0
-    sgg = 0.0
+    # a plain copy, row by row (no reductions inside: the sums below take one sweep)
     for r in range(SH):
-        a = np.float32(0.0)
-        b = np.float32(0.0)
         if axis == 0:
             row = raw[fi, pr + k - RH + r, pc - RW:pc - RW + SW]
+            out = gbuf[r * SW:r * SW + SW]
             for c in range(SW):
-                g = row[c] - mean
-                gbuf[r * SW + c] = g
-                a += g
-                b += g * g
+                out[c] = row[c] - mean
         else:
             row = raw[fi, pr - RH + r, pc + k - RW:pc + k - RW + SW]
             for c in range(SW):
-                g = row[c] - mean
-                gbuf[c * SH + r] = g
-                a += g
-                b += g * g
-        sg += a
-        sgg += b
-    # the nine dot products in one sweep (gbuf read once; its zero padding to NP, a multiple of
-    # the vector width, leaves no scalar remainder)
+                gbuf[c * SH + r] = row[c] - mean
+    # the sums and the nine dot products in one sweep (gbuf read once; its zero padding to NP,
+    # a multiple of the vector width, leaves no scalar remainder)
     NP = gbuf.shape[0]
     for q in range(N, NP):
         gbuf[q] = 0.0
@@ -190,6 +180,8 @@ def _place(raw, fi, axis, pr, pc, k, SH, SW, mean, strip, n_across, gbuf, corr):
     r6 = strip[6 * n_across:6 * n_across + NP]
     r7 = strip[7 * n_across:7 * n_across + NP]
     r8 = strip[8 * n_across:8 * n_across + NP]
+    sg = np.float32(0.0)
+    sgg = np.float32(0.0)
     c0 = np.float32(0.0)
     c1 = np.float32(0.0)
     c2 = np.float32(0.0)
@@ -201,6 +193,8 @@ def _place(raw, fi, axis, pr, pc, k, SH, SW, mean, strip, n_across, gbuf, corr):
     c8 = np.float32(0.0)
     for q in range(NP):
         g = gbuf[q]
+        sg += g
+        sgg += g * g
         c0 += r0[q] * g
         c1 += r1[q] * g
         c2 += r2[q] * g
@@ -219,7 +213,7 @@ def _place(raw, fi, axis, pr, pc, k, SH, SW, mean, strip, n_across, gbuf, corr):
     corr[6] = c6
     corr[7] = c7
     corr[8] = c8
-    return sg, sgg
+    return float(sg), float(sgg)
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")

@@ -17,6 +17,7 @@ subset of SH rows by SW columns.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
@@ -145,6 +146,9 @@ def weights(kind: int, t: float, out: np.ndarray) -> None:
 def weight_polynomials(name: str) -> np.ndarray:
     """Tap weights as polynomials of the fractional offset, for branch-free evaluation.
 
+    Fitted once per interpolant (a least-squares fit costs more than a small track call); the
+    caller gets its own copy.
+
     Parameters
     ----------
     name : str
@@ -156,6 +160,11 @@ def weight_polynomials(name: str) -> np.ndarray:
         ``weights(t)[j] = sum_m P[j, m] t**m`` for ``t`` in [0, 1) (each kernel is one
         polynomial piece per tap over that interval; D = degree + 1).
     """
+    return _fitted_weight_polynomials(name).copy()
+
+
+@functools.cache
+def _fitted_weight_polynomials(name: str) -> np.ndarray:
     kind = kernel_id(name)
     K = KERNELS[name][1]
     degree = 3 if K == 4 else K - 1
@@ -342,13 +351,52 @@ def reference_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     gy, gx : ndarray, shape (height, width), float64
         Derivatives along rows (down) and columns (right), intensity per px.
     """
-    from scipy.ndimage import correlate1d
-
     img = np.asarray(image, dtype=np.float64)[None]
     c = prefilter(img, "bspline5", out=np.empty(img.shape))[0]
-    # phi'(-j) for j = -2..2 and phi(j) for j = -2..2 of the quintic B-spline
+    return _spline_gradient(c)
+
+
+@numba.njit(cache=True, inline="always")
+def _mirror(i: int, n: int) -> int:
+    """Index i reflected into [0, n) about the end pixels (scipy.ndimage's "mirror")."""
+    if n == 1:
+        return 0
+    period = 2 * (n - 1)
+    i = abs(i) % period
+    return period - i if i >= n else i
+
+
+@numba.njit(cache=True, parallel=True)
+def _spline_gradient(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The quintic B-spline's derivatives from its coefficients c (H, W), mirror boundaries."""
+    h, w = c.shape
+    # phi'(-j) and phi(j), j = -2 .. 2, of the quintic B-spline
     d = np.array([-1.0 / 24.0, -5.0 / 12.0, 0.0, 5.0 / 12.0, 1.0 / 24.0])
     v = np.array([1.0 / 120.0, 13.0 / 60.0, 11.0 / 20.0, 13.0 / 60.0, 1.0 / 120.0])
-    gy = correlate1d(correlate1d(c, d, axis=0, mode="mirror"), v, axis=1, mode="mirror")
-    gx = correlate1d(correlate1d(c, v, axis=0, mode="mirror"), d, axis=1, mode="mirror")
+    across_d = np.empty((h, w))     # d down the columns
+    across_v = np.empty((h, w))     # v down the columns
+    for r in numba.prange(h):
+        inner = 2 <= r < h - 2
+        for c0 in range(w):
+            a = 0.0
+            b = 0.0
+            for j in range(5):
+                rr = r + j - 2 if inner else _mirror(r + j - 2, h)
+                a += d[j] * c[rr, c0]
+                b += v[j] * c[rr, c0]
+            across_d[r, c0] = a
+            across_v[r, c0] = b
+    gy = np.empty((h, w))
+    gx = np.empty((h, w))
+    for r in numba.prange(h):
+        for c0 in range(w):
+            a = 0.0
+            b = 0.0
+            inner = 2 <= c0 < w - 2
+            for j in range(5):
+                cc = c0 + j - 2 if inner else _mirror(c0 + j - 2, w)
+                a += v[j] * across_d[r, cc]
+                b += d[j] * across_v[r, cc]
+            gy[r, c0] = a
+            gx[r, c0] = b
     return gy, gx
