@@ -36,14 +36,20 @@ compiled kernels loaded from numba's cache on disk) against its second.
 virtual lab's bare beam (``sim.speckle.texture: edges``, no speckle: its top and bottom edges
 are the only features; 12-bit camera noise, the lens's blur before the pixels), 11 x 31 px
 subsets on the edges chosen by ``texture_points``; the true motion of each edge is the
-renderer's. ``real_ball``: the real Photron recording tests/data/photron/ball_12bit (a dark
-ball falling about 38 px through 15 frames in front of a bright wall), 11 x 21 px subsets
-picked by ``texture_points`` along the ball's top and bottom outline; no truth, so the figure
-is the agreement with pyIDI. Each case: ours with ``direction="auto"`` (and ``"y"``), the
-fraction of points tracked in every frame and of point-frames, the 2-D solve's refusals, and
-pyIDI's ``DirectionalLucasKanade`` (``dij=(1, 0)``, the same points and subset size, compiled
-kernel, warmed up) in the same process: its throughput, our speed-up, the rms difference and
-correlation of the vertical displacements (and each one's error where the truth is known).
+renderer's. ``edge_beam_flicker``: the same beam lit by a light that flickers (4 % at 100 Hz)
+and dims (the camera's ``flicker`` and ``illumination_drift``), with both tools' errors
+against the truth: where the light changes, a criterion that is not zero-normalised (pyIDI's
+SSD) moves with it. ``real_ball``: the real Photron recording tests/data/photron/ball_12bit (a
+dark ball falling about 37 px through 15 frames in front of a saturated white background),
+11 x 21 px subsets picked by ``texture_points(..., edges_only=True)`` from the ball's top to its
+bottom: its outline where it is within about 6 degrees of level (elsewhere its edges are
+oblique and the ball's inner reflections do not move with it); no truth, so the figure is the
+agreement with pyIDI. Each case: ours with ``direction="auto"`` (and ``"y"``), the fraction of
+points tracked in every frame and of point-frames, the 2-D solve's refusals, and pyIDI's
+``DirectionalLucasKanade`` (``dij=(1, 0)``, the same points and subset size, compiled kernel,
+warmed up) in the same process: its throughput, our speed-up (best of ``--repeat`` runs each,
+both timed alternately), the rms difference and correlation of the vertical displacements
+(and each one's error where the truth is known).
 """
 from __future__ import annotations
 
@@ -204,8 +210,11 @@ def pyidi_comparison(video: np.ndarray, pts: np.ndarray, true: np.ndarray, numpy
     return result
 
 
-def edge_beam_video(n_frames: int = 200):
-    """The virtual lab's bare beam (edges only): frames (n, 72, 1024) float32, the renderer, the modal coordinates."""
+def edge_beam_video(n_frames: int = 200, **camera):
+    """The virtual lab's bare beam (edges only): frames (n, 72, 1024) float32, the renderer, the modal coordinates.
+
+    `camera`: further `SimCameraSettings` (flicker, drift).
+    """
     from sim.camera_model import SimCameraSettings
     from sim.frames import FrameRenderer
     from sim.lab import VirtualLab
@@ -213,7 +222,7 @@ def edge_beam_video(n_frames: int = 200):
     lab = VirtualLab({"speckle": {"texture": "edges"}})
     lab.arm("camera")
     lab.fire(5.0)
-    renderer = FrameRenderer(lab, SimCameraSettings(duration=0.05))
+    renderer = FrameRenderer(lab, SimCameraSettings(duration=0.05, **camera))
     start = renderer.settings.trigger_frame
     frames = [f for k, f in zip(range(start + n_frames), renderer.frames(np.random.default_rng(5)))][start:]
     return np.stack(frames).astype(np.float32), renderer, renderer.modal_coordinates()[:, start:start + n_frames]
@@ -232,10 +241,15 @@ def directional_cases(repeat: int) -> dict:
     pts = texture_points(frames[0], region, subset, step=4, per_column=2).points
     truth = np.stack([renderer.column_shift(q[:, k], "top") for k in range(q.shape[1])], axis=1)[pts[:, 1]]
     out["edge_beam"] = directional_case(frames, pts, subset, repeat, truth - truth[:, :1])
+    lit, renderer, q = edge_beam_video(flicker=0.04, flicker_hz=100.0, illumination_drift=-1.0)
+    truth = np.stack([renderer.column_shift(q[:, k], "top") for k in range(q.shape[1])], axis=1)[pts[:, 1]]
+    out["edge_beam_flicker"] = directional_case(lit, pts, subset, repeat, truth - truth[:, :1])
+    out["edge_beam_flicker"]["light"] = {"flicker": 0.04, "flicker_hz": 100.0, "illumination_drift": -1.0}
     video = open_video(os.path.join(os.path.dirname(__file__), "..", "tests", "data", "photron", "ball_12bit.cihx"))
     ball = np.asarray(video.frames[:], dtype=np.float32)
+    video.close()
     subset = (11, 21)
-    pts = texture_points(ball[0], (40, 120, 140, 110), subset, step=3, per_column=2).points
+    pts = texture_points(ball[0], (44, 120, 136, 110), subset, step=3, per_column=2, edges_only=True).points
     out["real_ball"] = directional_case(ball, pts, subset, repeat, None)
     out["target"] = {"speedup": 20, "rms_difference_px": 0.01, "correlation": 0.99, "tracked_fraction": 0.95}
     return out
@@ -244,18 +258,47 @@ def directional_cases(repeat: int) -> dict:
 def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int], repeat: int,
                      truth: np.ndarray | None) -> dict:
     """One directional case: ours (auto, y, 2-D) and pyIDI's directional LK on the same points."""
+    import contextlib
+    import io
+    import tempfile
+
+    try:
+        import pyidi
+    except ImportError:
+        pyidi = None
     n_sf = len(pts) * (len(video) - 1)
     track(video[:4], pts, subset, direction="auto")
-    rates = []
+    tmp = tempfile.TemporaryDirectory()
+    if pyidi is not None:
+        reader = pyidi.VideoReader(video, root=tmp.name)
+
+        def run_pyidi(frames):
+            # a fresh method per run: its rigid-body-motion array keeps the first run's length
+            method = pyidi.DirectionalLucasKanade(reader)
+            method.set_points(np.asarray(pts, dtype=float))
+            method.configure(roi_size=subset, dij=(1, 0), show_pbar=False, verbose=0, processes=1,
+                             frame_range=(0, frames), use_compiled_kernel=True)
+            with contextlib.redirect_stdout(io.StringIO()):
+                return method.get_displacements(autosave=False)
+
+        run_pyidi(4)                                  # compile its kernel
+    rates, their_rates = [], []
     for _ in range(repeat):
+        # alternately, so that both see the same load on a shared machine
         t0 = time.perf_counter()
         auto = track(video, pts, subset, direction="auto")
         rates.append(n_sf / (time.perf_counter() - t0))
+        if pyidi is not None:
+            t0 = time.perf_counter()
+            theirs = run_pyidi(len(video))
+            their_rates.append(n_sf / (time.perf_counter() - t0))
+    tmp.cleanup()
     along_y = track(video, pts, subset, direction="y")
     both = track(video, pts, subset)
     dy = auto.displacement[:, :, 0]
     result = {"image": list(video.shape[1:]), "n_points": int(len(pts)), "n_frames": int(len(video)),
               "subset": list(subset), "subset_frames_per_s": max(rates),
+              "subset_frames_per_s_all_runs": [round(r) for r in rates],
               "tracked_fraction": float(np.mean(np.isfinite(dy).all(axis=1))),
               "tracked_point_frames": float(np.mean(np.isfinite(dy))),
               "one_directional_fraction": float(np.mean(auto.quality.one_directional)),
@@ -268,37 +311,16 @@ def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int]
     if truth is not None:
         result["rms_error_px"] = float(np.sqrt(np.nanmean((dy - truth) ** 2)))
         result["motion_rms_px"] = float(np.sqrt(np.mean(truth ** 2)))
-    try:
-        import pyidi
-    except ImportError:
+    if pyidi is None:
         result["pyidi"] = {"skipped": "pyidi is not installed (pip install .[compare])"}
         return result
-    import contextlib
-    import io
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        reader = pyidi.VideoReader(video, root=tmp)
-
-        def run(frames):
-            method = pyidi.DirectionalLucasKanade(reader)
-            method.set_points(np.asarray(pts, dtype=float))
-            method.configure(roi_size=subset, dij=(1, 0), show_pbar=False, verbose=0, processes=1,
-                             frame_range=(0, frames), use_compiled_kernel=True)
-            with contextlib.redirect_stdout(io.StringIO()):
-                return method.get_displacements(autosave=False)
-
-        run(4)                                       # compile its kernel
-        t0 = time.perf_counter()
-        theirs = run(len(video))
-        seconds = time.perf_counter() - t0
     their_dy = theirs[:, :, 0]
     both_ok = np.isfinite(dy) & np.isfinite(their_dy)
-    rate = n_sf / seconds
     y_dy = along_y.displacement[:, :, 0]
     y_ok = np.isfinite(y_dy) & np.isfinite(their_dy)
-    result["pyidi"] = {"version": pyidi.__version__, "subset_frames_per_s": rate,
-                       "ours_speedup": max(rates) / rate,
+    result["pyidi"] = {"version": pyidi.__version__, "subset_frames_per_s": max(their_rates),
+                       "subset_frames_per_s_all_runs": [round(r) for r in their_rates],
+                       "ours_speedup": max(rates) / max(their_rates),
                        "tracked_fraction": float(np.mean(np.isfinite(their_dy).all(axis=1))),
                        "rms_difference_px": float(np.sqrt(np.mean((dy[both_ok] - their_dy[both_ok]) ** 2))),
                        "correlation": float(np.corrcoef(dy[both_ok], their_dy[both_ok])[0, 1]),
