@@ -329,12 +329,16 @@ def test_acquire_killed_at_random_moments_leaves_only_whole_files(lab_config, tm
     assert any(s.name.startswith("test") for s in _check_session_folder(folder))
 
 
-def test_acquire_interrupted_saves_what_it_recorded(lab_config, tmp_path):
+def test_acquire_interrupted_saves_what_it_recorded(tmp_path):
     folder = tmp_path / "lab"
+    # a recording long enough (about 11 s on a fast machine, 4 s of it at 0.2 s) that the
+    # Ctrl-C lands while it works, past the imports
+    config = tmp_path / "longer.yaml"
+    config.write_text(yaml.safe_dump({"camera": {"duration": 0.6}, "daq": {"duration": 0.6}}))
     rng = np.random.default_rng(18)
     interrupted = 0
     for delay in rng.uniform(3.0, 7.0, size=2):
-        stopped = _run_until(_acquire(lab_config, folder / "test.h5"), float(delay), signal.SIGINT)
+        stopped = _run_until(_acquire(config, folder / "test.h5"), float(delay), signal.SIGINT)
         assert stopped.returncode in (0, 130), stopped.stderr
         interrupted += stopped.returncode == 130
         assert "Traceback" not in stopped.stderr

@@ -36,7 +36,7 @@ import numba
 import numpy as np
 
 from analysis.dic.kernel import (FASTMATH, HISTORY, LEFT_IMAGE, LOW_CORRELATION, NON_FINITE, NOT_CONVERGED, OK,
-                                 prediction_weights)
+                                 prediction_weights, same_as_reference)
 
 __all__ = ["RUNS", "TAPS", "reference_runs", "track_chunk_axis"]
 
@@ -243,23 +243,14 @@ def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wp
                 st = LEFT_IMAGE
                 break
             sg, sgg = _place(raw, fi, axis, pr, pc, k, SH, SW, mean, strip, n_across, gbuf, corr)
-            if not placed and v == k:
-                # at a whole-pixel motion the interpolant is the reference's pixels: a current
-                # subset identical to them is exactly that motion (no rounding residue)
-                r0 = pr - RH + (k if axis == 0 else 0)
-                c0 = pc - RW + (k if axis == 1 else 0)
-                same = True
-                for r in range(SH):
-                    for c in range(SW):
-                        if raw[fi, r0 + r, c0 + c] != ref[pr - RH + r, pc - RW + c]:
-                            same = False
-                            break
-                    if not same:
-                        break
-                if same:
-                    zn = 1.0
-                    st = OK
-                    break
+            # at a whole-pixel motion the interpolant is the reference's pixels: a current
+            # subset identical to them is exactly that motion (no rounding residue)
+            if not placed and v == k and same_as_reference(raw, fi, pr - RH + (k if axis == 0 else 0),
+                                                           pc - RW + (k if axis == 1 else 0), ref, pr - RH,
+                                                           pc - RW, SH, SW):
+                zn = 1.0
+                st = OK
+                break
             placed = True
         t = k - v
         ti = int(math.floor(t))

@@ -36,7 +36,7 @@ import numpy as np
 
 __all__ = ["AUTO", "ELSEWHERE", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE", "NOT_CONVERGED", "NO_TEXTURE",
            "FASTMATH", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "copy_frames", "prediction_weights",
-           "reference_subsets", "track_chunk"]
+           "reference_subsets", "same_as_reference", "track_chunk"]
 
 
 # Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.
@@ -69,6 +69,16 @@ def prediction_weights(history: int) -> np.ndarray:
 
     Least-squares polynomial of degree min(n - 1, 2) through the samples at t = -1 .. -n,
     evaluated at t = 0 (n = 3 gives 3, -3, 1; n = 2 gives 2, -1; n = 1 repeats).
+
+    Parameters
+    ----------
+    history : int
+        The most results a prediction uses.
+
+    Returns
+    -------
+    ndarray (history + 1, history), float64
+        Row n's first n entries weight the n newest results (row 0 is zero: nothing to go on).
     """
     w = np.zeros((history + 1, history))
     for n in range(1, history + 1):
@@ -223,6 +233,32 @@ def _vpass8(tmp, SH, SP, w, ay, ax, fhat, i):
 
 
 @numba.njit(cache=True, inline="always")
+def same_as_reference(raw, fi, r0, c0, ref, q0, s0, SH, SW) -> bool:
+    """Whether a subset of a chunk frame equals one of the reference, pixel for pixel.
+
+    Parameters
+    ----------
+    raw : float32 (m, H, W)
+        The chunk's frames.
+    fi : int
+        The chunk frame.
+    r0, c0 : int
+        The current subset's first row and column.
+    ref : float32 (H, W)
+        The reference frame.
+    q0, s0 : int
+        The reference subset's first row and column.
+    SH, SW : int
+        Subset rows and columns.
+    """
+    for r in range(SH):
+        for c in range(SW):
+            if raw[fi, r0 + r, c0 + c] != ref[q0 + r, s0 + c]:
+                return False
+    return True
+
+
+@numba.njit(cache=True, inline="always")
 def _poly_weights(wpoly, t, acc, out):
     """Tap weights at the fractional offset t: out[j] = sum_m wpoly[j, m] t^m.
 
@@ -269,21 +305,12 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
         if r0 - left < 0 or r0 - left + P > H or c0 - left < 0 or c0 - left + SP + K - 1 > W:
             st = LEFT_IMAGE
             break
-        if ty == 0.0 and tx == 0.0:
-            # at an integer position the interpolant is the pixels themselves: a subset
-            # identical to the reference there is exactly that motion (no rounding residue)
-            same = True
-            for r in range(SH):
-                for c in range(SW):
-                    if raw[fi, r0 + r, c0 + c] != ref[pr - RH + r, pc - RW + c]:
-                        same = False
-                        break
-                if not same:
-                    break
-            if same:
-                zn = 1.0
-                st = OK
-                break
+        # at an integer position the interpolant is the pixels themselves: a subset
+        # identical to the reference there is exactly that motion (no rounding residue)
+        if ty == 0.0 and tx == 0.0 and same_as_reference(raw, fi, r0, c0, ref, pr - RH, pc - RW, SH, SW):
+            zn = 1.0
+            st = OK
+            break
         _poly_weights(wpoly, ty, wacc, wy)
         _poly_weights(wpoly, tx, wacc, wx)
         # horizontal pass over the (SH+K-1) x (SW+K-1) coefficient patch, then the
