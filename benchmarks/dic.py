@@ -322,6 +322,7 @@ def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int]
                        "subset_frames_per_s_all_runs": [round(r) for r in their_rates],
                        "ours_speedup": max(rates) / max(their_rates),
                        "tracked_fraction": float(np.mean(np.isfinite(their_dy).all(axis=1))),
+                       "spread_across_points_px": float(np.nanmedian(np.nanstd(their_dy, axis=0))),
                        "rms_difference_px": float(np.sqrt(np.mean((dy[both_ok] - their_dy[both_ok]) ** 2))),
                        "correlation": float(np.corrcoef(dy[both_ok], their_dy[both_ok])[0, 1]),
                        "y_rms_difference_px": float(np.sqrt(np.mean((y_dy[y_ok] - their_dy[y_ok]) ** 2))),
