@@ -39,7 +39,11 @@ subsets on the edges chosen by ``texture_points``; the true motion of each edge 
 renderer's. ``edge_beam_flicker``: the same beam lit by a light that flickers (4 % at 100 Hz)
 and dims (the camera's ``flicker`` and ``illumination_drift``), with both tools' errors
 against the truth: where the light changes, a criterion that is not zero-normalised (pyIDI's
-SSD) moves with it. ``real_ball``: the real Photron recording tests/data/photron/ball_12bit (a
+SSD) moves with it. ``bands_8bit``: the recording issue 18 was written on, as far as it is
+described (its file is not here): 640 x 40 px, 8-bit, 75 frames, a texture of horizontal bands
+(14 blurred edges at random rows and levels, exactly pixel-integrated, so the truth is exact),
+a decaying vertical vibration of 0.4 px, camera noise of 1 grey level, 58 points in a row with
+11 x 11 px subsets; both tools' errors against the truth. ``real_ball``: the real Photron recording tests/data/photron/ball_12bit (a
 dark ball falling about 37 px through 15 frames in front of a saturated white background),
 11 x 21 px subsets picked by ``texture_points(..., edges_only=True)`` from the ball's top to its
 bottom: its outline where it is within about 6 degrees of level (elsewhere its edges are
@@ -228,6 +232,36 @@ def edge_beam_video(n_frames: int = 200, **camera):
     return np.stack(frames).astype(np.float32), renderer, renderer.modal_coordinates()[:, start:start + n_frames]
 
 
+def banded_video(n_frames: int = 75, shape: tuple[int, int] = (40, 640), seed: int = 7):
+    """Horizontal bands moving vertically: frames (n, h, w) uint8 and the true motion (n,) px.
+
+    14 edges at random rows (some beyond the frame) between random grey levels, each a blurred
+    step (sigma 1 px) integrated exactly over the pixels, so any sub-pixel shift is exact; a 2 %
+    sinusoidal shading along x; Gaussian noise of 1 grey level; rounded to 8 bits.
+    """
+    from scipy.special import erf
+
+    rng = np.random.default_rng(seed)
+    h, w = shape
+    edges = np.sort(rng.uniform(-10, h + 10, 14))
+    levels = rng.uniform(40, 220, 15)
+    t = np.arange(n_frames)
+    motion = 0.4 * np.sin(2 * np.pi * t / 30) * np.exp(-t / 60)
+    y = np.arange(h, dtype=float)[:, None]
+
+    def ramp(u):   # the integral of the blurred step
+        return u * 0.5 * (1 + erf(u / np.sqrt(2))) + np.exp(-u * u / 2) / np.sqrt(2 * np.pi)
+
+    shade = 1 + 0.02 * np.sin(2 * np.pi * np.arange(w) / 97.0)
+    frames = []
+    for m in motion:
+        column = levels[0] + sum((b - a) * (ramp(y + 0.5 - e - m) - ramp(y - 0.5 - e - m))
+                                 for e, a, b in zip(edges, levels[:-1], levels[1:]))
+        frames.append(column * shade[None])
+    video = np.stack(frames) + rng.normal(0.0, 1.0, (n_frames, h, w))
+    return np.clip(np.round(video), 0, 255).astype(np.uint8), motion
+
+
 def directional_cases(repeat: int) -> dict:
     """Ours ("auto") against pyIDI's DirectionalLucasKanade on edge-textured videos (see the docstring)."""
     from analysis.dic import find_face, texture_points
@@ -245,6 +279,9 @@ def directional_cases(repeat: int) -> dict:
     truth = np.stack([renderer.column_shift(q[:, k], "top") for k in range(q.shape[1])], axis=1)[pts[:, 1]]
     out["edge_beam_flicker"] = directional_case(lit, pts, subset, repeat, truth - truth[:, :1])
     out["edge_beam_flicker"]["light"] = {"flicker": 0.04, "flicker_hz": 100.0, "illumination_drift": -1.0}
+    bands, motion = banded_video()
+    pts = np.array([[20, c] for c in np.linspace(20, 619, 58).astype(int)])
+    out["bands_8bit"] = directional_case(bands, pts, (11, 11), repeat, np.tile(motion, (len(pts), 1)))
     video = open_video(os.path.join(os.path.dirname(__file__), "..", "tests", "data", "photron", "ball_12bit.cihx"))
     ball = np.asarray(video.frames[:], dtype=np.float32)
     video.close()
@@ -270,7 +307,7 @@ def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int]
     track(video[:4], pts, subset, direction="auto")
     tmp = tempfile.TemporaryDirectory()
     if pyidi is not None:
-        reader = pyidi.VideoReader(video, root=tmp.name)
+        reader = pyidi.VideoReader(np.asarray(video, dtype=np.float32), root=tmp.name)
 
         def run_pyidi(frames):
             # a fresh method per run: its rigid-body-motion array keeps the first run's length

@@ -268,8 +268,8 @@ def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wp
         sfg = 0.0
         sdg = 0.0
         for j in range(TAPS):
-            wj = float(w[j])
-            dj = float(dw[j])
+            wj = w[j]
+            dj = dw[j]
             sf += wj * run_sums[o + j]
             sd += dj * run_sums[o + j]
             sfg += wj * corr[o + j]
@@ -352,8 +352,8 @@ def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pt
     K = wpoly.shape[0]
     n_blocks = (s + block - 1) // block
     for blk in numba.prange(n_blocks):
-        w = np.zeros(TAPS, dtype=np.float32)
-        dw = np.zeros(TAPS, dtype=np.float32)
+        w = np.zeros(TAPS)
+        dw = np.zeros(TAPS)
         gbuf = np.zeros(-(-SH * SW // 8) * 8, dtype=np.float32)
         corr = np.empty(RUNS)
         for jj in range(q):

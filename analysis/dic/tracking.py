@@ -331,9 +331,8 @@ def split_components(disp: np.ndarray, direction: np.ndarray) -> np.ndarray | No
     return along
 
 
-def _one_d_note(u: np.ndarray, cond: float, auto_cond: float | None) -> str:
-    """What a 1-D point left out, and why it is 1-D (`auto_cond` None: its direction was given)."""
-    name = _direction_name(u)
+def _one_d_note(name: str, cond: float, auto_cond: float | None) -> str:
+    """What a 1-D point along `name` left out, and why it is 1-D (`auto_cond` None: its direction was given)."""
     untracked = {"y": "dx", "x": "dy"}.get(name, "dy, dx")
     why = "direction given" if auto_cond is None else f"Hessian condition {cond:.3g} > auto_cond {auto_cond:g}"
     return f"{untracked} not tracked (1-D along {name}: {why})"
@@ -350,7 +349,7 @@ def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresh
     conds = quality["hessian_cond"].tolist()
     one_d = np.isfinite(direction[:, 0]).tolist()
     n_bads = counts.counts[:, 1:].sum(axis=1).tolist()
-    notes: dict = {}
+    names: dict = {}
     for i in range(len(inactive)):
         refused = refusals[i]
         cond = conds[i]
@@ -376,11 +375,11 @@ def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresh
             continue
         note = ""
         if one_d[i]:
-            # the same note for every point along one direction (and, with auto, condition)
-            key = (direction[i, 0], direction[i, 1], None if auto_cond is None else f"{cond:.3g}")
-            if key not in notes:
-                notes[key] = _one_d_note(direction[i], cond, auto_cond)
-            note = notes[key]
+            # one name per direction (most points share one or two)
+            key = (direction[i, 0], direction[i, 1])
+            if key not in names:
+                names[key] = _direction_name(direction[i])
+            note = _one_d_note(names[key], cond, auto_cond)
         n_bad = n_bads[i]
         if n_bad == 0:
             out.append(note)
@@ -470,7 +469,8 @@ def track(
         falling ball, 2-D solves of its edges (conditions 26-38) scatter 0.35 px between
         points of the rigid ball, 1-D ones 0.07 px.
     chunk_frames : int, optional
-        Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames).
+        Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames; when
+        every point is 1-D along an axis, about 4 MB of frames, 4 to 256).
     progress : callable(frames_done, n_frames), optional
         Called after each chunk (for a progress bar in the CLI layer); on a cluster, as blocks
         of points finish (their share of the points, in frames).
@@ -670,14 +670,7 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
         raise ArgumentError(f"DIC max_leakage must be a number >= 0, got {max_leakage!r}")
     if not auto_cond >= 1:
         raise ArgumentError(f"DIC auto_cond must be a condition number >= 1, got {auto_cond!r}")
-    if chunk_frames is None:
-        # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
-        # (bigger chunks measured slower), and >= 4 frames per launch
-        chunk_frames = int(np.clip((2 << 20) // (4 * h * w), 4, 64))
-        # a multiple of the threads: the prefilter shares a chunk's frames among them
-        threads = numba.get_num_threads()
-        chunk_frames = -(-chunk_frames // threads) * threads
-    if not (isinstance(chunk_frames, (int, np.integer)) and chunk_frames >= 1):
+    if not (chunk_frames is None or isinstance(chunk_frames, (int, np.integer)) and chunk_frames >= 1):
         raise ArgumentError(f"DIC chunk_frames must be an integer >= 1, got {chunk_frames!r}")
 
     half, reach = (sh // 2, sw // 2), _reach(interpolant)
@@ -688,6 +681,18 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     inactive[ref_tainted != 0] = kernel.NON_FINITE
     point_direction = qual["direction"]
     plan = _kernel_plan(ref, pts, half, inactive, point_direction, interpolant)
+    if chunk_frames is None:
+        if plan.prefilter:
+            # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
+            # (bigger chunks measured slower), and >= 4 frames per launch
+            chunk_frames = int(np.clip((2 << 20) // (4 * h * w), 4, 64))
+        else:
+            # no coefficients: ~4 MB of frames, fewer launches (64 frames of 72 x 1024 px
+            # measured a third slower than 8 to 28: the frames fall out of cache)
+            chunk_frames = int(np.clip((4 << 20) // (4 * h * w), 4, 256))
+        # a multiple of the threads: the prefilter shares a chunk's frames among them
+        threads = numba.get_num_threads()
+        chunk_frames = -(-chunk_frames // threads) * threads
 
     def chunks():
         # the reference frame: zero motion, perfect correlation, refused points NaN with their code

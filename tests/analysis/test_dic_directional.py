@@ -23,16 +23,18 @@ from sim.frames import FrameRenderer
 from sim.lab import VirtualLab
 
 
+def _ramp(u, sigma):
+    """The integral of a step blurred by a Gaussian of `sigma` px."""
+    z = u / sigma
+    return u * 0.5 * (1 + erf(z / np.sqrt(2))) + sigma * np.exp(-z * z / 2) / np.sqrt(2 * np.pi)
+
+
 def _stripes(dy: float, dx: float, shape=(48, 160), sigma=1.2) -> np.ndarray:
     """Two blurred horizontal edges (rows 15.3 and 32.6) shifted by (dy, dx): pixel-integrated, exact."""
     h, w = shape
     y = np.arange(h, dtype=float)[:, None] + np.zeros((1, w))
-
-    def ramp(u):  # integral of the blurred step
-        z = u / sigma
-        return u * 0.5 * (1 + erf(z / np.sqrt(2))) + sigma * np.exp(-z * z / 2) / np.sqrt(2 * np.pi)
-
-    band = (ramp(y + 0.5 - 15.3 - dy) - ramp(y - 0.5 - 15.3 - dy)) - (ramp(y + 0.5 - 32.6 - dy) - ramp(y - 0.5 - 32.6 - dy))
+    band = sum(sign * (_ramp(y + 0.5 - row - dy, sigma) - _ramp(y - 0.5 - row - dy, sigma))
+               for sign, row in ((1, 15.3), (-1, 32.6)))
     return (200.0 + 2500.0 * band).astype(np.float32)
 
 
@@ -130,6 +132,29 @@ def test_a_non_finite_pixel_spoils_only_the_frames_and_points_within_its_reach()
     untouched = ~bad.any(axis=1)
     assert untouched.any()
     assert np.array_equal(res.displacement[untouched], clean.displacement[untouched], equal_nan=True)
+
+
+def test_an_8_bit_banded_texture_like_issue_18_s_recording_is_tracked_along_y_within_its_noise():
+    # horizontal bands (12 blurred edges between random grey levels) in a 40 px high frame,
+    # 8-bit with 1 grey level of noise: what the issue's recording is described as
+    rng = np.random.default_rng(5)
+    edges, levels = np.sort(rng.uniform(-5, 45, 12)), rng.uniform(40, 220, 13)
+    motion = 0.4 * np.sin(np.linspace(0, 2 * np.pi, 20))
+    y = np.arange(40, dtype=float)[:, None] + np.zeros((1, 200))
+    frames = np.stack([levels[0] + sum((b - a) * (_ramp(y + 0.5 - e - m, 1.0) - _ramp(y - 0.5 - e - m, 1.0))
+                                       for e, a, b in zip(edges, levels[:-1], levels[1:])) for m in motion])
+    video = np.clip(np.round(frames + rng.normal(0.0, 1.0, frames.shape)), 0, 255).astype(np.uint8)
+    pts = np.array([[20, c] for c in range(15, 181, 10)])
+    res = track(video, pts, 11, direction="auto")
+    assert res.quality.one_directional.all() and res.valid.all()
+    assert np.all(res.quality.hessian_cond > 10)
+    error = res.displacement[:, 1:, 0] - motion[1:]
+    # both frames' noise (1 grey level and the rounding's) through the noise gain, with the
+    # price of the ZNSSD's invariance to light on a texture of edges (measured 1.34 x)
+    predicted = np.sqrt(2.0 * (1.0 + 1.0 / 12.0)) * np.median(res.quality.noise_gain)
+    assert np.sqrt(np.mean(error ** 2)) < 1.6 * predicted
+    assert np.abs(np.mean(error)) < 0.2 * predicted                       # no bias
+    assert np.mean(track(video, pts, 11).valid) < 0.2                     # 2-D: refused or lost
 
 
 @pytest.mark.parametrize("bad, words", [("z", "must be None, 'auto', 'y', 'x'"), ((0.0, 0.0), "non-zero"),
