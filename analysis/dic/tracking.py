@@ -470,7 +470,7 @@ def track(
         points of the rigid ball, 1-D ones 0.07 px.
     chunk_frames : int, optional
         Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames; when
-        every point is 1-D along an axis, about 4 MB of frames, 4 to 256).
+        every point is 1-D along an axis, about 4 MB of frames as read, 4 to 256).
     progress : callable(frames_done, n_frames), optional
         Called after each chunk (for a progress bar in the CLI layer); on a cluster, as blocks
         of points finish (their share of the points, in frames).
@@ -687,9 +687,12 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
             # (bigger chunks measured slower), and >= 4 frames per launch
             chunk_frames = int(np.clip((2 << 20) // (4 * h * w), 4, 64))
         else:
-            # no coefficients: ~4 MB of frames, fewer launches (64 frames of 72 x 1024 px
-            # measured a third slower than 8 to 28: the frames fall out of cache)
-            chunk_frames = int(np.clip((4 << 20) // (4 * h * w), 4, 256))
+            # no coefficients: ~4 MB of frames as the kernel reads them (integer frames as they
+            # are, others as float32), fewer launches (64 float32 frames of 72 x 1024 px measured
+            # a third slower than 8 to 28: the frames fall out of cache)
+            dtype = np.dtype(getattr(frames, "dtype", np.float32))
+            per_px = dtype.itemsize if dtype.kind in "iu" and dtype.itemsize <= 2 else 4
+            chunk_frames = int(np.clip((4 << 20) // (per_px * h * w), 4, 256))
         # a multiple of the threads: the prefilter shares a chunk's frames among them
         threads = numba.get_num_threads()
         chunk_frames = -(-chunk_frames // threads) * threads
@@ -716,9 +719,15 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
             while pos != stop:
                 end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
                 lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
-                raw, finite = _load_frames(frames, lo, hi, frame_buffer)
-                tainted = _clean(raw, pts, half, reach, finite)
                 m = hi - lo
+                src = np.asarray(frames[lo:hi])
+                if not plan.prefilter and src.dtype.kind in "iu" and src.dtype.itemsize <= 2 and src.flags.c_contiguous:
+                    # integer frames (a camera's) hold no NaN, and the axis kernel reads them
+                    # as they are: no copy
+                    raw, tainted = src, np.zeros((n, m), dtype=np.uint8)
+                else:
+                    raw, finite = _load_frames(src, 0, m, frame_buffer)
+                    tainted = _clean(raw, pts, half, reach, finite)
                 # the 1-D points along an axis read the frames at whole pixels: no prefilter for them
                 c = prefilter(raw, interpolant, out=coef[:m], work=work) if plan.prefilter else raw
                 local = np.arange(m, dtype=np.int64)
@@ -732,11 +741,17 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 # the machine then delays its few points only, not half of the frame
                 old = numba.set_parallel_chunksize(1)
                 try:
-                    if plan.prefilter or plan.refused:
+                    if plan.prefilter:
                         # (the 2-D kernel also writes the refused points' NaN and codes)
                         kernel.track_chunk(raw, c, ref, local, local, pts, fhat, ay, ax, sw, b, plan.inactive,
                                            tainted, wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist,
                                            disp, zncc, iters, status, 16)
+                    elif plan.refused:
+                        refused = plan.inactive != kernel.ELSEWHERE
+                        refused &= plan.inactive != 0
+                        disp[refused] = np.nan
+                        zncc[refused] = np.nan
+                        status[refused] = plan.inactive[refused, None]
                     if len(plan.on_axis):
                         axis_kernel.track_chunk_axis(raw, *plan.runs, ref, plan.means, local, local, pts,
                                                      plan.on_axis, plan.axis_of, int(sh), int(sw), tainted, wpoly,
@@ -782,7 +797,8 @@ class KernelPlan:
         Some active point is tracked by the 2-D kernel (2-D, or 1-D oblique): the frames
         need their coefficients.
     refused : bool
-        Some point is refused (the 2-D kernel writes its NaN and code in every chunk).
+        Some point is refused (its NaN and code are written in every chunk: by the 2-D kernel
+        when it runs, else here).
     """
 
     inactive: np.ndarray

@@ -155,6 +155,9 @@ def test_an_8_bit_banded_texture_like_issue_18_s_recording_is_tracked_along_y_wi
     assert np.sqrt(np.mean(error ** 2)) < 1.6 * predicted
     assert np.abs(np.mean(error)) < 0.2 * predicted                       # no bias
     assert np.mean(track(video, pts, 11).valid) < 0.2                     # 2-D: refused or lost
+    # the 8-bit frames are read as they are (no float copy), to the same bits
+    as_float = track(video.astype(np.float32), pts, 11, direction="auto")
+    assert np.array_equal(as_float.displacement, res.displacement, equal_nan=True)
 
 
 @pytest.mark.parametrize("bad, words", [("z", "must be None, 'auto', 'y', 'x'"), ((0.0, 0.0), "non-zero"),
