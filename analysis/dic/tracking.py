@@ -185,7 +185,7 @@ def _load_frames(frames, lo: int, hi: int, out: np.ndarray | None = None) -> tup
     """
     src = np.asarray(frames[lo:hi])
     m = hi - lo
-    if src.ndim != 3 or src.dtype.kind not in "iuf" or src.dtype.itemsize > 8:
+    if src.ndim != 3 or src.dtype.kind not in "iuf" or src.dtype.itemsize > 8 or not src.dtype.isnative:
         # anything numba cannot take as it is: numpy converts, then the check
         raw = np.array(src, dtype=np.float32, order="C")
         return raw, bool(np.isfinite(raw.sum()))
@@ -721,7 +721,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
                 m = hi - lo
                 src = np.asarray(frames[lo:hi])
-                if not plan.prefilter and src.dtype.kind in "iu" and src.dtype.itemsize <= 2 and src.flags.c_contiguous:
+                if (not plan.prefilter and src.dtype.kind in "iu" and src.dtype.itemsize <= 2 and src.dtype.isnative
+                        and src.flags.c_contiguous):
                     # integer frames (a camera's) hold no NaN, and the axis kernel reads them
                     # as they are: no copy
                     raw, tainted = src, np.zeros((n, m), dtype=np.uint8)

@@ -158,6 +158,8 @@ def test_an_8_bit_banded_texture_like_issue_18_s_recording_is_tracked_along_y_wi
     # the 8-bit frames are read as they are (no float copy), to the same bits
     as_float = track(video.astype(np.float32), pts, 11, direction="auto")
     assert np.array_equal(as_float.displacement, res.displacement, equal_nan=True)
+    swapped = track(video.astype(">u2"), pts, 11, direction="auto")         # a big-endian file's words too
+    assert np.array_equal(swapped.displacement, res.displacement, equal_nan=True)
 
 
 @pytest.mark.parametrize("bad, words", [("z", "must be None, 'auto', 'y', 'x'"), ((0.0, 0.0), "non-zero"),
