@@ -56,7 +56,15 @@ def test_two_workers_reading_the_recording_by_path_give_the_local_result_to_the_
             # an array in memory is scattered to the workers, and the same array again by the next call
             in_memory = np.asarray(video.frames[:6])
             twice = [track(in_memory, points[:50], scheduler=client) for _ in range(2)]
+            # 1-D along y: the axis kernel, reading the 12-bit words of the file as they are
+            along_y = track(video.frames, points, scheduler=client, block_points=37, direction="y")
+        local_y = track(video.frames, points, direction="y")
     _same(remote, local)
+    _same(along_y, local_y)
+    # the words read from the file as they are, and the same frames as floats, to the bit
+    with open_video(path) as video:
+        as_float = track(np.asarray(video.frames[:], dtype=np.float32), points, direction="y")
+    _same(as_float, local_y)
     assert done[-1] == (40, 40) and len(done) == len(point_blocks(len(points), 37))
     for result in twice:
         assert np.array_equal(result.displacement, local.displacement[:50, :6], equal_nan=True)
