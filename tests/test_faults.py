@@ -312,9 +312,16 @@ def _check_session_folder(folder: Path) -> list[Path]:
 
 def test_acquire_killed_at_random_moments_leaves_only_whole_files(lab_config, tmp_path):
     folder = tmp_path / "lab"
+    # the kills at random moments within a whole run's time, measured here (fixed delays of
+    # 1-7 s missed a 4 s run on a fast machine)
+    started = time.perf_counter()
+    whole = subprocess.run(_acquire(lab_config, folder / "test.h5"), cwd=REPO, env=_env(), capture_output=True,
+                           text=True, timeout=600)
+    assert whole.returncode == 0, whole.stderr
+    whole_run = time.perf_counter() - started
     rng = np.random.default_rng(17)
     kills = 0
-    for delay in sorted(rng.uniform(1.0, 7.0, size=3)):
+    for delay in sorted(rng.uniform(0.15, 0.7, size=3) * whole_run):
         killed = _run_until(_acquire(lab_config, folder / "test.h5"), float(delay))
         kills += killed.returncode != 0
         _check_session_folder(folder)
