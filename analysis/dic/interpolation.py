@@ -25,8 +25,8 @@ import numpy as np
 
 from analysis.errors import ArgumentError
 
-__all__ = ["KERNELS", "derivative_polynomials", "kernel_id", "n_taps", "prefilter", "prefilter_axis", "reference_gradient",
-           "weight_polynomials"]
+__all__ = ["KERNELS", "derivative_polynomials", "kernel_id", "n_taps", "prefilter", "prefilter_axis",
+           "reference_gradient", "weight_polynomials"]
 
 #: Interpolant names -> (id used inside the numba kernels, taps, prefilter poles).
 KERNELS: dict[str, tuple[int, int, tuple[float, ...]]] = {

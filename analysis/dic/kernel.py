@@ -19,13 +19,13 @@ One-directional (1-D) points move along a unit vector ``u`` only: their unknown 
 scalar ``s`` (``p = s u``). Storing ``A'_y = u_y A'_s`` and ``A'_x = u_x A'_s`` and ``b = u b_s``
 makes the same step formula move ``p`` by ``u ds``: the kernel tracks both kinds of point
 unchanged, and a 1-D point stays on its line. (Points 1-D along an image axis are tracked by
-`analysis.dic.axis_kernel` instead, with no prefiltered frames; `track_chunk` skips them.) ``A'_s = J / sum(J^2)`` with ``J`` the exact
-derivative of the normalised subset along ``u``: the zero-mean ``(u . grad f) / df`` less its
-projection on ``fhat``, the change of the subset's contrast as its content moves. With a
-speckle that change is nil; with an edge inside the subset it is not, and the 2-D points'
-step (which leaves it out) would converge only linearly there. A step smaller than ``tol`` ends the iteration:
-Gauss-Newton converges quadratically near the solution, so the error left after it is far
-below ``tol``. The ZNCC reported is ``sum(fhat g) / dg`` at the last interpolated position.
+`analysis.dic.axis_kernel` instead, with no prefiltered frames; `track_chunk` skips them.)
+``A'_s = J / sum(J^2)`` with ``J`` the exact derivative of the normalised subset along ``u``:
+the zero-mean ``(u . grad f) / df`` less its projection on ``fhat``, the change of the
+subset's contrast as its content moves. With a speckle that change is nil; with an edge
+inside the subset it is not, and the 2-D points' step (which leaves it out) would converge
+only linearly there. A step smaller than ``tol`` ends the iteration: Gauss-Newton converges
+quadratically near the solution, so the error left after it is far below ``tol``. The ZNCC reported is ``sum(fhat g) / dg`` at the last interpolated position.
 """
 from __future__ import annotations
 
@@ -34,9 +34,9 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["AUTO", "ELSEWHERE", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE", "NOT_CONVERGED", "NO_TEXTURE",
-           "FASTMATH", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "copy_frames", "prediction_weights",
-           "reference_subsets", "same_as_reference", "track_chunk"]
+__all__ = ["AUTO", "ELSEWHERE", "FASTMATH", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE",
+           "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "copy_frames",
+           "prediction_weights", "reference_subsets", "same_as_reference", "track_chunk"]
 
 
 # Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.

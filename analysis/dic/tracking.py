@@ -193,7 +193,8 @@ def _load_frames(frames, lo: int, hi: int, out: np.ndarray | None = None) -> tup
     return raw, bool(kernel.copy_frames(src, raw))
 
 
-def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int, finite: bool | None = None) -> np.ndarray:
+def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
+           finite: bool | None = None) -> np.ndarray:
     """Replace non-finite pixels in place; (n_points, m) uint8, 1 where a point is within reach.
 
     Parameters
