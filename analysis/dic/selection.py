@@ -119,17 +119,19 @@ def _box_sums(values: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return out
 
 
-def _edges(tex: TextureMap, u: tuple[float, float], max_leakage: float, auto_cond: float) -> np.ndarray:
-    """Where ``track(..., direction="auto")`` goes 1-D along the axis `u` (bool (height, width)).
+def _auto_choice(tex: TextureMap, u: tuple[float, float], max_leakage: float,
+                 auto_cond: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``track(..., direction="auto")`` goes 2-D, and where 1-D along the axis `u` (bool (height, width) each).
 
     Auto's choice (`analysis.dic.kernel.reference_subsets`): 2-D within `auto_cond`, else 1-D
     along the axis of the larger Hessian diagonal where its leakage is within `max_leakage`.
     """
+    two_d = tex.smallest() * auto_cond >= tex.largest()
     along_y = tex.hyy >= tex.hxx
     on_axis = {(1.0, 0.0): along_y, (0.0, 1.0): ~along_y}.get((abs(u[0]), abs(u[1])), np.zeros_like(along_y))
     with np.errstate(divide="ignore", invalid="ignore"):
         leakage = np.abs(tex.hyx) / np.where(along_y, tex.hyy, tex.hxx)
-    return on_axis & (leakage <= max_leakage) & ~(tex.smallest() * auto_cond >= tex.largest())
+    return two_d, on_axis & (leakage <= max_leakage) & ~two_d
 
 
 def texture_map(frame, subset) -> TextureMap:
@@ -231,17 +233,16 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
     if r_lo > r_hi or c_lo > c_hi:
         raise ArgumentError(f"texture_points: no centre of region {tuple(region)} leaves room for a "
                             f"{tex.subset[0]} x {tex.subset[1]} px subset in the {h} x {w} px image")
-    largest, smallest = tex.largest(), tex.smallest()
     if direction is None:
-        strength, usable = smallest, smallest * max_cond >= largest
+        strength = tex.smallest()
+        usable = strength * max_cond >= tex.largest()
     else:
         uy, ux = _unit(direction)
         strength = tex.along((uy, ux))
-        edge = _edges(tex, (uy, ux), max_leakage, auto_cond)
-        well_posed = smallest * auto_cond >= largest
+        well_posed, edge = _auto_choice(tex, (uy, ux), max_leakage, auto_cond)
         # an edge only at the subset's border slides out of it as it moves: with edges only,
         # the core must see the edge too
-        usable = edge & _edges(core, (uy, ux), max_leakage, auto_cond) if edges_only else well_posed | edge
+        usable = edge & _auto_choice(core, (uy, ux), max_leakage, auto_cond)[1] if edges_only else well_posed | edge
     usable &= (tex.contrast >= min_contrast) & (strength > 0)
     core_strength = core.smallest() if direction is None else core.along(direction)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -177,15 +177,19 @@ def _reach(interpolant: str) -> int:
     return k // 2 + 4 + int(np.ceil(np.log(1e-7) / np.log(z)))
 
 
-def _load_frames(frames, lo: int, hi: int, out: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
-    """Frames ``lo .. hi - 1`` as C-ordered float32 (copied: `_clean` may write to them), and whether all are finite.
+def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool) -> tuple[np.ndarray, bool]:
+    """A chunk's frames (m, height, width) as the kernels read them, and whether all are finite.
 
-    One pass (`kernel.copy_frames`) converts and checks; `out` (m >= hi - lo, height, width)
-    float32 is reused when given.
+    With `as_is`, integer frames of the native byte order and C order are returned as they are
+    (they hold no NaN; the axis kernel reads them so). Otherwise a float32 copy (`_clean` may
+    write to it), converted and checked in one pass (`kernel.copy_frames`) into `out` when it
+    holds m frames or more.
     """
-    src = np.asarray(frames[lo:hi])
-    m = hi - lo
-    if src.ndim != 3 or src.dtype.kind not in "iuf" or src.dtype.itemsize > 8 or not src.dtype.isnative:
+    m = src.shape[0]
+    numba_takes = src.ndim == 3 and src.dtype.kind in "iuf" and src.dtype.itemsize <= 8 and src.dtype.isnative
+    if as_is and numba_takes and src.dtype.kind in "iu" and src.dtype.itemsize <= 2 and src.flags.c_contiguous:
+        return src, True
+    if not numba_takes:
         # anything numba cannot take as it is: numpy converts, then the check
         raw = np.array(src, dtype=np.float32, order="C")
         return raw, bool(np.isfinite(raw.sum()))
@@ -681,7 +685,7 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                                                       max_leakage, auto_cond)
     inactive[ref_tainted != 0] = kernel.NON_FINITE
     point_direction = qual["direction"]
-    plan = _kernel_plan(ref, pts, half, inactive, point_direction, interpolant)
+    plan = _kernel_plan(ref, pts, half, inactive, point_direction, interpolant, wpoly)
     if chunk_frames is None:
         if plan.prefilter:
             # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
@@ -705,10 +709,14 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
         along0 = split_components(zero, point_direction)
         yield TrackChunk(reference, reference + 1, zero, np.where(active, 1.0, np.nan).astype(np.float32),
                          np.zeros((n, 1), np.uint8), inactive[:, None].copy(), along0)
-        coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
-        # each chunk's frames are handed on inside its TrackChunk only as results, so one buffer serves all
-        frame_buffer = np.empty((int(chunk_frames), h, w), dtype=np.float32)
-        work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
+        if plan.prefilter:
+            coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
+            work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
+        # each chunk's frames are handed on inside its TrackChunk only as results, so one buffer
+        # serves all; none where the axis kernel reads a camera's integer frames as they are
+        dtype = np.dtype(getattr(frames, "dtype", np.float32))
+        as_is = not plan.prefilter and dtype.kind in "iu" and dtype.itemsize <= 2
+        frame_buffer = None if as_is else np.empty((int(chunk_frames), h, w), dtype=np.float32)
         done = 1
         if progress is not None:
             progress(done, n_frames)
@@ -721,15 +729,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
                 lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
                 m = hi - lo
-                src = np.asarray(frames[lo:hi])
-                if (not plan.prefilter and src.dtype.kind in "iu" and src.dtype.itemsize <= 2 and src.dtype.isnative
-                        and src.flags.c_contiguous):
-                    # integer frames (a camera's) hold no NaN, and the axis kernel reads them
-                    # as they are: no copy
-                    raw, tainted = src, np.zeros((n, m), dtype=np.uint8)
-                else:
-                    raw, finite = _load_frames(src, 0, m, frame_buffer)
-                    tainted = _clean(raw, pts, half, reach, finite)
+                raw, finite = _load_frames(np.asarray(frames[lo:hi]), frame_buffer, as_is)
+                tainted = _clean(raw, pts, half, reach, finite)
                 # the 1-D points along an axis read the frames at whole pixels: no prefilter for them
                 c = prefilter(raw, interpolant, out=coef[:m], work=work) if plan.prefilter else raw
                 local = np.arange(m, dtype=np.int64)
@@ -814,8 +815,8 @@ class KernelPlan:
 
 
 def _kernel_plan(ref: np.ndarray, pts: np.ndarray, half: tuple[int, int], inactive: np.ndarray, direction: np.ndarray,
-                 interpolant: str) -> KernelPlan:
-    """Split a run's points between the 2-D kernel and the axis kernel (see `KernelPlan`)."""
+                 interpolant: str, wpoly: np.ndarray) -> KernelPlan:
+    """Split a run's points between the 2-D kernel and the axis kernel (see `KernelPlan`); `wpoly` the tap weights."""
     active = inactive == 0
     axis_of = np.full(len(inactive), -1, dtype=np.int64)
     axis_of[active & (direction[:, 0] == 1.0) & (direction[:, 1] == 0.0)] = 0
@@ -828,7 +829,7 @@ def _kernel_plan(ref: np.ndarray, pts: np.ndarray, half: tuple[int, int], inacti
     runs = axis_kernel.reference_runs(ref, coef[0], coef[1], pts, on_axis, axis_of, 2 * half[0] + 1, 2 * half[1] + 1,
                                       n_taps(interpolant))
     return KernelPlan(inactive=codes, on_axis=on_axis, axis_of=axis_of, runs=runs[:3], means=runs[3],
-                      dpoly=derivative_polynomials(weight_polynomials(interpolant)),
+                      dpoly=derivative_polynomials(wpoly),
                       prefilter=bool(np.any(active & (axis_of < 0))), refused=bool(np.any(~active)))
 
 
