@@ -37,6 +37,7 @@ import numpy as np
 
 from analysis.dic.kernel import (FASTMATH, HISTORY, LEFT_IMAGE, LOW_CORRELATION, NON_FINITE, NOT_CONVERGED, OK,
                                  prediction_weights, same_as_reference)
+from analysis.dic.threads import worth_threads
 
 __all__ = ["RUNS", "TAPS", "reference_runs", "track_chunk_axis"]
 
@@ -62,7 +63,6 @@ def _taps(wpoly, dpoly, t, w, dw):
         dw[j] = b
 
 
-@numba.njit(cache=True, parallel=True, fastmath=FASTMATH)
 def reference_runs(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K):
     """Per point: the shifted reference subsets ``R_a`` along its axis, their sums and Gram matrix, its mean.
 
@@ -98,51 +98,73 @@ def reference_runs(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K):
     means : float32 (n,)
         The reference subset's mean of each point of `sel` (0 for the others).
     """
-    s = sel.shape[0]
-    N = SH * SW
+    s = len(sel)
     # + 8: the dot products of `_place` sweep a multiple of 8 values past each run's start
     length = max((SH + TAPS) * SW, (SW + TAPS) * SH) + 8
     strips = np.zeros((s, length), dtype=np.float32)
     run_sums = np.zeros((s, RUNS))
     gram = np.zeros((s, RUNS, RUNS))
-    means = np.zeros(pts.shape[0], dtype=np.float32)
+    means = np.zeros(len(pts), dtype=np.float32)
+    args = (ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means)
+    # about 1.5 ns per pixel and run on one thread (0.9 on 31 px subsets)
+    if worth_threads(1.5e-9 * s * SH * SW * RUNS):
+        _runs_parallel(*args)
+    else:
+        _runs_serial(*args)
+    return strips, run_sums, gram, means
+
+
+@numba.njit(cache=True, parallel=True)
+def _runs_parallel(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
+    for ii in numba.prange(sel.shape[0]):
+        _point_runs(ii, ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means)
+
+
+@numba.njit(cache=True)
+def _runs_serial(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
+    for ii in range(sel.shape[0]):
+        _point_runs(ii, ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means)
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _point_runs(ii, ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
+    """`reference_runs` for the point ``sel[ii]``, into row ii of its outputs."""
+    N = SH * SW
     left = K // 2 - 1
-    for ii in numba.prange(s):
-        i = sel[ii]
+    i = sel[ii]
+    total = 0.0
+    for r in range(SH):
+        for c in range(SW):
+            total += ref[pts[i, 0] - SH // 2 + r, pts[i, 1] - SW // 2 + c]
+    mean = np.float32(total / N)
+    means[i] = mean
+    axis = axis_of[i]
+    coef = coef_y if axis == 0 else coef_x
+    H, W = coef.shape
+    n_along = SH if axis == 0 else SW
+    n_across = SW if axis == 0 else SH
+    start = (pts[i, 0] - SH // 2 if axis == 0 else pts[i, 1] - SW // 2) - left - 1
+    across0 = pts[i, 1] - SW // 2 if axis == 0 else pts[i, 0] - SH // 2
+    for a in range(n_along + TAPS):
+        for b in range(n_across):
+            if axis == 0:
+                v = coef[min(max(start + a, 0), H - 1), across0 + b]
+            else:
+                v = coef[across0 + b, min(max(start + a, 0), W - 1)]
+            strips[ii, a * n_across + b] = v - mean
+    for a in range(RUNS):
+        ra = strips[ii, a * n_across:a * n_across + N]
         total = 0.0
-        for r in range(SH):
-            for c in range(SW):
-                total += ref[pts[i, 0] - SH // 2 + r, pts[i, 1] - SW // 2 + c]
-        mean = np.float32(total / N)
-        means[i] = mean
-        axis = axis_of[i]
-        coef = coef_y if axis == 0 else coef_x
-        H, W = coef.shape
-        n_along = SH if axis == 0 else SW
-        n_across = SW if axis == 0 else SH
-        start = (pts[i, 0] - SH // 2 if axis == 0 else pts[i, 1] - SW // 2) - left - 1
-        across0 = pts[i, 1] - SW // 2 if axis == 0 else pts[i, 0] - SH // 2
-        for a in range(n_along + TAPS):
-            for b in range(n_across):
-                if axis == 0:
-                    v = coef[min(max(start + a, 0), H - 1), across0 + b]
-                else:
-                    v = coef[across0 + b, min(max(start + a, 0), W - 1)]
-                strips[ii, a * n_across + b] = v - mean
-        for a in range(RUNS):
-            ra = strips[ii, a * n_across:a * n_across + N]
+        for q in range(N):
+            total += ra[q]
+        run_sums[ii, a] = total
+        for b in range(a, RUNS):
+            rb = strips[ii, b * n_across:b * n_across + N]
             total = 0.0
             for q in range(N):
-                total += ra[q]
-            run_sums[ii, a] = total
-            for b in range(a, RUNS):
-                rb = strips[ii, b * n_across:b * n_across + N]
-                total = 0.0
-                for q in range(N):
-                    total += float(ra[q]) * float(rb[q])
-                gram[ii, a, b] = total
-                gram[ii, b, a] = total
-    return strips, run_sums, gram, means
+                total += float(ra[q]) * float(rb[q])
+            gram[ii, a, b] = total
+            gram[ii, b, a] = total
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")

@@ -23,6 +23,7 @@ import math
 import numba
 import numpy as np
 
+from analysis.dic.threads import worth_threads
 from analysis.errors import ArgumentError
 
 __all__ = ["KERNELS", "derivative_polynomials", "kernel_id", "n_taps", "prefilter", "prefilter_axis",
@@ -244,25 +245,48 @@ def _transpose(src: np.ndarray, dst: np.ndarray) -> None:
 
 
 @numba.njit(cache=True, parallel=True)
-def _prefilter_frames(frames: np.ndarray, out: np.ndarray, poles: np.ndarray, gain: float,
-                      work_t: np.ndarray, work_u: np.ndarray) -> None:
-    m, h, w = frames.shape
+def _prefilter_parallel(frames, out, poles, gain, work_t, work_u):
+    for f in numba.prange(frames.shape[0]):
+        _prefilter_frame(frames, out, f, poles, gain, work_t, work_u)
+
+
+@numba.njit(cache=True)
+def _prefilter_serial(frames, out, poles, gain, work_t, work_u):
+    for f in range(frames.shape[0]):
+        _prefilter_frame(frames, out, f, poles, gain, work_t, work_u)
+
+
+@numba.njit(cache=True)
+def _prefilter_frame(frames, out, f, poles, gain, work_t, work_u):
+    """Frame f's coefficients into out[f] (work buffers from the caller: fresh large arrays per
+    frame cost page faults)."""
+    h, w = frames.shape[1:]
     tol = 1e-9
     # Each recursion runs down axis 0 with whole rows as vectors (one line's recursion is a
     # serial chain; many lines side by side is what makes it fast): the row direction on the
     # transposed frame, then the column direction. float64 work (the recursions amplify
     # rounding), float32 coefficients out.
-    for f in numba.prange(m):
-        # work buffers come from the caller: fresh large arrays per frame cost page faults
-        t = work_t[f]
-        _transpose(frames[f], t)
-        _filter_axis0(t, poles, gain, tol)
-        u = work_u[f]
-        _transpose(t, u)
-        _filter_axis0(u, poles, gain, tol)
-        for r in range(h):
-            for c in range(w):
-                out[f, r, c] = u[r, c]
+    t = work_t[f]
+    _transpose(frames[f], t)
+    _filter_axis0(t, poles, gain, tol)
+    u = work_u[f]
+    _transpose(t, u)
+    _filter_axis0(u, poles, gain, tol)
+    for r in range(h):
+        for c in range(w):
+            out[f, r, c] = u[r, c]
+
+
+def _poles_and_gain(interpolant: str) -> tuple[np.ndarray, float]:
+    """The prefilter's poles (a new array) and its gain ``prod (1 - z)(1 - 1/z)``."""
+    poles = np.array(KERNELS[interpolant][2])
+    return poles, _gain(interpolant)
+
+
+@functools.cache
+def _gain(interpolant: str) -> float:
+    """The gain of `interpolant`'s prefilter (computed once)."""
+    return float(np.prod([(1.0 - z) * (1.0 - 1.0 / z) for z in KERNELS[interpolant][2]]))
 
 
 def prefilter(frames: np.ndarray, interpolant: str = "bspline7", out: np.ndarray | None = None,
@@ -288,16 +312,18 @@ def prefilter(frames: np.ndarray, interpolant: str = "bspline7", out: np.ndarray
     frames = np.asarray(frames)
     if frames.ndim != 3:
         raise ArgumentError(f"prefilter: frames must have shape (m, height, width), got {frames.shape}")
-    poles = np.array(KERNELS[interpolant][2]) if interpolant in KERNELS else None
-    if poles is None:
-        kernel_id(interpolant)
-    gain = float(np.prod([(1.0 - z) * (1.0 - 1.0 / z) for z in poles]))
+    kernel_id(interpolant)
+    poles, gain = _poles_and_gain(interpolant)
     m, h, w = frames.shape
     if out is None:
         out = np.empty(frames.shape, dtype=np.float32)
     if work is None or work[0].shape[0] < m or work[0].shape[1:] != (w, h) or work[1].shape[1:] != (h, w):
         work = (np.empty((m, w, h)), np.empty((m, h, w)))
-    _prefilter_frames(frames, out, poles, gain, work[0], work[1])
+    # about 4 ns per pixel on one thread (6 on frames beyond the cache); a task per frame
+    if worth_threads(4e-9 * frames.size, tasks=m):
+        _prefilter_parallel(frames, out, poles, gain, work[0], work[1])
+    else:
+        _prefilter_serial(frames, out, poles, gain, work[0], work[1])
     return out
 
 
@@ -325,12 +351,12 @@ def prefilter_axis(image: np.ndarray, interpolant: str, axis: int) -> np.ndarray
     kernel_id(interpolant)
     if axis not in (0, 1):
         raise ArgumentError(f"prefilter_axis: axis must be 0 (y) or 1 (x), got {axis!r}")
-    poles = np.array(KERNELS[interpolant][2])
-    gain = float(np.prod([(1.0 - z) * (1.0 - 1.0 / z) for z in poles]))
-    img = np.asarray(image, dtype=np.float64)
+    poles, gain = _poles_and_gain(interpolant)
+    img = np.asarray(image)
     if img.ndim != 2:
         raise ArgumentError(f"prefilter_axis: image must have shape (height, width), got {img.shape}")
-    work = np.array(img if axis == 0 else img.T, order="C")    # a copy: filtered in place
+    # one converted copy, filtered in place (a second copy measured dearer than the filter)
+    work = np.array(img if axis == 0 else img.T, dtype=np.float64, order="C")
     _filter_axis0(work, poles, gain, 1e-9)
     return np.ascontiguousarray(work if axis == 0 else work.T, dtype=np.float32)
 
@@ -366,37 +392,70 @@ def _mirror(i: int, n: int) -> int:
     return period - i if i >= n else i
 
 
-@numba.njit(cache=True, parallel=True)
 def _spline_gradient(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The quintic B-spline's derivatives from its coefficients c (H, W), mirror boundaries."""
+    """The quintic B-spline's derivatives (gy, gx) from its coefficients c (H, W), mirror boundaries."""
+    # the derivative and value filters down the columns, then gy and gx along the rows
+    parts = (np.empty(c.shape), np.empty(c.shape), np.empty(c.shape), np.empty(c.shape))
+    # about 3 ns per pixel on one thread
+    if worth_threads(3e-9 * c.size, tasks=c.shape[0]):
+        _gradient_parallel(c, *parts)
+    else:
+        _gradient_serial(c, *parts)
+    return parts[2], parts[3]
+
+
+@numba.njit(cache=True, parallel=True)
+def _gradient_parallel(c, across_d, across_v, gy, gx):
+    for r in numba.prange(c.shape[0]):
+        _gradient_down(c, r, across_d, across_v)
+    for r in numba.prange(c.shape[0]):
+        _gradient_across(r, across_d, across_v, gy, gx)
+
+
+@numba.njit(cache=True)
+def _gradient_serial(c, across_d, across_v, gy, gx):
+    for r in range(c.shape[0]):
+        _gradient_down(c, r, across_d, across_v)
+    for r in range(c.shape[0]):
+        _gradient_across(r, across_d, across_v, gy, gx)
+
+
+# phi'(-j) and phi(j), j = -2 .. 2, of the quintic B-spline
+_D5 = np.array([-1.0 / 24.0, -5.0 / 12.0, 0.0, 5.0 / 12.0, 1.0 / 24.0])
+_V5 = np.array([1.0 / 120.0, 13.0 / 60.0, 11.0 / 20.0, 13.0 / 60.0, 1.0 / 120.0])
+
+
+@numba.njit(cache=True)
+def _gradient_down(c, r, across_d, across_v):
+    """Row r of the derivative and value filters down the columns."""
     h, w = c.shape
-    # phi'(-j) and phi(j), j = -2 .. 2, of the quintic B-spline
-    d = np.array([-1.0 / 24.0, -5.0 / 12.0, 0.0, 5.0 / 12.0, 1.0 / 24.0])
-    v = np.array([1.0 / 120.0, 13.0 / 60.0, 11.0 / 20.0, 13.0 / 60.0, 1.0 / 120.0])
-    across_d = np.empty((h, w))     # d down the columns
-    across_v = np.empty((h, w))     # v down the columns
-    for r in numba.prange(h):
-        inner = 2 <= r < h - 2
-        for c0 in range(w):
-            a = 0.0
-            b = 0.0
-            for j in range(5):
-                rr = r + j - 2 if inner else _mirror(r + j - 2, h)
-                a += d[j] * c[rr, c0]
-                b += v[j] * c[rr, c0]
-            across_d[r, c0] = a
-            across_v[r, c0] = b
-    gy = np.empty((h, w))
-    gx = np.empty((h, w))
-    for r in numba.prange(h):
-        for c0 in range(w):
-            a = 0.0
-            b = 0.0
-            inner = 2 <= c0 < w - 2
-            for j in range(5):
-                cc = c0 + j - 2 if inner else _mirror(c0 + j - 2, w)
-                a += v[j] * across_d[r, cc]
-                b += d[j] * across_v[r, cc]
-            gy[r, c0] = a
-            gx[r, c0] = b
-    return gy, gx
+    d = _D5
+    v = _V5
+    inner = 2 <= r < h - 2
+    for c0 in range(w):
+        a = 0.0
+        b = 0.0
+        for j in range(5):
+            rr = r + j - 2 if inner else _mirror(r + j - 2, h)
+            a += d[j] * c[rr, c0]
+            b += v[j] * c[rr, c0]
+        across_d[r, c0] = a
+        across_v[r, c0] = b
+
+
+@numba.njit(cache=True)
+def _gradient_across(r, across_d, across_v, gy, gx):
+    """Row r of gy and gx: the value and derivative filters along the row."""
+    w = across_d.shape[1]
+    d = _D5
+    v = _V5
+    for c0 in range(w):
+        a = 0.0
+        b = 0.0
+        inner = 2 <= c0 < w - 2
+        for j in range(5):
+            cc = c0 + j - 2 if inner else _mirror(c0 + j - 2, w)
+            a += v[j] * across_d[r, cc]
+            b += d[j] * across_v[r, cc]
+        gy[r, c0] = a
+        gx[r, c0] = b

@@ -34,6 +34,8 @@ import math
 import numba
 import numpy as np
 
+from analysis.dic.threads import worth_threads
+
 __all__ = ["AUTO", "ELSEWHERE", "FASTMATH", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE",
            "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "copy_frames",
            "prediction_weights", "reference_subsets", "same_as_reference", "track_chunk"]
@@ -468,7 +470,6 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
                     nhist[i] = min(nh, 1)
 
 
-@numba.njit(cache=True, parallel=True)
 def copy_frames(src, out) -> bool:
     """``out[:] = src`` as float32, in one pass; True when every value is finite.
 
@@ -478,21 +479,39 @@ def copy_frames(src, out) -> bool:
         Frames of any integer or float dtype and layout.
     out : float32 (m, H, W)
     """
-    m, h, w = src.shape
-    bad = np.zeros(m, dtype=np.uint8)
-    for f in numba.prange(m):
-        for r in range(h):
-            ok = True
-            for c in range(w):
-                v = np.float32(src[f, r, c])
-                out[f, r, c] = v
-                ok &= math.isfinite(v)
-            if not ok:
-                bad[f] = 1
+    bad = np.zeros(len(src), dtype=np.uint8)
+    # about 0.2 ns per pixel on one thread
+    if worth_threads(2e-10 * src.size):
+        _copy_parallel(src, out, bad)
+    else:
+        _copy_serial(src, out, bad)
     return not bad.any()
 
 
 @numba.njit(cache=True, parallel=True)
+def _copy_parallel(src, out, bad):
+    for f in numba.prange(src.shape[0]):
+        bad[f] = _copy_frame(src, out, f)
+
+
+@numba.njit(cache=True)
+def _copy_serial(src, out, bad):
+    for f in range(src.shape[0]):
+        bad[f] = _copy_frame(src, out, f)
+
+
+@numba.njit(cache=True)
+def _copy_frame(src, out, f):
+    """Frame f of `copy_frames`; 1 when it holds a non-finite value."""
+    ok = True
+    for r in range(src.shape[1]):
+        for c in range(src.shape[2]):
+            v = np.float32(src[f, r, c])
+            out[f, r, c] = v
+            ok &= math.isfinite(v)
+    return 0 if ok else 1
+
+
 def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode, udir, max_leak, auto_cond):
     """Per point: what the inverse-compositional steps need, computed once from the reference.
 
@@ -535,10 +554,7 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode
         A 1-D point's ``|u' H v| / (u' H u)``, ``v`` perpendicular to ``u``: the share of a
         motion across ``u`` that the 1-D solution takes for motion along it; NaN for 2-D points.
     """
-    n = pts.shape[0]
-    RH = SH // 2
-    RW = SW // 2
-    N = SH * SW
+    n = len(pts)
     fhat = np.zeros((n, SH, SP), dtype=np.float32)
     ay = np.zeros((n, SH, SP), dtype=np.float32)
     ax = np.zeros((n, SH, SP), dtype=np.float32)
@@ -550,133 +566,164 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode
     noise_gain = np.empty(n)
     direction = np.full((n, 2), np.nan)
     leakage = np.full(n, np.nan)
-    for i in numba.prange(n):
-        r0 = pts[i, 0] - RH
-        c0 = pts[i, 1] - RW
-        s = 0.0
-        finite = True
-        for r in range(SH):
-            for c in range(SW):
-                v = ref[r0 + r, c0 + c]
-                # the gradients come through the global prefilter: a NaN anywhere on the
-                # subset's rows or columns reaches them too
-                if not (math.isfinite(v) and math.isfinite(gy[r0 + r, c0 + c])
-                        and math.isfinite(gx[r0 + r, c0 + c])):
-                    finite = False
-                s += v
-        mean = s / N
-        ss = 0.0
-        hyy = 0.0
-        hyx = 0.0
-        hxx = 0.0
-        for r in range(SH):
-            for c in range(SW):
-                d = ref[r0 + r, c0 + c] - mean
-                ss += d * d
-                a = gy[r0 + r, c0 + c]
-                e = gx[r0 + r, c0 + c]
-                hyy += a * a
-                hyx += a * e
-                hxx += e * e
-        df = math.sqrt(ss) if finite else np.nan
-        disc = math.sqrt(max((hyy - hxx) ** 2 / 4.0 + hyx * hyx, 0.0))
-        lmax = (hyy + hxx) / 2.0 + disc
-        lmin = max((hyy + hxx) / 2.0 - disc, 0.0)
-        cond[i] = lmax / lmin if lmin > 0.0 else np.inf
-        if abs(mean) > 0.0:
-            contrast[i] = df / math.sqrt(N) / abs(mean)
+    outputs = (fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
+    args = (ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond) + outputs
+    # about 20 ns per subset pixel on one thread
+    if worth_threads(2e-8 * n * SH * SW):
+        _subsets_parallel(*args)
+    else:
+        _subsets_serial(*args)
+    return outputs
+
+
+@numba.njit(cache=True, parallel=True)
+def _subsets_parallel(ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay, ax,
+                      b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+    for i in numba.prange(pts.shape[0]):
+        _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay,
+                      ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
+
+
+@numba.njit(cache=True)
+def _subsets_serial(ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay, ax,
+                    b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+    for i in range(pts.shape[0]):
+        _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay,
+                      ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
+
+
+@numba.njit(cache=True)
+def _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay, ax,
+                  b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+    """`reference_subsets` for point i, into row i of its outputs."""
+    RH = SH // 2
+    RW = SW // 2
+    N = SH * SW
+    r0 = pts[i, 0] - RH
+    c0 = pts[i, 1] - RW
+    s = 0.0
+    finite = True
+    for r in range(SH):
+        for c in range(SW):
+            v = ref[r0 + r, c0 + c]
+            # the gradients come through the global prefilter: a NaN anywhere on the
+            # subset's rows or columns reaches them too
+            if not (math.isfinite(v) and math.isfinite(gy[r0 + r, c0 + c])
+                    and math.isfinite(gx[r0 + r, c0 + c])):
+                finite = False
+            s += v
+    mean = s / N
+    ss = 0.0
+    hyy = 0.0
+    hyx = 0.0
+    hxx = 0.0
+    for r in range(SH):
+        for c in range(SW):
+            d = ref[r0 + r, c0 + c] - mean
+            ss += d * d
+            a = gy[r0 + r, c0 + c]
+            e = gx[r0 + r, c0 + c]
+            hyy += a * a
+            hyx += a * e
+            hxx += e * e
+    df = math.sqrt(ss) if finite else np.nan
+    disc = math.sqrt(max((hyy - hxx) ** 2 / 4.0 + hyx * hyx, 0.0))
+    lmax = (hyy + hxx) / 2.0 + disc
+    lmin = max((hyy + hxx) / 2.0 - disc, 0.0)
+    cond[i] = lmax / lmin if lmin > 0.0 else np.inf
+    if abs(mean) > 0.0:
+        contrast[i] = df / math.sqrt(N) / abs(mean)
+    else:
+        contrast[i] = np.inf if df > 0.0 else 0.0
+    texture[i] = math.sqrt(lmin) / df if df > 0.0 else 0.0
+    noise_gain[i] = 1.0 / math.sqrt(lmin) if lmin > 0.0 else np.inf
+    uy = 0.0
+    ux = 0.0
+    one_d = mode == FIXED
+    if one_d:
+        uy = udir[i, 0]
+        ux = udir[i, 1]
+    elif mode == AUTO and not (cond[i] <= auto_cond):
+        if hyy >= hxx:
+            uy = 1.0
         else:
-            contrast[i] = np.inf if df > 0.0 else 0.0
-        texture[i] = math.sqrt(lmin) / df if df > 0.0 else 0.0
-        noise_gain[i] = 1.0 / math.sqrt(lmin) if lmin > 0.0 else np.inf
-        uy = 0.0
-        ux = 0.0
-        one_d = mode == FIXED
-        if one_d:
-            uy = udir[i, 0]
-            ux = udir[i, 1]
-        elif mode == AUTO and not (cond[i] <= auto_cond):
-            if hyy >= hxx:
-                uy = 1.0
+            ux = 1.0
+        # along the axis when little of the motion across it leaks in; else 2-D while the
+        # texture still fixes both directions (max_cond), else refused below
+        h_axis = hyy if hyy >= hxx else hxx
+        one_d = abs(hyx) <= max_leak * h_axis or not (cond[i] <= max_cond)
+        if not one_d:
+            uy = 0.0
+            ux = 0.0
+    h1 = uy * uy * hyy + 2.0 * uy * ux * hyx + ux * ux * hxx
+    if one_d:
+        direction[i, 0] = uy
+        direction[i, 1] = ux
+        # u' H v with v = (ux, -uy), perpendicular to u
+        leakage[i] = abs(uy * ux * (hyy - hxx) + (ux * ux - uy * uy) * hyx) / h1 if h1 > 0.0 else np.inf
+        texture[i] = math.sqrt(h1) / df if df > 0.0 else 0.0
+        noise_gain[i] = 1.0 / math.sqrt(h1) if h1 > 0.0 else np.inf
+    if not finite:
+        inactive[i] = NON_FINITE
+    elif not (contrast[i] >= min_contrast and df > 0.0):
+        inactive[i] = NO_TEXTURE
+    elif mode == TWO_D and not (cond[i] <= max_cond):
+        inactive[i] = ONE_DIRECTION
+    elif mode == AUTO and one_d and not (leakage[i] <= max_leak):
+        inactive[i] = ONE_DIRECTION
+    elif mode == FIXED and not (h1 * max_cond >= lmax and h1 > 0.0):
+        # the texture fixes u more than max_cond times worse than its best direction
+        inactive[i] = NO_TEXTURE_ALONG
+    if inactive[i] != 0:
+        return
+    # 1-D: the exact Gauss-Newton step of the ZNSSD along u. J, the derivative of the
+    # normalised subset, is the zero-mean a / df less its projection on fhat (the subset's
+    # contrast changes as an edge moves inside it; neglected, the iteration converges only
+    # linearly on edges); A_s = J / sum(J^2), stored as u A_s (see the module's docstring),
+    # and b then vanishes to rounding. 2-D: A = df H^-1 grad f per pixel, its mean removed.
+    det = hyy * hxx - hyx * hyx
+    my = 0.0
+    mx = 0.0
+    proj = 0.0
+    for r in range(SH):
+        for c in range(SW):
+            a = gy[r0 + r, c0 + c]
+            e = gx[r0 + r, c0 + c]
+            if one_d:
+                my += uy * a + ux * e
             else:
-                ux = 1.0
-            # along the axis when little of the motion across it leaks in; else 2-D while the
-            # texture still fixes both directions (max_cond), else refused below
-            h_axis = hyy if hyy >= hxx else hxx
-            one_d = abs(hyx) <= max_leak * h_axis or not (cond[i] <= max_cond)
-            if not one_d:
-                uy = 0.0
-                ux = 0.0
-        h1 = uy * uy * hyy + 2.0 * uy * ux * hyx + ux * ux * hxx
-        if one_d:
-            direction[i, 0] = uy
-            direction[i, 1] = ux
-            # u' H v with v = (ux, -uy), perpendicular to u
-            leakage[i] = abs(uy * ux * (hyy - hxx) + (ux * ux - uy * uy) * hyx) / h1 if h1 > 0.0 else np.inf
-            texture[i] = math.sqrt(h1) / df if df > 0.0 else 0.0
-            noise_gain[i] = 1.0 / math.sqrt(h1) if h1 > 0.0 else np.inf
-        if not finite:
-            inactive[i] = NON_FINITE
-        elif not (contrast[i] >= min_contrast and df > 0.0):
-            inactive[i] = NO_TEXTURE
-        elif mode == TWO_D and not (cond[i] <= max_cond):
-            inactive[i] = ONE_DIRECTION
-        elif mode == AUTO and one_d and not (leakage[i] <= max_leak):
-            inactive[i] = ONE_DIRECTION
-        elif mode == FIXED and not (h1 * max_cond >= lmax and h1 > 0.0):
-            # the texture fixes u more than max_cond times worse than its best direction
-            inactive[i] = NO_TEXTURE_ALONG
-        if inactive[i] != 0:
-            continue
-        # 1-D: the exact Gauss-Newton step of the ZNSSD along u. J, the derivative of the
-        # normalised subset, is the zero-mean a / df less its projection on fhat (the subset's
-        # contrast changes as an edge moves inside it; neglected, the iteration converges only
-        # linearly on edges); A_s = J / sum(J^2), stored as u A_s (see the module's docstring),
-        # and b then vanishes to rounding. 2-D: A = df H^-1 grad f per pixel, its mean removed.
-        det = hyy * hxx - hyx * hyx
-        my = 0.0
-        mx = 0.0
-        proj = 0.0
+                my += df * (hxx * a - hyx * e) / det
+                mx += df * (hyy * e - hyx * a) / det
+    my /= N
+    mx /= N
+    jj = 0.0
+    if one_d:
         for r in range(SH):
             for c in range(SW):
-                a = gy[r0 + r, c0 + c]
-                e = gx[r0 + r, c0 + c]
-                if one_d:
-                    my += uy * a + ux * e
-                else:
-                    my += df * (hxx * a - hyx * e) / det
-                    mx += df * (hyy * e - hyx * a) / det
-        my /= N
-        mx /= N
-        jj = 0.0
-        if one_d:
-            for r in range(SH):
-                for c in range(SW):
-                    proj += ((ref[r0 + r, c0 + c] - mean) / df) * (uy * gy[r0 + r, c0 + c] + ux * gx[r0 + r, c0 + c] - my) / df
-            for r in range(SH):
-                for c in range(SW):
-                    j = (uy * gy[r0 + r, c0 + c] + ux * gx[r0 + r, c0 + c] - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df
-                    jj += j * j
-        by = 0.0
-        bx = 0.0
+                proj += ((ref[r0 + r, c0 + c] - mean) / df) * (uy * gy[r0 + r, c0 + c] + ux * gx[r0 + r, c0 + c] - my) / df
         for r in range(SH):
             for c in range(SW):
-                a = gy[r0 + r, c0 + c]
-                e = gx[r0 + r, c0 + c]
-                if one_d:
-                    a_s = ((uy * a + ux * e - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df) / jj
-                    vy = np.float32(uy * a_s)
-                    vx = np.float32(ux * a_s)
-                else:
-                    vy = np.float32(df * (hxx * a - hyx * e) / det - my)
-                    vx = np.float32(df * (hyy * e - hyx * a) / det - mx)
-                fh = np.float32((ref[r0 + r, c0 + c] - mean) / df)
-                ay[i, r, c] = vy
-                ax[i, r, c] = vx
-                fhat[i, r, c] = fh
-                # b from the float32 values the steps use, so that rounding cancels at the solution
-                by += float(vy) * float(fh)
-                bx += float(vx) * float(fh)
-        b[i, 0] = by
-        b[i, 1] = bx
-    return fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage
+                j = (uy * gy[r0 + r, c0 + c] + ux * gx[r0 + r, c0 + c] - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df
+                jj += j * j
+    by = 0.0
+    bx = 0.0
+    for r in range(SH):
+        for c in range(SW):
+            a = gy[r0 + r, c0 + c]
+            e = gx[r0 + r, c0 + c]
+            if one_d:
+                a_s = ((uy * a + ux * e - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df) / jj
+                vy = np.float32(uy * a_s)
+                vx = np.float32(ux * a_s)
+            else:
+                vy = np.float32(df * (hxx * a - hyx * e) / det - my)
+                vx = np.float32(df * (hyy * e - hyx * a) / det - mx)
+            fh = np.float32((ref[r0 + r, c0 + c] - mean) / df)
+            ay[i, r, c] = vy
+            ax[i, r, c] = vx
+            fhat[i, r, c] = fh
+            # b from the float32 values the steps use, so that rounding cancels at the solution
+            by += float(vy) * float(fh)
+            bx += float(vx) * float(fh)
+    b[i, 0] = by
+    b[i, 1] = bx
