@@ -472,7 +472,7 @@ def track(
         Photron beam, 11 x 21 to 31 x 31 px) have conditions up to 2.1, a natural surface
         texture (the real ball recording's table) up to 6.3, edges 26 to 337; on the real
         falling ball, 2-D solves of its edges (conditions 26-38) scatter 0.35 px between
-        points of the rigid ball, 1-D ones 0.07 px.
+        points of the rigid ball, 1-D ones 0.03 px.
     chunk_frames : int, optional
         Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames; when
         every point is 1-D along an axis, about 4 MB of frames as read, 4 to 256).
@@ -612,8 +612,11 @@ class StatusCounts:
 
     def add(self, start: int, status: np.ndarray) -> None:
         """Count a chunk's statuses (n_points, m) of frames ``start ..``."""
-        for code in range(1, len(STATUS)):
-            self.counts[:, code] += np.count_nonzero(status == code, axis=1)
+        n, codes = self.counts.shape
+        # one pass: each (point, code) pair a bin (the kernels write only codes of STATUS)
+        pairs = np.arange(n)[:, None] * codes + status
+        per_code = np.bincount(pairs.ravel(), minlength=n * codes).reshape(n, codes)
+        self.counts[:, 1:] += per_code[:, 1:]
         bad = status != 0
         first = np.where(bad.any(axis=1), start + np.argmax(bad, axis=1), self.first_invalid)
         np.minimum(self.first_invalid, first, out=self.first_invalid)
