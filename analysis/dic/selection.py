@@ -178,9 +178,12 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
     mean, up to `per_column`. Left out: the subsets auto would solve in 2-D on an ill-posed
     texture (a condition above `auto_cond`, oblique edges whose leakage bars 1-D): on the
     real falling ball such solves scatter 0.35 px between points of the rigid ball, against
-    0.07 px along y. With ``direction=None`` a condition within `max_cond` is enough.
+    0.03 px along y. With ``direction=None`` a condition within `max_cond` is enough.
     ``edges_only`` keeps only the 1-D candidates: the structure's edges, not a texture
-    elsewhere in the region (a background, a reflection that does not move with it).
+    elsewhere in the region (a background, a reflection that does not move with it); and
+    only those whose core holds at least half the subset's ``u' H u`` (an edge in the core
+    holds nearly all of it: a subset beside rows clipped at the camera's full scale that sees
+    the edge in its first row only holds a few per cent in its core, yet looks like an edge).
 
     Parameters
     ----------
@@ -201,7 +204,8 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
     min_contrast, max_cond, max_leakage, auto_cond : float
         As for `track`.
     edges_only : bool
-        Only candidates that auto tracks 1-D along `direction` (an axis; not with None).
+        Only candidates that auto tracks 1-D along `direction` (an axis; not with None), with
+        the edge in their core.
     interpolant : str
         The interpolant `track` will use (its taps need a border).
 
@@ -240,9 +244,14 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
         uy, ux = _unit(direction)
         strength = tex.along((uy, ux))
         well_posed, edge = _auto_choice(tex, (uy, ux), max_leakage, auto_cond)
-        # an edge only at the subset's border slides out of it as it moves: with edges only,
-        # the core must see the edge too
-        usable = edge & _auto_choice(core, (uy, ux), max_leakage, auto_cond)[1] if edges_only else well_posed | edge
+        usable = well_posed | edge
+        if edges_only:
+            # an edge only at the subset's border slides out of it as it moves: the core must
+            # hold it, most of the subset's gradient energy along u (an edge in the core holds
+            # nearly all of it; a core of saturated or flat pixels next to an edge holds only
+            # the interpolant's tails, a few per cent, and still looks one-directional)
+            usable = edge & _auto_choice(core, (uy, ux), max_leakage, auto_cond)[1]
+            usable &= core.along((uy, ux)) >= 0.5 * strength
     usable &= (tex.contrast >= min_contrast) & (strength > 0)
     core_strength = core.smallest() if direction is None else core.along(direction)
     with np.errstate(divide="ignore", invalid="ignore"):

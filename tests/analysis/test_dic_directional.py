@@ -10,6 +10,7 @@ import types
 
 import numpy as np
 import pytest
+from scipy import ndimage
 from scipy.special import erf
 
 from analysis import dic
@@ -187,6 +188,36 @@ def test_texture_points_refuses_what_auto_cannot_do(options, words):
         texture_points(VIDEO[0], (10, 20, 30, 100), (11, 21), step=10, **options)
 
 
+def _dark_disc(centre=(100.0, 110.0), radius=60.0, shape=(200, 220)):
+    """A dark disc on a background brighter than a 12-bit camera's full scale (clipped at 4095)."""
+    yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
+    cover = np.zeros(shape)
+    for dy in np.arange(-0.375, 0.5, 0.25):         # 4 x 4 samples per pixel
+        for dx in np.arange(-0.375, 0.5, 0.25):
+            cover += (yy + dy - centre[0]) ** 2 + (xx + dx - centre[1]) ** 2 <= radius ** 2
+    image = 5200.0 - 4600.0 * ndimage.gaussian_filter(cover / 16.0, 1.5)
+    return np.minimum(np.round(image), 4095.0)
+
+
+def test_edges_only_keeps_an_edge_in_the_subset_s_core_not_a_sliver_beside_saturated_rows():
+    # below a dark disc on a saturated background the outline is oblique except near its
+    # lowest point; further out, a subset set below the outline sees it in its top row only,
+    # its core all at full scale: the interpolant's tails there look like a level edge
+    subset = (11, 21)
+    image = _dark_disc()
+    picks = texture_points(image, (140, 60, 40, 100), subset, step=3, per_column=2, edges_only=True).points
+    assert len(picks) >= 3
+    full, core = texture_map(image, subset), texture_map(image, (5, 21))
+    for r, c in picks:
+        assert core.along("y")[r, c] >= 0.5 * full.along("y")[r, c]
+        assert np.mean(image[r - 5:r + 6, c - 10:c + 11] >= 4095) < 0.5
+    # each pick follows the disc's known motion (slivers below the outline erred 0.08 px)
+    shifts = 0.37 * np.arange(9)
+    frames = np.stack([_dark_disc(centre=(100.0 + d, 110.0)) for d in shifts]).astype(np.float32)
+    dy = track(frames, picks, subset, direction="auto").displacement[:, :, 0]
+    assert np.sqrt(np.mean((dy - shifts) ** 2, axis=1)).max() < 0.03
+
+
 def test_the_texture_map_s_hessian_is_the_tracker_s():
     tex = texture_map(VIDEO[0], (11, 21))
     res = track(VIDEO, POINTS, (11, 21), direction="y")
@@ -264,9 +295,11 @@ def test_the_dic_stage_on_a_bare_beam_picks_edge_points_and_gets_the_deflection(
 def test_on_the_real_photron_ball_its_outline_is_tracked_along_y_and_auto_tracks_the_real_beam(photron_dir):
     ball = np.asarray(open_video(photron_dir / "ball_12bit.cihx").frames[:], dtype=np.float32)
     subset = (11, 21)
-    # the ball's outline from its top to its bottom (rows 47-173 in the first frame)
+    # the ball's outline where it is near level, at its top and its bottom (rows 47 and 173 in
+    # the first frame); not the subsets below its bottom whose rows are nearly all clipped at
+    # 4095 but for a sliver of the outline (rows 177-178, 81-97 % saturated)
     edges = texture_points(ball[0], (44, 120, 136, 110), subset, step=3, per_column=2, edges_only=True).points
-    assert len(edges) >= 10 and set(np.unique(edges[:, 0])) <= {47, 173, 177, 178}
+    assert len(edges) >= 8 and set(np.unique(edges[:, 0])) == {47, 173}
     auto = track(ball, edges, subset, direction="auto")
     assert auto.quality.one_directional.all() and auto.valid.all()
     assert np.array_equal(auto.displacement, track(ball, edges, subset, direction="y").displacement, equal_nan=True)
