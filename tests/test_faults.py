@@ -171,6 +171,30 @@ def test_analyze_interrupted_says_so_in_one_line_and_keeps_the_previous_set(shor
             before = check_results_set(out)
 
 
+def test_an_interrupt_a_library_turns_into_its_own_error_still_reads_as_interrupted(short_session, tmp_path,
+                                                                                     monkeypatch, capsys):
+    # pyuff's file refresh catches everything, Ctrl-C included, and raises its own Exception
+    # (seen when the SIGINT above landed in the UFF export)
+    import pyuff
+
+    out = tmp_path / "res"
+    assert analyze_main([str(short_session), "--out", str(out), *FAST_ANALYSIS]) == 0
+    before = check_results_set(out)
+
+    def interrupted_refresh(self, *args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except BaseException:
+            raise Exception("Error refreshing UFF file: " + str(self._filename)) from None
+
+    monkeypatch.setattr(pyuff.UFF, "write_sets", interrupted_refresh)
+    capsys.readouterr()
+    assert analyze_main([str(short_session), "--out", str(out), *FAST_ANALYSIS, *CHANGED]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("analyze: interrupted;")
+    assert check_results_set(out) == before
+
+
 def _fail_writes_under(folder: Path, monkeypatch, at: int | None) -> list[str]:
     """Fill the disk of `folder` at its `at`-th file written: that one and every later one fail (None: count)."""
     real_fsync = os.fsync

@@ -97,15 +97,29 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return _main(args)
-    except FullfieldError as exc:
+    except BaseException as exc:
+        if _interrupted(exc):
+            print("analyze: interrupted; the results in the output folder are those of the run before, and the "
+                  "stages this run finished are kept: run it again to go on from there", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        if not isinstance(exc, FullfieldError):
+            raise
         if args.debug:
             traceback.print_exc()
         print(f"analyze: error: {exc}", file=sys.stderr)
         return EXIT_NO_RESULT if isinstance(exc, _NoResult) else EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("analyze: interrupted; the results in the output folder are those of the run before, and the "
-              "stages this run finished are kept: run it again to go on from there", file=sys.stderr)
-        return EXIT_INTERRUPTED
+
+
+def _interrupted(exc: BaseException | None) -> bool:
+    """Whether Ctrl-C is behind `exc`: a library may turn the KeyboardInterrupt it caught into an
+    error of its own (pyuff, writing a UFF file, raises "Error refreshing UFF file")."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 class _NoResult(FullfieldError):
