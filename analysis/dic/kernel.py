@@ -38,7 +38,7 @@ from analysis.dic.threads import worth_threads
 
 __all__ = ["AUTO", "ELSEWHERE", "FASTMATH", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE",
            "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "copy_frames",
-           "prediction_weights", "reference_subsets", "same_as_reference", "track_chunk"]
+           "image_axes", "prediction_weights", "reference_subsets", "same_as_reference", "track_chunk"]
 
 
 # Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.
@@ -53,6 +53,35 @@ NO_TEXTURE_ALONG = 7
 
 #: `track_chunk`'s ``inactive`` code of a point another kernel tracks (left untouched).
 ELSEWHERE = 255
+
+
+@numba.njit(cache=True, inline="always")
+def _image_axis(uy, ux):
+    """0 for a direction along y, 1 along x, else -1: the points `analysis.dic.axis_kernel` tracks."""
+    if uy == 1.0 and ux == 0.0:
+        return 0
+    if uy == 0.0 and ux == 1.0:
+        return 1
+    return -1
+
+
+@numba.njit(cache=True)
+def image_axes(direction):
+    """Per point: 0 if its unit vector is y, 1 if x, else -1 (2-D points' NaN rows, oblique vectors).
+
+    Parameters
+    ----------
+    direction : float64 (n, 2)
+        `reference_subsets`' directions.
+
+    Returns
+    -------
+    int64 (n,)
+    """
+    out = np.empty(direction.shape[0], dtype=np.int64)
+    for i in range(direction.shape[0]):
+        out[i] = _image_axis(direction[i, 0], direction[i, 1])
+    return out
 
 # How `reference_subsets` chooses each point's unknowns: both components (2-D), the
 # component along a given unit vector (1-D), or per point (2-D where the texture fixes both
@@ -540,8 +569,11 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode
     Returns
     -------
     fhat, ay, ax : float32 (n, SH, SP)
-        Normalised subset and zero-mean steepest-descent images (zero for refused points).
+        Normalised subset and zero-mean steepest-descent images (zero for refused points and
+        for the points 1-D along an image axis, `image_axes`: `analysis.dic.axis_kernel`
+        tracks those from the reference's own runs).
     b : float64 (n, 2)
+        ``sum(A' fhat)`` (zero where the images are).
     inactive : uint8 (n,)
         0, or the refusal code (NON_FINITE, NO_TEXTURE, ONE_DIRECTION or NO_TEXTURE_ALONG, in
         that priority).
@@ -675,6 +707,9 @@ def _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udi
         # the texture fixes u more than max_cond times worse than its best direction
         inactive[i] = NO_TEXTURE_ALONG
     if inactive[i] != 0:
+        return
+    if one_d and _image_axis(uy, ux) >= 0:
+        # the axis kernel tracks it from the reference's own runs: no images (left zero)
         return
     # 1-D: the exact Gauss-Newton step of the ZNSSD along u. J, the derivative of the
     # normalised subset, is the zero-mean a / df less its projection on fhat (the subset's

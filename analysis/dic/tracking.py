@@ -336,11 +336,13 @@ def split_components(disp: np.ndarray, direction: np.ndarray) -> np.ndarray | No
     return along
 
 
+_UNTRACKED = {"y": "dx", "x": "dy"}
+
+
 def _one_d_note(name: str, cond: float, auto_cond: float | None) -> str:
     """What a 1-D point along `name` left out, and why it is 1-D (`auto_cond` None: its direction was given)."""
-    untracked = {"y": "dx", "x": "dy"}.get(name, "dy, dx")
     why = "direction given" if auto_cond is None else f"Hessian condition {cond:.3g} > auto_cond {auto_cond:g}"
-    return f"{untracked} not tracked (1-D along {name}: {why})"
+    return f"{_UNTRACKED.get(name, 'dy, dx')} not tracked (1-D along {name}: {why})"
 
 
 def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresholds: tuple,
@@ -353,6 +355,7 @@ def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresh
     refusals = inactive.tolist()
     conds = quality["hessian_cond"].tolist()
     one_d = np.isfinite(direction[:, 0]).tolist()
+    directions = direction.tolist()
     n_bads = counts.counts[:, 1:].sum(axis=1).tolist()
     names: dict = {}
     for i in range(len(inactive)):
@@ -381,7 +384,7 @@ def _reasons(counts: "StatusCounts", inactive: np.ndarray, quality: dict, thresh
         note = ""
         if one_d[i]:
             # one name per direction (most points share one or two)
-            key = (direction[i, 0], direction[i, 1])
+            key = tuple(directions[i])
             if key not in names:
                 names[key] = _direction_name(direction[i])
             note = _one_d_note(names[key], cond, auto_cond)
@@ -821,9 +824,8 @@ def _kernel_plan(ref: np.ndarray, pts: np.ndarray, half: tuple[int, int], inacti
                  interpolant: str, wpoly: np.ndarray) -> KernelPlan:
     """Split a run's points between the 2-D kernel and the axis kernel (see `KernelPlan`); `wpoly` the tap weights."""
     active = inactive == 0
-    axis_of = np.full(len(inactive), -1, dtype=np.int64)
-    axis_of[active & (direction[:, 0] == 1.0) & (direction[:, 1] == 0.0)] = 0
-    axis_of[active & (direction[:, 0] == 0.0) & (direction[:, 1] == 1.0)] = 1
+    # the same rule as `kernel.reference_subsets`, which leaves these points' 2-D images out
+    axis_of = np.where(active, kernel.image_axes(direction), -1)
     on_axis = np.flatnonzero(axis_of >= 0).astype(np.int64)
     codes = inactive.copy()
     codes[on_axis] = kernel.ELSEWHERE
