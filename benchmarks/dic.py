@@ -43,23 +43,27 @@ SSD) moves with it. ``bands_8bit``: the recording issue 18 was written on, as fa
 described (its file is not here): 640 x 40 px, 8-bit, 75 frames, a texture of horizontal bands
 (14 blurred edges at random rows and levels, exactly pixel-integrated, so the truth is exact),
 a decaying vertical vibration of 0.4 px, camera noise of 1 grey level, 58 points in a row with
-11 x 11 px subsets; both tools' errors against the truth. ``real_ball``: the real Photron recording tests/data/photron/ball_12bit (a
-dark ball falling about 37 px through 15 frames in front of a saturated white background),
-11 x 21 px subsets picked by ``texture_points(..., edges_only=True)`` from the ball's top to its
-bottom: its outline where it is within about 6 degrees of level (elsewhere its edges are
-oblique and the ball's inner reflections do not move with it); no truth, so the figure is the
-agreement with pyIDI. Each case: ours with ``direction="auto"`` (and ``"y"``), the fraction of
-points tracked in every frame and of point-frames, the 2-D solve's refusals, and pyIDI's
-``DirectionalLucasKanade`` (``dij=(1, 0)``, the same points and subset size, compiled kernel,
-warmed up) in the same process: its throughput, our speed-up (best of ``--repeat`` runs each,
-both timed alternately), the rms difference and correlation of the vertical displacements
-(and each one's error where the truth is known).
+11 x 11 px subsets; both tools' errors against the truth. ``real_ball``: the real Photron
+recording tests/data/photron/ball_12bit (a dark ball falling about 37 px through 15 frames in
+front of a white background clipped at the camera's full scale, 4095), 11 x 21 px subsets
+picked by ``texture_points(..., edges_only=True)`` from the ball's top to its bottom: its
+outline where it is within about 6 degrees of level (elsewhere its edges are oblique and the
+ball's inner reflections do not move with it), rows 47 and 173; no truth, so the figures are
+the agreement with pyIDI and each tool's residual from free fall (``free_fall_residual_px``:
+the rms of each point's displacement less its least-squares quadratic in time). Each case:
+ours with ``direction="auto"`` (and ``"y"``), the fraction of points tracked in every frame
+and of point-frames, the 2-D solve's refusals, and pyIDI's ``DirectionalLucasKanade``
+(``dij=(1, 0)``, the same points and subset size, compiled kernel, warmed up) in the same
+process and on the same threads: its throughput, our speed-up (best of
+``--directional-repeat`` runs each, both timed alternately), the rms difference and
+correlation of the vertical displacements (and each one's error where the truth is known).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import re
 import time
 
 import numba
@@ -97,6 +101,8 @@ def main() -> None:
     ap.add_argument("--step", type=int, default=4, help="grid step of the points, px")
     ap.add_argument("--noise", type=float, default=0.005, help="camera noise sigma (intensity 0..1)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--directional-repeat", type=int, default=10,
+                    help="runs of each tool per directional case (a few ms each), timed alternately")
     ap.add_argument("--interpolant", default="bspline7")
     ap.add_argument("--pyidi-numpy-frames", type=int, default=12,
                     help="frames given to pyIDI's NumPy path (about 20 s for 12)")
@@ -116,7 +122,10 @@ def main() -> None:
     out = {"benchmark": "dic", "image": [h, w], "n_points": int(len(pts)), "n_frames": args.frames,
            "subset": 31, "interpolant": args.interpolant, "speckle_size_px": 3.5,
            "motion": "uniform translation, dy 0.3 px @ 50 fr + 0.03 px @ 17 fr, dx 0.1 px @ 70 fr",
-           "noise_sigma": args.noise, "threads": numba.get_num_threads(), "cpus": os.cpu_count()}
+           "noise_sigma": args.noise, "threads": numba.get_num_threads(), "cpus": os.cpu_count(),
+           # chosen at the first parallel launch (ours, above), so pyIDI's request for a
+           # fork-safe layer at its import comes too late to change it
+           "threading_layer": numba.threading_layer()}
     for name, video in (("noise_free", clean), ("noisy", noisy)):
         rates = []
         for _ in range(args.repeat):
@@ -160,6 +169,7 @@ def main() -> None:
     out["square_17x17_noisy"] = {k: v for k, v in figures(res.displacement, true).items()
                                  if k in ("rms_error_px", "gain_bias_pct", "valid_fraction")}
     # per-core speed, for reading the figures above on a machine shared with other work
+    threads = numba.get_num_threads()
     numba.set_num_threads(1)
     t0, c0 = time.perf_counter(), time.process_time()
     track(clean, pts, interpolant=args.interpolant)
@@ -167,8 +177,10 @@ def main() -> None:
     # subset-frames per CPU-second of that single-thread run: what one core delivers when it
     # is not shared (still inflated by other jobs' cache and memory traffic)
     out["noise_free"]["subset_frames_per_cpu_s"] = n_sf / (time.process_time() - c0)
+    # both tools on every thread again (pyIDI's compiled kernel is parallel over points too)
+    numba.set_num_threads(threads)
     out["pyidi"] = pyidi_comparison(clean, pts, true, args.pyidi_numpy_frames, out["noise_free"]["subset_frames_per_s"])
-    out["directional"] = directional_cases(args.repeat)
+    out["directional"] = directional_cases(args.directional_repeat)
     out["first_call_s"] = first_call()
     out["load_average_1min"] = os.getloadavg()[0]
     print(json.dumps(out))
@@ -287,14 +299,19 @@ def directional_cases(repeat: int) -> dict:
     video.close()
     subset = (11, 21)
     pts = texture_points(ball[0], (44, 120, 136, 110), subset, step=3, per_column=2, edges_only=True).points
-    out["real_ball"] = directional_case(ball, pts, subset, repeat, None)
+    out["real_ball"] = directional_case(ball, pts, subset, repeat, None, free_fall=True)
     out["target"] = {"speedup": 20, "rms_difference_px": 0.01, "correlation": 0.99, "tracked_fraction": 0.95}
     return out
 
 
 def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int], repeat: int,
-                     truth: np.ndarray | None) -> dict:
-    """One directional case: ours (auto, y, 2-D) and pyIDI's directional LK on the same points."""
+                     truth: np.ndarray | None, free_fall: bool = False) -> dict:
+    """One directional case: ours (auto, y, 2-D) and pyIDI's directional LK on the same points.
+
+    `free_fall`: the video shows a body falling freely (no truth): each tool's rms residual
+    from a least-squares quadratic in time per point, a truth-free figure of its error (what a
+    quadratic absorbs, a gain error say, it does not show).
+    """
     import contextlib
     import io
     import tempfile
@@ -340,7 +357,8 @@ def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int]
               "tracked_point_frames": float(np.mean(np.isfinite(dy))),
               "one_directional_fraction": float(np.mean(auto.quality.one_directional)),
               "two_d_tracked_fraction": float(np.mean(np.isfinite(both.displacement[:, :, 0]).all(axis=1))),
-              "two_d_refusals": sorted({r.split(":")[0] for r in both.reason if r}),
+              # each kind of reason once (its counts and frame numbers as N)
+              "two_d_refusals": sorted({re.sub(r"\d+", "N", r.split(":")[0]) for r in both.reason if r}),
               "y_vs_auto_max_px": float(np.nanmax(np.abs(along_y.displacement[:, :, 0] - dy))),
               # a rigid body's points move alike: the spread across points, median over frames
               "spread_across_points_px": {"auto": float(np.nanmedian(np.nanstd(dy, axis=0))),
@@ -366,7 +384,21 @@ def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int]
                        "y_correlation": float(np.corrcoef(y_dy[y_ok], their_dy[y_ok])[0, 1])}
     if truth is not None:
         result["pyidi"]["rms_error_px"] = float(np.sqrt(np.nanmean((their_dy - truth) ** 2)))
+    if free_fall:
+        result["free_fall_residual_px"] = free_fall_residual(dy)
+        result["pyidi"]["free_fall_residual_px"] = free_fall_residual(their_dy)
     return result
+
+
+def free_fall_residual(dy: np.ndarray) -> float:
+    """RMS residual, px, of each point's displacement (n, frames) from its least-squares quadratic in time."""
+    basis = np.vander(np.arange(dy.shape[1], dtype=float), 3)
+    residuals = []
+    for row in dy:
+        ok = np.isfinite(row)
+        coef = np.linalg.lstsq(basis[ok], row[ok], rcond=None)[0]
+        residuals.append(row[ok] - basis[ok] @ coef)
+    return float(np.sqrt(np.mean(np.concatenate(residuals) ** 2)))
 
 
 def first_call() -> dict:
