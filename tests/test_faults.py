@@ -125,11 +125,14 @@ def test_analyze_killed_at_random_moments_never_mixes_runs_and_resumes(short_ses
     rng = np.random.default_rng(14)
     kills = 0
     # Moments spread over a whole run (start-up, each stage, the report, the publication);
-    # --from dic: each killed run does all of it again.
-    for delay in sorted(whole_run * rng.uniform(0.2, 1.05, size=3)):
-        killed = _run_until(_analyze(short_session, out, *CHANGED, "--from", "dic"), float(delay))
+    # --from dic: each killed run does all of it again. Runs of the same work here took 7.8 to
+    # 11.5 s: a run that ends before its moment sets the length the later moments are drawn in.
+    for fraction in sorted(rng.uniform(0.2, 1.05, size=3)):
+        started = time.perf_counter()
+        killed = _run_until(_analyze(short_session, out, *CHANGED, "--from", "dic"), float(fraction * whole_run))
         run_id = check_results_set(out)
         if killed.returncode == 0:
+            whole_run = min(whole_run, time.perf_counter() - started)
             before = run_id  # it finished first: its set is the one now
             continue
         kills += 1
