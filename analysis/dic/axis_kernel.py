@@ -63,7 +63,7 @@ def _taps(wpoly, dpoly, t, w, dw):
         dw[j] = b
 
 
-def reference_runs(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K):
+def reference_runs(ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K):
     """Per point: the shifted reference subsets ``R_a`` along its axis, their sums and Gram matrix, its mean.
 
     ``R_a`` (a = 0 .. RUNS - 1) is the subset of coefficients along the point's axis starting
@@ -77,8 +77,12 @@ def reference_runs(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K):
     ----------
     ref : float32 (H, W)
         The reference frame.
-    coef_y, coef_x : float32 (H, W)
-        The reference's coefficients along y and along x (a placeholder where unused).
+    coef_y, coef_x : float32 (H, w), (h, W)
+        The reference's coefficients along y, of some of its columns, and along x, of some of
+        its rows (`analysis.dic.interpolation.prefilter_axis` with ``across``; a placeholder
+        where unused).
+    origins : (int, int)
+        The first column of `coef_y` and the first row of `coef_x` in the image.
     pts : int64 (n, 2)
     sel : int64 (s,)
         The points tracked along an axis.
@@ -105,7 +109,8 @@ def reference_runs(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K):
     run_sums = np.zeros((s, RUNS))
     gram = np.zeros((s, RUNS, RUNS))
     means = np.zeros(len(pts), dtype=np.float32)
-    args = (ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means)
+    args = (ref, coef_y, coef_x, np.asarray(origins, dtype=np.int64), pts, sel, axis_of, SH, SW, K, strips, run_sums,
+            gram, means)
     # about 1.5 ns per pixel and run on one thread (0.9 on 31 px subsets)
     if worth_threads(1.5e-9 * s * SH * SW * RUNS):
         _runs_parallel(*args)
@@ -115,19 +120,19 @@ def reference_runs(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K):
 
 
 @numba.njit(cache=True, parallel=True)
-def _runs_parallel(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
+def _runs_parallel(ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
     for ii in numba.prange(sel.shape[0]):
-        _point_runs(ii, ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means)
+        _point_runs(ii, ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means)
 
 
 @numba.njit(cache=True)
-def _runs_serial(ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
+def _runs_serial(ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
     for ii in range(sel.shape[0]):
-        _point_runs(ii, ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means)
+        _point_runs(ii, ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means)
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
-def _point_runs(ii, ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
+def _point_runs(ii, ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K, strips, run_sums, gram, means):
     """`reference_runs` for the point ``sel[ii]``, into row ii of its outputs."""
     N = SH * SW
     left = K // 2 - 1
@@ -140,11 +145,12 @@ def _point_runs(ii, ref, coef_y, coef_x, pts, sel, axis_of, SH, SW, K, strips, r
     means[i] = mean
     axis = axis_of[i]
     coef = coef_y if axis == 0 else coef_x
+    # along its axis a coefficient array spans the image; across it, it starts at origins[axis]
     H, W = coef.shape
     n_along = SH if axis == 0 else SW
     n_across = SW if axis == 0 else SH
     start = (pts[i, 0] - SH // 2 if axis == 0 else pts[i, 1] - SW // 2) - left - 1
-    across0 = pts[i, 1] - SW // 2 if axis == 0 else pts[i, 0] - SH // 2
+    across0 = (pts[i, 1] - SW // 2 if axis == 0 else pts[i, 0] - SH // 2) - origins[axis]
     for a in range(n_along + TAPS):
         for b in range(n_across):
             if axis == 0:

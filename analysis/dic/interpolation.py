@@ -327,7 +327,8 @@ def prefilter(frames: np.ndarray, interpolant: str = "bspline7", out: np.ndarray
     return out
 
 
-def prefilter_axis(image: np.ndarray, interpolant: str, axis: int) -> np.ndarray:
+def prefilter_axis(image: np.ndarray, interpolant: str, axis: int, across: tuple[int, int] | None = None
+                   ) -> np.ndarray:
     """Interpolation coefficients of an image along one axis only.
 
     Along that axis the interpolant passes through every pixel; across it the coefficients
@@ -342,11 +343,15 @@ def prefilter_axis(image: np.ndarray, interpolant: str, axis: int) -> np.ndarray
         One of :data:`KERNELS`.
     axis : {0, 1}
         0: along the columns (down the rows, y); 1: along the rows (x).
+    across : (start, stop), optional
+        Only these columns (axis 0) or rows (axis 1), half-open: each line is filtered on its
+        own, so each value is the same to the bit as the whole image's.
 
     Returns
     -------
     ndarray (height, width), float32
-        The coefficients (prefiltered in float64).
+        The coefficients (prefiltered in float64); ``(height, stop - start)`` or
+        ``(stop - start, width)`` with `across`.
     """
     kernel_id(interpolant)
     if axis not in (0, 1):
@@ -355,14 +360,19 @@ def prefilter_axis(image: np.ndarray, interpolant: str, axis: int) -> np.ndarray
     img = np.asarray(image)
     if img.ndim != 2:
         raise ArgumentError(f"prefilter_axis: image must have shape (height, width), got {img.shape}")
+    start, stop = (0, img.shape[1 - axis]) if across is None else (int(v) for v in across)
+    if not 0 <= start < stop <= img.shape[1 - axis]:
+        raise ArgumentError(f"prefilter_axis: across {across!r} is not a range [start, stop) of the image's "
+                            f"{img.shape[1 - axis]} {'columns' if axis == 0 else 'rows'}")
     # one converted copy, filtered in place (a second copy measured dearer than the filter)
-    work = np.array(img if axis == 0 else img.T, dtype=np.float64, order="C")
+    work = np.array(img[:, start:stop] if axis == 0 else img[start:stop].T, dtype=np.float64, order="C")
     _filter_axis0(work, poles, gain, 1e-9)
     return np.ascontiguousarray(work if axis == 0 else work.T, dtype=np.float32)
 
 
-def reference_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gradient of an image's quintic B-spline interpolant at every pixel.
+def reference_gradient(image: np.ndarray, window: tuple[int, int, int, int] | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient of an image's quintic B-spline interpolant at every pixel (or those of a window).
 
     The quintic spline's derivative is smooth and accurate (approximation order 6), so the
     reference subsets' steepest-descent images are good whichever interpolant tracks.
@@ -371,15 +381,53 @@ def reference_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ----------
     image : ndarray, shape (height, width)
         Intensities.
+    window : (row0, row1, col0, col1), optional
+        Only these rows and columns (half-open), e.g. those a run's subsets cover: the prefilter
+        along x still takes whole rows, the one along y and the gradient only the columns the
+        window's taps reach. Each value is the same to the bit as the whole image's.
 
     Returns
     -------
-    gy, gx : ndarray, shape (height, width), float64
+    gy, gx : ndarray, shape (height, width) or (row1 - row0, col1 - col0), float64
         Derivatives along rows (down) and columns (right), intensity per px.
     """
-    img = np.asarray(image, dtype=np.float64)[None]
-    c = prefilter(img, "bspline5", out=np.empty(img.shape))[0]
-    return _spline_gradient(c)
+    img = np.ascontiguousarray(image, dtype=np.float64)
+    if img.ndim != 2:
+        raise ArgumentError(f"reference_gradient: image must have shape (height, width), got {img.shape}")
+    h, w = img.shape
+    r0, r1, c0, c1 = (0, h, 0, w) if window is None else (int(v) for v in window)
+    if not (0 <= r0 < r1 <= h and 0 <= c0 < c1 <= w):
+        raise ArgumentError(f"reference_gradient: window {window!r} is not rows [r0, r1) and columns [c0, c1) "
+                            f"within the {h} x {w} image")
+    poles, gain = _poles_and_gain("bspline5")
+    # the taps reach 2 px beyond the window's columns (mirrored into the image at its edges)
+    b0, b1 = max(c0 - 2, 0), min(c1 + 2, w)
+    band = _coefficient_band(img, poles, gain, b0, b1)
+    rows = r1 - r0
+    # the derivative and value filters down the band's columns, then gy and gx along the rows
+    parts = (np.empty((rows, b1 - b0)), np.empty((rows, b1 - b0)), np.empty((rows, c1 - c0)),
+             np.empty((rows, c1 - c0)))
+    # about 3 ns per pixel on one thread
+    if worth_threads(3e-9 * rows * (b1 - b0), tasks=rows):
+        _gradient_parallel(band, b0, w, r0, c0, *parts)
+    else:
+        _gradient_serial(band, b0, w, r0, c0, *parts)
+    return parts[2], parts[3]
+
+
+@numba.njit(cache=True)
+def _coefficient_band(img, poles, gain, b0, b1):
+    """The quintic coefficients of img's columns b0 .. b1 - 1, (H, b1 - b0): the prefilter of
+    `prefilter`, its second pass (along y, column by column) on those columns only."""
+    h, w = img.shape
+    tol = 1e-9
+    t = np.empty((w, h))
+    _transpose(img, t)
+    _filter_axis0(t, poles, gain, tol)
+    band = np.empty((h, b1 - b0))
+    _transpose(t[b0:b1], band)
+    _filter_axis0(band, poles, gain, tol)
+    return band
 
 
 @numba.njit(cache=True, inline="always")
@@ -392,32 +440,20 @@ def _mirror(i: int, n: int) -> int:
     return period - i if i >= n else i
 
 
-def _spline_gradient(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The quintic B-spline's derivatives (gy, gx) from its coefficients c (H, W), mirror boundaries."""
-    # the derivative and value filters down the columns, then gy and gx along the rows
-    parts = (np.empty(c.shape), np.empty(c.shape), np.empty(c.shape), np.empty(c.shape))
-    # about 3 ns per pixel on one thread
-    if worth_threads(3e-9 * c.size, tasks=c.shape[0]):
-        _gradient_parallel(c, *parts)
-    else:
-        _gradient_serial(c, *parts)
-    return parts[2], parts[3]
-
-
 @numba.njit(cache=True, parallel=True)
-def _gradient_parallel(c, across_d, across_v, gy, gx):
-    for r in numba.prange(c.shape[0]):
-        _gradient_down(c, r, across_d, across_v)
-    for r in numba.prange(c.shape[0]):
-        _gradient_across(r, across_d, across_v, gy, gx)
+def _gradient_parallel(band, b0, w, r0, c0, across_d, across_v, gy, gx):
+    for r in numba.prange(gy.shape[0]):
+        _gradient_down(band, r0 + r, r, across_d, across_v)
+    for r in numba.prange(gy.shape[0]):
+        _gradient_across(r, b0, w, c0, across_d, across_v, gy, gx)
 
 
 @numba.njit(cache=True)
-def _gradient_serial(c, across_d, across_v, gy, gx):
-    for r in range(c.shape[0]):
-        _gradient_down(c, r, across_d, across_v)
-    for r in range(c.shape[0]):
-        _gradient_across(r, across_d, across_v, gy, gx)
+def _gradient_serial(band, b0, w, r0, c0, across_d, across_v, gy, gx):
+    for r in range(gy.shape[0]):
+        _gradient_down(band, r0 + r, r, across_d, across_v)
+    for r in range(gy.shape[0]):
+        _gradient_across(r, b0, w, c0, across_d, across_v, gy, gx)
 
 
 # phi'(-j) and phi(j), j = -2 .. 2, of the quintic B-spline
@@ -426,36 +462,37 @@ _V5 = np.array([1.0 / 120.0, 13.0 / 60.0, 11.0 / 20.0, 13.0 / 60.0, 1.0 / 120.0]
 
 
 @numba.njit(cache=True)
-def _gradient_down(c, r, across_d, across_v):
-    """Row r of the derivative and value filters down the columns."""
-    h, w = c.shape
+def _gradient_down(band, r, out_row, across_d, across_v):
+    """Image row r of the derivative and value filters down the band's columns, into out_row."""
+    h, m = band.shape
     d = _D5
     v = _V5
     inner = 2 <= r < h - 2
-    for c0 in range(w):
+    for c0 in range(m):
         a = 0.0
         b = 0.0
         for j in range(5):
             rr = r + j - 2 if inner else _mirror(r + j - 2, h)
-            a += d[j] * c[rr, c0]
-            b += v[j] * c[rr, c0]
-        across_d[r, c0] = a
-        across_v[r, c0] = b
+            a += d[j] * band[rr, c0]
+            b += v[j] * band[rr, c0]
+        across_d[out_row, c0] = a
+        across_v[out_row, c0] = b
 
 
 @numba.njit(cache=True)
-def _gradient_across(r, across_d, across_v, gy, gx):
-    """Row r of gy and gx: the value and derivative filters along the row."""
-    w = across_d.shape[1]
+def _gradient_across(r, b0, w, c0, across_d, across_v, gy, gx):
+    """Row r of gy and gx (image columns c0 ..): the value and derivative filters along the row
+    of the band (image columns b0 ..) of an image w px wide."""
     d = _D5
     v = _V5
-    for c0 in range(w):
+    for k in range(gy.shape[1]):
+        col = c0 + k
         a = 0.0
         b = 0.0
-        inner = 2 <= c0 < w - 2
+        inner = 2 <= col < w - 2
         for j in range(5):
-            cc = c0 + j - 2 if inner else _mirror(c0 + j - 2, w)
+            cc = (col + j - 2 if inner else _mirror(col + j - 2, w)) - b0
             a += v[j] * across_d[r, cc]
             b += d[j] * across_v[r, cc]
-        gy[r, c0] = a
-        gx[r, c0] = b
+        gy[r, k] = a
+        gx[r, k] = b

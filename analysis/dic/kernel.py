@@ -541,13 +541,19 @@ def _copy_frame(src, out, f):
     return 0 if ok else 1
 
 
-def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode, udir, max_leak, auto_cond):
+def reference_subsets(ref, gy, gx, g_origin, pts, SH, SW, SP, min_contrast, max_cond, mode, udir, max_leak,
+                      auto_cond):
     """Per point: what the inverse-compositional steps need, computed once from the reference.
 
     Parameters
     ----------
-    ref, gy, gx : float64 (H, W)
-        Reference intensities and their interpolant's gradient (per px).
+    ref : float64 (H, W)
+        Reference intensities.
+    gy, gx : float64 (h, w)
+        Their interpolant's gradient (per px) in a window of the image that holds every
+        subset (`analysis.dic.interpolation.reference_gradient`).
+    g_origin : (int, int)
+        The window's first row and column in the image.
     pts : int64 (n, 2)
         Subset centres (row, col).
     SH, SW, SP : int
@@ -599,7 +605,8 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode
     direction = np.full((n, 2), np.nan)
     leakage = np.full(n, np.nan)
     outputs = (fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
-    args = (ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond) + outputs
+    args = (ref, gy, gx, np.asarray(g_origin, dtype=np.int64), pts, SH, SW, min_contrast, max_cond, mode, udir,
+            max_leak, auto_cond) + outputs
     # about 20 ns per subset pixel on one thread
     if worth_threads(2e-8 * n * SH * SW):
         _subsets_parallel(*args)
@@ -609,30 +616,33 @@ def reference_subsets(ref, gy, gx, pts, SH, SW, SP, min_contrast, max_cond, mode
 
 
 @numba.njit(cache=True, parallel=True)
-def _subsets_parallel(ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay, ax,
-                      b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+def _subsets_parallel(ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond,
+                      fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
     for i in numba.prange(pts.shape[0]):
-        _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay,
-                      ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
+        _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond,
+                      fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
 
 
 @numba.njit(cache=True)
-def _subsets_serial(ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay, ax,
-                    b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+def _subsets_serial(ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat,
+                    ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
     for i in range(pts.shape[0]):
-        _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay,
-                      ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
+        _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond,
+                      fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
 
 
 @numba.njit(cache=True)
-def _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat, ay, ax,
-                  b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat,
+                  ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
     """`reference_subsets` for point i, into row i of its outputs."""
     RH = SH // 2
     RW = SW // 2
     N = SH * SW
     r0 = pts[i, 0] - RH
     c0 = pts[i, 1] - RW
+    # the subset's first pixel in the gradient's window
+    gr = r0 - g_origin[0]
+    gc = c0 - g_origin[1]
     s = 0.0
     finite = True
     for r in range(SH):
@@ -640,8 +650,8 @@ def _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udi
             v = ref[r0 + r, c0 + c]
             # the gradients come through the global prefilter: a NaN anywhere on the
             # subset's rows or columns reaches them too
-            if not (math.isfinite(v) and math.isfinite(gy[r0 + r, c0 + c])
-                    and math.isfinite(gx[r0 + r, c0 + c])):
+            if not (math.isfinite(v) and math.isfinite(gy[gr + r, gc + c])
+                    and math.isfinite(gx[gr + r, gc + c])):
                 finite = False
             s += v
     mean = s / N
@@ -653,8 +663,8 @@ def _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udi
         for c in range(SW):
             d = ref[r0 + r, c0 + c] - mean
             ss += d * d
-            a = gy[r0 + r, c0 + c]
-            e = gx[r0 + r, c0 + c]
+            a = gy[gr + r, gc + c]
+            e = gx[gr + r, gc + c]
             hyy += a * a
             hyx += a * e
             hxx += e * e
@@ -722,8 +732,8 @@ def _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udi
     proj = 0.0
     for r in range(SH):
         for c in range(SW):
-            a = gy[r0 + r, c0 + c]
-            e = gx[r0 + r, c0 + c]
+            a = gy[gr + r, gc + c]
+            e = gx[gr + r, gc + c]
             if one_d:
                 my += uy * a + ux * e
             else:
@@ -735,17 +745,17 @@ def _point_subset(i, ref, gy, gx, pts, SH, SW, min_contrast, max_cond, mode, udi
     if one_d:
         for r in range(SH):
             for c in range(SW):
-                proj += ((ref[r0 + r, c0 + c] - mean) / df) * (uy * gy[r0 + r, c0 + c] + ux * gx[r0 + r, c0 + c] - my) / df
+                proj += ((ref[r0 + r, c0 + c] - mean) / df) * (uy * gy[gr + r, gc + c] + ux * gx[gr + r, gc + c] - my) / df
         for r in range(SH):
             for c in range(SW):
-                j = (uy * gy[r0 + r, c0 + c] + ux * gx[r0 + r, c0 + c] - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df
+                j = (uy * gy[gr + r, gc + c] + ux * gx[gr + r, gc + c] - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df
                 jj += j * j
     by = 0.0
     bx = 0.0
     for r in range(SH):
         for c in range(SW):
-            a = gy[r0 + r, c0 + c]
-            e = gx[r0 + r, c0 + c]
+            a = gy[gr + r, gc + c]
+            e = gx[gr + r, gc + c]
             if one_d:
                 a_s = ((uy * a + ux * e - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df) / jj
                 vy = np.float32(uy * a_s)

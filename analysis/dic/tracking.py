@@ -246,11 +246,15 @@ def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], mi
     `mode` and `udir` are `direction_mode`'s.
     """
     ref64 = np.ascontiguousarray(ref, dtype=np.float64)
-    gy, gx = reference_gradient(ref64)
     sh, sw = shape
+    # the gradient only where the subsets are (a few edge points on a large frame need a
+    # fraction of it); each value the same as the whole frame's
+    window = (int(pts[:, 0].min()) - sh // 2, int(pts[:, 0].max()) + sh // 2 + 1,
+              int(pts[:, 1].min()) - sw // 2, int(pts[:, 1].max()) + sw // 2 + 1)
+    gy, gx = reference_gradient(ref64, window)
     fh, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage = kernel.reference_subsets(
-        ref64, gy, gx, pts, int(sh), int(sw), padded_width(sw), float(min_contrast), float(max_cond), int(mode),
-        udir, float(max_leakage), float(auto_cond))
+        ref64, gy, gx, (window[0], window[2]), pts, int(sh), int(sw), padded_width(sw), float(min_contrast),
+        float(max_cond), int(mode), udir, float(max_leakage), float(auto_cond))
     quality = dict(hessian_cond=cond, contrast=contrast, texture=texture, noise_gain=noise_gain,
                    direction=direction, leakage=leakage)
     return fh, ay, ax, b, inactive, quality
@@ -829,10 +833,15 @@ def _kernel_plan(ref: np.ndarray, pts: np.ndarray, half: tuple[int, int], inacti
     on_axis = np.flatnonzero(axis_of >= 0).astype(np.int64)
     codes = inactive.copy()
     codes[on_axis] = kernel.ELSEWHERE
-    placeholder = np.zeros((1, 1), dtype=np.float32)
-    coef = [prefilter_axis(ref, interpolant, a) if np.any(axis_of == a) else placeholder for a in (0, 1)]
-    runs = axis_kernel.reference_runs(ref, coef[0], coef[1], pts, on_axis, axis_of, 2 * half[0] + 1, 2 * half[1] + 1,
-                                      n_taps(interpolant))
+    # each axis's coefficients only across the span of its points' subsets
+    coef, origins = [np.zeros((1, 1), dtype=np.float32)] * 2, [0, 0]
+    for a in (0, 1):
+        if np.any(axis_of == a):
+            across = pts[axis_of == a, 1 - a]
+            origins[a] = int(across.min()) - half[1 - a]
+            coef[a] = prefilter_axis(ref, interpolant, a, (origins[a], int(across.max()) + half[1 - a] + 1))
+    runs = axis_kernel.reference_runs(ref, coef[0], coef[1], origins, pts, on_axis, axis_of, 2 * half[0] + 1,
+                                      2 * half[1] + 1, n_taps(interpolant))
     return KernelPlan(inactive=codes, on_axis=on_axis, axis_of=axis_of, runs=runs[:3], means=runs[3],
                       dpoly=derivative_polynomials(wpoly),
                       prefilter=bool(np.any(active & (axis_of < 0))), refused=bool(np.any(~active)))
