@@ -37,7 +37,7 @@ import numpy as np
 from analysis.dic.threads import worth_threads
 
 __all__ = ["AUTO", "ELSEWHERE", "FASTMATH", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE",
-           "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "copy_frames",
+           "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "all_finite", "copy_frames",
            "image_axes", "prediction_weights", "reference_subsets", "same_as_reference", "track_chunk"]
 
 
@@ -515,6 +515,43 @@ def copy_frames(src, out) -> bool:
     else:
         _copy_serial(src, out, bad)
     return not bad.any()
+
+
+def all_finite(src) -> bool:
+    """Whether every value of frames `src` (m, H, W) is finite (read only: no copy).
+
+    Parameters
+    ----------
+    src : float array (m, H, W)
+    """
+    bad = np.zeros(len(src), dtype=np.uint8)
+    # about 0.1 ns per pixel on one thread
+    if worth_threads(1e-10 * src.size):
+        _finite_parallel(src, bad)
+    else:
+        _finite_serial(src, bad)
+    return not bad.any()
+
+
+@numba.njit(cache=True, parallel=True)
+def _finite_parallel(src, bad):
+    for f in numba.prange(src.shape[0]):
+        bad[f] = _frame_not_finite(src, f)
+
+
+@numba.njit(cache=True)
+def _finite_serial(src, bad):
+    for f in range(src.shape[0]):
+        bad[f] = _frame_not_finite(src, f)
+
+
+@numba.njit(cache=True)
+def _frame_not_finite(src, f):
+    ok = True
+    for r in range(src.shape[1]):
+        for c in range(src.shape[2]):
+            ok &= math.isfinite(src[f, r, c])
+    return 0 if ok else 1
 
 
 @numba.njit(cache=True, parallel=True)

@@ -180,15 +180,19 @@ def _reach(interpolant: str) -> int:
 def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool) -> tuple[np.ndarray, bool]:
     """A chunk's frames (m, height, width) as the kernels read them, and whether all are finite.
 
-    With `as_is`, integer frames of the native byte order and C order are returned as they are
-    (they hold no NaN; the axis kernel reads them so). Otherwise a float32 copy (`_clean` may
+    With `as_is`, frames of the native byte order and C order are returned as they are where
+    the axis kernel can read them so: integer frames (they hold no NaN), and float32 frames
+    that hold no NaN or inf (checked, reading only). Otherwise a float32 copy (`_clean` may
     write to it), converted and checked in one pass (`kernel.copy_frames`) into `out` when it
     holds m frames or more.
     """
     m = src.shape[0]
     numba_takes = src.ndim == 3 and src.dtype.kind in "iuf" and src.dtype.itemsize <= 8 and src.dtype.isnative
-    if as_is and numba_takes and src.dtype.kind in "iu" and src.dtype.itemsize <= 2 and src.flags.c_contiguous:
-        return src, True
+    if as_is and numba_takes and src.flags.c_contiguous:
+        if src.dtype.kind in "iu" and src.dtype.itemsize <= 2:
+            return src, True
+        if src.dtype == np.float32 and kernel.all_finite(src):
+            return src, True
     if not numba_takes:
         # anything numba cannot take as it is: numpy converts, then the check
         raw = np.array(src, dtype=np.float32, order="C")
@@ -723,9 +727,10 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
             coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
             work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
         # each chunk's frames are handed on inside its TrackChunk only as results, so one buffer
-        # serves all; none where the axis kernel reads a camera's integer frames as they are
+        # serves all; none where the axis kernel reads the frames as they are (a camera's
+        # integers, float32 without NaN; a chunk that has one gets a copy of its own)
         dtype = np.dtype(getattr(frames, "dtype", np.float32))
-        as_is = not plan.prefilter and dtype.kind in "iu" and dtype.itemsize <= 2
+        as_is = not plan.prefilter and (dtype.kind in "iu" and dtype.itemsize <= 2 or dtype == np.float32)
         frame_buffer = None if as_is else np.empty((int(chunk_frames), h, w), dtype=np.float32)
         done = 1
         if progress is not None:

@@ -126,6 +126,7 @@ def test_a_non_finite_pixel_spoils_only_the_frames_and_points_within_its_reach()
     video = VIDEO.copy()
     video[5, 14, 30] = np.nan
     res = track(video, POINTS, (11, 21), direction="y")
+    assert np.isnan(video[5, 14, 30]) and np.array_equal(video[6:], VIDEO[6:])   # the caller's frames untouched
     bad = res.quality.status == STATUS.index("non-finite data")
     assert bad[:, 5].any() and not bad[:, np.r_[0:5, 6:16]].any()
     assert np.isnan(res.displacement[bad, 0]).all()
