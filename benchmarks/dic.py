@@ -24,10 +24,10 @@ per second times the subset's pixels) and, noise-free, its ratio to the 31 px sq
 largest square that fits that face: the noise a rectangle removes.
 
 ``pyidi``: pyIDI's Lucas-Kanade (``pip install .[compare]``) on the same noise-free video,
-points and 31 x 31 subsets, in the same process right after ours: its compiled kernel (numba,
-parallel over points; the default since pyIDI 1.4) on every frame after a warm-up call, and its
-NumPy path on the first ``--pyidi-numpy-frames`` frames (it runs about a thousand subset-frames
-a second). Each figure is the whole ``get_displacements`` call (its reference interpolation
+points and 31 x 31 subsets, in the same process right after ours and on the same threads:
+its compiled kernel (numba, parallel over points; the default since pyIDI 1.4) on every frame
+after a warm-up call, and its NumPy path on the first ``--pyidi-numpy-frames`` frames (it runs
+about two thousand subset-frames a second). Each figure is the whole ``get_displacements`` call (its reference interpolation
 included, as ours includes our reference precomputation), with its errors, and our throughput
 as a multiple of it. ``first_call_s``: a fresh interpreter's first ``track`` call (the
 compiled kernels loaded from numba's cache on disk) against its second.

@@ -417,8 +417,8 @@ def reference_gradient(image: np.ndarray, window: tuple[int, int, int, int] | No
 
 @numba.njit(cache=True)
 def _coefficient_band(img, poles, gain, b0, b1):
-    """The quintic coefficients of img's columns b0 .. b1 - 1, (H, b1 - b0): the prefilter of
-    `prefilter`, its second pass (along y, column by column) on those columns only."""
+    """The quintic B-spline coefficients of img's columns b0 .. b1 - 1, shape (H, b1 - b0):
+    `prefilter`'s two passes, the second (along y, each column on its own) on those columns only."""
     h, w = img.shape
     tol = 1e-9
     t = np.empty((w, h))
