@@ -29,9 +29,11 @@ import shlex
 import sys
 import time
 from pathlib import Path
+from typing import NoReturn
 
 from acquire.partial import AcquisitionAborted
 from drivers.errors import FullfieldError
+from drivers.program_exit import exit_with
 from drivers.version import package_version
 
 __all__ = ["EXIT_ERROR", "main"]
@@ -211,5 +213,10 @@ def _tqdm_progress(iterable, total: int, desc: str):
     return tqdm(iterable, total=total, desc=desc, unit="frame", leave=False, file=sys.stderr)
 
 
+def entry() -> NoReturn:
+    """The ``acquire`` console script: `main` with the command line, then exit with its status."""
+    exit_with(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

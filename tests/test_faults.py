@@ -198,6 +198,20 @@ def test_an_interrupt_a_library_turns_into_its_own_error_still_reads_as_interrup
     assert check_results_set(out) == before
 
 
+def test_a_ctrl_c_while_a_program_exits_leaves_its_status():
+    # the interpreter's teardown puts back SIGINT's default action (a death by the signal, no
+    # word said): the programs end through exit_with, which ignores Ctrl-C first
+    code = ("import atexit, os, signal; from drivers.program_exit import exit_with; "
+            "atexit.register(lambda: print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)); "
+            "atexit.register(lambda: os.kill(os.getpid(), signal.SIGINT)); exit_with(3)")
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=_env(), capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 3 and done.stdout.strip() == "True", done.stderr
+    assert "KeyboardInterrupt" not in done.stderr
+    scripts = (REPO / "pyproject.toml").read_text()
+    assert 'acquire = "acquire.cli:entry"' in scripts and 'analyze = "analysis.pipeline.cli:entry"' in scripts
+
+
 def _fail_writes_under(folder: Path, monkeypatch, at: int | None) -> list[str]:
     """Fill the disk of `folder` at its `at`-th file written: that one and every later one fail (None: count)."""
     real_fsync = os.fsync

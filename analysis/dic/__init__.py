@@ -22,9 +22,10 @@ The public API (``from analysis.dic import track``):
 
 Modules: `tracking` (the driver), `subsets` (subset specs, borders, grids), `interpolation`
 (B-spline/OMOMS kernels and prefilter), `kernel` (the numba Gauss-Newton kernels: 2-D and
-1-D along a vector), `axis_kernel` (1-D along an image axis, against the interpolated reference),
-`beam_face`, `onset`, `selection`, `distributed` (``track(..., scheduler=...)``: the points in blocks on
-Dask workers; imported only then).
+1-D along a vector), `axis_kernel` (1-D along an image axis, against the interpolated
+reference), `threads` (whether a parallel region pays for its launch), `beam_face`, `onset`,
+`selection`, `distributed` (``track(..., scheduler=...)``: the points in blocks on Dask
+workers; imported only then).
 """
 from analysis.dic.beam_face import Face, face_grid, find_face, subset_height_inside
 from analysis.dic.columns import ColumnTrack, columns_of, track_columns

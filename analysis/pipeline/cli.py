@@ -17,6 +17,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -30,6 +31,7 @@ from analysis.pipeline.stage_cache import StageCache
 from drivers.atomic import check_writable
 from drivers.errors import FullfieldError, StorageError
 from drivers.fileset import FileSet, tidy
+from drivers.program_exit import exit_with
 from drivers.version import package_version
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_NO_RESULT", "build_parser", "export_uff",
@@ -396,5 +398,10 @@ class _Bars:
         self.bars.clear()
 
 
+def entry() -> NoReturn:
+    """The ``analyze`` console script: `main` with the command line, then exit with its status."""
+    exit_with(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
