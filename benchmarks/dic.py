@@ -50,7 +50,13 @@ picked by ``texture_points(..., edges_only=True)`` from the ball's top to its bo
 outline where it is within about 6 degrees of level (elsewhere its edges are oblique and the
 ball's inner reflections do not move with it), rows 47 and 173; no truth, so the figures are
 the agreement with pyIDI and each tool's residual from free fall (``free_fall_residual_px``:
-the rms of each point's displacement less its least-squares quadratic in time). Each case:
+the rms of each point's displacement less its least-squares quadratic in time).
+``falling_disc``: the real ball's analogue with a known truth: a dark disc (radius 63 px, its
+outline blurred by sigma 1.5 px, 4 x 4 samples a pixel) on a background above full scale
+(clipped at 4095), falling 36.4 px through 15 frames while it brightens by ``brightening``
+(0.12, about as the real ball does), noise of 5 grey levels, 12-bit; the same subsets and
+selection as ``real_ball``; both tools' errors against the truth. ``falling_disc_steady``:
+the same disc in a steady light. Each case:
 ours with ``direction="auto"`` (and ``"y"``), the fraction of points tracked in every frame
 and of point-frames, the 2-D solve's refusals, and pyIDI's ``DirectionalLucasKanade``
 (``dij=(1, 0)``, the same points and subset size, compiled kernel, warmed up) in the same
@@ -274,6 +280,34 @@ def banded_video(n_frames: int = 75, shape: tuple[int, int] = (40, 640), seed: i
     return np.clip(np.round(video), 0, 255).astype(np.uint8), motion
 
 
+def falling_disc_video(brightening: float, n_frames: int = 15, shape: tuple[int, int] = (384, 384),
+                       seed: int = 11):
+    """A dark disc falling in front of a clipped background: frames (n, h, w) float32, fall (n,) px.
+
+    The disc (radius 63 px, centre (110, 175) px in frame 0, grey level 600 there) falls
+    1.2 t + 0.1 t^2 px at frame t and its grey level grows linearly to (1 + `brightening`)
+    times 600 at the last frame; the background, 5200, is clipped at 4095. Its cover of each
+    pixel is sampled 4 x 4 times, then blurred by a Gaussian of sigma 1.5 px (the lens);
+    Gaussian noise of 5 grey levels; rounded.
+    """
+    from scipy.ndimage import gaussian_filter
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_frames)
+    fall = 1.2 * t + 0.1 * t ** 2
+    levels = 600.0 * (1 + brightening * t / (n_frames - 1))
+    yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
+    frames = []
+    for d, level in zip(fall, levels):
+        cover = np.zeros(shape)
+        for sy in np.arange(-0.375, 0.5, 0.25):
+            for sx in np.arange(-0.375, 0.5, 0.25):
+                cover += (yy + sy - 110.0 - d) ** 2 + (xx + sx - 175.0) ** 2 <= 63.0 ** 2
+        image = 5200.0 - (5200.0 - level) * gaussian_filter(cover / 16.0, 1.5)
+        frames.append(np.clip(np.round(image + rng.normal(0.0, 5.0, shape)), 0, 4095))
+    return np.stack(frames).astype(np.float32), fall
+
+
 def directional_cases(repeat: int) -> dict:
     """Ours ("auto") against pyIDI's DirectionalLucasKanade on edge-textured videos (see the docstring)."""
     from analysis.dic import find_face, texture_points
@@ -300,6 +334,11 @@ def directional_cases(repeat: int) -> dict:
     subset = (11, 21)
     pts = texture_points(ball[0], (44, 120, 136, 110), subset, step=3, per_column=2, edges_only=True).points
     out["real_ball"] = directional_case(ball, pts, subset, repeat, None, free_fall=True)
+    for name, brightening in (("falling_disc", 0.12), ("falling_disc_steady", 0.0)):
+        disc, fall = falling_disc_video(brightening)
+        pts = texture_points(disc[0], (44, 120, 136, 110), subset, step=3, per_column=2, edges_only=True).points
+        out[name] = directional_case(disc, pts, subset, repeat, np.tile(fall, (len(pts), 1)), free_fall=True)
+        out[name]["brightening"] = brightening
     out["target"] = {"speedup": 20, "rms_difference_px": 0.01, "correlation": 0.99, "tracked_fraction": 0.95}
     return out
 

@@ -189,14 +189,14 @@ def test_texture_points_refuses_what_auto_cannot_do(options, words):
         texture_points(VIDEO[0], (10, 20, 30, 100), (11, 21), step=10, **options)
 
 
-def _dark_disc(centre=(100.0, 110.0), radius=60.0, shape=(200, 220)):
-    """A dark disc on a background brighter than a 12-bit camera's full scale (clipped at 4095)."""
+def _dark_disc(centre=(100.0, 110.0), radius=60.0, shape=(200, 220), level=600.0):
+    """A dark disc (grey `level`) on a background brighter than a 12-bit camera's full scale (clipped at 4095)."""
     yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
     cover = np.zeros(shape)
     for dy in np.arange(-0.375, 0.5, 0.25):         # 4 x 4 samples per pixel
         for dx in np.arange(-0.375, 0.5, 0.25):
             cover += (yy + dy - centre[0]) ** 2 + (xx + dx - centre[1]) ** 2 <= radius ** 2
-    image = 5200.0 - 4600.0 * ndimage.gaussian_filter(cover / 16.0, 1.5)
+    image = 5200.0 - (5200.0 - level) * ndimage.gaussian_filter(cover / 16.0, 1.5)
     return np.minimum(np.round(image), 4095.0)
 
 
@@ -217,6 +217,27 @@ def test_edges_only_keeps_an_edge_in_the_subset_s_core_not_a_sliver_beside_satur
     frames = np.stack([_dark_disc(centre=(100.0 + d, 110.0)) for d in shifts]).astype(np.float32)
     dy = track(frames, picks, subset, direction="auto").displacement[:, :, 0]
     assert np.sqrt(np.mean((dy - shifts) ** 2, axis=1)).max() < 0.03
+
+
+def test_a_disc_that_brightens_as_it_falls_past_a_clipped_background_is_followed_not_its_light():
+    # the real ball's case: its grey level rises 12 % while it falls, the background stays
+    # clipped. A criterion that is not zero-normalised (SSD) reads the light as motion: on these
+    # picks pyIDI's SSD erred 0.018 px more when the disc brightened; the zero-normalised one
+    # absorbs the change of offset and scale, all but its uneven share across the clipped edge
+    subset = (11, 21)
+    image = _dark_disc()
+    picks = np.vstack([texture_points(image, region, subset, step=3, per_column=2, edges_only=True).points
+                       for region in ((140, 60, 40, 100), (20, 60, 40, 100))])
+    assert set(picks[:, 0]) == {41, 159}                       # the disc's top and bottom
+    shifts = 0.37 * np.arange(9)
+    errors = {}
+    for brightening in (0.0, 0.12):
+        frames = np.stack([_dark_disc(centre=(100.0 + d, 110.0), level=600.0 * (1 + brightening * k / 8))
+                           for k, d in enumerate(shifts)]).astype(np.float32)
+        dy = track(frames, picks, subset, direction="auto").displacement[:, :, 0]
+        errors[brightening] = np.sqrt(np.mean((dy - shifts) ** 2, axis=1))
+    assert errors[0.12].max() < 0.03
+    assert (errors[0.12] - errors[0.0]).max() < 0.008
 
 
 def test_the_texture_map_s_hessian_is_the_tracker_s():
