@@ -377,21 +377,25 @@ def reference_gradient(image: np.ndarray, window: tuple[int, int, int, int] | No
     The quintic spline's derivative is smooth and accurate (approximation order 6), so the
     reference subsets' steepest-descent images are good whichever interpolant tracks.
 
+    At a pixel the interpolant equals the pixel, so along x it is the image itself there: the
+    derivative down y takes the coefficients of each column alone (prefiltered down it), the
+    one along x those of each row alone. A window needs only its own columns and rows, and each
+    value is the same to the bit as the whole image's. A non-finite pixel spreads to ``gy`` of
+    its column and ``gx`` of its row.
+
     Parameters
     ----------
     image : ndarray, shape (height, width)
         Intensities.
     window : (row0, row1, col0, col1), optional
-        Only these rows and columns (half-open), e.g. those a run's subsets cover: the prefilter
-        along x still takes whole rows, the one along y and the gradient only the columns the
-        window's taps reach. Each value is the same to the bit as the whole image's.
+        Only these rows and columns (half-open), e.g. those a run's subsets cover.
 
     Returns
     -------
     gy, gx : ndarray, shape (height, width) or (row1 - row0, col1 - col0), float64
         Derivatives along rows (down) and columns (right), intensity per px.
     """
-    img = np.ascontiguousarray(image, dtype=np.float64)
+    img = np.asarray(image)
     if img.ndim != 2:
         raise ArgumentError(f"reference_gradient: image must have shape (height, width), got {img.shape}")
     h, w = img.shape
@@ -400,34 +404,48 @@ def reference_gradient(image: np.ndarray, window: tuple[int, int, int, int] | No
         raise ArgumentError(f"reference_gradient: window {window!r} is not rows [r0, r1) and columns [c0, c1) "
                             f"within the {h} x {w} image")
     poles, gain = _poles_and_gain("bspline5")
-    # the taps reach 2 px beyond the window's columns (mirrored into the image at its edges)
-    b0, b1 = max(c0 - 2, 0), min(c1 + 2, w)
-    band = _coefficient_band(img, poles, gain, b0, b1)
-    rows = r1 - r0
-    # the derivative and value filters down the band's columns, then gy and gx along the rows
-    parts = (np.empty((rows, b1 - b0)), np.empty((rows, b1 - b0)), np.empty((rows, c1 - c0)),
-             np.empty((rows, c1 - c0)))
-    # about 3 ns per pixel on one thread
-    if worth_threads(3e-9 * rows * (b1 - b0), tasks=rows):
-        _gradient_parallel(band, b0, w, r0, c0, *parts)
-    else:
-        _gradient_serial(band, b0, w, r0, c0, *parts)
-    return parts[2], parts[3]
+    # the taps reach 2 px beyond the window along each derivative (mirrored at the image's edges)
+    return _axis_gradients(np.ascontiguousarray(img, dtype=np.float64), poles, gain, r0, r1, c0, c1)
 
 
 @numba.njit(cache=True)
-def _coefficient_band(img, poles, gain, b0, b1):
-    """The quintic B-spline coefficients of img's columns b0 .. b1 - 1, shape (H, b1 - b0):
-    `prefilter`'s two passes, the second (along y, each column on its own) on those columns only."""
+def _axis_gradients(img, poles, gain, r0, r1, c0, c1):
+    """gy and gx of img's rows r0 .. r1 - 1 and columns c0 .. c1 - 1, each from its 1-D coefficients."""
     h, w = img.shape
     tol = 1e-9
-    t = np.empty((w, h))
-    _transpose(img, t)
-    _filter_axis0(t, poles, gain, tol)
-    band = np.empty((h, b1 - b0))
-    _transpose(t[b0:b1], band)
-    _filter_axis0(band, poles, gain, tol)
-    return band
+    nr, nc = r1 - r0, c1 - c0
+    d = _D5
+    # down the window's columns, whole (the columns side by side: the recursion's vectors)
+    cols = np.empty((h, nc))
+    for r in range(h):
+        for c in range(nc):
+            cols[r, c] = img[r, c0 + c]
+    _filter_axis0(cols, poles, gain, tol)
+    gy = np.empty((nr, nc))
+    for r in range(nr):
+        row = r0 + r
+        inner = 2 <= row < h - 2
+        for c in range(nc):
+            a = 0.0
+            for j in range(5):
+                a += d[j] * cols[row + j - 2 if inner else _mirror(row + j - 2, h), c]
+            gy[r, c] = a
+    # along the window's rows, whole: transposed, each row a column of `rows`
+    rows = np.empty((w, nr))
+    _transpose(img[r0:r1], rows)
+    _filter_axis0(rows, poles, gain, tol)
+    gx_t = np.empty((nc, nr))
+    for c in range(nc):
+        col = c0 + c
+        inner = 2 <= col < w - 2
+        for r in range(nr):
+            a = 0.0
+            for j in range(5):
+                a += d[j] * rows[col + j - 2 if inner else _mirror(col + j - 2, w), r]
+            gx_t[c, r] = a
+    gx = np.empty((nr, nc))
+    _transpose(gx_t, gx)
+    return gy, gx
 
 
 @numba.njit(cache=True, inline="always")
@@ -440,59 +458,5 @@ def _mirror(i: int, n: int) -> int:
     return period - i if i >= n else i
 
 
-@numba.njit(cache=True, parallel=True)
-def _gradient_parallel(band, b0, w, r0, c0, across_d, across_v, gy, gx):
-    for r in numba.prange(gy.shape[0]):
-        _gradient_down(band, r0 + r, r, across_d, across_v)
-    for r in numba.prange(gy.shape[0]):
-        _gradient_across(r, b0, w, c0, across_d, across_v, gy, gx)
-
-
-@numba.njit(cache=True)
-def _gradient_serial(band, b0, w, r0, c0, across_d, across_v, gy, gx):
-    for r in range(gy.shape[0]):
-        _gradient_down(band, r0 + r, r, across_d, across_v)
-    for r in range(gy.shape[0]):
-        _gradient_across(r, b0, w, c0, across_d, across_v, gy, gx)
-
-
-# phi'(-j) and phi(j), j = -2 .. 2, of the quintic B-spline
+# phi'(-j), j = -2 .. 2, of the quintic B-spline
 _D5 = np.array([-1.0 / 24.0, -5.0 / 12.0, 0.0, 5.0 / 12.0, 1.0 / 24.0])
-_V5 = np.array([1.0 / 120.0, 13.0 / 60.0, 11.0 / 20.0, 13.0 / 60.0, 1.0 / 120.0])
-
-
-@numba.njit(cache=True)
-def _gradient_down(band, r, out_row, across_d, across_v):
-    """Image row r of the derivative and value filters down the band's columns, into out_row."""
-    h, m = band.shape
-    d = _D5
-    v = _V5
-    inner = 2 <= r < h - 2
-    for c0 in range(m):
-        a = 0.0
-        b = 0.0
-        for j in range(5):
-            rr = r + j - 2 if inner else _mirror(r + j - 2, h)
-            a += d[j] * band[rr, c0]
-            b += v[j] * band[rr, c0]
-        across_d[out_row, c0] = a
-        across_v[out_row, c0] = b
-
-
-@numba.njit(cache=True)
-def _gradient_across(r, b0, w, c0, across_d, across_v, gy, gx):
-    """Row r of gy and gx (image columns c0 ..): the value and derivative filters along the row
-    of the band (image columns b0 ..) of an image w px wide."""
-    d = _D5
-    v = _V5
-    for k in range(gy.shape[1]):
-        col = c0 + k
-        a = 0.0
-        b = 0.0
-        inner = 2 <= col < w - 2
-        for j in range(5):
-            cc = (col + j - 2 if inner else _mirror(col + j - 2, w)) - b0
-            a += v[j] * across_d[r, cc]
-            b += d[j] * across_v[r, cc]
-        gy[r, k] = a
-        gx[r, k] = b

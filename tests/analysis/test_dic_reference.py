@@ -40,8 +40,38 @@ def test_a_non_finite_pixel_reaches_a_window_as_it_reaches_the_whole_image():
     image[12, 190] = np.nan                           # far from the window, on its rows' span
     gy, gx = reference_gradient(image)
     wy, wx = reference_gradient(image, (5, 20, 10, 40))
-    assert np.isnan(wy).all()
+    # gy of its column and gx of its row, nothing else
+    rows, cols = np.mgrid[0:30, 0:200]
+    assert np.array_equal(np.isnan(gy), cols == 190) and np.array_equal(np.isnan(gx), rows == 12)
     assert np.array_equal(wy, gy[5:20, 10:40], equal_nan=True) and np.array_equal(wx, gx[5:20, 10:40], equal_nan=True)
+
+
+def _quintic_gradient_by_solving(image):
+    """The gradient of the mirror-extended quintic spline through `image`, from dense solves."""
+    value = np.array([1.0, 26.0, 66.0, 26.0, 1.0]) / 120.0
+    slope = np.array([-1.0, -10.0, 0.0, 10.0, 1.0]) / 24.0
+
+    def taps(weights, n):
+        m = np.zeros((n, n))
+        period = 2 * (n - 1)
+        for r in range(n):
+            for j, weight in enumerate(weights):
+                i = abs(r + j - 2) % period
+                m[r, period - i if i >= n else i] += weight
+        return m
+
+    h, w = image.shape
+    coef = np.linalg.solve(taps(value, h), np.linalg.solve(taps(value, w), image.T).T)
+    return taps(slope, h) @ coef @ taps(value, w).T, taps(value, h) @ coef @ taps(slope, w).T
+
+
+def test_the_gradient_is_the_two_dimensional_spline_s_at_every_pixel():
+    # the derivative down y from each column's own coefficients is the 2-D spline's: along x
+    # the spline passes through the pixels
+    image = np.random.default_rng(6).random((40, 64)) * 4000.0
+    gy, gx = reference_gradient(image)
+    ey, ex = _quintic_gradient_by_solving(image)
+    assert np.abs(gy - ey).max() < 1e-8 * np.abs(ey).max() and np.abs(gx - ex).max() < 1e-8 * np.abs(ex).max()
 
 
 @pytest.mark.parametrize("axis", [0, 1])
