@@ -35,15 +35,31 @@ def _cluster():
                                     silence_logs=40)
 
 
+def _close(a, b, tol) -> bool:
+    """NaN in the same places, and the values within `tol` of each other."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    nan = np.isnan(a)
+    return np.array_equal(nan, np.isnan(b)) and bool(np.all(np.abs(a[~nan] - b[~nan]) <= tol))
+
+
 def _same(a, b) -> None:
+    """The same result: the same codes, reasons and iterations, the values to their last bits.
+
+    A numba kernel compiled afresh in one process and loaded from numba's cache in another can
+    round differently (measured: 4e-16 px on a quarter of the values of a 1-D run, when this
+    process had compiled the axis kernel and the workers loaded it): the two sides do not always
+    run the same machine code, so the values are compared to 1e-12 px, not to the bit.
+    """
     assert np.array_equal(a.points, b.points)
-    assert np.array_equal(a.displacement, b.displacement, equal_nan=True)
-    for name in ("zncc", "iterations", "status", "noise_gain"):
-        assert np.array_equal(getattr(a.quality, name), getattr(b.quality, name), equal_nan=True)
+    assert _close(a.displacement, b.displacement, 1e-12)
+    assert _close(a.quality.zncc, b.quality.zncc, 1e-6)               # float32
+    assert _close(a.quality.noise_gain, b.quality.noise_gain, 1e-12 * np.nanmax(b.quality.noise_gain))
+    for name in ("iterations", "status"):
+        assert np.array_equal(getattr(a.quality, name), getattr(b.quality, name))
     assert a.reason == b.reason
 
 
-def test_two_workers_reading_the_recording_by_path_give_the_local_result_to_the_bit(recording):
+def test_two_workers_reading_the_recording_by_path_give_the_local_result(recording):
     path, points, shifts = recording
     with open_video(path) as video:
         local = track(video.frames, points)
@@ -61,13 +77,13 @@ def test_two_workers_reading_the_recording_by_path_give_the_local_result_to_the_
         local_y = track(video.frames, points, direction="y")
     _same(remote, local)
     _same(along_y, local_y)
-    # the words read from the file as they are, and the same frames as floats, to the bit
+    # the words read from the file as they are, and the same frames as floats
     with open_video(path) as video:
         as_float = track(np.asarray(video.frames[:], dtype=np.float32), points, direction="y")
     _same(as_float, local_y)
     assert done[-1] == (40, 40) and len(done) == len(point_blocks(len(points), 37))
     for result in twice:
-        assert np.array_equal(result.displacement, local.displacement[:50, :6], equal_nan=True)
+        assert _close(result.displacement, local.displacement[:50, :6], 1e-12)
 
 
 def test_a_worker_killed_mid_run_changes_nothing(recording):
@@ -103,7 +119,8 @@ def test_bad_cluster_settings_are_refused_before_any_work(recording):
 
 
 def test_analyze_s_dic_stage_on_the_cluster_equals_the_local_one(short_session):
-    # dic.scheduler (analyze --scheduler) through the stage: the same outputs to the bit
+    # dic.scheduler (analyze --scheduler) through the stage: the same outputs (to the last
+    # bits: see `_same`)
     from analysis.pipeline import load_session, parse_settings
     from analysis.pipeline.settings import section_dict
     from analysis.pipeline.stages import run_dic
@@ -115,7 +132,8 @@ def test_analyze_s_dic_stage_on_the_cluster_equals_the_local_one(short_session):
         settings = parse_settings(overrides=coarse + [f"dic.scheduler={cluster.scheduler_address}"])
         assert "scheduler" in section_dict(settings, "dic")
         remote = run_dic(inputs, settings, {}, None)
-    for name in ("points", "positions_m", "displacement_m", "horizontal_m", "zncc_min"):
-        assert np.array_equal(local[name], remote[name]), name
+    assert np.array_equal(local["points"], remote["points"])
+    for name in ("positions_m", "displacement_m", "horizontal_m", "zncc_min"):
+        assert _close(local[name], remote[name], 1e-12 * np.nanmax(np.abs(local[name]))), name
     with pytest.raises(Exception, match="scheduler address"):
         parse_settings(overrides=["dic.scheduler=localhost"])
