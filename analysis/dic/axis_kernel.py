@@ -344,8 +344,9 @@ def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pt
     Parameters
     ----------
     raw : float32 (m, H, W)
-        The chunk's frames (finite: `analysis.dic.tracking` replaces non-finite pixels and
-        marks the points they reach in `tainted`).
+        The chunk's frames as they are (`analysis.dic.tracking` marks the points within reach
+        of a non-finite pixel in `tainted`; a subset that meets one further out is
+        ``NON_FINITE`` in that frame).
     strips, run_sums, gram : float32 (s, L), float64 (s, RUNS), float64 (s, RUNS, RUNS)
         The reference's shifted subsets around each point of `sel` (`reference_runs`).
     ref : float32 (H, W)

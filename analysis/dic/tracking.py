@@ -24,7 +24,9 @@ A NaN or inf pixel is replaced by the frame's mean before prefiltering (the pref
 recurses along whole rows and columns, and would spread it over the frame), and every subset
 within its reach gets status 6 (``non-finite data``) in that frame, never a number computed
 from it. The reach is the subset, the taps, 4 px of motion and the distance beyond which the
-prefilter carries less than 1e-7 of a pixel's value (26 px for the septic B-spline).
+prefilter carries less than 1e-7 of a pixel's value (26 px for the septic B-spline). Where
+only points along an image axis are tracked no frame is prefiltered: the pixel stays, and a
+subset that moves further than the reach onto it finds it (status 6 too).
 
 A point (or a frame of it) that cannot be trusted is NaN with a status code and a reason;
 it is never a silent wrong number. Status codes (``DicQuality.status``, names in ``STATUS``):
@@ -177,22 +179,24 @@ def _reach(interpolant: str) -> int:
     return k // 2 + 4 + int(np.ceil(np.log(1e-7) / np.log(z)))
 
 
-def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool) -> tuple[np.ndarray, bool]:
+def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool,
+                 reached: tuple[slice, slice] = (slice(None), slice(None))) -> tuple[np.ndarray, bool]:
     """A chunk's frames (m, height, width) as the kernels read them, and whether all are finite.
 
-    With `as_is`, frames of the native byte order and C order are returned as they are where
-    the axis kernel can read them so: integer frames (they hold no NaN), and float32 frames
-    that hold no NaN or inf (checked, reading only). Otherwise a float32 copy (`_clean` may
-    write to it), converted and checked in one pass (`kernel.copy_frames`) into `out` when it
-    holds m frames or more.
+    With `as_is` (the axis kernel alone reads them: it finds a non-finite pixel itself),
+    frames of the native byte order and C order are returned as they are where it can read
+    them so: integer frames (they hold no NaN), and float32 frames, checked within `reached`
+    (rows, columns: the points' reach, which is all `_clean` looks at) by reading only.
+    Otherwise a float32 copy (`_clean` may write to it), converted and checked in one pass
+    (`kernel.copy_frames`) into `out` when it holds m frames or more.
     """
     m = src.shape[0]
     numba_takes = src.ndim == 3 and src.dtype.kind in "iuf" and src.dtype.itemsize <= 8 and src.dtype.isnative
     if as_is and numba_takes and src.flags.c_contiguous:
         if src.dtype.kind in "iu" and src.dtype.itemsize <= 2:
             return src, True
-        if src.dtype == np.float32 and kernel.all_finite(src):
-            return src, True
+        if src.dtype == np.float32:
+            return src, kernel.all_finite(src[:, reached[0], reached[1]])
     if not numba_takes:
         # anything numba cannot take as it is: numpy converts, then the check
         raw = np.array(src, dtype=np.float32, order="C")
@@ -202,20 +206,23 @@ def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool) -> tuple[
 
 
 def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
-           finite: bool | None = None) -> np.ndarray:
+           finite: bool | None = None, replace: bool = True) -> np.ndarray:
     """Replace non-finite pixels in place; (n_points, m) uint8, 1 where a point is within reach.
 
     Parameters
     ----------
     raw : float32 (m, H, W)
-        Frames; their NaN / inf pixels become the frame's finite mean (0 if none).
+        Frames; with `replace` their NaN / inf pixels become the frame's finite mean (0 if
+        none), for the prefilter, which would spread them; without, they stay (and `raw`
+        is only read) for the axis kernel, which reads the frames as they are.
     pts : int64 (n, 2)
     half : (int, int)
         Subset half-height and half-width, px.
     reach : int
         Reach beyond the subset's edge, px.
     finite : bool, optional
-        Already known: every pixel is finite (`_load_frames`); None: checked here.
+        Already known: every pixel within the points' reach is finite (`_load_frames`); None:
+        checked here.
     """
     tainted = np.zeros((len(pts), raw.shape[0]), dtype=np.uint8)
     # a NaN or inf anywhere makes the sum non-finite (so does an overflow, which the mask
@@ -232,8 +239,9 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
     c0 = np.clip(pts[:, 1] - dc, 0, w)
     c1 = np.clip(pts[:, 1] + dc + 1, 0, w)
     for f in np.flatnonzero(bad.any(axis=(1, 2))):
-        good = raw[f][~bad[f]]
-        raw[f][bad[f]] = good.mean() if good.size else 0.0
+        if replace:
+            good = raw[f][~bad[f]]
+            raw[f][bad[f]] = good.mean() if good.size else 0.0
         # summed-area table: bad pixels in each point's rectangle
         sat = np.zeros((h + 1, w + 1), dtype=np.int64)
         sat[1:, 1:] = np.cumsum(np.cumsum(bad[f], axis=0), axis=1)
@@ -732,6 +740,11 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
         dtype = np.dtype(getattr(frames, "dtype", np.float32))
         as_is = not plan.prefilter and (dtype.kind in "iu" and dtype.itemsize <= 2 or dtype == np.float32)
         frame_buffer = None if as_is else np.empty((int(chunk_frames), h, w), dtype=np.float32)
+        # the pixels within the points' reach: `_clean` looks no further (a few edge points
+        # on a large frame reach a small part of it)
+        dr, dc = half[0] + reach, half[1] + reach
+        reached = (slice(max(int(pts[:, 0].min()) - dr, 0), int(pts[:, 0].max()) + dr + 1),
+                   slice(max(int(pts[:, 1].min()) - dc, 0), int(pts[:, 1].max()) + dc + 1))
         done = 1
         if progress is not None:
             progress(done, n_frames)
@@ -744,8 +757,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
                 lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
                 m = hi - lo
-                raw, finite = _load_frames(np.asarray(frames[lo:hi]), frame_buffer, as_is)
-                tainted = _clean(raw, pts, half, reach, finite)
+                raw, finite = _load_frames(np.asarray(frames[lo:hi]), frame_buffer, as_is, reached)
+                tainted = _clean(raw, pts, half, reach, finite, replace=plan.prefilter)
                 # the 1-D points along an axis read the frames at whole pixels: no prefilter for them
                 c = prefilter(raw, interpolant, out=coef[:m], work=work) if plan.prefilter else raw
                 local = np.arange(m, dtype=np.int64)

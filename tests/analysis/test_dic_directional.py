@@ -136,6 +136,22 @@ def test_a_non_finite_pixel_spoils_only_the_frames_and_points_within_its_reach()
     assert np.array_equal(res.displacement[untouched], clean.displacement[untouched], equal_nan=True)
 
 
+def test_a_subset_that_moves_beyond_its_reach_onto_a_non_finite_pixel_is_non_finite_not_a_number():
+    # float32 frames are read as they are when finite within the points' reach (34 px beyond
+    # the subset for the septic spline); one that moves further onto a NaN finds it itself
+    moves = 3.0 * np.arange(16)                          # 45 px down by the last frame
+    video = np.stack([_stripes(m, 0.0, shape=(160, 160)) for m in moves])
+    video[15, 62, 80] = np.nan                           # 42 px below the top subset's edge
+    pts = np.array([[15, 30], [15, 80]])
+    res = track(video, pts, (11, 21), direction="y")
+    non_finite = STATUS.index("non-finite data")
+    assert np.array_equal(res.quality.status[:, 15], [0, non_finite]) and np.isnan(res.displacement[1, 15, 0])
+    assert res.quality.status[:, :15].max() == 0 and res.quality.status[0].max() == 0
+    assert np.max(np.abs(res.displacement[:, :15, 0] - moves[:15])) < 2e-3
+    assert abs(res.displacement[0, 15, 0] - 45.0) < 2e-3
+    assert "non-finite data x1" in res.reason[1]
+
+
 def test_an_8_bit_banded_texture_like_issue_18_s_recording_is_tracked_along_y_within_its_noise():
     # horizontal bands (12 blurred edges between random grey levels) in a 40 px high frame,
     # 8-bit with 1 grey level of noise: what the issue's recording is described as
