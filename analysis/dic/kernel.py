@@ -517,40 +517,47 @@ def copy_frames(src, out) -> bool:
     return not bad.any()
 
 
-def all_finite(src) -> bool:
+def all_finite(src, rows: slice = slice(None), cols: slice = slice(None)) -> bool:
     """Whether every value of frames `src` (m, H, W) is finite (read only: no copy).
 
     Parameters
     ----------
     src : float array (m, H, W)
+    rows, cols : slice, optional
+        Only these rows and columns (steps of 1).
     """
+    r0, r1, _ = rows.indices(src.shape[1])
+    c0, c1, _ = cols.indices(src.shape[2])
     bad = np.zeros(len(src), dtype=np.uint8)
     # about 0.1 ns per pixel on one thread
-    if worth_threads(1e-10 * src.size):
-        _finite_parallel(src, bad)
+    if worth_threads(1e-10 * len(src) * max(r1 - r0, 0) * max(c1 - c0, 0)):
+        _finite_parallel(src, r0, r1, c0, c1, bad)
     else:
-        _finite_serial(src, bad)
+        _finite_serial(src, r0, r1, c0, c1, bad)
     return not bad.any()
 
 
 @numba.njit(cache=True, parallel=True)
-def _finite_parallel(src, bad):
+def _finite_parallel(src, r0, r1, c0, c1, bad):
     for f in numba.prange(src.shape[0]):
-        bad[f] = _frame_not_finite(src, f)
+        bad[f] = _frame_not_finite(src, f, r0, r1, c0, c1)
 
 
 @numba.njit(cache=True)
-def _finite_serial(src, bad):
+def _finite_serial(src, r0, r1, c0, c1, bad):
     for f in range(src.shape[0]):
-        bad[f] = _frame_not_finite(src, f)
+        bad[f] = _frame_not_finite(src, f, r0, r1, c0, c1)
 
 
 @numba.njit(cache=True)
-def _frame_not_finite(src, f):
+def _frame_not_finite(src, f, r0, r1, c0, c1):
     ok = True
-    for r in range(src.shape[1]):
-        for c in range(src.shape[2]):
-            ok &= math.isfinite(src[f, r, c])
+    for r in range(r0, r1):
+        # a row's slice indexed from 0: the compiler then knows no index is negative (no
+        # wrap-around test) and vectorises the loop (indexing src[f, r, c] from c0 measured 8x slower)
+        row = src[f, r, c0:c1]
+        for c in range(row.shape[0]):
+            ok &= math.isfinite(row[c])
     return 0 if ok else 1
 
 

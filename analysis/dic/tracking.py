@@ -196,7 +196,7 @@ def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool,
         if src.dtype.kind in "iu" and src.dtype.itemsize <= 2:
             return src, True
         if src.dtype == np.float32:
-            return src, kernel.all_finite(src[:, reached[0], reached[1]])
+            return src, kernel.all_finite(src, *reached)
     if not numba_takes:
         # anything numba cannot take as it is: numpy converts, then the check
         raw = np.array(src, dtype=np.float32, order="C")
