@@ -708,18 +708,30 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     inactive[ref_tainted != 0] = kernel.NON_FINITE
     point_direction = qual["direction"]
     plan = _kernel_plan(ref, pts, half, inactive, point_direction, interpolant, wpoly)
+    # the axis kernel alone reads a camera's integers and float32 frames as they are
+    dtype = np.dtype(getattr(frames, "dtype", np.float32))
+    as_is = not plan.prefilter and (dtype.kind in "iu" and dtype.itemsize <= 2 or dtype == np.float32)
+    # the pixels within the points' reach: `_clean` looks no further (a few edge points on a
+    # large frame reach a small part of it)
+    dr, dc = half[0] + reach, half[1] + reach
+    reached = (slice(max(int(pts[:, 0].min()) - dr, 0), int(pts[:, 0].max()) + dr + 1),
+               slice(max(int(pts[:, 1].min()) - dc, 0), int(pts[:, 1].max()) + dc + 1))
     if chunk_frames is None:
         if plan.prefilter:
             # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
             # (bigger chunks measured slower), and >= 4 frames per launch
             chunk_frames = int(np.clip((2 << 20) // (4 * h * w), 4, 64))
         else:
-            # no coefficients: ~4 MB of frames as the kernel reads them (integer frames as they
-            # are, others as float32), fewer launches (64 float32 frames of 72 x 1024 px measured
-            # a third slower than 8 to 28: the frames fall out of cache)
-            dtype = np.dtype(getattr(frames, "dtype", np.float32))
-            per_px = dtype.itemsize if dtype.kind in "iu" and dtype.itemsize <= 2 else 4
-            chunk_frames = int(np.clip((4 << 20) // (per_px * h * w), 4, 256))
+            # no coefficients: ~4 MB of the pixels the kernel reads (frames read as they are:
+            # those within reach; copies: whole float32 frames), fewer launches (64 float32
+            # frames of 72 x 1024 px measured a third slower than 8 to 28: the frames fall out of
+            # cache; a launch wakes the threads, 0.1-0.3 ms after a pause)
+            if as_is:
+                rows, cols = (len(range(*sl.indices(size))) for sl, size in zip(reached, (h, w)))
+                chunk_px = dtype.itemsize * rows * cols
+            else:
+                chunk_px = 4 * h * w
+            chunk_frames = int(np.clip((4 << 20) // chunk_px, 4, 256))
         # a multiple of the threads: the prefilter shares a chunk's frames among them
         threads = numba.get_num_threads()
         chunk_frames = -(-chunk_frames // threads) * threads
@@ -735,16 +747,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
             coef = np.empty((int(chunk_frames), h, w), dtype=np.float32)
             work = (np.empty((int(chunk_frames), w, h)), np.empty((int(chunk_frames), h, w)))
         # each chunk's frames are handed on inside its TrackChunk only as results, so one buffer
-        # serves all; none where the axis kernel reads the frames as they are (a camera's
-        # integers, float32 without NaN; a chunk that has one gets a copy of its own)
-        dtype = np.dtype(getattr(frames, "dtype", np.float32))
-        as_is = not plan.prefilter and (dtype.kind in "iu" and dtype.itemsize <= 2 or dtype == np.float32)
+        # serves all; none where the axis kernel reads the frames as they are
         frame_buffer = None if as_is else np.empty((int(chunk_frames), h, w), dtype=np.float32)
-        # the pixels within the points' reach: `_clean` looks no further (a few edge points
-        # on a large frame reach a small part of it)
-        dr, dc = half[0] + reach, half[1] + reach
-        reached = (slice(max(int(pts[:, 0].min()) - dr, 0), int(pts[:, 0].max()) + dr + 1),
-                   slice(max(int(pts[:, 1].min()) - dc, 0), int(pts[:, 1].max()) + dc + 1))
         done = 1
         if progress is not None:
             progress(done, n_frames)
