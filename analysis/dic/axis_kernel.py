@@ -50,17 +50,23 @@ RUNS = TAPS + 1
 
 
 @numba.njit(cache=True, inline="always")
-def _taps(wpoly, dpoly, t, w, dw):
-    """Tap weights and their derivatives at the fractional offset t (Horner, per tap)."""
-    K, D = wpoly.shape
-    for j in range(K):
-        a = wpoly[j, D - 1]
-        b = dpoly[j, D - 1]
-        for m in range(D - 2, -1, -1):
-            a = a * t + wpoly[j, m]
-            b = b * t + dpoly[j, m]
-        w[j] = a
-        dw[j] = b
+def _taps(wt, dt, t, w, dw):
+    """Tap weights and their derivatives at the fractional offset t.
+
+    `wt`, `dt` (D, TAPS): the polynomials' coefficients by power, each a row of all the taps
+    (zero for taps the interpolant lacks): Horner's rule on whole rows of TAPS, which the
+    compiler vectorises (per tap, a chain of D dependent steps each, measured slower).
+    """
+    D = wt.shape[0]
+    for j in range(TAPS):
+        w[j] = wt[D - 1, j]
+        dw[j] = dt[D - 1, j]
+    for m in range(D - 2, -1, -1):
+        wm = wt[m]
+        dm = dt[m]
+        for j in range(TAPS):
+            w[j] = w[j] * t + wm[j]
+            dw[j] = dw[j] * t + dm[j]
 
 
 def reference_runs(ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K):
@@ -245,9 +251,12 @@ def _place(raw, fi, axis, pr, pc, k, SH, SW, mean, strip, n_across, gbuf, corr):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wpoly, dpoly, tol, max_iter, zncc_min,
+def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wt, dt, tol, max_iter, zncc_min,
                 mean, w, dw, gbuf, corr, v):
-    """Gauss-Newton along `axis` from v for one point in chunk frame fi -> (status, v, zncc, steps)."""
+    """Gauss-Newton along `axis` from v for one point in chunk frame fi -> (status, v, zncc, steps).
+
+    `wt`, `dt` (D, TAPS): the tap polynomials by power (see `_taps`).
+    """
     RH = SH // 2
     RW = SW // 2
     left = K // 2 - 1
@@ -286,8 +295,13 @@ def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wp
         if centre - half + ti - left < 0 or centre + half + ti - left + K - 1 >= n_along:
             st = LEFT_IMAGE
             break
-        _taps(wpoly, dpoly, t - ti, w, dw)
+        _taps(wt, dt, t - ti, w, dw)
         o = ti + 1
+        # the runs of taps o .. o + TAPS - 1 as views indexed from 0: the compiler then knows
+        # no index is negative (no wrap-around test) and vectorises the loops
+        rs = run_sums[o:o + TAPS]
+        cr = corr[o:o + TAPS]
+        gm_o = gram[o:o + TAPS, o:o + TAPS]
         sf = 0.0
         sd = 0.0
         sff = 0.0
@@ -298,15 +312,16 @@ def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wp
         for j in range(TAPS):
             wj = w[j]
             dj = dw[j]
-            sf += wj * run_sums[o + j]
-            sd += dj * run_sums[o + j]
-            sfg += wj * corr[o + j]
-            sdg += dj * corr[o + j]
+            sf += wj * rs[j]
+            sd += dj * rs[j]
+            sfg += wj * cr[j]
+            sdg += dj * cr[j]
+            row = gm_o[j]
             gw = 0.0
             gd = 0.0
             for l in range(TAPS):
-                gw += gram[o + j, o + l] * w[l]
-                gd += gram[o + j, o + l] * dw[l]
+                gw += row[l] * w[l]
+                gd += row[l] * dw[l]
             sff += wj * gw
             sfd += wj * gd
             sdd += dj * gd
@@ -378,7 +393,14 @@ def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pt
     """
     s = sel.shape[0]
     q = order.shape[0]
-    K = wpoly.shape[0]
+    K, D = wpoly.shape
+    # the tap polynomials by power, each power's coefficients over all TAPS (see `_taps`)
+    wt = np.zeros((D, TAPS))
+    dt = np.zeros((D, TAPS))
+    for j in range(K):
+        for m in range(D):
+            wt[m, j] = wpoly[j, m]
+            dt[m, j] = dpoly[j, m]
     n_blocks = (s + block - 1) // block
     for blk in numba.prange(n_blocks):
         w = np.zeros(TAPS)
@@ -407,11 +429,11 @@ def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pt
                 for j in range(nh):
                     v += _PREDICT[nh, j] * hist[i, j, axis]
                 st, vv, zn, it = _solve_axis(raw, fi, strip, run_sums[ii], gram[ii], ref, axis, pr, pc, SH, SW, K,
-                                             wpoly, dpoly, tol, max_iter, zncc_min, mean, w, dw, gbuf, corr, v)
+                                             wt, dt, tol, max_iter, zncc_min, mean, w, dw, gbuf, corr, v)
                 if st != OK and nh >= 2:
                     # the extrapolation can overshoot a sudden jump: fall back to the last good
                     st2, v2, zn2, it2 = _solve_axis(raw, fi, strip, run_sums[ii], gram[ii], ref, axis, pr, pc, SH,
-                                                    SW, K, wpoly, dpoly, tol, max_iter, zncc_min, mean, w, dw, gbuf,
+                                                    SW, K, wt, dt, tol, max_iter, zncc_min, mean, w, dw, gbuf,
                                                     corr, hist[i, 0, axis])
                     it += it2
                     if st2 == OK:
