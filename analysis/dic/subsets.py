@@ -179,7 +179,7 @@ def check_points(points, subset, shape: tuple[int, int], interpolant: str) -> np
     pts = np.asarray(points)
     if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
         raise ArgumentError(f"DIC points must have shape (n_points, 2) (row, col), got {pts.shape}")
-    if not np.all(np.isfinite(pts)) or not np.array_equal(pts, np.round(pts)):
+    if pts.dtype.kind not in "iu" and (not np.all(np.isfinite(pts)) or not np.array_equal(pts, np.round(pts))):
         raise ArgumentError("DIC points must be integer pixel centres (row, col); round them first")
     pts = pts.astype(np.int64)
     top, bottom, left, right = subset_border(subset, interpolant)

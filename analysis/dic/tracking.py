@@ -52,6 +52,7 @@ prefilters no frame. Oblique 1-D points and 2-D points go through `analysis.dic.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -338,18 +339,31 @@ def split_components(disp: np.ndarray, direction: np.ndarray) -> np.ndarray | No
     ndarray (n_points, m) or None
         ``s`` of the 1-D points (NaN for 2-D points); None when there are none.
     """
-    one_d = np.isfinite(direction[:, 0])
-    if not one_d.any():
+    if not np.isfinite(direction[:, 0]).any():
         return None
-    # whole-array operations (no fancy indexing): this runs on every chunk
-    u = np.where(one_d[:, None], direction, 0.0)
-    along = disp[:, :, 0] * u[:, :1]
-    along += disp[:, :, 1] * u[:, 1:]
-    along[~one_d] = np.nan
-    # a component is known only where u is that axis; an oblique u leaves both unknown
-    disp[:, :, 0] = np.where((u[:, 1] != 0.0)[:, None], np.nan, disp[:, :, 0])
-    disp[:, :, 1] = np.where((u[:, 0] != 0.0)[:, None], np.nan, disp[:, :, 1])
+    along = np.empty(disp.shape[:2])
+    # compiled: this runs on every chunk, and a dozen whole-array steps cost more than the work
+    _split(disp, np.ascontiguousarray(direction, dtype=np.float64), along)
     return along
+
+
+@numba.njit(cache=True)
+def _split(disp, direction, along):
+    for i in range(disp.shape[0]):
+        uy = direction[i, 0]
+        ux = direction[i, 1]
+        row = along[i]
+        if not math.isfinite(uy):                     # a 2-D point
+            for f in range(disp.shape[1]):
+                row[f] = np.nan
+            continue
+        for f in range(disp.shape[1]):
+            row[f] = disp[i, f, 0] * uy + disp[i, f, 1] * ux
+            # a component is known only where u is that axis; an oblique u leaves both unknown
+            if ux != 0.0:
+                disp[i, f, 0] = np.nan
+            if uy != 0.0:
+                disp[i, f, 1] = np.nan
 
 
 _UNTRACKED = {"y": "dx", "x": "dy"}
@@ -631,14 +645,23 @@ class StatusCounts:
 
     def add(self, start: int, status: np.ndarray) -> None:
         """Count a chunk's statuses (n_points, m) of frames ``start ..``."""
-        n, codes = self.counts.shape
-        # one pass: each (point, code) pair a bin (the kernels write only codes of STATUS)
-        pairs = np.arange(n)[:, None] * codes + status
-        per_code = np.bincount(pairs.ravel(), minlength=n * codes).reshape(n, codes)
-        self.counts[:, 1:] += per_code[:, 1:]
-        bad = status != 0
-        first = np.where(bad.any(axis=1), start + np.argmax(bad, axis=1), self.first_invalid)
-        np.minimum(self.first_invalid, first, out=self.first_invalid)
+        if status.shape[0] != self.counts.shape[0] or (status.size and status.max() >= self.counts.shape[1]):
+            raise ArgumentError(f"StatusCounts.add: statuses {status.shape} of codes < {self.counts.shape[1]} "
+                                f"for {self.counts.shape[0]} points expected")
+        _count(np.ascontiguousarray(status, dtype=np.uint8), int(start), self.counts, self.first_invalid)
+
+
+@numba.njit(cache=True)
+def _count(status, start, counts, first_invalid):
+    """`StatusCounts.add`, compiled: one pass (a few whole-array steps cost more on small chunks)."""
+    for i in range(status.shape[0]):
+        row = status[i]
+        for f in range(row.shape[0]):
+            code = row[f]
+            if code != 0:
+                counts[i, code] += 1
+                if start + f < first_invalid[i]:
+                    first_invalid[i] = start + f
 
 
 def status_counts(n_points: int, n_frames: int, status: np.ndarray | None = None) -> StatusCounts:
