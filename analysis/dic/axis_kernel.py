@@ -117,8 +117,8 @@ def reference_runs(ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K):
     means = np.zeros(len(pts), dtype=np.float32)
     args = (ref, coef_y, coef_x, np.asarray(origins, dtype=np.int64), pts, sel, axis_of, SH, SW, K, strips, run_sums,
             gram, means)
-    # about 1.5 ns per pixel and run on one thread (0.9 on 31 px subsets)
-    if worth_threads(1.5e-9 * s * SH * SW * RUNS):
+    # about 1 ns per pixel and run on one thread (0.6 on 31 px subsets)
+    if worth_threads(1e-9 * s * SH * SW * RUNS):
         _runs_parallel(*args)
     else:
         _runs_serial(*args)
@@ -164,19 +164,34 @@ def _point_runs(ii, ref, coef_y, coef_x, origins, pts, sel, axis_of, SH, SW, K, 
             else:
                 v = coef[across0 + b, min(max(start + a, 0), W - 1)]
             strips[ii, a * n_across + b] = v - mean
+    r0 = strips[ii, 0:N]
     for a in range(RUNS):
         ra = strips[ii, a * n_across:a * n_across + N]
         total = 0.0
         for q in range(N):
             total += ra[q]
         run_sums[ii, a] = total
-        for b in range(a, RUNS):
-            rb = strips[ii, b * n_across:b * n_across + N]
-            total = 0.0
-            for q in range(N):
-                total += float(ra[q]) * float(rb[q])
-            gram[ii, a, b] = total
-            gram[ii, b, a] = total
+        # the first row in full (np.float64: numba's float() of a float32 stays float32, and
+        # its products then lose 1e-8 of the sum)
+        total = 0.0
+        for q in range(N):
+            total += np.float64(r0[q]) * np.float64(ra[q])
+        gram[ii, 0, a] = total
+        gram[ii, a, 0] = total
+    # then down the diagonals: R_(a+1) . R_(b+1) is R_a . R_b less the products of their first
+    # line across the axis plus those of the line after their end (2 lines, not N values)
+    for a in range(RUNS - 1):
+        for b in range(a, RUNS - 1):
+            head_a = strips[ii, a * n_across:a * n_across + n_across]
+            head_b = strips[ii, b * n_across:b * n_across + n_across]
+            tail_a = strips[ii, a * n_across + N:a * n_across + N + n_across]
+            tail_b = strips[ii, b * n_across + N:b * n_across + N + n_across]
+            change = 0.0
+            for q in range(n_across):
+                change += np.float64(tail_a[q]) * np.float64(tail_b[q]) - np.float64(head_a[q]) * np.float64(head_b[q])
+            total = gram[ii, a, b] + change
+            gram[ii, a + 1, b + 1] = total
+            gram[ii, b + 1, a + 1] = total
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")

@@ -93,3 +93,30 @@ def test_axis_coefficients_across_a_span_are_the_whole_image_s_to_the_bit(axis):
 def test_a_window_outside_the_image_is_refused(call):
     with pytest.raises(ArgumentError, match="within the|is not a range"):
         call(np.zeros((10, 10)))
+
+
+@pytest.mark.parametrize("axis, subset", [(0, (11, 11)), (0, (11, 31)), (1, (21, 11))])
+def test_the_runs_gram_matrix_is_their_dot_products_in_float64(axis, subset):
+    # the axis kernel's sums of f f, f d and d d are quadratic forms in it; summed down its
+    # diagonals, it must still be the full products of the float32 runs (not float32 products)
+    from analysis.dic.axis_kernel import RUNS, reference_runs
+
+    rng = np.random.default_rng(7)
+    image = (rng.random((120, 640)) * 4000.0).astype(np.float32)
+    sh, sw = subset
+    pts = np.array([[60, c] for c in np.linspace(40, 600, 12).astype(int)], dtype=np.int64)
+    across = pts[:, 1 - axis]
+    half = (sh // 2, sw // 2)[1 - axis]
+    origin = int(across.min()) - half
+    coef = prefilter_axis(image, "bspline7", axis, (origin, int(across.max()) + half + 1))
+    placeholder = np.zeros((1, 1), dtype=np.float32)
+    coefs = (coef, placeholder) if axis == 0 else (placeholder, coef)
+    origins = (origin, 0) if axis == 0 else (0, origin)
+    strips, run_sums, gram, _ = reference_runs(image, *coefs, origins, pts, np.arange(len(pts)),
+                                               np.full(len(pts), axis), sh, sw, 8)
+    n_across, n = (sw if axis == 0 else sh), sh * sw
+    runs = np.stack([[strip[a * n_across:a * n_across + n] for a in range(RUNS)] for strip in strips])
+    runs = runs.astype(np.float64)
+    exact = np.einsum("paq,pbq->pab", runs, runs)
+    assert np.abs(gram - exact).max() < 1e-13 * np.abs(exact).max()
+    assert np.allclose(run_sums, runs.sum(axis=2), rtol=0, atol=1e-9 * np.abs(runs).sum(axis=2).max())
