@@ -812,7 +812,8 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
             ax[i, r, c] = vx
             fhat[i, r, c] = fh
             # b from the float32 values the steps use, so that rounding cancels at the solution
-            by += float(vy) * float(fh)
-            bx += float(vx) * float(fh)
+            # (their products in float64: numba's float() of a float32 stays float32)
+            by += np.float64(vy) * np.float64(fh)
+            bx += np.float64(vx) * np.float64(fh)
     b[i, 0] = by
     b[i, 1] = bx
