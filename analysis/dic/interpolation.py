@@ -412,40 +412,38 @@ def reference_gradient(image: np.ndarray, window: tuple[int, int, int, int] | No
 def _axis_gradients(img, poles, gain, r0, r1, c0, c1):
     """gy and gx of img's rows r0 .. r1 - 1 and columns c0 .. c1 - 1, each from its 1-D coefficients."""
     h, w = img.shape
-    tol = 1e-9
     nr, nc = r1 - r0, c1 - c0
-    d = _D5
     # down the window's columns, whole (the columns side by side: the recursion's vectors)
     cols = np.empty((h, nc))
     for r in range(h):
         for c in range(nc):
             cols[r, c] = img[r, c0 + c]
-    _filter_axis0(cols, poles, gain, tol)
-    gy = np.empty((nr, nc))
-    for r in range(nr):
-        row = r0 + r
-        inner = 2 <= row < h - 2
-        for c in range(nc):
-            a = 0.0
-            for j in range(5):
-                a += d[j] * cols[row + j - 2 if inner else _mirror(row + j - 2, h), c]
-            gy[r, c] = a
-    # along the window's rows, whole: transposed, each row a column of `rows`
+    gy = _derivative_down(cols, r0, nr, poles, gain)
+    # along the window's rows, whole: transposed, each row a column
     rows = np.empty((w, nr))
     _transpose(img[r0:r1], rows)
-    _filter_axis0(rows, poles, gain, tol)
-    gx_t = np.empty((nc, nr))
-    for c in range(nc):
-        col = c0 + c
-        inner = 2 <= col < w - 2
-        for r in range(nr):
+    gx = np.empty((nr, nc))
+    _transpose(_derivative_down(rows, c0, nc, poles, gain), gx)
+    return gy, gx
+
+
+@numba.njit(cache=True)
+def _derivative_down(lines, start, count, poles, gain):
+    """The quintic spline's derivative down each column of lines (n, m), at rows start ..
+    start + count - 1: (count, m). The columns are prefiltered whole, in place."""
+    n, m = lines.shape
+    _filter_axis0(lines, poles, gain, 1e-9)
+    d = _D5
+    out = np.empty((count, m))
+    for r in range(count):
+        at = start + r
+        inner = 2 <= at < n - 2
+        for c in range(m):
             a = 0.0
             for j in range(5):
-                a += d[j] * rows[col + j - 2 if inner else _mirror(col + j - 2, w), r]
-            gx_t[c, r] = a
-    gx = np.empty((nr, nc))
-    _transpose(gx_t, gx)
-    return gy, gx
+                a += d[j] * lines[at + j - 2 if inner else _mirror(at + j - 2, n), c]
+            out[r, c] = a
+    return out
 
 
 @numba.njit(cache=True, inline="always")
