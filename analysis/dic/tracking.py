@@ -208,7 +208,7 @@ def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool,
 
 def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
            finite: bool | None = None, replace: bool = True) -> np.ndarray:
-    """Replace non-finite pixels in place; (n_points, m) uint8, 1 where a point is within reach.
+    """(n_points, m) uint8, 1 where a point is within reach of a non-finite pixel; with `replace`, those replaced.
 
     Parameters
     ----------
@@ -745,16 +745,17 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
             # (bigger chunks measured slower), and >= 4 frames per launch
             chunk_frames = int(np.clip((2 << 20) // (4 * h * w), 4, 64))
         else:
-            # no coefficients: ~4 MB of the pixels the kernel reads (frames read as they are:
-            # those within reach; copies: whole float32 frames), fewer launches (64 float32
-            # frames of 72 x 1024 px measured a third slower than 8 to 28: the frames fall out of
-            # cache; a launch wakes the threads, 0.1-0.3 ms after a pause)
-            if as_is:
+            # no coefficients: ~4 MB of the pixels the kernel reads (frames in memory read as
+            # they are: those within reach; copies: whole float32 frames), fewer launches (64
+            # float32 frames of 72 x 1024 px measured a third slower than 8 to 28: the frames fall
+            # out of cache; a launch wakes the threads, 0.1-0.3 ms after a pause). Frames read
+            # from a file (a video's frames) come whole: there the whole frames count.
+            if as_is and isinstance(frames, np.ndarray):
                 rows, cols = (len(range(*sl.indices(size))) for sl, size in zip(reached, (h, w)))
-                chunk_px = dtype.itemsize * rows * cols
+                chunk_bytes = dtype.itemsize * rows * cols
             else:
-                chunk_px = 4 * h * w
-            chunk_frames = int(np.clip((4 << 20) // chunk_px, 4, 256))
+                chunk_bytes = (dtype.itemsize if as_is else 4) * h * w
+            chunk_frames = int(np.clip((4 << 20) // chunk_bytes, 4, 256))
         # a multiple of the threads: the prefilter shares a chunk's frames among them
         threads = numba.get_num_threads()
         chunk_frames = -(-chunk_frames // threads) * threads
