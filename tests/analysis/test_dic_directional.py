@@ -238,7 +238,7 @@ def test_edges_only_keeps_an_edge_in_the_subset_s_core_not_a_sliver_beside_satur
 def test_a_disc_that_brightens_as_it_falls_past_a_clipped_background_is_followed_not_its_light():
     # the real ball's case: its grey level rises 12 % while it falls, the background stays
     # clipped. A criterion that is not zero-normalised (SSD) reads the light as motion: on these
-    # picks pyIDI's SSD erred 0.018 px more when the disc brightened; the zero-normalised one
+    # picks pyIDI's SSD erred 0.018-0.025 px more when the disc brightened; the zero-normalised one
     # absorbs the change of offset and scale, all but its uneven share across the clipped edge
     subset = (11, 21)
     image = _dark_disc()
