@@ -24,9 +24,10 @@ A NaN or inf pixel is replaced by the frame's mean before prefiltering (the pref
 recurses along whole rows and columns, and would spread it over the frame), and every subset
 within its reach gets status 6 (``non-finite data``) in that frame, never a number computed
 from it. The reach is the subset, the taps, 4 px of motion and the distance beyond which the
-prefilter carries less than 1e-7 of a pixel's value (26 px for the septic B-spline). Where
-only points along an image axis are tracked no frame is prefiltered: the pixel stays, and a
-subset that moves further than the reach onto it finds it (status 6 too).
+prefilter carries less than 1e-7 of a pixel's value (26 px for the septic B-spline); a subset
+found further than 4 px from its place is checked again where it was found. Where only points
+along an image axis are tracked no frame is prefiltered: the pixel stays, and a subset that
+moves onto it finds it (status 6 too).
 
 A point (or a frame of it) that cannot be trusted is NaN with a status code and a reason;
 it is never a silent wrong number. Status codes (``DicQuality.status``, names in ``STATUS``):
@@ -169,15 +170,20 @@ class DicResult:
         return np.all(self.quality.status == 0, axis=1)
 
 
+#: Motion in px that `_reach` allows for; a subset found further from its reference place is
+#: checked again where it was found (`_flag_moved`).
+_MOTION_PX = 4
+
+
 def _reach(interpolant: str) -> int:
     """Distance in px beyond a subset's edge at which a pixel no longer affects it.
 
-    The taps, 4 px of motion, and the prefilter's decay |z_max|^d below 1e-7 (float32's
+    The taps, `_MOTION_PX` of motion, and the prefilter's decay |z_max|^d below 1e-7 (float32's
     resolution of the coefficients).
     """
     k = n_taps(interpolant)
     z = max(abs(p) for p in KERNELS[interpolant][2])
-    return k // 2 + 4 + int(np.ceil(np.log(1e-7) / np.log(z)))
+    return k // 2 + _MOTION_PX + int(np.ceil(np.log(1e-7) / np.log(z)))
 
 
 def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool,
@@ -207,8 +213,8 @@ def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool,
 
 
 def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
-           finite: bool | None = None, replace: bool = True) -> np.ndarray:
-    """(n_points, m) uint8, 1 where a point is within reach of a non-finite pixel; with `replace`, those replaced.
+           finite: bool | None = None, replace: bool = True) -> tuple[np.ndarray, dict]:
+    """Where a point is within reach of a non-finite pixel; with `replace`, those pixels replaced.
 
     Parameters
     ----------
@@ -224,15 +230,24 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
     finite : bool, optional
         Already known: every pixel within the points' reach is finite (`_load_frames`); None:
         checked here.
+
+    Returns
+    -------
+    tainted : ndarray (n_points, m), uint8
+        1 where a point is within reach of a non-finite pixel in that frame.
+    replaced : dict of int to ndarray (H + 1, W + 1), int64
+        With `replace`, per frame that had non-finite pixels, the summed-area table of where
+        they were (for `_flag_moved`).
     """
     tainted = np.zeros((len(pts), raw.shape[0]), dtype=np.uint8)
+    replaced: dict = {}
     # a NaN or inf anywhere makes the sum non-finite (so does an overflow, which the mask
     # below then clears): one pass without a mask for the usual clean chunk
     if finite if finite is not None else np.isfinite(raw.sum()):
-        return tainted
+        return tainted, replaced
     bad = ~np.isfinite(raw)
     if not bad.any():
-        return tainted
+        return tainted, replaced
     m, h, w = raw.shape
     dr, dc = half[0] + reach, half[1] + reach
     r0 = np.clip(pts[:, 0] - dr, 0, h)
@@ -240,15 +255,48 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
     c0 = np.clip(pts[:, 1] - dc, 0, w)
     c1 = np.clip(pts[:, 1] + dc + 1, 0, w)
     for f in np.flatnonzero(bad.any(axis=(1, 2))):
-        if replace:
-            good = raw[f][~bad[f]]
-            raw[f][bad[f]] = good.mean() if good.size else 0.0
         # summed-area table: bad pixels in each point's rectangle
         sat = np.zeros((h + 1, w + 1), dtype=np.int64)
         sat[1:, 1:] = np.cumsum(np.cumsum(bad[f], axis=0), axis=1)
         count = sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0]
         tainted[:, f] = count > 0
-    return tainted
+        if replace:
+            good = raw[f][~bad[f]]
+            raw[f][bad[f]] = good.mean() if good.size else 0.0
+            replaced[int(f)] = sat
+    return tainted, replaced
+
+
+def _flag_moved(replaced: dict, pts: np.ndarray, half: tuple[int, int], reach: int, disp: np.ndarray,
+                zncc: np.ndarray, status: np.ndarray) -> None:
+    """A point found beyond `_MOTION_PX` of its place near a replaced pixel: ``non-finite data``, in place.
+
+    `_clean`'s rectangles allow for `_MOTION_PX` of motion; here each point valid in a frame
+    that had replaced pixels is checked where it was found, its reach less that allowance.
+
+    Parameters
+    ----------
+    replaced : dict of int to ndarray (H + 1, W + 1), int64
+        `_clean`'s summed-area tables, by the chunk's frame index.
+    pts : int64 (n, 2)
+    half : (int, int)
+    reach : int
+        `_reach` of the run (with the allowance).
+    disp, zncc, status : ndarray (n, m, 2), (n, m), (n, m)
+        The chunk's results, by the same frame index; flagged points become NaN.
+    """
+    for f, sat in replaced.items():
+        h, w = sat.shape[0] - 1, sat.shape[1] - 1
+        ok = status[:, f] == 0
+        # a 1-D point's other component is 0 (the axis kernel) or along its direction (the 2-D one)
+        found = pts + np.round(np.nan_to_num(disp[:, f], nan=0.0)).astype(np.int64)
+        dr, dc = half[0] + reach - _MOTION_PX, half[1] + reach - _MOTION_PX
+        r0, r1 = np.clip(found[:, 0] - dr, 0, h), np.clip(found[:, 0] + dr + 1, 0, h)
+        c0, c1 = np.clip(found[:, 1] - dc, 0, w), np.clip(found[:, 1] + dc + 1, 0, w)
+        near = ok & (sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0] > 0)
+        disp[near, f] = np.nan
+        zncc[near, f] = np.nan
+        status[near, f] = kernel.NON_FINITE
 
 
 def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], min_contrast: float,
@@ -725,7 +773,7 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
 
     half, reach = (sh // 2, sw // 2), _reach(interpolant)
     ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
-    ref_tainted = _clean(ref[None], pts, half, reach)[:, 0]
+    ref_tainted = _clean(ref[None], pts, half, reach)[0][:, 0]
     fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond, mode, udir,
                                                       max_leakage, auto_cond)
     inactive[ref_tainted != 0] = kernel.NON_FINITE
@@ -786,7 +834,7 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
                 m = hi - lo
                 raw, finite = _load_frames(np.asarray(frames[lo:hi]), frame_buffer, as_is, reached)
-                tainted = _clean(raw, pts, half, reach, finite, replace=plan.prefilter)
+                tainted, replaced = _clean(raw, pts, half, reach, finite, replace=plan.prefilter)
                 # the 1-D points along an axis read the frames at whole pixels: no prefilter for them
                 c = prefilter(raw, interpolant, out=coef[:m], work=work) if plan.prefilter else raw
                 local = np.arange(m, dtype=np.int64)
@@ -818,6 +866,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                                                      nhist, disp, zncc, iters, status, 16)
                 finally:
                     numba.set_parallel_chunksize(old)
+                if replaced:
+                    _flag_moved(replaced, pts, half, reach, disp, zncc, status)
                 done += m
                 if progress is not None:
                     progress(done, n_frames)

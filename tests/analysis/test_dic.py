@@ -155,6 +155,21 @@ def test_non_finite_pixels_are_flagged_not_tracked(pattern, points):
     assert res.reason[1] == "" and np.allclose(res.displacement[1], true, atol=1e-3)
 
 
+
+def test_a_subset_found_far_from_its_place_near_a_non_finite_pixel_is_flagged_there():
+    # the reach allows 4 px of motion; a subset 15 px along is checked where it was found
+    wide = make_pattern(H, 200, grid_step=6.0, speckle_size=3.5, rng=np.random.default_rng(12))
+    moves = np.array([(0.0, 3.0 * k) for k in range(6)])
+    frames = np.stack([render(wide, (H, 200), shift=s) for s in moves])
+    frames[5, 33, 95] = np.nan          # 55 px from the first point's place, 40 px from where it is then
+    pts = np.array([[33, 40], [33, 150]])
+    res = track(frames, pts)
+    non_finite = STATUS.index("non-finite data")
+    assert res.quality.status[0, 5] == non_finite and np.isnan(res.displacement[0, 5]).all()
+    assert res.quality.status[1, 5] == 0 and res.quality.status[:, :5].max() == 0
+    np.testing.assert_allclose(res.displacement[:, :5], np.broadcast_to(moves[:5], (2, 5, 2)), atol=2e-3)
+    np.testing.assert_allclose(res.displacement[1, 5], moves[5], atol=2e-3)
+
 def test_noise_raises_the_error_as_predicted_by_the_hessian(pattern, rng):
     pts = grid_points((20, 20, 25, 80), (4, 4), 31, (H, W))
     true = np.array([[0.0, 0.0]] + [[0.2, -0.1]] * 12)
