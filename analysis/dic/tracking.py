@@ -249,22 +249,25 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
     if not bad.any():
         return tainted, replaced
     m, h, w = raw.shape
-    dr, dc = half[0] + reach, half[1] + reach
-    r0 = np.clip(pts[:, 0] - dr, 0, h)
-    r1 = np.clip(pts[:, 0] + dr + 1, 0, h)
-    c0 = np.clip(pts[:, 1] - dc, 0, w)
-    c1 = np.clip(pts[:, 1] + dc + 1, 0, w)
     for f in np.flatnonzero(bad.any(axis=(1, 2))):
         # summed-area table: bad pixels in each point's rectangle
         sat = np.zeros((h + 1, w + 1), dtype=np.int64)
         sat[1:, 1:] = np.cumsum(np.cumsum(bad[f], axis=0), axis=1)
-        count = sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0]
-        tainted[:, f] = count > 0
+        tainted[:, f] = _any_within(sat, pts, (half[0] + reach, half[1] + reach))
         if replace:
             good = raw[f][~bad[f]]
             raw[f][bad[f]] = good.mean() if good.size else 0.0
             replaced[int(f)] = sat
     return tainted, replaced
+
+
+def _any_within(sat: np.ndarray, centres: np.ndarray, margin: tuple[int, int]) -> np.ndarray:
+    """(n,) bool: a pixel counted by `sat` (summed-area table, (H + 1, W + 1)) lies within
+    `margin` (rows, columns) px of each of `centres` (n, 2)."""
+    h, w = sat.shape[0] - 1, sat.shape[1] - 1
+    r0, r1 = np.clip(centres[:, 0] - margin[0], 0, h), np.clip(centres[:, 0] + margin[0] + 1, 0, h)
+    c0, c1 = np.clip(centres[:, 1] - margin[1], 0, w), np.clip(centres[:, 1] + margin[1] + 1, 0, w)
+    return sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0] > 0
 
 
 def _flag_moved(replaced: dict, pts: np.ndarray, half: tuple[int, int], reach: int, disp: np.ndarray,
@@ -285,15 +288,11 @@ def _flag_moved(replaced: dict, pts: np.ndarray, half: tuple[int, int], reach: i
     disp, zncc, status : ndarray (n, m, 2), (n, m), (n, m)
         The chunk's results, by the same frame index; flagged points become NaN.
     """
+    margin = (half[0] + reach - _MOTION_PX, half[1] + reach - _MOTION_PX)
     for f, sat in replaced.items():
-        h, w = sat.shape[0] - 1, sat.shape[1] - 1
-        ok = status[:, f] == 0
         # a 1-D point's other component is 0 (the axis kernel) or along its direction (the 2-D one)
         found = pts + np.round(np.nan_to_num(disp[:, f], nan=0.0)).astype(np.int64)
-        dr, dc = half[0] + reach - _MOTION_PX, half[1] + reach - _MOTION_PX
-        r0, r1 = np.clip(found[:, 0] - dr, 0, h), np.clip(found[:, 0] + dr + 1, 0, h)
-        c0, c1 = np.clip(found[:, 1] - dc, 0, w), np.clip(found[:, 1] + dc + 1, 0, w)
-        near = ok & (sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0] > 0)
+        near = (status[:, f] == 0) & _any_within(sat, found, margin)
         disp[near, f] = np.nan
         zncc[near, f] = np.nan
         status[near, f] = kernel.NON_FINITE
@@ -785,8 +784,9 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     # the pixels within the points' reach: `_clean` looks no further (a few edge points on a
     # large frame reach a small part of it)
     dr, dc = half[0] + reach, half[1] + reach
-    reached = (slice(max(int(pts[:, 0].min()) - dr, 0), int(pts[:, 0].max()) + dr + 1),
-               slice(max(int(pts[:, 1].min()) - dc, 0), int(pts[:, 1].max()) + dc + 1))
+    r_lo, r_hi = max(int(pts[:, 0].min()) - dr, 0), min(int(pts[:, 0].max()) + dr + 1, h)
+    c_lo, c_hi = max(int(pts[:, 1].min()) - dc, 0), min(int(pts[:, 1].max()) + dc + 1, w)
+    reached = (slice(r_lo, r_hi), slice(c_lo, c_hi))
     if chunk_frames is None:
         if plan.prefilter:
             # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
@@ -799,8 +799,7 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
             # out of cache; a launch wakes the threads, 0.1-0.3 ms after a pause). Frames read
             # from a file (a video's frames) come whole: there the whole frames count.
             if as_is and isinstance(frames, np.ndarray):
-                rows, cols = (len(range(*sl.indices(size))) for sl, size in zip(reached, (h, w)))
-                chunk_bytes = dtype.itemsize * rows * cols
+                chunk_bytes = dtype.itemsize * (r_hi - r_lo) * (c_hi - c_lo)
             else:
                 chunk_bytes = (dtype.itemsize if as_is else 4) * h * w
             chunk_frames = int(np.clip((4 << 20) // chunk_bytes, 4, 256))
