@@ -63,6 +63,8 @@ and of point-frames, the 2-D solve's refusals, and pyIDI's ``DirectionalLucasKan
 process and on the same threads: its throughput, our speed-up (best of
 ``--directional-repeat`` runs each, both timed alternately), the rms difference and
 correlation of the vertical displacements (and each one's error where the truth is known).
+``ssd``: ours on the same points with ``criterion="ssd"`` (the plain SSD, pyIDI's criterion,
+for a steady light): its agreement with pyIDI, its error or its residual from free fall.
 """
 from __future__ import annotations
 
@@ -388,6 +390,7 @@ def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int]
     tmp.cleanup()
     along_y = track(video, pts, subset, direction="y")
     both = track(video, pts, subset)
+    ssd_dy = track(video, pts, subset, direction="auto", criterion="ssd").displacement[:, :, 0]
     dy = auto.displacement[:, :, 0]
     result = {"image": list(video.shape[1:]), "n_points": int(len(pts)), "n_frames": int(len(video)),
               "subset": list(subset), "subset_frames_per_s": max(rates),
@@ -402,9 +405,15 @@ def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int]
               # a rigid body's points move alike: the spread across points, median over frames
               "spread_across_points_px": {"auto": float(np.nanmedian(np.nanstd(dy, axis=0))),
                                           "y": float(np.nanmedian(np.nanstd(along_y.displacement[:, :, 0], axis=0)))}}
+    # the same points with the plain SSD (criterion="ssd"), pyIDI's criterion
+    result["ssd"] = {"tracked_fraction": float(np.mean(np.isfinite(ssd_dy).all(axis=1)))}
     if truth is not None:
         result["rms_error_px"] = float(np.sqrt(np.nanmean((dy - truth) ** 2)))
         result["motion_rms_px"] = float(np.sqrt(np.mean(truth ** 2)))
+        result["ssd"]["rms_error_px"] = float(np.sqrt(np.nanmean((ssd_dy - truth) ** 2)))
+    if free_fall:
+        result["free_fall_residual_px"] = free_fall_residual(dy)
+        result["ssd"]["free_fall_residual_px"] = free_fall_residual(ssd_dy)
     if pyidi is None:
         result["pyidi"] = {"skipped": "pyidi is not installed (pip install .[compare])"}
         return result
@@ -421,10 +430,12 @@ def directional_case(video: np.ndarray, pts: np.ndarray, subset: tuple[int, int]
                        "correlation": float(np.corrcoef(dy[both_ok], their_dy[both_ok])[0, 1]),
                        "y_rms_difference_px": float(np.sqrt(np.mean((y_dy[y_ok] - their_dy[y_ok]) ** 2))),
                        "y_correlation": float(np.corrcoef(y_dy[y_ok], their_dy[y_ok])[0, 1])}
+    ssd_ok = np.isfinite(ssd_dy) & np.isfinite(their_dy)
+    result["ssd"]["rms_difference_from_pyidi_px"] = float(np.sqrt(np.mean((ssd_dy[ssd_ok] - their_dy[ssd_ok]) ** 2)))
+    result["ssd"]["correlation_with_pyidi"] = float(np.corrcoef(ssd_dy[ssd_ok], their_dy[ssd_ok])[0, 1])
     if truth is not None:
         result["pyidi"]["rms_error_px"] = float(np.sqrt(np.nanmean((their_dy - truth) ** 2)))
     if free_fall:
-        result["free_fall_residual_px"] = free_fall_residual(dy)
         result["pyidi"]["free_fall_residual_px"] = free_fall_residual(their_dy)
     return result
 

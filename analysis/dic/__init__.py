@@ -32,8 +32,8 @@ from analysis.dic.columns import ColumnTrack, columns_of, track_columns
 from analysis.dic.onset import motion_onset
 from analysis.dic.selection import TextureChoice, TextureMap, texture_map, texture_points
 from analysis.dic.subsets import grid_points
-from analysis.dic.tracking import STATUS, DicQuality, DicResult, average_rows, to_metres, track
+from analysis.dic.tracking import CRITERIA, STATUS, DicQuality, DicResult, average_rows, to_metres, track
 
-__all__ = ["STATUS", "ColumnTrack", "DicQuality", "DicResult", "Face", "TextureChoice", "TextureMap", "average_rows",
+__all__ = ["CRITERIA", "STATUS", "ColumnTrack", "DicQuality", "DicResult", "Face", "TextureChoice", "TextureMap", "average_rows",
            "columns_of", "face_grid", "find_face", "grid_points", "motion_onset", "subset_height_inside",
            "texture_map", "texture_points", "to_metres", "track", "track_columns"]

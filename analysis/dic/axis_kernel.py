@@ -16,7 +16,10 @@ subset (orthogonal to ``fhat``), is::
 
 where ``S_ab`` are the sums of products of the zero-mean subsets (``d`` the interpolant's
 derivative along the axis at the same samples, ``df``, ``dg`` the root sums of squared
-deviations). It converges quadratically on speckle and on edges alike. ``k`` follows ``v``
+deviations). It converges quadratically on speckle and on edges alike. With the plain SSD
+(``criterion`` SSD) the step is ``dv = (F_fd - F_dg) / F_dd``, ``F_ab`` the same sums of
+products without the means removed (both subsets less the same constant, the reference
+subset's mean, which the SSD does not see). ``k`` follows ``v``
 when it strays more than 0.75 px (a hysteresis, so that an iteration near a half pixel does
 not flip between two placements).
 
@@ -35,7 +38,7 @@ import math
 import numba
 import numpy as np
 
-from analysis.dic.kernel import (FASTMATH, HISTORY, LEFT_IMAGE, LOW_CORRELATION, NON_FINITE, NOT_CONVERGED, OK,
+from analysis.dic.kernel import (FASTMATH, HISTORY, LEFT_IMAGE, LOW_CORRELATION, NON_FINITE, NOT_CONVERGED, OK, SSD,
                                  prediction_weights, same_as_reference)
 from analysis.dic.threads import worth_threads
 
@@ -267,7 +270,7 @@ def _place(raw, fi, axis, pr, pc, k, SH, SW, mean, strip, n_across, gbuf, corr):
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wt, dt, tol, max_iter, zncc_min,
-                mean, w, dw, gbuf, corr, v):
+                criterion, mean, w, dw, gbuf, corr, v):
     """Gauss-Newton along `axis` from v for one point in chunk frame fi -> (status, v, zncc, steps).
 
     `wt`, `dt` (D, TAPS): the tap polynomials by power (see `_taps`).
@@ -347,7 +350,7 @@ def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wt
         if not (vf > 0.0 and vg > 0.0 and math.isfinite(vf) and math.isfinite(vg) and math.isfinite(sdg)):
             st = NON_FINITE if not (math.isfinite(sgg) and math.isfinite(sdg)) else LOW_CORRELATION
             break
-        den = (sdd - sd * sd / N) - cfd * cfd / vf
+        den = sdd if criterion == SSD else (sdd - sd * sd / N) - cfd * cfd / vf
         if not den > 0.0:
             st = LOW_CORRELATION
             break
@@ -356,7 +359,10 @@ def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wt
         df = math.sqrt(vf)
         dg = math.sqrt(vg)
         zn = cfg / (df * dg)
-        dv = -(df / dg) * (cdg - cfd * cfg / vf) / den
+        if criterion == SSD:
+            dv = (sfd - sdg) / den
+        else:
+            dv = -(df / dg) * (cdg - cfd * cfg / vf) / den
         v += dv
         if abs(dv) < tol:
             st = OK
@@ -368,7 +374,7 @@ def _solve_axis(raw, fi, strip, run_sums, gram, ref, axis, pr, pc, SH, SW, K, wt
 
 @numba.njit(cache=True, parallel=True, fastmath=FASTMATH)
 def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pts, sel, axis_of, SH, SW, tainted, wpoly,
-                     dpoly, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status, block):
+                     dpoly, tol, max_iter, zncc_min, criterion, hist, nhist, disp, zncc, iters, status, block):
     """Track the points `sel`, each along its image axis, through the frames ``order`` of a chunk.
 
     Parameters
@@ -398,7 +404,7 @@ def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pt
         Non-zero: a non-finite pixel of that chunk frame lies within the point's reach.
     wpoly, dpoly : float64 (K, D)
         Tap weights and their derivatives as polynomials of the fractional offset.
-    tol, max_iter, zncc_min
+    tol, max_iter, zncc_min, criterion
         As for `analysis.dic.kernel.track_chunk`.
     hist, nhist, disp, zncc, iters, status
         As for `analysis.dic.kernel.track_chunk` (written for the points of `sel` only); the
@@ -444,12 +450,12 @@ def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pt
                 for j in range(nh):
                     v += _PREDICT[nh, j] * hist[i, j, axis]
                 st, vv, zn, it = _solve_axis(raw, fi, strip, run_sums[ii], gram[ii], ref, axis, pr, pc, SH, SW, K,
-                                             wt, dt, tol, max_iter, zncc_min, mean, w, dw, gbuf, corr, v)
+                                             wt, dt, tol, max_iter, zncc_min, criterion, mean, w, dw, gbuf, corr, v)
                 if st != OK and nh >= 2:
                     # the extrapolation can overshoot a sudden jump: fall back to the last good
                     st2, v2, zn2, it2 = _solve_axis(raw, fi, strip, run_sums[ii], gram[ii], ref, axis, pr, pc, SH,
-                                                    SW, K, wt, dt, tol, max_iter, zncc_min, mean, w, dw, gbuf,
-                                                    corr, hist[i, 0, axis])
+                                                    SW, K, wt, dt, tol, max_iter, zncc_min, criterion, mean, w,
+                                                    dw, gbuf, corr, hist[i, 0, axis])
                     it += it2
                     if st2 == OK:
                         st, vv, zn = st2, v2, zn2

@@ -95,7 +95,7 @@ def track_columns(frames, points, subset: int | tuple[int, int] = 31, reference:
         with the recording's length. None (default): the means are returned.
     **options
         `track`'s other keyword options (``interpolant``, ``tol``, ``max_iter``, ``zncc_min``,
-        ``min_contrast``, ``max_cond``, ``direction``, ``max_leakage``, ``chunk_frames``).
+        ``min_contrast``, ``max_cond``, ``direction``, ``max_leakage``, ``criterion``, ``chunk_frames``).
 
     Returns
     -------

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from analysis.dic.subsets import check_points
-from analysis.dic.tracking import DicQuality, DicResult, direction_mode, track
+from analysis.dic.tracking import DicQuality, DicResult, criterion_code, direction_mode, track
 from analysis.errors import AnalysisError, ArgumentError
 
 __all__ = ["connect", "merge_blocks", "point_blocks", "track_distributed"]
@@ -50,7 +50,7 @@ def merge_blocks(parts: list[DicResult]) -> DicResult:
     ----------
     parts : list of DicResult
         Results of consecutive blocks of points (the same frames, subset, reference and
-        interpolant).
+        interpolant and criterion).
     """
     if not parts:
         raise ArgumentError("merge_blocks: no blocks to merge")
@@ -66,7 +66,8 @@ def merge_blocks(parts: list[DicResult]) -> DicResult:
     return DicResult(points=np.concatenate([p.points for p in parts]),
                      displacement=np.concatenate([p.displacement for p in parts]),
                      quality=DicQuality(**fields), reason=[r for p in parts for r in p.reason],
-                     subset=first.subset, reference=first.reference, interpolant=first.interpolant, along=along)
+                     subset=first.subset, reference=first.reference, interpolant=first.interpolant, along=along,
+                     criterion=first.criterion)
 
 
 def connect(scheduler: Any):
@@ -136,6 +137,10 @@ def track_distributed(frames, points, subset: int | tuple[int, int] = 31, refere
     if shape is None or len(shape) != 3:
         raise ArgumentError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")
     pts = check_points(points, subset, tuple(int(v) for v in shape[1:]), options.get("interpolant", "bspline7"))
+    # a bad direction or criterion refused here, before connecting, not in every task
+    direction = options.pop("direction", None)
+    direction_mode(direction, len(pts))
+    criterion_code(options.get("criterion", "znssd"))
     client, own = connect(scheduler)
     try:
         if block_points is None:
@@ -146,8 +151,6 @@ def track_distributed(frames, points, subset: int | tuple[int, int] = 31, refere
         # share a key that this call releases when it ends)
         data = client.scatter(frames, broadcast=True, hash=False) if isinstance(frames, np.ndarray) else frames
         run = uuid.uuid4().hex[:12]
-        direction = options.pop("direction", None)
-        direction_mode(direction, len(pts))  # a bad one refused here, not in every task
         per_point = not (direction is None or isinstance(direction, str) or np.ndim(direction) == 1)
         futures = [client.submit(track, data, pts[a:b], subset, reference, key=f"fullfield-dic-{run}-{i}",
                                  direction=np.asarray(direction)[a:b] if per_point else direction, **options)

@@ -25,7 +25,14 @@ the zero-mean ``(u . grad f) / df`` less its projection on ``fhat``, the change 
 subset's contrast as its content moves. With a speckle that change is nil; with an edge
 inside the subset it is not, and the 2-D points' step (which leaves it out) would converge
 only linearly there. A step smaller than ``tol`` ends the iteration: Gauss-Newton converges
-quadratically near the solution, so the error left after it is far below ``tol``. The ZNCC reported is ``sum(fhat g) / dg`` at the last interpolated position.
+quadratically near the solution, so the error left after it is far below ``tol``. The ZNCC
+reported is ``sum(fhat g) / dg`` at the last interpolated position.
+
+With the plain SSD (``criterion`` SSD) the step is ``dp = sum(A g) - sum(A f)``, ``A = H^-1
+grad f`` (1-D: ``u J / sum(J^2)``, ``J = u . grad f``): the same sweep, with ``A`` stored
+zero-mean and its mean times ``sum(g)`` added back (`_ssd_images`). Its subset keeps its
+brightness, so there is no contrast change to follow and the step is exact on edges as it
+stands; the ZNCC is reported all the same.
 """
 from __future__ import annotations
 
@@ -37,8 +44,8 @@ import numpy as np
 from analysis.dic.threads import worth_threads
 
 __all__ = ["AUTO", "ELSEWHERE", "FASTMATH", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE",
-           "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "TWO_D", "all_finite", "copy_frames",
-           "image_axes", "prediction_weights", "reference_subsets", "same_as_reference", "track_chunk"]
+           "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "SSD", "TWO_D", "ZNSSD", "all_finite",
+           "copy_frames", "image_axes", "prediction_weights", "reference_subsets", "same_as_reference", "track_chunk"]
 
 
 # Per (point, frame) status codes; names and meanings in analysis.dic.STATUS.
@@ -53,6 +60,12 @@ NO_TEXTURE_ALONG = 7
 
 #: `track_chunk`'s ``inactive`` code of a point another kernel tracks (left untouched).
 ELSEWHERE = 255
+
+# The criterion the Gauss-Newton steps minimise: the zero-normalised SSD (blind to a change of
+# the subset's brightness and contrast) or the plain SSD (no offset and gain to estimate: less
+# noise on few-feature subsets, but a change of light reads as motion).
+ZNSSD = 0
+SSD = 1
 
 
 @numba.njit(cache=True, inline="always")
@@ -307,8 +320,8 @@ def _poly_weights(wpoly, t, acc, out):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax, fhat, SW, b, i,
-           tmp, wy, wx, wacc, p0, p1):
+def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax, fhat, SW, b, a_mean, criterion,
+           i, tmp, wy, wx, wacc, p0, p1):
     """Gauss-Newton from (p0, p1) for point i in chunk frame fi -> (status, p0, p1, zncc, steps).
 
     The subset is ``SH = fhat.shape[1]`` rows by ``SW`` columns (padded to ``SP``).
@@ -362,8 +375,13 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
             break
         dg = math.sqrt(var)
         zn = sf / dg
-        dpy = sy / dg - b[i, 0]
-        dpx = sx / dg - b[i, 1]
+        if criterion == SSD:
+            # sum(A g) - sum(A f): the zero-mean images' sums plus their means times sum(g)
+            dpy = sy + a_mean[i, 0] * sg - b[i, 0]
+            dpx = sx + a_mean[i, 1] * sg - b[i, 1]
+        else:
+            dpy = sy / dg - b[i, 0]
+            dpx = sx / dg - b[i, 1]
         p0 -= dpy
         p1 -= dpx
         if dpy * dpy + dpx * dpx < tol * tol:
@@ -375,7 +393,7 @@ def _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter, zncc_min, ay, ax
 
 
 @numba.njit(cache=True, parallel=True, fastmath=FASTMATH)
-def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inactive, tainted,
+def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, a_mean, criterion, inactive, tainted,
                 wpoly, K, tol, max_iter, zncc_min, hist, nhist, disp, zncc, iters, status, block):
     """Track all points through the frames ``order`` of a chunk (see the module docstring).
 
@@ -395,8 +413,10 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
         width).
     SW : int
         Subset width, px (columns; the height SH is ``fhat.shape[1]``).
-    b : float64 (n, 2)
-        ``sum(A' fhat)`` per point.
+    b, a_mean : float64 (n, 2)
+        `reference_subsets`' constants of each point's step.
+    criterion : int
+        ZNSSD or SSD (as `reference_subsets` was given).
     inactive : uint8 (n,)
         Non-zero: the point is refused (that status code is written, with NaN); ELSEWHERE:
         another kernel tracks it (nothing is written).
@@ -468,12 +488,13 @@ def track_chunk(raw, coef, ref, order, out_col, pts, fhat, ay, ax, SW, b, inacti
                     p0 += _PREDICT[nh, j] * hist[i, j, 0]
                     p1 += _PREDICT[nh, j] * hist[i, j, 1]
                 st, q0, q1, zn, it = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol, max_iter,
-                                            zncc_min, ay, ax, fhat, SW, b, i, tmp, wy, wx, wacc, p0, p1)
+                                            zncc_min, ay, ax, fhat, SW, b, a_mean, criterion, i, tmp, wy, wx,
+                                            wacc, p0, p1)
                 if st != OK and nh >= 2:
                     # the extrapolation can overshoot a sudden jump: fall back to the last good
                     st2, s0, s1, zn2, it2 = _solve(raw, coef, ref, fi, pr, pc, K, wpoly, tol,
-                                                   max_iter, zncc_min, ay, ax, fhat, SW, b, i, tmp, wy,
-                                                   wx, wacc, hist[i, 0, 0], hist[i, 0, 1])
+                                                   max_iter, zncc_min, ay, ax, fhat, SW, b, a_mean, criterion, i,
+                                                   tmp, wy, wx, wacc, hist[i, 0, 0], hist[i, 0, 1])
                     it += it2
                     if st2 == OK:
                         st, q0, q1, zn = st2, s0, s1, zn2
@@ -586,7 +607,7 @@ def _copy_frame(src, out, f):
 
 
 def reference_subsets(ref, gy, gx, g_origin, pts, SH, SW, SP, min_contrast, max_cond, mode, udir, max_leak,
-                      auto_cond):
+                      auto_cond, criterion):
     """Per point: what the inverse-compositional steps need, computed once from the reference.
 
     Parameters
@@ -615,6 +636,9 @@ def reference_subsets(ref, gy, gx, g_origin, pts, SH, SW, SP, min_contrast, max_
         AUTO's limit on a 1-D point's leakage (see `leakage` below).
     auto_cond : float
         AUTO's condition above which a point is tracked 1-D where it can be.
+    criterion : int
+        ZNSSD or SSD: the criterion whose steps the images make (the texture's figures and
+        the points' refusals do not depend on it).
 
     Returns
     -------
@@ -623,7 +647,9 @@ def reference_subsets(ref, gy, gx, g_origin, pts, SH, SW, SP, min_contrast, max_
         for the points 1-D along an image axis, `image_axes`: `analysis.dic.axis_kernel`
         tracks those from the reference's own runs).
     b : float64 (n, 2)
-        ``sum(A' fhat)`` (zero where the images are).
+        ZNSSD: ``sum(A' fhat)``; SSD: ``sum(A f)`` (zero where the images are).
+    a_mean : float64 (n, 2)
+        SSD: the steepest-descent images' means (removed from `ay`, `ax`); ZNSSD: zero.
     inactive : uint8 (n,)
         0, or the refusal code (NON_FINITE, NO_TEXTURE, ONE_DIRECTION or NO_TEXTURE_ALONG, in
         that priority).
@@ -641,6 +667,7 @@ def reference_subsets(ref, gy, gx, g_origin, pts, SH, SW, SP, min_contrast, max_
     ay = np.zeros((n, SH, SP), dtype=np.float32)
     ax = np.zeros((n, SH, SP), dtype=np.float32)
     b = np.zeros((n, 2))
+    a_mean = np.zeros((n, 2))
     inactive = np.zeros(n, dtype=np.uint8)
     cond = np.empty(n)
     contrast = np.empty(n)
@@ -648,9 +675,9 @@ def reference_subsets(ref, gy, gx, g_origin, pts, SH, SW, SP, min_contrast, max_
     noise_gain = np.empty(n)
     direction = np.full((n, 2), np.nan)
     leakage = np.full(n, np.nan)
-    outputs = (fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
+    outputs = (fhat, ay, ax, b, a_mean, inactive, cond, contrast, texture, noise_gain, direction, leakage)
     args = (ref, gy, gx, np.asarray(g_origin, dtype=np.int64), pts, SH, SW, min_contrast, max_cond, mode, udir,
-            max_leak, auto_cond) + outputs
+            max_leak, auto_cond, criterion) + outputs
     # about 20 ns per subset pixel on one thread
     if worth_threads(2e-8 * n * SH * SW):
         _subsets_parallel(*args)
@@ -661,23 +688,26 @@ def reference_subsets(ref, gy, gx, g_origin, pts, SH, SW, SP, min_contrast, max_
 
 @numba.njit(cache=True, parallel=True)
 def _subsets_parallel(ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond,
-                      fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+                      criterion, fhat, ay, ax, b, a_mean, inactive, cond, contrast, texture, noise_gain, direction,
+                      leakage):
     for i in numba.prange(pts.shape[0]):
         _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond,
-                      fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
+                      criterion, fhat, ay, ax, b, a_mean, inactive, cond, contrast, texture, noise_gain, direction,
+                      leakage)
 
 
 @numba.njit(cache=True)
-def _subsets_serial(ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat,
-                    ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+def _subsets_serial(ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond,
+                    criterion, fhat, ay, ax, b, a_mean, inactive, cond, contrast, texture, noise_gain, direction, leakage):
     for i in range(pts.shape[0]):
         _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond,
-                      fhat, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage)
+                      criterion, fhat, ay, ax, b, a_mean, inactive, cond, contrast, texture, noise_gain, direction,
+                      leakage)
 
 
 @numba.njit(cache=True)
-def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond, fhat,
-                  ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage):
+def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond, mode, udir, max_leak, auto_cond,
+                  criterion, fhat, ay, ax, b, a_mean, inactive, cond, contrast, texture, noise_gain, direction, leakage):
     """`reference_subsets` for point i, into row i of its outputs."""
     RH = SH // 2
     RW = SW // 2
@@ -765,6 +795,10 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
     if one_d and _image_axis(uy, ux) >= 0:
         # the axis kernel tracks it from the reference's own runs: no images (left zero)
         return
+    if criterion == SSD:
+        _ssd_images(i, ref, gy, gx, r0, c0, gr, gc, SH, SW, mean, df, one_d, uy, ux, hyy, hyx, hxx, fhat, ay, ax, b,
+                    a_mean)
+        return
     # 1-D: the exact Gauss-Newton step of the ZNSSD along u. J, the derivative of the
     # normalised subset, is the zero-mean a / df less its projection on fhat (the subset's
     # contrast changes as an edge moves inside it; neglected, the iteration converges only
@@ -817,3 +851,65 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
             bx += np.float64(vx) * np.float64(fh)
     b[i, 0] = by
     b[i, 1] = bx
+
+
+@numba.njit(cache=True, inline="always")
+def _ssd_images(i, ref, gy, gx, r0, c0, gr, gc, SH, SW, mean, df, one_d, uy, ux, hyy, hyx, hxx, fhat, ay, ax, b,
+                a_mean):
+    """`_point_subset`'s images of the plain SSD's step for point i (whose texture is accepted).
+
+    The step is ``dp = sum(A g) - sum(A f)`` with ``A = H^-1 grad f`` (2-D) or
+    ``u (u . grad f) / sum((u . grad f)^2)`` (1-D along u): no normalisation, so no change of
+    contrast to follow either. Stored as zero-mean images (their sums with ``g`` then hold its
+    contrast, not its brightness, in float32) and their means `a_mean`; ``b = sum(A f)`` from
+    the float32 values the kernel uses, so that rounding cancels at the solution.
+    """
+    N = SH * SW
+    det = hyy * hxx - hyx * hyx
+    jj = 0.0
+    if one_d:
+        for r in range(SH):
+            for c in range(SW):
+                j = uy * gy[gr + r, gc + c] + ux * gx[gr + r, gc + c]
+                jj += j * j
+    my = 0.0
+    mx = 0.0
+    for r in range(SH):
+        for c in range(SW):
+            a = gy[gr + r, gc + c]
+            e = gx[gr + r, gc + c]
+            if one_d:
+                a_s = (uy * a + ux * e) / jj
+                my += uy * a_s
+                mx += ux * a_s
+            else:
+                my += (hxx * a - hyx * e) / det
+                mx += (hyy * e - hyx * a) / det
+    my /= N
+    mx /= N
+    by = 0.0
+    bx = 0.0
+    sf = 0.0
+    for r in range(SH):
+        for c in range(SW):
+            a = gy[gr + r, gc + c]
+            e = gx[gr + r, gc + c]
+            if one_d:
+                a_s = (uy * a + ux * e) / jj
+                vy = np.float32(uy * a_s - my)
+                vx = np.float32(ux * a_s - mx)
+            else:
+                vy = np.float32((hxx * a - hyx * e) / det - my)
+                vx = np.float32((hyy * e - hyx * a) / det - mx)
+            f = np.float64(np.float32(ref[r0 + r, c0 + c]))
+            ay[i, r, c] = vy
+            ax[i, r, c] = vx
+            # the ZNCC the kernel reports still needs the normalised subset
+            fhat[i, r, c] = np.float32((ref[r0 + r, c0 + c] - mean) / df)
+            by += np.float64(vy) * f
+            bx += np.float64(vx) * f
+            sf += f
+    b[i, 0] = by + my * sf
+    b[i, 1] = bx + mx * sf
+    a_mean[i, 0] = my
+    a_mean[i, 1] = mx

@@ -50,9 +50,16 @@ and along what. A point 1-D along an image axis is tracked by `analysis.dic.axis
 current frame read at whole pixels, the reference interpolated along the axis (prefiltered
 once), the same criterion with its exact Gauss-Newton step; a run whose every point is such
 prefilters no frame. Oblique 1-D points and 2-D points go through `analysis.dic.kernel`.
+
+Criterion (``criterion=``): ``"znssd"`` (default) absorbs a change of the subset's brightness
+and contrast (illumination drift, flicker, a body turning in the light); ``"ssd"``, the plain
+sum of squared differences that pyIDI's Lucas-Kanade methods minimise, reads such a change as
+motion but has no offset and gain to estimate, so its noise is lower where a subset holds few
+features (an edge): for a steady light (docs/offline.md gives the figures).
 """
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -67,14 +74,17 @@ from analysis.dic.interpolation import (KERNELS, derivative_polynomials, n_taps,
 from analysis.dic.subsets import check_points, padded_width, subset_shape, subset_spec
 from analysis.errors import ArgumentError
 
-__all__ = ["AXES", "STATUS", "DicQuality", "DicResult", "average_rows", "direction_mode", "split_components",
-           "to_metres", "track"]
+__all__ = ["AXES", "CRITERIA", "STATUS", "DicQuality", "DicResult", "average_rows", "criterion_code", "direction_mode",
+           "split_components", "to_metres", "track"]
 
 #: Names of the per (point, frame) status codes.
 STATUS: tuple[str, ...] = (
     "ok", "no texture", "one-directional texture", "not converged", "low correlation",
     "left the image", "non-finite data", "no texture along the direction",
 )
+
+#: `track`'s ``criterion`` names and the kernels' codes.
+CRITERIA: dict[str, int] = {"znssd": kernel.ZNSSD, "ssd": kernel.SSD}
 
 #: Named directions of `track`'s ``direction`` (unit vectors ``(uy, ux)``).
 AXES: dict[str, tuple[float, float]] = {"y": (1.0, 0.0), "x": (0.0, 1.0)}
@@ -150,6 +160,8 @@ class DicResult:
         Index of the reference frame (all zeros).
     interpolant : str
         Interpolant used.
+    criterion : str
+        ``"znssd"`` or ``"ssd"`` (`track`'s ``criterion``).
     along : ndarray (n_points, n_frames), float64, or None
         A 1-D point's displacement along ``quality.direction`` px (NaN for 2-D points and
         where the status is not ``ok``); None when every point was tracked 2-D.
@@ -163,6 +175,7 @@ class DicResult:
     reference: int = 0
     interpolant: str = "bspline7"
     along: np.ndarray | None = None
+    criterion: str = "znssd"
 
     @property
     def valid(self) -> np.ndarray:
@@ -299,11 +312,12 @@ def _flag_moved(replaced: dict, pts: np.ndarray, half: tuple[int, int], reach: i
 
 
 def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], min_contrast: float,
-                    max_cond: float, mode: int, udir: np.ndarray, max_leakage: float, auto_cond: float):
-    """Per point: normalised subset, zero-mean steepest-descent images, b, refusal codes, quality.
+                    max_cond: float, mode: int, udir: np.ndarray, max_leakage: float, auto_cond: float,
+                    criterion: int):
+    """Per point: normalised subset, zero-mean steepest-descent images, b, their means, refusal codes, quality.
 
     ``shape`` is the subset's ``(height, width)`` px; the arrays are (n, height, padded width);
-    `mode` and `udir` are `direction_mode`'s.
+    `mode` and `udir` are `direction_mode`'s, `criterion` a code of `CRITERIA`.
     """
     ref64 = np.ascontiguousarray(ref, dtype=np.float64)
     sh, sw = shape
@@ -312,12 +326,13 @@ def _reference_data(ref: np.ndarray, pts: np.ndarray, shape: tuple[int, int], mi
     window = (int(pts[:, 0].min()) - sh // 2, int(pts[:, 0].max()) + sh // 2 + 1,
               int(pts[:, 1].min()) - sw // 2, int(pts[:, 1].max()) + sw // 2 + 1)
     gy, gx = reference_gradient(ref64, window)
-    fh, ay, ax, b, inactive, cond, contrast, texture, noise_gain, direction, leakage = kernel.reference_subsets(
-        ref64, gy, gx, (window[0], window[2]), pts, int(sh), int(sw), padded_width(sw), float(min_contrast),
-        float(max_cond), int(mode), udir, float(max_leakage), float(auto_cond))
+    fh, ay, ax, b, a_mean, inactive, cond, contrast, texture, noise_gain, direction, leakage = \
+        kernel.reference_subsets(ref64, gy, gx, (window[0], window[2]), pts, int(sh), int(sw), padded_width(sw),
+                                 float(min_contrast), float(max_cond), int(mode), udir, float(max_leakage),
+                                 float(auto_cond), int(criterion))
     quality = dict(hessian_cond=cond, contrast=contrast, texture=texture, noise_gain=noise_gain,
                    direction=direction, leakage=leakage)
-    return fh, ay, ax, b, inactive, quality
+    return fh, ay, ax, b, a_mean, inactive, quality
 
 
 def direction_mode(direction, n_points: int) -> tuple[int, np.ndarray]:
@@ -362,6 +377,31 @@ def direction_mode(direction, n_points: int) -> tuple[int, np.ndarray]:
         raise ArgumentError(f"DIC direction of point {bad} is {tuple(vec[bad])}: a direction needs a finite, "
                             f"non-zero (uy, ux)")
     return kernel.FIXED, vec / norm[:, None]
+
+
+def criterion_code(criterion: Any) -> int:
+    """`track`'s ``criterion`` (a name of `CRITERIA`) as the kernels' code.
+
+    Parameters
+    ----------
+    criterion : str
+        ``"znssd"`` or ``"ssd"``.
+
+    Returns
+    -------
+    int
+        ``kernel.ZNSSD`` or ``kernel.SSD``.
+
+    Raises
+    ------
+    ArgumentError
+        For any other value, naming the valid ones and the closest.
+    """
+    if isinstance(criterion, str) and criterion in CRITERIA:
+        return CRITERIA[criterion]
+    close = difflib.get_close_matches(str(criterion).lower(), list(CRITERIA), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise ArgumentError(f"DIC criterion must be one of {', '.join(map(repr, CRITERIA))}, got {criterion!r}{hint}")
 
 
 def _direction_name(u: np.ndarray) -> str:
@@ -492,6 +532,7 @@ def track(
     direction: Any = None,
     max_leakage: float = 0.1,
     auto_cond: float = 10.0,
+    criterion: str = "znssd",
     chunk_frames: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     scheduler: Any = None,
@@ -553,6 +594,11 @@ def track(
         texture (the real ball recording's table) up to 6.3, edges 26 to 337; on the real
         falling ball, 2-D solves of its edges (conditions 26-38) scatter 0.35 px between
         points of the rigid ball, 1-D ones 0.03 px.
+    criterion : {"znssd", "ssd"}
+        What the Gauss-Newton steps minimise (see the module docstring): ``"znssd"`` (default),
+        the zero-normalised SSD, blind to changes of the light; ``"ssd"``, the plain SSD, less
+        noisy on edges under a steady light, biased by a changing one. The ZNCC of `quality`
+        and ``zncc_min`` are the same for both.
     chunk_frames : int, optional
         Frames per chunk (default: about 2 MB of float32 coefficients, 4 to 64 frames; when
         every point is 1-D along an axis, about 4 MB of frames as read, 4 to 256).
@@ -586,10 +632,11 @@ def track(
                                  progress=by_points, interpolant=interpolant, tol=tol, max_iter=max_iter,
                                  zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond,
                                  direction=direction, max_leakage=max_leakage, auto_cond=auto_cond,
-                                 chunk_frames=chunk_frames)
+                                 criterion=criterion, chunk_frames=chunk_frames)
     run = start_tracking(frames, points, subset, reference, interpolant=interpolant, tol=tol, max_iter=max_iter,
                          zncc_min=zncc_min, min_contrast=min_contrast, max_cond=max_cond, direction=direction,
-                         max_leakage=max_leakage, auto_cond=auto_cond, chunk_frames=chunk_frames, progress=progress)
+                         max_leakage=max_leakage, auto_cond=auto_cond, criterion=criterion, chunk_frames=chunk_frames,
+                         progress=progress)
     n, n_frames = len(run.points), run.n_frames
     disp = np.empty((n, n_frames, 2))
     along = np.empty((n, n_frames)) if np.isfinite(run.quality["direction"][:, 0]).any() else None
@@ -607,7 +654,8 @@ def track(
     quality = DicQuality(zncc=zncc, iterations=iters, status=status, **run.quality)
     return DicResult(points=run.points, displacement=disp, quality=quality,
                      reason=run.reasons(status_counts(n, n_frames, status)),
-                     subset=run.subset, reference=run.reference, interpolant=run.interpolant, along=along)
+                     subset=run.subset, reference=run.reference, interpolant=run.interpolant, along=along,
+                     criterion=run.criterion)
 
 
 @dataclass(frozen=True)
@@ -652,7 +700,7 @@ class TrackingRun:
     chunks : iterator of TrackChunk
         The reference frame first, then the chunks forwards from it, then backwards; tracking
         happens as they are taken, each chunk's arrays new (the caller may keep them).
-    subset, reference, interpolant
+    subset, reference, interpolant, criterion
         As given to `start_tracking`.
     inactive : ndarray (n_points,), uint8
         0, or the code of the point's refusal at the reference frame.
@@ -670,6 +718,7 @@ class TrackingRun:
     interpolant: str
     inactive: np.ndarray
     thresholds: tuple[float, float, float, float, float | None]
+    criterion: str = "znssd"
 
     def reasons(self, counts: "StatusCounts") -> list[str]:
         """One line per point from its status counts: empty for a 2-D point valid in every frame, else why not."""
@@ -730,8 +779,8 @@ def status_counts(n_points: int, n_frames: int, status: np.ndarray | None = None
 def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference: int = 0, *,
                    interpolant: str = "bspline7", tol: float = 1e-2, max_iter: int = 20, zncc_min: float = 0.9,
                    min_contrast: float = 0.01, max_cond: float = 100.0, direction: Any = None,
-                   max_leakage: float = 0.1, auto_cond: float = 10.0, chunk_frames: int | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> TrackingRun:
+                   max_leakage: float = 0.1, auto_cond: float = 10.0, criterion: str = "znssd",
+                   chunk_frames: int | None = None, progress: Callable[[int, int], None] | None = None) -> TrackingRun:
     """Check the inputs and set up from the reference frame; the frames are tracked as `chunks` is taken.
 
     For callers that reduce the results as they come (`analysis.dic.track_columns`) instead
@@ -767,14 +816,15 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
         raise ArgumentError(f"DIC max_leakage must be a number >= 0, got {max_leakage!r}")
     if not auto_cond >= 1:
         raise ArgumentError(f"DIC auto_cond must be a condition number >= 1, got {auto_cond!r}")
+    code = criterion_code(criterion)
     if not (chunk_frames is None or isinstance(chunk_frames, (int, np.integer)) and chunk_frames >= 1):
         raise ArgumentError(f"DIC chunk_frames must be an integer >= 1, got {chunk_frames!r}")
 
     half, reach = (sh // 2, sw // 2), _reach(interpolant)
     ref = np.array(np.asarray(frames[reference]), dtype=np.float32, order="C")
     ref_tainted = _clean(ref[None], pts, half, reach)[0][:, 0]
-    fhat, ay, ax, b, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond, mode, udir,
-                                                      max_leakage, auto_cond)
+    fhat, ay, ax, b, a_mean, inactive, qual = _reference_data(ref, pts, (sh, sw), min_contrast, max_cond, mode,
+                                                              udir, max_leakage, auto_cond, code)
     inactive[ref_tainted != 0] = kernel.NON_FINITE
     point_direction = qual["direction"]
     plan = _kernel_plan(ref, pts, half, inactive, point_direction, interpolant, wpoly)
@@ -849,9 +899,9 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 try:
                     if plan.prefilter:
                         # (the 2-D kernel also writes the refused points' NaN and codes)
-                        kernel.track_chunk(raw, c, ref, local, local, pts, fhat, ay, ax, sw, b, plan.inactive,
-                                           tainted, wpoly, K, float(tol), int(max_iter), float(zncc_min), hist, nhist,
-                                           disp, zncc, iters, status, 16)
+                        kernel.track_chunk(raw, c, ref, local, local, pts, fhat, ay, ax, sw, b, a_mean, code,
+                                           plan.inactive, tainted, wpoly, K, float(tol), int(max_iter),
+                                           float(zncc_min), hist, nhist, disp, zncc, iters, status, 16)
                     elif plan.refused:
                         refused = plan.inactive != kernel.ELSEWHERE
                         refused &= plan.inactive != 0
@@ -861,8 +911,8 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                     if len(plan.on_axis):
                         axis_kernel.track_chunk_axis(raw, *plan.runs, ref, plan.means, local, local, pts,
                                                      plan.on_axis, plan.axis_of, int(sh), int(sw), tainted, wpoly,
-                                                     plan.dpoly, float(tol), int(max_iter), float(zncc_min), hist,
-                                                     nhist, disp, zncc, iters, status, 16)
+                                                     plan.dpoly, float(tol), int(max_iter), float(zncc_min),
+                                                     code, hist, nhist, disp, zncc, iters, status, 16)
                 finally:
                     numba.set_parallel_chunksize(old)
                 if replaced:
@@ -877,7 +927,7 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     return TrackingRun(points=pts, n_frames=n_frames, quality=qual, chunks=chunks(), subset=spec,
                        reference=int(reference), interpolant=interpolant, inactive=inactive,
                        thresholds=(min_contrast, max_cond, zncc_min, max_leakage,
-                                   auto_cond if mode == kernel.AUTO else None))
+                                   auto_cond if mode == kernel.AUTO else None), criterion=criterion)
 
 
 @dataclass(frozen=True)

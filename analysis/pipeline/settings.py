@@ -108,6 +108,11 @@ class DicSettings:
         edge, stripes along the beam); ``"y"``: every subset along the image's rows only (the
         bending direction of a level beam); null: 2-D only (one-directional subsets refused).
         The chain needs the deflection only, so a subset tracked along y is a full result.
+    criterion : "znssd" or "ssd"
+        ``track``'s ``criterion``: ``"znssd"`` (default), blind to changes of the light
+        (drift, flicker, a lamp at mains frequency); ``"ssd"``, the plain SSD: up to a third
+        less noise on subsets that hold a single edge, under a light that does not change; a
+        change of light reads as motion (docs/offline.md).
     points : "auto", "grid" or "texture"
         Where the subsets go: ``"grid"``, the rows of points of ``roi``; ``"texture"``, at
         every ``step`` px along the beam, the ``rows`` subsets (at most) with the least noisy
@@ -137,6 +142,7 @@ class DicSettings:
     chunk_frames: int | None = None  # frames per read; None: about 2 MB
     scheduler: str | None = None
     direction: Literal["auto", "y"] | None = "auto"
+    criterion: Literal["znssd", "ssd"] = "znssd"
     points: Literal["auto", "grid", "texture"] = "auto"
     memory_mb: float = 64.0
 

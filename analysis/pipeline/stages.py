@@ -99,7 +99,7 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     # In subset-frames (points x frames): the unit DIC throughput is quoted in.
     report = (lambda d, t: progress("dic", d * n_points, t * n_points)) if progress else None
     options = dict(tol=s.tolerance, max_iter=s.max_iterations, chunk_frames=s.chunk_frames, progress=report,
-                   direction=s.direction)
+                   direction=s.direction, criterion=s.criterion)
     motion = _beam_motion(face.tilt, video.mm_per_px)
     scratch = getattr(inputs, "scratch", None)
     n_cols = len(np.unique(points[:, 1]))

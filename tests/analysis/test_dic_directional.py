@@ -167,8 +167,9 @@ def test_an_8_bit_banded_texture_like_issue_18_s_recording_is_tracked_along_y_wi
     assert res.quality.one_directional.all() and res.valid.all()
     assert np.all(res.quality.hessian_cond > 10)
     error = res.displacement[:, 1:, 0] - motion[1:]
-    # both frames' noise (1 grey level and the rounding's) through the noise gain, with the
-    # price of the ZNSSD's invariance to light on a texture of edges (measured 1.34 x)
+    # both frames' noise (1 grey level and the rounding's) through the noise gain, with room for
+    # the price of the ZNSSD's invariance to light on edges (up to 1.36 x on single edges,
+    # tests/analysis/test_dic_criterion.py; here, 12 edges of both signs, 0.95 x)
     predicted = np.sqrt(2.0 * (1.0 + 1.0 / 12.0)) * np.median(res.quality.noise_gain)
     assert np.sqrt(np.mean(error ** 2)) < 1.6 * predicted
     assert np.abs(np.mean(error)) < 0.2 * predicted                       # no bias
@@ -325,6 +326,11 @@ def test_the_dic_stage_on_a_bare_beam_picks_edge_points_and_gets_the_deflection(
     truth = r.lab.displacement(out["positions_m"], r.times[FRAMES_AT])
     error = out["displacement_m"] - (truth - truth[:, :1])
     assert np.sqrt(np.mean(error ** 2)) < 0.01 * np.sqrt(np.mean(truth ** 2))
+    # dic.criterion reaches the tracker: the plain SSD's own numbers, as close to the truth
+    ssd = run_dic(types.SimpleNamespace(video=video), parse_settings(overrides=["dic.step=16", "dic.criterion=ssd"]),
+                  {}, None)
+    assert not np.array_equal(ssd["displacement_m"], out["displacement_m"])
+    assert np.sqrt(np.mean((ssd["displacement_m"] - (truth - truth[:, :1])) ** 2)) < 0.01 * np.sqrt(np.mean(truth ** 2))
     with pytest.raises(Exception, match="DIC lost"):
         run_dic(types.SimpleNamespace(video=video), parse_settings(overrides=["dic.step=16", "dic.points=grid"]),
                 {}, None)

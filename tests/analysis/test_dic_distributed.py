@@ -74,9 +74,13 @@ def test_two_workers_reading_the_recording_by_path_give_the_local_result(recordi
             twice = [track(in_memory, points[:50], scheduler=client) for _ in range(2)]
             # 1-D along y: the axis kernel, reading the 12-bit words of the file as they are
             along_y = track(video.frames, points, scheduler=client, block_points=37, direction="y")
+            ssd = track(video.frames, points, scheduler=client, block_points=37, criterion="ssd")
         local_y = track(video.frames, points, direction="y")
+        local_ssd = track(video.frames, points, criterion="ssd")
     _same(remote, local)
     _same(along_y, local_y)
+    _same(ssd, local_ssd)
+    assert ssd.criterion == "ssd" and remote.criterion == "znssd"
     # the words read from the file as they are, and the same frames as floats
     with open_video(path) as video:
         as_float = track(np.asarray(video.frames[:], dtype=np.float32), points, direction="y")
@@ -114,6 +118,8 @@ def test_bad_cluster_settings_are_refused_before_any_work(recording):
             track(video.frames, points, scheduler=8786)
         with pytest.raises(ArgumentError, match="subset"):
             track(video.frames, [[1, 1]], scheduler="tcp://127.0.0.1:1")     # the points first
+        with pytest.raises(ArgumentError, match="did you mean 'ssd'"):
+            track(video.frames, points, scheduler="tcp://127.0.0.1:1", criterion="SSD")   # then the criterion
     with pytest.raises(ArgumentError, match="block_points"):
         point_blocks(10, 0)
 
