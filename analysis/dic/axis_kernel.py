@@ -379,10 +379,10 @@ def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pt
 
     Parameters
     ----------
-    raw : float32 (m, H, W)
-        The chunk's frames as they are (`analysis.dic.tracking` marks the points within reach
-        of a non-finite pixel in `tainted`; a subset that meets one further out is
-        ``NON_FINITE`` in that frame).
+    raw : (m, H, W) float32 or integer
+        The chunk's frames: as they are (a subset that holds a non-finite pixel is
+        ``NON_FINITE`` in that frame), or, beside 2-D points, with such pixels replaced
+        (`tainted` then marks the points within their reach).
     strips, run_sums, gram : float32 (s, L), float64 (s, RUNS), float64 (s, RUNS, RUNS)
         The reference's shifted subsets around each point of `sel` (`reference_runs`).
     ref : float32 (H, W)
@@ -401,7 +401,7 @@ def track_chunk_axis(raw, strips, run_sums, gram, ref, means, order, out_col, pt
     SH, SW : int
         Subset rows and columns.
     tainted : uint8 (n, m)
-        Non-zero: a non-finite pixel of that chunk frame lies within the point's reach.
+        Non-zero: the point is ``NON_FINITE`` in that chunk frame (not tracked).
     wpoly, dpoly : float64 (K, D)
         Tap weights and their derivatives as polynomials of the fractional offset.
     tol, max_iter, zncc_min, criterion

@@ -44,7 +44,7 @@ import numpy as np
 from analysis.dic.threads import worth_threads
 
 __all__ = ["AUTO", "ELSEWHERE", "FASTMATH", "FIXED", "HISTORY", "LEFT_IMAGE", "LOW_CORRELATION", "NON_FINITE",
-           "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "SSD", "TWO_D", "ZNSSD", "all_finite",
+           "NOT_CONVERGED", "NO_TEXTURE", "NO_TEXTURE_ALONG", "OK", "ONE_DIRECTION", "SSD", "TWO_D", "ZNSSD",
            "copy_frames", "image_axes", "prediction_weights", "reference_subsets", "same_as_reference", "track_chunk"]
 
 
@@ -536,50 +536,6 @@ def copy_frames(src, out) -> bool:
     else:
         _copy_serial(src, out, bad)
     return not bad.any()
-
-
-def all_finite(src, rows: slice = slice(None), cols: slice = slice(None)) -> bool:
-    """Whether every value of frames `src` (m, H, W) is finite (read only: no copy).
-
-    Parameters
-    ----------
-    src : float array (m, H, W)
-    rows, cols : slice, optional
-        Only these rows and columns (steps of 1).
-    """
-    r0, r1, _ = rows.indices(src.shape[1])
-    c0, c1, _ = cols.indices(src.shape[2])
-    bad = np.zeros(len(src), dtype=np.uint8)
-    # about 0.1 ns per pixel on one thread
-    if worth_threads(1e-10 * len(src) * max(r1 - r0, 0) * max(c1 - c0, 0)):
-        _finite_parallel(src, r0, r1, c0, c1, bad)
-    else:
-        _finite_serial(src, r0, r1, c0, c1, bad)
-    return not bad.any()
-
-
-@numba.njit(cache=True, parallel=True)
-def _finite_parallel(src, r0, r1, c0, c1, bad):
-    for f in numba.prange(src.shape[0]):
-        bad[f] = _frame_not_finite(src, f, r0, r1, c0, c1)
-
-
-@numba.njit(cache=True)
-def _finite_serial(src, r0, r1, c0, c1, bad):
-    for f in range(src.shape[0]):
-        bad[f] = _frame_not_finite(src, f, r0, r1, c0, c1)
-
-
-@numba.njit(cache=True)
-def _frame_not_finite(src, f, r0, r1, c0, c1):
-    ok = True
-    for r in range(r0, r1):
-        # a row's slice indexed from 0: the compiler then knows no index is negative (no
-        # wrap-around test) and vectorises the loop (indexing src[f, r, c] from c0 measured 8x slower)
-        row = src[f, r, c0:c1]
-        for c in range(row.shape[0]):
-            ok &= math.isfinite(row[c])
-    return 0 if ok else 1
 
 
 @numba.njit(cache=True, parallel=True)

@@ -26,8 +26,9 @@ within its reach gets status 6 (``non-finite data``) in that frame, never a numb
 from it. The reach is the subset, the taps, 4 px of motion and the distance beyond which the
 prefilter carries less than 1e-7 of a pixel's value (26 px for the septic B-spline); a subset
 found further than 4 px from its place is checked again where it was found. Where only points
-along an image axis are tracked no frame is prefiltered: the pixel stays, and a subset that
-moves onto it finds it (status 6 too).
+along an image axis are tracked no frame is prefiltered and nothing spreads: the pixel stays,
+and a subset that reads it is status 6 in that frame; the others are as they would be without
+it.
 
 A point (or a frame of it) that cannot be trusted is NaN with a status code and a reason;
 it is never a silent wrong number. Status codes (``DicQuality.status``, names in ``STATUS``):
@@ -199,16 +200,14 @@ def _reach(interpolant: str) -> int:
     return k // 2 + _MOTION_PX + int(np.ceil(np.log(1e-7) / np.log(z)))
 
 
-def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool,
-                 reached: tuple[slice, slice] = (slice(None), slice(None))) -> tuple[np.ndarray, bool]:
+def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool) -> tuple[np.ndarray, bool | None]:
     """A chunk's frames (m, height, width) as the kernels read them, and whether all are finite.
 
-    With `as_is` (the axis kernel alone reads them: it finds a non-finite pixel itself),
-    frames of the native byte order and C order are returned as they are where it can read
-    them so: integer frames (they hold no NaN), and float32 frames, checked within `reached`
-    (rows, columns: the points' reach, which is all `_clean` looks at) by reading only.
-    Otherwise a float32 copy (`_clean` may write to it), converted and checked in one pass
-    (`kernel.copy_frames`) into `out` when it holds m frames or more.
+    With `as_is` (the axis kernel alone reads them: it finds a non-finite pixel in the subsets
+    it reads itself), frames of the native byte order and C order are returned as they are
+    where it can read them so: integer frames (they hold no NaN), and float32 frames, not
+    checked (None). Otherwise a float32 copy (`_clean` may write to it), converted and checked
+    in one pass (`kernel.copy_frames`) into `out` when it holds m frames or more.
     """
     m = src.shape[0]
     numba_takes = src.ndim == 3 and src.dtype.kind in "iuf" and src.dtype.itemsize <= 8 and src.dtype.isnative
@@ -216,7 +215,7 @@ def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool,
         if src.dtype.kind in "iu" and src.dtype.itemsize <= 2:
             return src, True
         if src.dtype == np.float32:
-            return src, kernel.all_finite(src, *reached)
+            return src, None
     if not numba_takes:
         # anything numba cannot take as it is: numpy converts, then the check
         raw = np.array(src, dtype=np.float32, order="C")
@@ -226,31 +225,29 @@ def _load_frames(src: np.ndarray, out: np.ndarray | None, as_is: bool,
 
 
 def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
-           finite: bool | None = None, replace: bool = True) -> tuple[np.ndarray, dict]:
-    """Where a point is within reach of a non-finite pixel; with `replace`, those pixels replaced.
+           finite: bool | None = None) -> tuple[np.ndarray, dict]:
+    """Where a point is within reach of a non-finite pixel, and those pixels replaced.
 
     Parameters
     ----------
     raw : float32 (m, H, W)
-        Frames; with `replace` their NaN / inf pixels become the frame's finite mean (0 if
-        none), for the prefilter, which would spread them; without, they stay (and `raw`
-        is only read) for the axis kernel, which reads the frames as they are.
+        Frames; their NaN / inf pixels become the frame's finite mean (0 if none), for the
+        prefilter, which would spread them.
     pts : int64 (n, 2)
     half : (int, int)
         Subset half-height and half-width, px.
     reach : int
         Reach beyond the subset's edge, px.
     finite : bool, optional
-        Already known: every pixel within the points' reach is finite (`_load_frames`); None:
-        checked here.
+        Already known: every pixel is finite (`_load_frames`); None: checked here.
 
     Returns
     -------
     tainted : ndarray (n_points, m), uint8
         1 where a point is within reach of a non-finite pixel in that frame.
     replaced : dict of int to ndarray (H + 1, W + 1), int64
-        With `replace`, per frame that had non-finite pixels, the summed-area table of where
-        they were (for `_flag_moved`).
+        Per frame that had non-finite pixels, the summed-area table of where they were (for
+        `_flag_moved`).
     """
     tainted = np.zeros((len(pts), raw.shape[0]), dtype=np.uint8)
     replaced: dict = {}
@@ -267,10 +264,9 @@ def _clean(raw: np.ndarray, pts: np.ndarray, half: tuple[int, int], reach: int,
         sat = np.zeros((h + 1, w + 1), dtype=np.int64)
         sat[1:, 1:] = np.cumsum(np.cumsum(bad[f], axis=0), axis=1)
         tainted[:, f] = _any_within(sat, pts, (half[0] + reach, half[1] + reach))
-        if replace:
-            good = raw[f][~bad[f]]
-            raw[f][bad[f]] = good.mean() if good.size else 0.0
-            replaced[int(f)] = sat
+        good = raw[f][~bad[f]]
+        raw[f][bad[f]] = good.mean() if good.size else 0.0
+        replaced[int(f)] = sat
     return tainted, replaced
 
 
@@ -831,12 +827,10 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     # the axis kernel alone reads a camera's integers and float32 frames as they are
     dtype = np.dtype(getattr(frames, "dtype", np.float32))
     as_is = not plan.prefilter and (dtype.kind in "iu" and dtype.itemsize <= 2 or dtype == np.float32)
-    # the pixels within the points' reach: `_clean` looks no further (a few edge points on a
-    # large frame reach a small part of it)
+    # the pixels within the points' reach (a few edge points on a large frame reach a small part of it)
     dr, dc = half[0] + reach, half[1] + reach
     r_lo, r_hi = max(int(pts[:, 0].min()) - dr, 0), min(int(pts[:, 0].max()) + dr + 1, h)
     c_lo, c_hi = max(int(pts[:, 1].min()) - dc, 0), min(int(pts[:, 1].max()) + dc + 1, w)
-    reached = (slice(r_lo, r_hi), slice(c_lo, c_hi))
     if chunk_frames is None:
         if plan.prefilter:
             # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
@@ -882,8 +876,13 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
                 end = min(pos + chunk_frames, stop) if direction > 0 else max(pos - chunk_frames, stop)
                 lo, hi = (pos, end) if direction > 0 else (end + 1, pos + 1)
                 m = hi - lo
-                raw, finite = _load_frames(np.asarray(frames[lo:hi]), frame_buffer, as_is, reached)
-                tainted, replaced = _clean(raw, pts, half, reach, finite, replace=plan.prefilter)
+                raw, finite = _load_frames(np.asarray(frames[lo:hi]), frame_buffer, as_is)
+                if plan.prefilter:
+                    tainted, replaced = _clean(raw, pts, half, reach, finite)
+                else:
+                    # no prefilter, so nothing spreads: the axis kernel reads each subset's own
+                    # pixels only, and one that holds a non-finite pixel is NON_FINITE there
+                    tainted, replaced = np.zeros((n, m), dtype=np.uint8), {}
                 # the 1-D points along an axis read the frames at whole pixels: no prefilter for them
                 c = prefilter(raw, interpolant, out=coef[:m], work=work) if plan.prefilter else raw
                 local = np.arange(m, dtype=np.int64)

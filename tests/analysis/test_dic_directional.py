@@ -122,23 +122,28 @@ def test_a_still_frame_is_exactly_still_and_a_subset_leaving_the_frame_is_refuse
     assert "left the image" in res.reason[2]
 
 
-def test_a_non_finite_pixel_spoils_only_the_frames_and_points_within_its_reach():
+def test_a_non_finite_pixel_spoils_only_the_subset_that_reads_it():
+    # along an axis no frame is prefiltered, so nothing spreads: the subset of point 0 (rows
+    # 10-20 moved by about 0.7 px, columns 20-40) holds the pixel, its neighbours within the
+    # 2-D kernel's reach do not
     video = VIDEO.copy()
     video[5, 14, 30] = np.nan
-    res = track(video, POINTS, (11, 21), direction="y")
-    assert np.isnan(video[5, 14, 30]) and np.array_equal(video[6:], VIDEO[6:])   # the caller's frames untouched
-    bad = res.quality.status == STATUS.index("non-finite data")
-    assert bad[:, 5].any() and not bad[:, np.r_[0:5, 6:16]].any()
-    assert np.isnan(res.displacement[bad, 0]).all()
     clean = track(VIDEO, POINTS, (11, 21), direction="y")
-    untouched = ~bad.any(axis=1)
-    assert untouched.any()
-    assert np.array_equal(res.displacement[untouched], clean.displacement[untouched], equal_nan=True)
+    for frames in (video, video.astype(">f4")):                # read as they are, and a copy
+        res = track(frames, POINTS, (11, 21), direction="y")
+        bad = res.quality.status == STATUS.index("non-finite data")
+        assert np.array_equal(np.flatnonzero(bad.any(axis=1)), [0]) and np.array_equal(np.flatnonzero(bad[0]), [5])
+        assert np.isnan(res.displacement[0, 5, 0]) and "non-finite data x1" in res.reason[0]
+        assert np.array_equal(res.displacement[1:], clean.displacement[1:], equal_nan=True)
+        # point 0's later frames start from another prediction (the gap restarts it): the same
+        # motion within the convergence's error
+        later = np.r_[0:5, 6:16]
+        assert np.max(np.abs(res.displacement[0, later, 0] - clean.displacement[0, later, 0])) < 1e-4
+    assert np.isnan(video[5, 14, 30]) and np.array_equal(video[6:], VIDEO[6:])   # the caller's frames untouched
 
 
-def test_a_subset_that_moves_beyond_its_reach_onto_a_non_finite_pixel_is_non_finite_not_a_number():
-    # float32 frames are read as they are when finite within the points' reach (34 px beyond
-    # the subset for the septic spline); one that moves further onto a NaN finds it itself
+def test_a_subset_that_moves_onto_a_non_finite_pixel_is_non_finite_not_a_number():
+    # a subset that moves 42 px onto a NaN finds it there itself
     moves = 3.0 * np.arange(16)                          # 45 px down by the last frame
     video = np.stack([_stripes(m, 0.0, shape=(160, 160)) for m in moves])
     video[15, 62, 80] = np.nan                           # 42 px below the top subset's edge
