@@ -689,6 +689,12 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
     hyy = 0.0
     hyx = 0.0
     hxx = 0.0
+    # the gradients' sums, and with the subset's deviations: their shares that the ZNSSD's
+    # offset and gain take (see `_noise_hessian`)
+    sy = 0.0
+    sx = 0.0
+    syd = 0.0
+    sxd = 0.0
     for r in range(SH):
         for c in range(SW):
             d = ref[r0 + r, c0 + c] - mean
@@ -698,6 +704,10 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
             hyy += a * a
             hyx += a * e
             hxx += e * e
+            sy += a
+            sx += e
+            syd += a * d
+            sxd += e * d
     df = math.sqrt(ss) if finite else np.nan
     disc = math.sqrt(max((hyy - hxx) ** 2 / 4.0 + hyx * hyx, 0.0))
     lmax = (hyy + hxx) / 2.0 + disc
@@ -708,7 +718,10 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
     else:
         contrast[i] = np.inf if df > 0.0 else 0.0
     texture[i] = math.sqrt(lmin) / df if df > 0.0 else 0.0
-    noise_gain[i] = 1.0 / math.sqrt(lmin) if lmin > 0.0 else np.inf
+    nyy, nyx, nxx = _noise_hessian(criterion, N, ss, hyy, hyx, hxx, sy, sx, syd, sxd)
+    disc = math.sqrt(max((nyy - nxx) ** 2 / 4.0 + nyx * nyx, 0.0))
+    nmin = (nyy + nxx) / 2.0 - disc
+    noise_gain[i] = 1.0 / math.sqrt(nmin) if nmin > 0.0 else np.inf
     uy = 0.0
     ux = 0.0
     one_d = mode == FIXED
@@ -734,7 +747,8 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
         # u' H v with v = (ux, -uy), perpendicular to u
         leakage[i] = abs(uy * ux * (hyy - hxx) + (ux * ux - uy * uy) * hyx) / h1 if h1 > 0.0 else np.inf
         texture[i] = math.sqrt(h1) / df if df > 0.0 else 0.0
-        noise_gain[i] = 1.0 / math.sqrt(h1) if h1 > 0.0 else np.inf
+        n1 = uy * uy * nyy + 2.0 * uy * ux * nyx + ux * ux * nxx
+        noise_gain[i] = 1.0 / math.sqrt(n1) if n1 > 0.0 else np.inf
     if not finite:
         inactive[i] = NON_FINITE
     elif not (contrast[i] >= min_contrast and df > 0.0):
@@ -807,6 +821,23 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
             bx += np.float64(vx) * np.float64(fh)
     b[i, 0] = by
     b[i, 1] = bx
+
+
+@numba.njit(cache=True, inline="always")
+def _noise_hessian(criterion, N, ss, hyy, hyx, hxx, sy, sx, syd, sxd):
+    """The Hessian whose inverse times the pixel noise's variance is the displacement's (2 x 2: yy, yx, xx).
+
+    The plain SSD's is ``H = sum(g g')`` (``g`` the intensity gradient). The ZNSSD's
+    unknowns also hold the subset's offset and gain, estimated from the same pixels: to first
+    order its displacement sees only the part of ``g`` orthogonal to the constant and to the
+    subset's deviations ``d``, ``H - s s' / N - t t' / sum(d^2)`` with ``s = sum(g)``,
+    ``t = sum(g d)``. On speckle both are about the same; a single edge's gradient (a bump of
+    one sign) loses much of itself to the offset (measured 1.2-1.4 x the SSD's noise).
+    """
+    if criterion == SSD or not ss > 0.0:
+        return hyy, hyx, hxx
+    return (hyy - sy * sy / N - syd * syd / ss, hyx - sy * sx / N - syd * sxd / ss,
+            hxx - sx * sx / N - sxd * sxd / ss)
 
 
 @numba.njit(cache=True, inline="always")

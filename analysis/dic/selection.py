@@ -5,7 +5,8 @@ structure filmed as it is has its features where they happen to be: its edges, a
 grain of its surface. `texture_points` scores every candidate centre by the noise gain of
 its subset (the displacement's standard deviation per unit of pixel noise, ``1 /
 sqrt(u' H u)`` along the wanted direction ``u``, ``H`` the subset's Hessian of intensity
-gradients, the same figure `track` reports as ``noise_gain``) and keeps, at each station
+gradients: the figure `track` reports as ``noise_gain`` with ``criterion="ssd"``; the
+default ZNSSD's is higher on single edges, by 1.2-1.4 x) and keeps, at each station
 along the structure, the best subsets that do not share pixels. Candidates are ranked by the
 noise gain of their subset's core (its middle half of the rows): an edge anywhere in a subset
 gives it the same gain, and the core puts it near the middle, where the subset keeps it as it
@@ -82,7 +83,7 @@ class TextureChoice:
     points : ndarray (n_points, 2), int64
         Subset centres ``(row, col)`` px, by column then row.
     noise_gain : ndarray (n_points,), px per intensity unit
-        Each point's ``1 / sqrt(u' H u)`` (or ``1 / sqrt(smallest eigenvalue)`` in 2-D).
+        Each point's ``1 / sqrt(u' H u)`` (or ``1 / sqrt(smallest eigenvalue)`` in 2-D): the plain SSD's.
     stations : ndarray (n_stations,), int64
         The columns searched; a station without a trackable subset has no point.
     """

@@ -111,9 +111,12 @@ class DicQuality:
         RMS intensity gradient in the subset's weakest direction over the intensity's standard
         deviation.
     noise_gain : ndarray (n_points,), px per intensity unit
-        ``1 / sqrt(smallest Hessian eigenvalue)``: the displacement standard deviation per unit
-        of independent pixel noise (multiply by the camera's noise to predict the noise floor).
-        For a 1-D point, along its direction (``1 / sqrt(u' H u)``), as is its `texture`.
+        The displacement standard deviation per unit of independent pixel noise (multiply by
+        the camera's noise to predict the noise floor), in the subset's noisiest direction;
+        for a 1-D point, along its direction. The plain SSD's is ``1 / sqrt(smallest Hessian
+        eigenvalue)`` (``1 / sqrt(u' H u)`` along ``u``); the ZNSSD's is the same of the
+        Hessian less the gradients' share that goes into the subset's offset and gain (about
+        the same on speckle, 1.2-1.4 x on a single edge).
     direction : ndarray (n_points, 2), float64
         The unit vector ``(uy, ux)`` a 1-D point was tracked along; NaN for a 2-D point.
     leakage : ndarray (n_points,), float64

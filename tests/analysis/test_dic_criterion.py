@@ -68,24 +68,27 @@ def test_the_ssd_tracks_an_edge_along_an_axis_and_along_a_vector():
     assert np.array_equal(auto.displacement, along_y.displacement, equal_nan=True)
 
 
-def test_on_single_edges_in_a_steady_light_the_ssd_has_the_hessian_s_noise_and_the_znssd_more():
+def test_on_single_edges_in_a_steady_light_the_ssd_is_less_noisy_and_each_noise_gain_predicts_its_error():
     # what the option is for: a subset that holds one edge, whose derivative is a bump of one
     # sign; the ZNSSD estimates an offset and a gain from the same pixels, and the bump's mean
-    # is lost to the offset (measured 1.23-1.36 x the noise; on 12 bands of both signs 1.0-1.1 x)
+    # is lost to the offset (measured 1.23-1.36 x the SSD's error; on 12 bands of both signs
+    # 1.0-1.1 x). Each criterion's noise_gain says so beforehand.
     rng = np.random.default_rng(1)
     motion = 0.4 * np.sin(np.linspace(0, 2 * np.pi, 40))
     frames = _bands(motion, width=400, edges=(15.3, 32.6), levels=(200.0, 2700.0, 200.0), height=48)
     video = (frames + rng.normal(0.0, 10.0, frames.shape)).astype(np.float32)
     pts = np.array([[r, c] for r in (15, 33) for c in range(20, 380, 10)])
-    rms = {}
+    rms, gain = {}, {}
     for criterion in ("znssd", "ssd"):
         res = track(video, pts, (11, 21), direction="y", criterion=criterion)
         assert res.valid.all()
         rms[criterion] = np.sqrt(np.mean((res.displacement[:, 1:, 0] - motion[1:]) ** 2))
-    # both frames' noise through the noise gain: the SSD's error is that
-    predicted = np.sqrt(2.0) * 10.0 * np.median(res.quality.noise_gain)
-    assert 0.85 * predicted < rms["ssd"] < 1.15 * predicted
+        gain[criterion] = np.median(res.quality.noise_gain)
+        # both frames' noise through the noise gain (measured 1.02-1.05 and 0.96-1.09 of it)
+        predicted = np.sqrt(2.0) * 10.0 * gain[criterion]
+        assert 0.85 * predicted < rms[criterion] < 1.15 * predicted
     assert rms["znssd"] > 1.15 * rms["ssd"]
+    assert gain["znssd"] > 1.15 * gain["ssd"]
 
 
 def test_a_change_of_light_is_absorbed_by_the_znssd_and_read_as_motion_by_the_ssd():

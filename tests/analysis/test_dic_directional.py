@@ -172,11 +172,10 @@ def test_an_8_bit_banded_texture_like_issue_18_s_recording_is_tracked_along_y_wi
     assert res.quality.one_directional.all() and res.valid.all()
     assert np.all(res.quality.hessian_cond > 10)
     error = res.displacement[:, 1:, 0] - motion[1:]
-    # both frames' noise (1 grey level and the rounding's) through the noise gain, with room for
-    # the price of the ZNSSD's invariance to light on edges (up to 1.36 x on single edges,
-    # tests/analysis/test_dic_criterion.py; here, 12 edges of both signs, 0.95 x)
+    # both frames' noise (1 grey level and the rounding's) through the ZNSSD's noise gain
+    # (measured 0.95 x)
     predicted = np.sqrt(2.0 * (1.0 + 1.0 / 12.0)) * np.median(res.quality.noise_gain)
-    assert np.sqrt(np.mean(error ** 2)) < 1.6 * predicted
+    assert np.sqrt(np.mean(error ** 2)) < 1.3 * predicted
     assert np.abs(np.mean(error)) < 0.2 * predicted                       # no bias
     assert np.mean(track(video, pts, 11).valid) < 0.2                     # 2-D: refused or lost
     # the 8-bit frames are read as they are (no float copy), to the same bits
@@ -263,10 +262,14 @@ def test_a_disc_that_brightens_as_it_falls_past_a_clipped_background_is_followed
 
 
 def test_the_texture_map_s_hessian_is_the_tracker_s():
+    # the plain SSD's noise gain is the Hessian's; the ZNSSD's is higher on these single edges
+    # (a share of each edge's gradient goes into the subset's offset)
     tex = texture_map(VIDEO[0], (11, 21))
-    res = track(VIDEO, POINTS, (11, 21), direction="y")
     h_y = tex.along("y")[POINTS[:, 0], POINTS[:, 1]]
-    assert np.allclose(1.0 / np.sqrt(h_y), res.quality.noise_gain, rtol=1e-9)
+    ssd = track(VIDEO, POINTS, (11, 21), direction="y", criterion="ssd")
+    assert np.allclose(1.0 / np.sqrt(h_y), ssd.quality.noise_gain, rtol=1e-9)
+    znssd = track(VIDEO, POINTS, (11, 21), direction="y")
+    assert np.all(znssd.quality.noise_gain > 1.2 / np.sqrt(h_y))
 
 
 def _edge_beam(frames_at, bits=12, **camera):
