@@ -48,7 +48,7 @@ recording tests/data/photron/ball_12bit (a dark ball falling about 37 px through
 front of a white background clipped at the camera's full scale, 4095), 11 x 21 px subsets
 picked by ``texture_points(..., edges_only=True)`` from the ball's top to its bottom: its
 outline where it is within about 6 degrees of level (elsewhere its edges are oblique and the
-ball's inner reflections do not move with it), rows 47 and 173; no truth, so the figures are
+ball's inner reflections do not move with it), rows 46 and 173; no truth, so the figures are
 the agreement with pyIDI and each tool's residual from free fall (``free_fall_residual_px``:
 the rms of each point's displacement less its least-squares quadratic in time).
 ``falling_disc``: the real ball's analogue with a known truth: a dark disc (radius 63 px, its

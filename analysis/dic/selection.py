@@ -3,10 +3,11 @@
 A printed speckle pattern makes every subset trackable, and a grid over it will do. A
 structure filmed as it is has its features where they happen to be: its edges, a stripe, the
 grain of its surface. `texture_points` scores every candidate centre by the noise gain of
-its subset (the displacement's standard deviation per unit of pixel noise, ``1 /
-sqrt(u' H u)`` along the wanted direction ``u``, ``H`` the subset's Hessian of intensity
-gradients: the figure `track` reports as ``noise_gain`` with ``criterion="ssd"``; the
-default ZNSSD's is higher on single edges, by 1.2-1.4 x) and keeps, at each station
+its subset (the displacement's standard deviation per unit of pixel noise along the wanted
+direction ``u``, the figure `track` reports as ``noise_gain`` with the same criterion: ``1 /
+sqrt(u' H u)`` for the plain SSD, ``H`` the subset's Hessian of intensity gradients; for the
+ZNSSD, of ``H`` less the gradients' share that the subset's offset and gain take, which
+favours an edge through the subset's centre row) and keeps, at each station
 along the structure, the best subsets that do not share pixels. Candidates are ranked by the
 noise gain of their subset's core (its middle half of the rows): an edge anywhere in a subset
 gives it the same gain, and the core puts it near the middle, where the subset keeps it as it
@@ -44,6 +45,12 @@ class TextureMap:
         The subset's intensity standard deviation over its mean (as `DicQuality.contrast`).
     subset : (int, int)
         Subset ``(height, width)`` px.
+    sy, sx : ndarray (height, width), float64
+        The subset's sums of the gradients, intensity / px.
+    ty, tx : ndarray (height, width), float64
+        Their sums with the subset's intensity deviations from its mean, intensity^2 / px.
+    ss : ndarray (height, width), float64
+        The subset's sum of squared deviations, intensity^2.
     """
 
     hyy: np.ndarray
@@ -51,6 +58,11 @@ class TextureMap:
     hxx: np.ndarray
     contrast: np.ndarray
     subset: tuple[int, int]
+    sy: np.ndarray
+    sx: np.ndarray
+    ty: np.ndarray
+    tx: np.ndarray
+    ss: np.ndarray
 
     def along(self, direction) -> np.ndarray:
         """``u' H u`` at every centre, (intensity / px)^2: how well the texture fixes direction ``u``.
@@ -73,6 +85,35 @@ class TextureMap:
         half_sum = (self.hyy + self.hxx) / 2
         return np.maximum(half_sum - np.sqrt(((self.hyy - self.hxx) / 2) ** 2 + self.hyx ** 2), 0.0)
 
+    def noise_strength(self, direction, criterion: str = "znssd") -> np.ndarray:
+        """``1 / noise_gain**2`` of `track` with `criterion` at every centre, (intensity / px)^2.
+
+        The plain SSD's is the Hessian's (`along`, or `smallest` for `direction` None); the
+        ZNSSD's is that of the Hessian less the gradients' share that its offset and gain take
+        (see `analysis.dic.kernel`): ``H - s s' / N - t t' / ss``.
+
+        Parameters
+        ----------
+        direction : "y", "x", (uy, ux) or None
+            Along ``u``; None: the weakest direction (2-D).
+        criterion : {"znssd", "ssd"}
+        """
+        if criterion == "ssd":
+            return self.smallest() if direction is None else self.along(direction)
+        if criterion != "znssd":
+            raise ArgumentError(f"texture criterion must be 'znssd' or 'ssd', got {criterion!r}")
+        n = self.subset[0] * self.subset[1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            over = np.where(self.ss > 0, 1.0 / self.ss, 0.0)
+        nyy = self.hyy - self.sy * self.sy / n - self.ty * self.ty * over
+        nyx = self.hyx - self.sy * self.sx / n - self.ty * self.tx * over
+        nxx = self.hxx - self.sx * self.sx / n - self.tx * self.tx * over
+        if direction is not None:
+            uy, ux = _unit(direction)
+            return np.maximum(uy * uy * nyy + 2.0 * uy * ux * nyx + ux * ux * nxx, 0.0)
+        half_sum = (nyy + nxx) / 2
+        return np.maximum(half_sum - np.sqrt(((nyy - nxx) / 2) ** 2 + nyx ** 2), 0.0)
+
 
 @dataclass(frozen=True)
 class TextureChoice:
@@ -83,7 +124,8 @@ class TextureChoice:
     points : ndarray (n_points, 2), int64
         Subset centres ``(row, col)`` px, by column then row.
     noise_gain : ndarray (n_points,), px per intensity unit
-        Each point's ``1 / sqrt(u' H u)`` (or ``1 / sqrt(smallest eigenvalue)`` in 2-D): the plain SSD's.
+        Each point's noise gain for the criterion asked for, along the direction (or in the
+        weakest direction, 2-D).
     stations : ndarray (n_stations,), int64
         The columns searched; a station without a trackable subset has no point.
     """
@@ -161,13 +203,17 @@ def texture_map(frame, subset) -> TextureMap:
     var = np.maximum(_box_sums(image * image, shape) / n - mean * mean, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         contrast = np.where(mean != 0, np.sqrt(var) / np.abs(mean), np.inf)
+    sy, sx = _box_sums(gy, shape), _box_sums(gx, shape)
+    # sum(g (I - mean)) = sum(g I) - mean sum(g)
+    ty, tx = _box_sums(gy * image, shape) - mean * sy, _box_sums(gx * image, shape) - mean * sx
     return TextureMap(_box_sums(gy * gy, shape), _box_sums(gy * gx, shape), _box_sums(gx * gx, shape),
-                      contrast, shape)
+                      contrast, shape, sy, sx, ty, tx, var * n)
 
 
 def texture_points(frame, region, subset, *, step: int, per_column: int = 2, direction="y",
                    min_contrast: float = 0.01, max_cond: float = 100.0, max_leakage: float = 0.1,
-                   auto_cond: float = 10.0, edges_only: bool = False, interpolant: str = "bspline7") -> TextureChoice:
+                   auto_cond: float = 10.0, edges_only: bool = False, interpolant: str = "bspline7",
+                   criterion: str = "znssd") -> TextureChoice:
     """The best-textured subsets at stations along the structure (the grid's alternative).
 
     At every ``step``-th column of `region`, the candidate centres are its rows; those that
@@ -209,6 +255,9 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
         the edge in their core.
     interpolant : str
         The interpolant `track` will use (its taps need a border).
+    criterion : {"znssd", "ssd"}
+        The criterion `track` will use: its noise gain ranks the candidates (the ZNSSD's is
+        higher where much of an edge's gradient goes into the subset's offset and gain).
 
     Returns
     -------
@@ -253,11 +302,12 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
             # the interpolant's tails, a few per cent, and still looks one-directional)
             usable = edge & _auto_choice(core, (uy, ux), max_leakage, auto_cond)[1]
             usable &= core.along((uy, ux)) >= 0.5 * strength
-    usable &= (tex.contrast >= min_contrast) & (strength > 0)
-    core_strength = core.smallest() if direction is None else core.along(direction)
+    noise = tex.noise_strength(direction, criterion)
+    usable &= (tex.contrast >= min_contrast) & (strength > 0) & (noise > 0)
+    core_noise = core.noise_strength(direction, criterion)
     with np.errstate(divide="ignore", invalid="ignore"):
-        gain = np.where(usable, 1.0 / np.sqrt(strength), np.inf)
-        rank = np.where(usable & (core_strength > 0), 1.0 / np.sqrt(core_strength), np.inf)
+        gain = np.where(usable, 1.0 / np.sqrt(noise), np.inf)
+        rank = np.where(usable & (core_noise > 0), 1.0 / np.sqrt(core_noise), np.inf)
     stations = np.arange(c_lo, c_hi + 1, step, dtype=np.int64)
     rows = np.arange(r_lo, r_hi + 1)
     picked, gains = [], []

@@ -208,7 +208,8 @@ def _texture_points(reference: np.ndarray, face: Any, subset, s: Any) -> tuple[n
     else:
         roi = [int(v) for v in s.roi]
     wanted = None if s.direction is None else "y"
-    choice = dic.texture_points(reference, roi, subset, step=s.step, per_column=s.rows, direction=wanted)
+    choice = dic.texture_points(reference, roi, subset, step=s.step, per_column=s.rows, direction=wanted,
+                                criterion=s.criterion)
     if len(choice.points) == 0:
         raise AnalysisError(f"DIC found no subset with texture to track in {roi} (row0, col0, height, width) px; "
                             f"check the video's focus and light, or give dic.roi")

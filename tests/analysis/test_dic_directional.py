@@ -249,7 +249,9 @@ def test_a_disc_that_brightens_as_it_falls_past_a_clipped_background_is_followed
     image = _dark_disc()
     picks = np.vstack([texture_points(image, region, subset, step=3, per_column=2, edges_only=True).points
                        for region in ((140, 60, 40, 100), (20, 60, 40, 100))])
-    assert set(picks[:, 0]) == {41, 159}                       # the disc's top and bottom
+    # the disc's top and bottom, each outline through its subset's centre row (there the
+    # ZNSSD's gain loses nothing to the edge's correlation with the subset's deviations)
+    assert set(picks[:, 0]) == {40, 160}
     shifts = 0.37 * np.arange(9)
     errors = {}
     for brightening in (0.0, 0.12):
@@ -270,6 +272,17 @@ def test_the_texture_map_s_hessian_is_the_tracker_s():
     assert np.allclose(1.0 / np.sqrt(h_y), ssd.quality.noise_gain, rtol=1e-9)
     znssd = track(VIDEO, POINTS, (11, 21), direction="y")
     assert np.all(znssd.quality.noise_gain > 1.2 / np.sqrt(h_y))
+    # and the map's noise figures are the tracker's, for both criteria, 1-D and 2-D
+    for criterion, res in (("ssd", ssd), ("znssd", znssd)):
+        strength = tex.noise_strength("y", criterion)[POINTS[:, 0], POINTS[:, 1]]
+        assert np.allclose(1.0 / np.sqrt(strength), res.quality.noise_gain, rtol=1e-6)
+    from sim.speckle import make_pattern, render
+    speckle = render(make_pattern(60, 120, rng=np.random.default_rng(3)), (60, 120))
+    pts = dic.grid_points((20, 30, 20, 60), 10, 21, (60, 120))
+    tex = texture_map(speckle, 21)
+    for criterion in ("ssd", "znssd"):
+        gain = track(speckle[None], pts, 21, criterion=criterion).quality.noise_gain
+        assert np.allclose(1.0 / np.sqrt(tex.noise_strength(None, criterion)[pts[:, 0], pts[:, 1]]), gain, rtol=1e-6)
 
 
 def _edge_beam(frames_at, bits=12, **camera):
@@ -347,17 +360,17 @@ def test_the_dic_stage_on_a_bare_beam_picks_edge_points_and_gets_the_deflection(
 def test_on_the_real_photron_ball_its_outline_is_tracked_along_y_and_auto_tracks_the_real_beam(photron_dir):
     ball = np.asarray(open_video(photron_dir / "ball_12bit.cihx").frames[:], dtype=np.float32)
     subset = (11, 21)
-    # the ball's outline where it is near level, at its top and its bottom (rows 47 and 173 in
+    # the ball's outline where it is near level, at its top and its bottom (rows 46 and 173 in
     # the first frame); not the subsets below its bottom whose rows are nearly all clipped at
     # 4095 but for a sliver of the outline (rows 177-178, 81-97 % saturated)
     edges = texture_points(ball[0], (44, 120, 136, 110), subset, step=3, per_column=2, edges_only=True).points
-    assert len(edges) >= 8 and set(np.unique(edges[:, 0])) == {47, 173}
+    assert len(edges) >= 8 and set(np.unique(edges[:, 0])) == {46, 173}
     auto = track(ball, edges, subset, direction="auto")
     assert auto.quality.one_directional.all() and auto.valid.all()
     assert np.array_equal(auto.displacement, track(ball, edges, subset, direction="y").displacement, equal_nan=True)
     dy = auto.displacement[:, :, 0]
     assert np.mean(dy[:, -1]) > 30                                 # the ball falls some 37 px
-    top = edges[:, 0] == 47
+    top = edges[:, 0] == 46
     assert np.median(np.std(dy[top], axis=0)) < 0.02               # the top of a rigid ball moves as one
     # any texture: never a subset that auto would solve in 2-D on an ill-posed texture (the
     # steep parts of the outline, whose 2-D solves scatter 0.35 px)
