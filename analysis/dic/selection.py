@@ -26,7 +26,7 @@ import numpy as np
 
 from analysis.dic.interpolation import reference_gradient
 from analysis.dic.subsets import subset_border, subset_shape
-from analysis.dic.tracking import AXES
+from analysis.dic.tracking import AXES, criterion_code
 from analysis.errors import ArgumentError
 
 __all__ = ["TextureMap", "TextureChoice", "texture_map", "texture_points"]
@@ -98,10 +98,9 @@ class TextureMap:
             Along ``u``; None: the weakest direction (2-D).
         criterion : {"znssd", "ssd"}
         """
+        criterion_code(criterion)
         if criterion == "ssd":
             return self.smallest() if direction is None else self.along(direction)
-        if criterion != "znssd":
-            raise ArgumentError(f"texture criterion must be 'znssd' or 'ssd', got {criterion!r}")
         n = self.subset[0] * self.subset[1]
         with np.errstate(divide="ignore", invalid="ignore"):
             over = np.where(self.ss > 0, 1.0 / self.ss, 0.0)
@@ -277,6 +276,7 @@ def texture_points(frame, region, subset, *, step: int, per_column: int = 2, dir
                             f"image axis), got {direction!r}")
     if not auto_cond >= 1:
         raise ArgumentError(f"texture_points: auto_cond must be a condition number >= 1, got {auto_cond!r}")
+    criterion_code(criterion)
     tex = texture_map(image, subset)
     sh, sw = tex.subset
     core = texture_map(image, (max(3, (sh // 2) | 1), sw))

@@ -204,7 +204,8 @@ def test_auto_changes_nothing_on_a_speckle_where_every_subset_is_2d(rng):
 
 @pytest.mark.parametrize("options, words", [({"direction": None, "edges_only": True}, "edges_only needs direction"),
                                              ({"direction": (1.0, 1.0), "edges_only": True}, "edges_only needs"),
-                                             ({"auto_cond": 0.5}, "auto_cond must be")])
+                                             ({"auto_cond": 0.5}, "auto_cond must be"),
+                                             ({"criterion": "zssd"}, "did you mean 'znssd'")])
 def test_texture_points_refuses_what_auto_cannot_do(options, words):
     with pytest.raises(ArgumentError, match=words):
         texture_points(VIDEO[0], (10, 20, 30, 100), (11, 21), step=10, **options)
