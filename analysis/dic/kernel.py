@@ -30,7 +30,7 @@ reported is ``sum(fhat g) / dg`` at the last interpolated position.
 
 With the plain SSD (``criterion`` SSD) the step is ``dp = sum(A g) - sum(A f)``, ``A = H^-1
 grad f`` (1-D: ``u J / sum(J^2)``, ``J = u . grad f``): the same sweep, with ``A`` stored
-zero-mean and its mean times ``sum(g)`` added back (`_ssd_images`). Its subset keeps its
+zero-mean and its mean times ``sum(g)`` added back (`_point_subset`). Its subset keeps its
 brightness, so there is no contrast change to follow and the step is exact on edges as it
 stands; the ZNCC is reported all the same.
 """
@@ -709,9 +709,7 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
             syd += a * d
             sxd += e * d
     df = math.sqrt(ss) if finite else np.nan
-    disc = math.sqrt(max((hyy - hxx) ** 2 / 4.0 + hyx * hyx, 0.0))
-    lmax = (hyy + hxx) / 2.0 + disc
-    lmin = max((hyy + hxx) / 2.0 - disc, 0.0)
+    lmin, lmax = _eigenvalues(hyy, hyx, hxx)
     cond[i] = lmax / lmin if lmin > 0.0 else np.inf
     if abs(mean) > 0.0:
         contrast[i] = df / math.sqrt(N) / abs(mean)
@@ -719,8 +717,7 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
         contrast[i] = np.inf if df > 0.0 else 0.0
     texture[i] = math.sqrt(lmin) / df if df > 0.0 else 0.0
     nyy, nyx, nxx = _noise_hessian(criterion, N, ss, hyy, hyx, hxx, sy, sx, syd, sxd)
-    disc = math.sqrt(max((nyy - nxx) ** 2 / 4.0 + nyx * nyx, 0.0))
-    nmin = (nyy + nxx) / 2.0 - disc
+    nmin = _eigenvalues(nyy, nyx, nxx)[0]
     noise_gain[i] = 1.0 / math.sqrt(nmin) if nmin > 0.0 else np.inf
     uy = 0.0
     ux = 0.0
@@ -741,13 +738,13 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
             uy = 0.0
             ux = 0.0
     h1 = uy * uy * hyy + 2.0 * uy * ux * hyx + ux * ux * hxx
+    n1 = uy * uy * nyy + 2.0 * uy * ux * nyx + ux * ux * nxx
     if one_d:
         direction[i, 0] = uy
         direction[i, 1] = ux
         # u' H v with v = (ux, -uy), perpendicular to u
         leakage[i] = abs(uy * ux * (hyy - hxx) + (ux * ux - uy * uy) * hyx) / h1 if h1 > 0.0 else np.inf
         texture[i] = math.sqrt(h1) / df if df > 0.0 else 0.0
-        n1 = uy * uy * nyy + 2.0 * uy * ux * nyx + ux * ux * nxx
         noise_gain[i] = 1.0 / math.sqrt(n1) if n1 > 0.0 else np.inf
     if not finite:
         inactive[i] = NON_FINITE
@@ -765,62 +762,78 @@ def _point_subset(i, ref, gy, gx, g_origin, pts, SH, SW, min_contrast, max_cond,
     if one_d and _image_axis(uy, ux) >= 0:
         # the axis kernel tracks it from the reference's own runs: no images (left zero)
         return
-    if criterion == SSD:
-        _ssd_images(i, ref, gy, gx, r0, c0, gr, gc, SH, SW, mean, df, one_d, uy, ux, hyy, hyx, hxx, fhat, ay, ax, b,
-                    a_mean)
-        return
-    # 1-D: the exact Gauss-Newton step of the ZNSSD along u. J, the derivative of the
-    # normalised subset, is the zero-mean a / df less its projection on fhat (the subset's
-    # contrast changes as an edge moves inside it; neglected, the iteration converges only
-    # linearly on edges); A_s = J / sum(J^2), stored as u A_s (see the module's docstring),
-    # and b then vanishes to rounding. 2-D: A = df H^-1 grad f per pixel, its mean removed.
-    det = hyy * hxx - hyx * hyx
+    # The step's images (see the module's docstring), their means from the sums above.
+    # 2-D: A = c H^-1 grad f per pixel, c = df for the ZNSSD (1 for the SSD), less its mean.
+    # 1-D along u: A_s = J / sum(J^2). For the ZNSSD, J (the derivative of the normalised
+    # subset) is the zero-mean u . grad f less its projection on fhat (the subset's contrast
+    # changes as an edge moves inside it; neglected, the iteration converges only linearly on
+    # edges): A_s = (df / n1) (u . grad f - su / N - (tu / ss) d), sum(J^2) = n1 / ss, with su, tu
+    # the sums u . sum(grad f), u . sum(d grad f) and n1 the noise Hessian along u; for the SSD,
+    # A_s = u . grad f / h1, less its mean. Stored as u A_s.
+    # The ZNSSD's b = sum(A fhat) then vanishes to rounding; the SSD's is sum(A f), its images'
+    # means added back in the kernel's step.
+    ssd = criterion == SSD
+    det = hyy * hxx - hyx * hyx     # not used for 1-D points, whose H may be singular
+    scale = 1.0 if ssd else df
+    su = uy * sy + ux * sx
+    c_g = 0.0
+    c_d = 0.0
+    c_0 = 0.0
+    if one_d and ssd:
+        c_g = 1.0 / h1
+        c_0 = su / (N * h1)
+    elif one_d:
+        c_g = df / n1
+        c_d = -(uy * syd + ux * sxd) / (df * n1)
+        c_0 = df * su / (N * n1)
     my = 0.0
     mx = 0.0
-    proj = 0.0
-    for r in range(SH):
-        for c in range(SW):
-            a = gy[gr + r, gc + c]
-            e = gx[gr + r, gc + c]
-            if one_d:
-                my += uy * a + ux * e
-            else:
-                my += df * (hxx * a - hyx * e) / det
-                mx += df * (hyy * e - hyx * a) / det
-    my /= N
-    mx /= N
-    jj = 0.0
-    if one_d:
-        for r in range(SH):
-            for c in range(SW):
-                proj += ((ref[r0 + r, c0 + c] - mean) / df) * (uy * gy[gr + r, gc + c] + ux * gx[gr + r, gc + c] - my) / df
-        for r in range(SH):
-            for c in range(SW):
-                j = (uy * gy[gr + r, gc + c] + ux * gx[gr + r, gc + c] - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df
-                jj += j * j
+    if one_d and ssd:
+        my = uy * c_0
+        mx = ux * c_0
+    elif not one_d:
+        my = scale * (hxx * sy - hyx * sx) / (det * N)
+        mx = scale * (hyy * sx - hyx * sy) / (det * N)
     by = 0.0
     bx = 0.0
+    sf = 0.0
     for r in range(SH):
         for c in range(SW):
             a = gy[gr + r, gc + c]
             e = gx[gr + r, gc + c]
+            d = ref[r0 + r, c0 + c] - mean
             if one_d:
-                a_s = ((uy * a + ux * e - my) / df - proj * (ref[r0 + r, c0 + c] - mean) / df) / jj
+                a_s = c_g * (uy * a + ux * e) + c_d * d - c_0
                 vy = np.float32(uy * a_s)
                 vx = np.float32(ux * a_s)
             else:
-                vy = np.float32(df * (hxx * a - hyx * e) / det - my)
-                vx = np.float32(df * (hyy * e - hyx * a) / det - mx)
-            fh = np.float32((ref[r0 + r, c0 + c] - mean) / df)
+                vy = np.float32(scale * (hxx * a - hyx * e) / det - my)
+                vx = np.float32(scale * (hyy * e - hyx * a) / det - mx)
+            fh = np.float32(d / df)
             ay[i, r, c] = vy
             ax[i, r, c] = vx
             fhat[i, r, c] = fh
             # b from the float32 values the steps use, so that rounding cancels at the solution
             # (their products in float64: numba's float() of a float32 stays float32)
-            by += np.float64(vy) * np.float64(fh)
-            bx += np.float64(vx) * np.float64(fh)
-    b[i, 0] = by
-    b[i, 1] = bx
+            f = np.float64(np.float32(ref[r0 + r, c0 + c])) if ssd else np.float64(fh)
+            by += np.float64(vy) * f
+            bx += np.float64(vx) * f
+            sf += f
+    if ssd:
+        b[i, 0] = by + my * sf
+        b[i, 1] = bx + mx * sf
+        a_mean[i, 0] = my
+        a_mean[i, 1] = mx
+    else:
+        b[i, 0] = by
+        b[i, 1] = bx
+
+
+@numba.njit(cache=True, inline="always")
+def _eigenvalues(yy, yx, xx):
+    """The smallest (clipped at 0) and largest eigenvalues of the symmetric 2 x 2 ``[[yy, yx], [yx, xx]]``."""
+    disc = math.sqrt(max((yy - xx) ** 2 / 4.0 + yx * yx, 0.0))
+    return max((yy + xx) / 2.0 - disc, 0.0), (yy + xx) / 2.0 + disc
 
 
 @numba.njit(cache=True, inline="always")
@@ -838,65 +851,3 @@ def _noise_hessian(criterion, N, ss, hyy, hyx, hxx, sy, sx, syd, sxd):
         return hyy, hyx, hxx
     return (hyy - sy * sy / N - syd * syd / ss, hyx - sy * sx / N - syd * sxd / ss,
             hxx - sx * sx / N - sxd * sxd / ss)
-
-
-@numba.njit(cache=True, inline="always")
-def _ssd_images(i, ref, gy, gx, r0, c0, gr, gc, SH, SW, mean, df, one_d, uy, ux, hyy, hyx, hxx, fhat, ay, ax, b,
-                a_mean):
-    """`_point_subset`'s images of the plain SSD's step for point i (whose texture is accepted).
-
-    The step is ``dp = sum(A g) - sum(A f)`` with ``A = H^-1 grad f`` (2-D) or
-    ``u (u . grad f) / sum((u . grad f)^2)`` (1-D along u): no normalisation, so no change of
-    contrast to follow either. Stored as zero-mean images (their sums with ``g`` then hold its
-    contrast, not its brightness, in float32) and their means `a_mean`; ``b = sum(A f)`` from
-    the float32 values the kernel uses, so that rounding cancels at the solution.
-    """
-    N = SH * SW
-    det = hyy * hxx - hyx * hyx
-    jj = 0.0
-    if one_d:
-        for r in range(SH):
-            for c in range(SW):
-                j = uy * gy[gr + r, gc + c] + ux * gx[gr + r, gc + c]
-                jj += j * j
-    my = 0.0
-    mx = 0.0
-    for r in range(SH):
-        for c in range(SW):
-            a = gy[gr + r, gc + c]
-            e = gx[gr + r, gc + c]
-            if one_d:
-                a_s = (uy * a + ux * e) / jj
-                my += uy * a_s
-                mx += ux * a_s
-            else:
-                my += (hxx * a - hyx * e) / det
-                mx += (hyy * e - hyx * a) / det
-    my /= N
-    mx /= N
-    by = 0.0
-    bx = 0.0
-    sf = 0.0
-    for r in range(SH):
-        for c in range(SW):
-            a = gy[gr + r, gc + c]
-            e = gx[gr + r, gc + c]
-            if one_d:
-                a_s = (uy * a + ux * e) / jj
-                vy = np.float32(uy * a_s - my)
-                vx = np.float32(ux * a_s - mx)
-            else:
-                vy = np.float32((hxx * a - hyx * e) / det - my)
-                vx = np.float32((hyy * e - hyx * a) / det - mx)
-            f = np.float64(np.float32(ref[r0 + r, c0 + c]))
-            ay[i, r, c] = vy
-            ax[i, r, c] = vx
-            # the ZNCC the kernel reports still needs the normalised subset
-            fhat[i, r, c] = np.float32((ref[r0 + r, c0 + c] - mean) / df)
-            by += np.float64(vy) * f
-            bx += np.float64(vx) * f
-            sf += f
-    b[i, 0] = by + my * sf
-    b[i, 1] = bx + mx * sf
-    a_mean[i, 0] = my
-    a_mean[i, 1] = mx

@@ -72,18 +72,15 @@ class TextureMap:
         direction : "y", "x" or (uy, ux)
             The direction ``u`` (a vector is normalised).
         """
-        uy, ux = _unit(direction)
-        return uy * uy * self.hyy + 2.0 * uy * ux * self.hyx + ux * ux * self.hxx
+        return _along(direction, self.hyy, self.hyx, self.hxx)
 
     def largest(self) -> np.ndarray:
         """The Hessian's largest eigenvalue at every centre, (intensity / px)^2."""
-        half_sum = (self.hyy + self.hxx) / 2
-        return half_sum + np.sqrt(((self.hyy - self.hxx) / 2) ** 2 + self.hyx ** 2)
+        return _eigenvalues(self.hyy, self.hyx, self.hxx)[1]
 
     def smallest(self) -> np.ndarray:
         """The Hessian's smallest eigenvalue at every centre (the 2-D noise gain's), (intensity / px)^2."""
-        half_sum = (self.hyy + self.hxx) / 2
-        return np.maximum(half_sum - np.sqrt(((self.hyy - self.hxx) / 2) ** 2 + self.hyx ** 2), 0.0)
+        return _eigenvalues(self.hyy, self.hyx, self.hxx)[0]
 
     def noise_strength(self, direction, criterion: str = "znssd") -> np.ndarray:
         """``1 / noise_gain**2`` of `track` with `criterion` at every centre, (intensity / px)^2.
@@ -108,10 +105,8 @@ class TextureMap:
         nyx = self.hyx - self.sy * self.sx / n - self.ty * self.tx * over
         nxx = self.hxx - self.sx * self.sx / n - self.tx * self.tx * over
         if direction is not None:
-            uy, ux = _unit(direction)
-            return np.maximum(uy * uy * nyy + 2.0 * uy * ux * nyx + ux * ux * nxx, 0.0)
-        half_sum = (nyy + nxx) / 2
-        return np.maximum(half_sum - np.sqrt(((nyy - nxx) / 2) ** 2 + nyx ** 2), 0.0)
+            return np.maximum(_along(direction, nyy, nyx, nxx), 0.0)
+        return _eigenvalues(nyy, nyx, nxx)[0]
 
 
 @dataclass(frozen=True)
@@ -132,6 +127,19 @@ class TextureChoice:
     points: np.ndarray
     noise_gain: np.ndarray
     stations: np.ndarray
+
+
+def _along(direction, yy: np.ndarray, yx: np.ndarray, xx: np.ndarray) -> np.ndarray:
+    """``u' M u`` at every centre for the symmetric 2 x 2 maps ``M = [[yy, yx], [yx, xx]]``."""
+    uy, ux = _unit(direction)
+    return uy * uy * yy + 2.0 * uy * ux * yx + ux * ux * xx
+
+
+def _eigenvalues(yy: np.ndarray, yx: np.ndarray, xx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest (clipped at 0) and largest eigenvalues of the symmetric 2 x 2 maps ``[[yy, yx], [yx, xx]]``."""
+    half_sum = (yy + xx) / 2
+    disc = np.sqrt(((yy - xx) / 2) ** 2 + yx ** 2)
+    return np.maximum(half_sum - disc, 0.0), half_sum + disc
 
 
 def _unit(direction) -> tuple[float, float]:

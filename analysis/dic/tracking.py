@@ -717,7 +717,7 @@ class TrackingRun:
     interpolant: str
     inactive: np.ndarray
     thresholds: tuple[float, float, float, float, float | None]
-    criterion: str = "znssd"
+    criterion: str
 
     def reasons(self, counts: "StatusCounts") -> list[str]:
         """One line per point from its status counts: empty for a 2-D point valid in every frame, else why not."""
@@ -830,10 +830,6 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
     # the axis kernel alone reads a camera's integers and float32 frames as they are
     dtype = np.dtype(getattr(frames, "dtype", np.float32))
     as_is = not plan.prefilter and (dtype.kind in "iu" and dtype.itemsize <= 2 or dtype == np.float32)
-    # the pixels within the points' reach (a few edge points on a large frame reach a small part of it)
-    dr, dc = half[0] + reach, half[1] + reach
-    r_lo, r_hi = max(int(pts[:, 0].min()) - dr, 0), min(int(pts[:, 0].max()) + dr + 1, h)
-    c_lo, c_hi = max(int(pts[:, 1].min()) - dc, 0), min(int(pts[:, 1].max()) + dc + 1, w)
     if chunk_frames is None:
         if plan.prefilter:
             # ~2 MB of coefficients: the chunk stays in cache between prefiltering and tracking
@@ -846,7 +842,12 @@ def start_tracking(frames, points, subset: int | tuple[int, int] = 31, reference
             # out of cache; a launch wakes the threads, 0.1-0.3 ms after a pause). Frames read
             # from a file (a video's frames) come whole: there the whole frames count.
             if as_is and isinstance(frames, np.ndarray):
-                chunk_bytes = dtype.itemsize * (r_hi - r_lo) * (c_hi - c_lo)
+                # the rows and columns within the points' reach (a few edge points on a large
+                # frame reach a small part of it)
+                dr, dc = half[0] + reach, half[1] + reach
+                rows = min(int(pts[:, 0].max()) + dr + 1, h) - max(int(pts[:, 0].min()) - dr, 0)
+                cols = min(int(pts[:, 1].max()) + dc + 1, w) - max(int(pts[:, 1].min()) - dc, 0)
+                chunk_bytes = dtype.itemsize * rows * cols
             else:
                 chunk_bytes = (dtype.itemsize if as_is else 4) * h * w
             chunk_frames = int(np.clip((4 << 20) // chunk_bytes, 4, 256))
