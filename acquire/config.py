@@ -25,7 +25,7 @@ from importlib import resources
 from typing import Any, Literal
 
 from analysis.fe import BeamSpec, parse_spec
-from drivers.config import from_mapping, load_yaml, to_mapping
+from drivers.config import from_mapping, load_yaml, read_text_file, to_mapping
 from drivers.errors import ConfigError
 from sim.config import SimConfig
 
@@ -267,11 +267,7 @@ def load(path: str | None = None, *, sim: bool = False, preset: str | None = Non
         if preset not in (None, "default"):
             data = merge(data, load_yaml(preset_text(preset), f"<preset {preset}>"))
     if path is not None:
-        try:
-            with open(path, encoding="utf-8") as fh:
-                text = fh.read()
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot read the config ({exc.strerror})") from exc
+        text = read_text_file(path, "the lab config")
         data = merge(data, load_yaml(text, str(path))) if data else load_yaml(text, str(path))
         source = str(path)
     merged = yaml.safe_dump(data, sort_keys=False)

@@ -17,9 +17,10 @@ sim: {beam: {n_elements: 600}}
 """
 
 
-def _acquire(tmp_path: Path, name: str, extra: str = "") -> Path:
+def _acquire(tmp_path: Path, name: str, extra: str = "", sim: str = "") -> Path:
     cfg = tmp_path / f"{name}.yaml"
-    cfg.write_text(SHORT + extra)
+    # `sim` joins the sim section (a key given twice is refused)
+    cfg.write_text(SHORT.replace("sim: {", "sim: {" + sim) + extra)
     out = tmp_path / f"{name}.h5"
     assert main(["--sim", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
     return out
@@ -53,7 +54,7 @@ def test_session_file_is_complete_and_readable(tmp_path, capsys):
 def test_same_seed_same_files_other_seed_other_files(tmp_path):
     a = _acquire(tmp_path, "a")
     b = _acquire(tmp_path, "b")
-    c = _acquire(tmp_path, "c", "\nsim: {seed: 1, beam: {n_elements: 600}}\n")
+    c = _acquire(tmp_path, "c", sim="seed: 1, ")
     assert (tmp_path / "a.mraw").read_bytes() == (tmp_path / "b.mraw").read_bytes()
     assert (tmp_path / "a.mraw").read_bytes() != (tmp_path / "c.mraw").read_bytes()
     with read_session(a) as sa, read_session(b) as sb, read_session(c) as sc:
