@@ -39,6 +39,8 @@ from drivers.version import package_version
 __all__ = ["EXIT_ERROR", "main"]
 
 EXIT_ERROR = 2
+#: The names of session files (what ``analyze`` reads as one).
+SESSION_SUFFIXES = (".h5", ".hdf5")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -54,7 +56,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="lab config (YAML); merged over the default with --sim")
     p.add_argument("--preset", metavar="NAME",
                    help="a preset over the default: offcentre-notch, double-hit, roving-hammer")
-    p.add_argument("--out", metavar="FILE.h5", help="the session file to write")
+    p.add_argument("--out", metavar="FILE.h5", help="the session file to write (a new file, unless --overwrite)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing session file at --out (an old output; never one of the inputs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
@@ -90,7 +94,10 @@ def _import_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", required=True, help="nominal model YAML (length, height, width, E, density, supports)")
     add_offline_arguments(p)
     p.add_argument("--copy", action="store_true", help="copy the frames into the session instead of linking the video")
-    p.add_argument("--out", required=True, metavar="FILE.h5", help="the session file to write")
+    p.add_argument("--out", required=True, metavar="FILE.h5",
+                   help="the session file to write (a new file, unless --overwrite)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing file at --out (an old output; never one of the inputs)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
 
@@ -154,6 +161,7 @@ def _acquire(args: argparse.Namespace, argv: list[str]) -> int:
     from acquire import config as lab_config
     from acquire.run import run_test
 
+    _check_out(args.out, {"the lab config": args.config}, args.overwrite)
     config = lab_config.load(args.config, sim=args.sim, preset=args.preset)
     from drivers.atomic import remove_stale_parts
 
@@ -173,10 +181,23 @@ def _acquire(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
+def _check_out(out: str, inputs: dict[str, str | Path | None], overwrite: bool) -> None:
+    """Refuse, before anything is read or armed, a session file that is not new or is an input."""
+    from drivers.atomic import check_new_file
+    from drivers.errors import ArgumentError
+
+    check_new_file(out, inputs, overwrite=overwrite)
+    if Path(out).suffix.lower() not in SESSION_SUFFIXES:
+        raise ArgumentError(f"--out {out}: a session file is named *.h5 (or *.hdf5), the names analyze reads as "
+                            "sessions")
+
+
 def _import(args: argparse.Namespace, argv: list[str]) -> int:
     from acquire.importing import import_recording
-    from analysis.pipeline.offline import describe_sync, options_from_args
+    from analysis.pipeline.offline import describe_sync, options_from_args, video_files
 
+    _check_out(args.out, {**video_files(args.video), "the DAQ file": args.daq, "the model": args.model,
+                          "the channel map": args.channels}, args.overwrite)
     sync = import_recording(args.video, args.daq, args.model, args.out, options_from_args(args),
                             video_mode="copy" if args.copy else "link", command=shlex.join(["acquire", *argv]))
     print(f"wrote {args.out}; lined up: {describe_sync(sync)}")

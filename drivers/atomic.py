@@ -13,9 +13,8 @@ from pathlib import Path
 
 from drivers.errors import FullfieldError, StorageError
 
-__all__ = ["abandoned_files", "atomic_path", "check_writable", "finish_file", "process_running", "remove_stale_parts",
-           "temporary_beside",
-           "write_bytes_atomic", "write_text_atomic"]
+__all__ = ["abandoned_files", "atomic_path", "check_new_file", "check_writable", "finish_file", "process_running",
+           "remove_stale_parts", "same_file", "temporary_beside", "write_bytes_atomic", "write_text_atomic"]
 
 
 def _umask() -> int:
@@ -133,6 +132,68 @@ def check_writable(folder: str | os.PathLike) -> Path:
     except OSError as exc:
         raise StorageError.of(exc, folder, "write into this folder") from exc
     return folder
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether the paths `a` and `b` name one file (the same path, a link to it, or a hard link).
+
+    Parameters
+    ----------
+    a, b : str or os.PathLike
+        Two paths; either may not exist.
+
+    Returns
+    -------
+    bool
+        True when both exist and are the same file, or when neither need exist and they resolve
+        to the same path.
+    """
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return Path(a).resolve() == Path(b).resolve()
+
+
+def check_new_file(out: str | os.PathLike, inputs: dict[str, str | os.PathLike | None], *, overwrite: bool = False,
+                   option: str = "--out") -> Path:
+    """Refuse, before any work, to write `out` over an existing file or over one of the inputs.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The file a command will write.
+    inputs : dict of str to path or None
+        What the command reads, by what it is (``{"the DAQ file": "daq.h5"}``); None entries
+        are skipped. `out` may never be one of them, not even with `overwrite`.
+    overwrite : bool
+        Whether an existing `out` (an old output) may be replaced.
+    option : str
+        The option that named `out`, for the message.
+
+    Returns
+    -------
+    Path
+        `out`.
+
+    Raises
+    ------
+    StorageError
+        One line naming the file: it is one of the inputs, a folder, or exists without
+        `overwrite`.
+    """
+    final = Path(out)
+    for what, path in inputs.items():
+        if path is not None and same_file(final, path):
+            raise StorageError(f"{option} {final}: that is {what}, an input of this command; it is never written over: "
+                               "choose another name")
+    if final.is_dir():
+        raise StorageError(f"{option} {final}: that is a folder; give the name of the file to write")
+    if (final.exists() or final.is_symlink()) and not overwrite:
+        raise StorageError(f"{option} {final}: the file exists; choose another name, or give --overwrite to replace it "
+                           "(an old output)")
+    if final.exists() and not final.is_file():
+        raise StorageError(f"{option} {final}: that is not a regular file; it is not written over")
+    return final
 
 
 def temporary_beside(final: str | os.PathLike) -> Path:

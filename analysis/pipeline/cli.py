@@ -23,14 +23,15 @@ import numpy as np
 
 from analysis.errors import AnalysisError, ArgumentError
 from analysis.pipeline.inputs import add_roving, frame_window, load_session, parse_frames
-from analysis.pipeline.offline import add_offline_arguments, describe_sync, load_offline, options_from_args
+from analysis.pipeline.offline import add_offline_arguments, describe_sync, load_offline, options_from_args, video_files
 from analysis.pipeline.results_file import write_results
 from analysis.pipeline.runner import STAGES, RunResult, run
 from analysis.pipeline.settings import parse_settings, settings_yaml
-from analysis.pipeline.stage_cache import StageCache
-from drivers.atomic import check_writable
-from drivers.errors import FullfieldError, StorageError
-from drivers.fileset import FileSet, tidy
+from analysis.pipeline.stage_cache import CACHE_FOLDER, StageCache
+from drivers.atomic import check_writable, same_file
+from drivers.config import read_text_file
+from drivers.errors import FullfieldError
+from drivers.fileset import MANIFEST, FileSet, published_files, tidy
 from drivers.program_exit import exit_with
 from drivers.version import package_version
 
@@ -96,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     argv : list of str, optional
         The command-line arguments, without the program name; default ``sys.argv[1:]``.
     """
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_joined_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return _main(args)
     except BaseException as exc:
@@ -110,6 +111,28 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"analyze: error: {exc}", file=sys.stderr)
         return EXIT_NO_RESULT if isinstance(exc, _NoResult) else EXIT_BAD_INPUT
+
+
+#: Options whose value may start with "-" (a negative frame index counts from the end).
+NEGATIVE_VALUE_OPTIONS = ("--frames",)
+
+
+def _joined_values(argv: list[str]) -> list[str]:
+    """`argv` with ``--frames -3200:`` given as ``--frames=-3200:``, which argparse would take for an option."""
+    out: list[str] = []
+    items = iter(argv)
+    for item in items:
+        if item in NEGATIVE_VALUE_OPTIONS:
+            value = next(items, None)
+            if value is not None and value.startswith("-") and not value.startswith("--"):
+                out.append(f"{item}={value}")
+                continue
+            out.append(item)
+            if value is not None:
+                out.append(value)
+            continue
+        out.append(item)
+    return out
 
 
 def _interrupted(exc: BaseException | None) -> bool:
@@ -141,6 +164,7 @@ def _main(args: argparse.Namespace) -> int:
     out = Path(args.out)
     # Before any stage: a read-only or full output folder is said now, not after minutes of work.
     check_writable(out)
+    _check_inputs_apart(out, _input_files(args))
     for note in tidy(out, ("figures",)):
         print(f"analyze: note: {note}", file=sys.stderr)
     inputs = _load(args)
@@ -207,16 +231,54 @@ def _settings(args: argparse.Namespace, extra: list[str]):
     """The analysis settings of --config and --set (then `extra` overrides), checked."""
     config_text, config_name = "", "<defaults>"
     if args.config:
-        config_path = Path(args.config)
-        try:
-            config_text = config_path.read_text()
-        except OSError as exc:
-            raise StorageError.of(exc, config_path, "read the analysis config") from exc
-        config_name = str(config_path)
+        config_text = read_text_file(args.config, "the analysis config")
+        config_name = str(args.config)
     return parse_settings(config_text, config_name, list(args.set) + extra)
 
 
 OFFLINE_OPTIONS = ("daq", "channels", "model", "trigger_sample", "trigger_frame", "scale", "sync")
+
+#: What a run writes in its output folder: these names at its top, and everything below these folders.
+RUN_FILES = ("results.h5", "report.html", MANIFEST)
+RUN_FOLDERS = (CACHE_FOLDER, "figures")
+
+
+def _input_files(args: argparse.Namespace) -> dict[str, str | Path | None]:
+    """Every file the run reads, by what it is (the video with the files beside it)."""
+    given = Path(args.input)
+    files: dict[str, str | Path | None] = (
+        video_files(given) if given.suffix.lower() in VIDEO_SUFFIXES else {"the session file": given})
+    files.update({"the DAQ file": args.daq, "the model": args.model, "the channel map": args.channels,
+                  "the analysis config": args.config, "the roving session": args.roving})
+    return files
+
+
+def _check_inputs_apart(out: Path, inputs: dict[str, str | Path | None]) -> None:
+    """Refuse a run whose output folder would write over (or remove) one of its own inputs.
+
+    A run writes `RUN_FILES`, the UFF files and everything under `RUN_FOLDERS` in `out`, and
+    removes the files the previous set published that the new one lacks.
+    """
+    folder = out.resolve()
+    previous = set(published_files(out))
+    for what, path in inputs.items():
+        if path is None:
+            continue
+        resolved = Path(path).resolve()
+        try:
+            relative = resolved.relative_to(folder)
+        except ValueError:
+            relative = None
+        at_risk = relative is not None and (
+            relative.parts[0] in RUN_FOLDERS or relative.as_posix() in previous
+            or (len(relative.parts) == 1 and (relative.name in RUN_FILES or relative.suffix.lower() == ".uff")))
+        # a hard link or symbolic link to the input under a name the run writes is the input too
+        at_risk = at_risk or any(same_file(path, out / name) for name in (*RUN_FILES, *previous)
+                                 if (out / name).exists())
+        if at_risk:
+            raise ArgumentError(f"--out {out}: the run would write over {what} {path} (results.h5, report.html, "
+                                f"*.uff, figures/ and .cache/ are the run's); move it out of the folder or choose "
+                                "another --out")
 
 
 def _campaign(args: argparse.Namespace) -> int:

@@ -29,12 +29,12 @@ import numpy as np
 from analysis.errors import AnalysisError, ArgumentError
 from analysis.fe import BeamSpec, parse_spec
 from analysis.pipeline.inputs import Inputs, check_on_beam, fingerprint
-from drivers.config import safe_load
+from drivers.config import read_yaml_file
 from drivers.errors import ConfigError
 from drivers.records import VideoRecord
 
 __all__ = ["OfflineOptions", "REQUIRED_MODEL_KEYS", "add_offline_arguments", "describe_sync", "load_offline",
-           "options_from_args", "parse_scale", "read_model", "scale_from_length"]
+           "options_from_args", "parse_scale", "read_model", "scale_from_length", "video_files"]
 
 #: Keys a model file must give: what only the user knows about the structure tested.
 REQUIRED_MODEL_KEYS = ("length", "height", "width", "E", "density", "supports")
@@ -200,6 +200,31 @@ def parse_scale(text: str) -> float:
     return scale
 
 
+def video_files(video: str | Path) -> dict[str, Path]:
+    """The files of a Photron recording named by any one of them, by what each is.
+
+    Parameters
+    ----------
+    video : str or Path
+        The ``.cih``, ``.cihx`` or ``.mraw`` given.
+
+    Returns
+    -------
+    dict of str to Path
+        ``{"the video": video, "the video's .cihx file": ..., "the video's .mraw file": ...}``:
+        the given path and each header and frames file beside it that exists (what a command
+        must never write over).
+    """
+    from drivers.photron.video import HEADER_SUFFIXES, MRAW_SUFFIX, sibling
+
+    path = Path(video)
+    files = {"the video": path}
+    for suffix in (*HEADER_SUFFIXES, MRAW_SUFFIX):
+        if sibling(path, suffix).exists():
+            files[f"the video's {suffix} file"] = sibling(path, suffix)
+    return files
+
+
 def read_model(path: str | Path) -> BeamSpec:
     """The nominal model of a recording made elsewhere, from its YAML file.
 
@@ -220,12 +245,7 @@ def read_model(path: str | Path) -> BeamSpec:
         missing ones are named), or has an unknown or invalid key.
     """
     path = Path(path)
-    try:
-        data = safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the model ({exc.strerror or exc})") from exc
-    except Exception as exc:  # yaml.YAMLError and its kin
-        raise ConfigError(f"{path}: the model is not valid YAML ({exc})") from exc
+    data = read_yaml_file(path, "the model")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the model must be a mapping of the keys {', '.join(REQUIRED_MODEL_KEYS)}, ...; "
                           f"got {type(data).__name__}")

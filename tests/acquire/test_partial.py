@@ -78,11 +78,11 @@ def _reset():
     TRIGGER_PLAN.clear()
 
 
-def _run(tmp_path: Path, text: str = SHORT, out: str = "test.h5") -> tuple[int, Path]:
+def _run(tmp_path: Path, text: str = SHORT, out: str = "test.h5", *extra: str) -> tuple[int, Path]:
     cfg = tmp_path / "lab.yaml"
     cfg.write_text(text)
     path = tmp_path / out
-    return main(["--sim", "--config", str(cfg), "--out", str(path), "--quiet"]), path
+    return main(["--sim", "--config", str(cfg), "--out", str(path), "--quiet", *extra]), path
 
 
 def test_ctrl_c_in_the_camera_read_saves_the_daq_and_trigger_marked_incomplete(tmp_path, capsys):
@@ -105,8 +105,10 @@ def test_ctrl_c_in_the_camera_read_saves_the_daq_and_trigger_marked_incomplete(t
 def test_a_device_failure_saves_beside_an_existing_file_and_leaves_it_untouched(tmp_path, capsys):
     old = tmp_path / "test.h5"
     old.write_bytes(b"an earlier session, not to be touched")
+    # Without --overwrite the test would not start at all (tests/acquire/test_overwrite.py); with it,
+    # only a whole recording may replace the old file: a partial one goes beside it.
     CAMERA_PLAN.update(fail_in="read", error=DriverError("test camera: the link dropped"))
-    code, out = _run(tmp_path)
+    code, out = _run(tmp_path, SHORT, "test.h5", "--overwrite")
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
     assert err.startswith("acquire: error: device failure: test camera: the link dropped")
