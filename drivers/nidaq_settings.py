@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from drivers.errors import ConfigError
+from drivers.limits import MAX_SAMPLE_RATE_HZ, MAX_SAMPLES
 
 __all__ = [
     "DEFAULT_FULL_SCALE_V", "DEFAULT_PRETRIGGER", "MIN_REFERENCE_SAMPLES", "NidaqChannelSettings",
@@ -210,8 +211,9 @@ class NidaqSettings:
     task_name: str = "fullfield-daq"
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.sample_rate) and self.sample_rate > 0):
-            raise ConfigError(f"section 'daq': sample_rate must be positive, got {self.sample_rate}")
+        if not (math.isfinite(self.sample_rate) and 0 < self.sample_rate <= MAX_SAMPLE_RATE_HZ):
+            raise ConfigError(f"section 'daq': sample_rate must be positive and at most {MAX_SAMPLE_RATE_HZ:g} Hz "
+                              f"(drivers.limits.MAX_SAMPLE_RATE_HZ), got {self.sample_rate}")
         if not self.channels:
             raise ConfigError("section 'daq': list at least one channel under 'channels'")
         names = [c.name for c in self.channels]
@@ -222,6 +224,11 @@ class NidaqSettings:
             raise ConfigError(f"section 'daq': two channels use one physical channel: {physical}")
         if self.n_samples is not None and self.duration is not None:
             raise ConfigError("section 'daq': give n_samples or duration, not both")
+        if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
+            raise ConfigError(f"section 'daq': duration must be a positive number of s, got {self.duration}")
+        if self.record_length > MAX_SAMPLES:
+            raise ConfigError(f"section 'daq': the record of {self.record_length:g} samples per channel is more than "
+                              f"{MAX_SAMPLES:g} (drivers.limits.MAX_SAMPLES); shorten duration or n_samples")
         if self.record_length < 2:
             raise ConfigError(f"section 'daq': the record must hold at least 2 samples, got {self.record_length}")
         if self.block_size < 1:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from drivers.errors import FormatError
+from drivers.limits import MAX_SAMPLE_RATE_HZ
 
 __all__ = ["CHANNEL_KINDS", "ChannelInfo", "DaqRecord", "FrameWindow", "SI_UNITS", "TriggerEvent", "VideoRecord"]
 
@@ -96,8 +97,9 @@ class DaqRecord:
         names = [c.name for c in self.channels]
         if len(set(names)) != len(names):
             raise FormatError(f"DAQ channel names are not unique: {names}")
-        if not (math.isfinite(self.sample_rate) and self.sample_rate > 0):
-            raise FormatError(f"DAQ sample rate must be positive, got {self.sample_rate}")
+        if not (math.isfinite(self.sample_rate) and 0 < self.sample_rate <= MAX_SAMPLE_RATE_HZ):
+            raise FormatError(f"DAQ sample rate must be a positive rate of at most {MAX_SAMPLE_RATE_HZ:g} Hz "
+                              f"(drivers.limits.MAX_SAMPLE_RATE_HZ), got {self.sample_rate:g} Hz")
         if not 0 <= self.trigger_index <= self.data.shape[1]:
             raise FormatError(
                 f"DAQ trigger index {self.trigger_index} outside the {self.data.shape[1]} samples"

@@ -52,6 +52,7 @@ import numba
 import numpy as np
 
 from drivers.errors import ArgumentError, ConfigError
+from drivers.limits import describe_bytes
 
 __all__ = ["AUTO_EXPOSURE_STEP_PX", "MAX_AUTO_EXPOSURE_SAMPLES", "MAX_DRIFT", "MAX_EXPOSURE_SAMPLES", "MAX_FLICKER",
            "MAX_FPS", "MAX_TILT_DEG", "MAX_VIGNETTING", "PIXEL_RATE", "SimCameraSettings", "auto_exposure_samples",
@@ -61,6 +62,8 @@ __all__ = ["AUTO_EXPOSURE_STEP_PX", "MAX_AUTO_EXPOSURE_SAMPLES", "MAX_DRIFT", "M
 # The sensor's throughput limits of the SA-Z: 1024 x 1024 px at 21 000 fps and at most 2.1 Mfps.
 PIXEL_RATE = 1024 * 1024 * 21000.0
 MAX_FPS = 2.1e6
+#: The largest memory of a high-speed camera (Photron's biggest models: 128 GiB), bytes.
+CAMERA_MEMORY_BYTES = 128 * 1024 ** 3
 #: Largest ``camera.vignetting`` (the corners' relative loss of light).
 MAX_VIGNETTING = 0.8
 #: Largest ``|camera.tilt_deg|``, degrees.
@@ -273,6 +276,12 @@ class SimCameraSettings:
                 f"camera.fps {self.fps} is beyond the camera: at a {w} x {h} px ROI it reaches "
                 f"{max_fps:.0f} fps; lower fps or shrink camera.roi"
             )
+        recording = self.duration * self.fps * w * h * self.bits / 8
+        if recording > CAMERA_MEMORY_BYTES:
+            raise ConfigError(
+                f"camera.duration {self.duration:g} s at {self.fps:g} fps of {w} x {h} px is "
+                f"{describe_bytes(recording)} of frames, more than a high-speed camera's memory holds "
+                f"({describe_bytes(CAMERA_MEMORY_BYTES)}); shorten camera.duration or shrink camera.roi")
         if not 0 <= self.psf_sigma <= 5:
             raise ConfigError(f"camera.psf_sigma must be in [0, 5] px, got {self.psf_sigma}")
         if not 0 <= self.vignetting <= MAX_VIGNETTING:

@@ -40,6 +40,7 @@ from typing import Literal
 import numpy as np
 
 from drivers.errors import ArgumentError, ConfigError
+from drivers.limits import MAX_SAMPLE_RATE_HZ, MAX_SAMPLES, check_fits_memory
 from drivers.records import SI_UNITS, ChannelInfo, DaqRecord
 from sim.lab import VirtualLab
 
@@ -132,10 +133,18 @@ class SimDaqSettings:
     anti_alias: bool = False
 
     def __post_init__(self) -> None:
-        if not self.sample_rate > 0:
-            raise ConfigError(f"daq.sample_rate must be positive, got {self.sample_rate}")
+        if not 0 < self.sample_rate <= MAX_SAMPLE_RATE_HZ:
+            raise ConfigError(f"daq.sample_rate must be positive and at most {MAX_SAMPLE_RATE_HZ:g} Hz "
+                              f"(drivers.limits.MAX_SAMPLE_RATE_HZ), got {self.sample_rate}")
         if not self.duration > 0:
             raise ConfigError(f"daq.duration must be positive, got {self.duration}")
+        if self.duration * self.sample_rate > MAX_SAMPLES:
+            raise ConfigError(f"daq.duration {self.duration:g} s at {self.sample_rate:g} Hz is more than "
+                              f"{MAX_SAMPLES:g} samples per channel (drivers.limits.MAX_SAMPLES)")
+        # The synthesis holds a few float64 copies of every channel's record.
+        check_fits_memory(4 * 8.0 * self.duration * self.sample_rate * max(len(self.channels), 1),
+                          f"daq.duration {self.duration:g} s at {self.sample_rate:g} Hz",
+                          "shorten daq.duration or lower daq.sample_rate", error=ConfigError)
         if not 0 <= self.pretrigger < self.duration:
             raise ConfigError(f"daq.pretrigger must be in [0, duration), got {self.pretrigger}")
         if not 8 <= self.adc_bits <= 32:

@@ -9,6 +9,7 @@ and ``--scale``, it must give the summary of the recorded session.
 """
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -229,3 +230,28 @@ def test_lined_up_by_the_hit(recorded, foreign, tmp_path, capsys):
     assert "invalid choice: 'bad'" in capsys.readouterr().err
     err = analyze_fails([*args, "--trigger-frame", "0", "--out", str(tmp_path / "x")], capsys)
     assert "--sync hit finds both triggers" in err
+
+
+def test_import_replaces_an_old_output_only_when_asked_and_never_an_input(foreign, tmp_path, capsys):
+    args = ["import", str(foreign["video"]), "--daq", str(foreign["daq"]), "--channels", str(foreign["channels"]),
+            "--model", str(foreign["model"]), "--trigger-sample", "0", "--trigger-frame", "0", "--scale",
+            foreign["scale"]]
+    out = tmp_path / "imported.h5"
+    assert acquire_main([*args, "--out", str(out), "--copy"]) == 0
+    first = out.read_bytes()
+    capsys.readouterr()
+    assert acquire_main([*args, "--out", str(out), "--copy"]) == 2
+    assert "the file exists; choose another name, or give --overwrite" in capsys.readouterr().err
+    assert out.read_bytes() == first
+    assert acquire_main([*args, "--out", str(out), "--copy", "--overwrite"]) == 0
+    with read_session(out) as s:
+        assert s.video.frames.shape[0] > 0 and s.daq.trigger_index == 0
+    inputs = {name: foreign[name].read_bytes() for name in ("video", "daq", "channels", "model")}
+    for name in inputs:
+        target = foreign[name] if name != "daq" else foreign["daq"].with_suffix(".h5")
+        if name == "daq":
+            os.link(foreign["daq"], target)     # the DAQ file under a session's name: still the input
+        capsys.readouterr()
+        assert acquire_main([*args, "--out", str(target), "--overwrite"]) == 2
+        assert "an input of this command" in capsys.readouterr().err
+    assert {name: foreign[name].read_bytes() for name in inputs} == inputs

@@ -24,6 +24,7 @@ from analysis.fe.beam import (DEFAULT_POISSON, DEFAULT_SHEAR_COEFFICIENT, DEFAUL
 from analysis.fe.elements import THEORIES
 from drivers.config import FieldError, from_mapping
 from drivers.errors import ConfigError
+from drivers.limits import MAX_ELEMENTS
 
 __all__ = ["BeamSpec", "PointMassSpec", "beam_from_spec", "parse_spec"]
 
@@ -109,8 +110,9 @@ class BeamSpec:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise FieldError(name, f"must be a positive number, got {value!r}")
-        if not (isinstance(self.n_elements, int) and self.n_elements >= 2):
-            raise FieldError("n_elements", f"must be an integer of at least 2, got {self.n_elements!r}")
+        if not (isinstance(self.n_elements, int) and 2 <= self.n_elements <= MAX_ELEMENTS):
+            raise FieldError("n_elements", f"must be an integer from 2 to {MAX_ELEMENTS} (drivers.limits.MAX_ELEMENTS), "
+                                           f"got {self.n_elements!r}")
         if self.theory not in THEORIES:
             raise FieldError("theory", f"must be one of {', '.join(THEORIES)}, got {self.theory!r}")
         if not -1.0 < self.poisson < 0.5:

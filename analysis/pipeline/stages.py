@@ -28,6 +28,7 @@ from analysis.pipeline.summary import END_MARGIN
 from drivers.disk_array import row_blocks
 from analysis.updating.anomalies import anomaly_support
 from drivers.errors import FormatError
+from drivers.limits import check_fits_memory
 
 __all__ = ["RIGID_MAC", "run_dic", "run_ema", "run_frf", "run_update"]
 
@@ -423,6 +424,12 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
     """
     s = settings.updating
     e, d, f = done["ema"], done["dic"], done["frf"]
+    n_parameters = ((s.n_elements or inputs.structure.n_elements) * sum(p in ("E", "height") for p in s.parameters)
+                    + sum(p == "E_global" for p in s.parameters))
+    # The update's normal equations, their factor and the resolution products are dense
+    # (parameters x parameters); about eight of them live at once.
+    check_fits_memory(8 * 8.0 * n_parameters ** 2, f"the update of {n_parameters} parameters",
+                      "lower updating.n_elements (or the model's n_elements)", error=AnalysisError)
     beam = beam_from_spec(inputs.structure, n_elements=s.n_elements, theory=s.theory)
     freqs = np.asarray(e["frequencies_hz"])
     cam_x = np.asarray(d["positions_m"])
