@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 
 # The main job on the virtual lab: record one test, then analyse it (report in $(DEMO_DIR)/results).
 demo: $(STAMP)
-	$(BIN)/acquire --sim --out $(DEMO_DIR)/session.h5
+	$(BIN)/acquire --sim --out $(DEMO_DIR)/session.h5 --overwrite
 	$(BIN)/analyze $(DEMO_DIR)/session.h5 --out $(DEMO_DIR)/results
 	@echo "report: $(DEMO_DIR)/results/report.html"
 

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from acquire.partial import AcquisitionAborted
-from drivers.errors import FullfieldError
+from drivers.errors import FullfieldError, one_line
 from drivers.program_exit import exit_with
 from drivers.version import package_version
 
@@ -131,12 +131,12 @@ def main(argv: list[str] | None = None) -> int:
     except AcquisitionAborted as exc:
         if debug:
             raise
-        print(f"acquire: {'interrupted' if exc.interrupted else 'error'}: {exc}", file=sys.stderr)
+        print(f"acquire: {'interrupted' if exc.interrupted else 'error'}: {one_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except FullfieldError as exc:
         if debug:
             raise
-        print(f"acquire: error: {exc}", file=sys.stderr)
+        print(f"acquire: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         print("acquire: interrupted; no session file was written", file=sys.stderr)

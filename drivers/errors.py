@@ -14,7 +14,32 @@ Each message says what was wrong, where (file, key, channel) and what to do.
 """
 from __future__ import annotations
 
-__all__ = ["ArgumentError", "ConfigError", "DriverError", "FormatError", "FullfieldError", "StorageError"]
+__all__ = ["ArgumentError", "ConfigError", "DriverError", "FormatError", "FullfieldError", "StorageError", "one_line"]
+
+#: Most characters of an error the command-line tools print.
+MESSAGE_LIMIT = 2000
+
+
+def one_line(exc: BaseException, limit: int = MESSAGE_LIMIT) -> str:
+    """The message of `exc` as the CLIs print it: one line, at most `limit` characters.
+
+    A message built from a file's contents may hold line breaks or a long value (a library's
+    own text, a value no check cut short); the user still gets one line.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+    limit : int
+        Most characters kept; a longer message ends in `` ...``.
+
+    Returns
+    -------
+    str
+        The message, its runs of white space (line breaks included) made single spaces.
+    """
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 4] + " ..."
 
 
 class FullfieldError(Exception):

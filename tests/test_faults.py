@@ -331,7 +331,9 @@ def test_analyze_on_a_small_disk_says_so_in_one_line_and_keeps_what_fitted(short
 
 # -- acquire ---------------------------------------------------------------------------
 def _acquire(config: Path, out: Path) -> list[str]:
-    return [sys.executable, "-m", "acquire.cli", "--sim", "--config", str(config), "--out", str(out), "--quiet"]
+    # --overwrite: each run records over the one before, the case where a kill must never lose it
+    return [sys.executable, "-m", "acquire.cli", "--sim", "--config", str(config), "--out", str(out), "--quiet",
+            "--overwrite"]
 
 
 def _check_session_folder(folder: Path) -> list[Path]:

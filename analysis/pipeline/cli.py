@@ -30,7 +30,7 @@ from analysis.pipeline.settings import parse_settings, settings_yaml
 from analysis.pipeline.stage_cache import CACHE_FOLDER, StageCache
 from drivers.atomic import check_writable, same_file
 from drivers.config import read_text_file
-from drivers.errors import FullfieldError
+from drivers.errors import FullfieldError, one_line
 from drivers.fileset import MANIFEST, FileSet, published_files, tidy
 from drivers.program_exit import exit_with
 from drivers.version import package_version
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         if args.debug:
             traceback.print_exc()
-        print(f"analyze: error: {exc}", file=sys.stderr)
+        print(f"analyze: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_NO_RESULT if isinstance(exc, _NoResult) else EXIT_BAD_INPUT
 
 
@@ -165,6 +165,7 @@ def _main(args: argparse.Namespace) -> int:
     # Before any stage: a read-only or full output folder is said now, not after minutes of work.
     check_writable(out)
     _check_inputs_apart(out, _input_files(args))
+    _check_cluster(settings.dic.scheduler)
     for note in tidy(out, ("figures",)):
         print(f"analyze: note: {note}", file=sys.stderr)
     inputs = _load(args)
@@ -243,6 +244,21 @@ RUN_FILES = ("results.h5", "report.html", MANIFEST)
 RUN_FOLDERS = (CACHE_FOLDER, "figures")
 
 
+def _check_cluster(scheduler: str | None) -> None:
+    """Connect to the Dask scheduler once before any work: a wrong address, a peer that is not a
+    scheduler or a cluster without workers is bad input (exit 2), said now, not in the DIC stage."""
+    if scheduler is None:
+        return
+    from analysis.dic.distributed import connect
+
+    try:
+        client, own = connect(scheduler)
+    except AnalysisError as exc:
+        raise ArgumentError(f"--scheduler: {exc}") from None
+    if own:
+        client.close()
+
+
 def _input_files(args: argparse.Namespace) -> dict[str, str | Path | None]:
     """Every file the run reads, by what it is (the video with the files beside it)."""
     given = Path(args.input)
@@ -298,7 +314,7 @@ def _campaign(args: argparse.Namespace) -> int:
     check_writable(out)
     # Settings are checked once here, before any session starts; --scheduler runs sessions as tasks
     # (each session's DIC then runs on the worker that has it).
-    _settings(args, [])
+    _check_cluster(_settings(args, [f"dic.scheduler={args.scheduler}"] if args.scheduler else []).dic.scheduler)
     options = [option for item in args.set for option in ("--set", item)]
     for flag, value in (("--config", args.config), ("--from", args.start_from), ("--frames", args.frames)):
         if value:
