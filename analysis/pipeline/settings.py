@@ -13,7 +13,9 @@ from typing import Any, Literal
 
 import yaml
 
-from drivers.config import dump_yaml, from_mapping, load_yaml, safe_load, to_mapping
+from analysis.dic.distributed import validate_address
+from drivers.limits import MAX_ELEMENTS
+from drivers.config import brief, dump_yaml, from_mapping, load_yaml, safe_load, to_mapping
 from drivers.errors import ConfigError
 
 __all__ = [
@@ -159,7 +161,9 @@ class DicSettings:
             "tolerance": (_positive, "> 0 px"),
             "beam_left_px": (lambda v: v == "auto" or v >= 0, "auto or >= 0 px"),
             "chunk_frames": (lambda v: v is None or v >= 1, "null or at least 1 frame"),
-            "scheduler": (lambda v: v is None or "://" in v, "null or a scheduler address such as tcp://HOST:8786"),
+            # validate_address raises its own one-line ConfigError, saying what is wrong with the address
+            "scheduler": (lambda v: v is None or bool(validate_address(v, "analysis.dic.scheduler")),
+                          "null or a scheduler address such as tcp://HOST:8786"),
             "memory_mb": (lambda v: v >= 0, ">= 0 MB"),
         })
 
@@ -351,7 +355,8 @@ class UpdateSettings:
         _check("updating", self, {
             "n_modes": (lambda v: v >= 1, "at least 1"),
             "parameters": (lambda v: len(v) > 0 and len(set(v)) == len(v), "a non-empty list, each kind once"),
-            "n_elements": (lambda v: v is None or v >= 2, "null or at least 2"),
+            "n_elements": (lambda v: v is None or 2 <= v <= MAX_ELEMENTS, f"null or 2 to {MAX_ELEMENTS} "
+                                                                          "(drivers.limits.MAX_ELEMENTS)"),
             "regularisation": (lambda v: isinstance(v, str) or v > 0, "a rule's name or a weight > 0"),
             "prior": (lambda v: v >= 0, ">= 0"),
             "eigenvalue_weight": (_positive, "> 0"),
@@ -440,11 +445,11 @@ def parse_settings(text: str = "", source: str = "<analysis config>",
         key, sep, value = item.partition("=")
         section, dot, name = key.strip().partition(".")
         if not sep or not dot or not name:
-            raise ConfigError(f"--set {item!r}: expected section.key=value, e.g. updating.weighting=unitary")
+            raise ConfigError(f"--set {brief(item)}: expected section.key=value, e.g. updating.weighting=unitary")
         try:
             parsed: Any = safe_load(value)
         except yaml.YAMLError as exc:
-            raise ConfigError(f"--set {item!r}: the value is not valid YAML ({exc})") from exc
+            raise ConfigError(f"--set {brief(item)}: the value is not valid YAML ({exc})") from None
         sub = data.setdefault(section, {})
         if not isinstance(sub, dict):
             raise ConfigError(f"section {section!r} must be a mapping")
