@@ -205,7 +205,7 @@ def _import(args: argparse.Namespace, argv: list[str]) -> int:
     if not args.copy and session_folder not in Path(args.video).resolve().parents:
         # Reading such a link is refused by default (a session file must not open any path it names).
         print(f"acquire: note: the session links the video {args.video}, outside {session_folder}: analyze it "
-              "with --allow-external-video, or move both into one folder, or import with --copy", file=sys.stderr)
+              "with --allow-external, or move both into one folder, or import with --copy", file=sys.stderr)
     return 0
 
 

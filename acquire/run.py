@@ -387,7 +387,7 @@ def abort(exc: BaseException, recorded: Recorded, out: Path,
     linked = recorded.video is not None and recorded.video.source is not None
     elsewhere = "" if saved.parent == out.parent else " (its own folder refused it)" if not linked else (
         f" (its own folder refused it; the linked video stays in {out.parent}: analyze the file with "
-        "--allow-external-video, or move it there)")
+        "--allow-external, or move it there)")
     if whole:
         return AcquisitionAborted(f"{cause}; the recording ({', '.join(held)}) is saved whole in {saved}{elsewhere}",
                                   interrupted=interrupted, saved=saved)

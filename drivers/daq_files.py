@@ -29,12 +29,19 @@ Formats, told by content (the suffix only where the content says nothing):
   checked against the ordinate's units label.
 
 The trigger is never guessed: only a session file, the map or the caller states it.
+
+A file from elsewhere is read as it declares itself only within `drivers.limits`: its sample
+rate, its channels' lengths (known before their samples are read) and the memory they need are
+checked first; an HDF5 file's external links, external raw storage and virtual datasets (files
+it would make the reader open) are refused unless the caller trusts it (``allow_external``).
 """
 from __future__ import annotations
 
+import logging
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,11 +49,12 @@ from typing import Any
 import h5py
 import numpy as np
 
-from drivers.config import FieldError, load_yaml, refuse_unknown_keys
+from drivers.config import FieldError, load_yaml, read_text_file, refuse_unknown_keys
 from drivers.errors import ArgumentError, ConfigError, FormatError
+from drivers.limits import MAX_CHANNELS, MAX_SAMPLE_RATE_HZ, MAX_SAMPLES, check_fits_memory
 from drivers.nidaq_settings import POUND_FORCE, STANDARD_GRAVITY
 from drivers.records import CHANNEL_KINDS, SI_UNITS, ChannelInfo, DaqRecord
-from drivers.session import SCHEMA_VERSION, read_daq_group
+from drivers.session import SCHEMA_VERSION, check_confined, read_daq_group
 
 __all__ = [
     "DIRECTIONS", "FORMATS", "RATE_ATTRIBUTES", "UNITS", "ChannelMap", "ChannelSpec", "ForeignDaq",
@@ -83,6 +91,8 @@ _SPEC_KEYS = ("source", "name", "kind", "unit", "position", "direction", "sensit
 _REQUIRED = ("source", "name", "kind", "unit", "direction")
 _POSITIONED = ("force", "acceleration")  # kinds whose position the analysis needs
 _LIST_MAX = 20  # names listed in an error before "..."
+_WARNING_CHARS = 200  # of a library's warning quoted in an error
+_RATE_LIMIT = f"fullfield's limit of {MAX_SAMPLE_RATE_HZ:g} Hz (MAX_SAMPLE_RATE_HZ in drivers/limits.py)"
 
 
 @dataclass(frozen=True)
@@ -183,10 +193,11 @@ class ChannelMap:
     Parameters
     ----------
     channels : tuple of ChannelSpec
-        The channels to read, in the order of the record's rows; names unique.
+        The channels to read, in the order of the record's rows; names unique; at most
+        `drivers.limits.MAX_CHANNELS`.
     sample_rate : float or None
         Sample rate, Hz, for files that do not give it; where the file gives one too, they must
-        agree.
+        agree. At most `drivers.limits.MAX_SAMPLE_RATE_HZ`.
     trigger_sample : int or None
         Index of the sample at which the trigger fired, where the map states it.
     samples_axis : {0, 1} or None
@@ -217,9 +228,14 @@ class ChannelMap:
                                  f"{spec.name!r} is already the name of channels[{seen[spec.name]}]; "
                                  "names must be unique")
             seen[spec.name] = i
+        if len(self.channels) > MAX_CHANNELS:
+            raise FieldError("channels", f"lists {len(self.channels)} channels, over fullfield's limit of "
+                                         f"{MAX_CHANNELS} (MAX_CHANNELS in drivers/limits.py)")
         if self.sample_rate is not None and not (
                 _is_number(self.sample_rate) and math.isfinite(self.sample_rate) and self.sample_rate > 0):
             raise FieldError("sample_rate", f"must be a positive number of Hz, got {self.sample_rate!r}")
+        if self.sample_rate is not None and self.sample_rate > MAX_SAMPLE_RATE_HZ:
+            raise FieldError("sample_rate", f"{self.sample_rate:g} Hz is over {_RATE_LIMIT}")
         if self.trigger_sample is not None and not (_is_int(self.trigger_sample) and self.trigger_sample >= 0):
             raise FieldError("trigger_sample", f"must be an integer >= 0, got {self.trigger_sample!r}")
         if self.samples_axis is not None and not (_is_int(self.samples_axis) and self.samples_axis in (0, 1)):
@@ -276,11 +292,7 @@ def load_channel_map(path: str | os.PathLike[str]) -> ChannelMap:
         the file.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read the channel map ({_reason(exc)})") from exc
-    return parse_channel_map(load_yaml(text, str(path)), str(path))
+    return parse_channel_map(load_yaml(read_text_file(path, "the channel map"), str(path)), str(path))
 
 
 def parse_channel_map(data: Mapping[str, Any], source: str = "<channel map>") -> ChannelMap:
@@ -333,6 +345,7 @@ def read_daq_file(
     channel_map: ChannelMap | None = None,
     *,
     trigger_sample: int | None = None,
+    allow_external: bool = False,
 ) -> ForeignDaq:
     """Read a DAQ recording (a fullfield session file, or another lab's file) into a `DaqRecord`.
 
@@ -347,6 +360,10 @@ def read_daq_file(
     trigger_sample : int or None
         Index of the sample at the trigger; it wins over the map's ``trigger_sample`` and over a
         session file's trigger index.
+    allow_external : bool
+        Read an HDF5 file (a session file too) that names other files: external links, external
+        raw storage, virtual datasets. False by default, whatever the path they name: a DAQ file
+        from elsewhere is not trusted to make the reader open files (`drivers.session.check_confined`).
 
     Returns
     -------
@@ -357,8 +374,13 @@ def read_daq_file(
     Raises
     ------
     FormatError
-        When the file is missing, unreadable, damaged or of no known format, when its channels
-        differ in length or sample rate, or hold NaN or infinite samples.
+        When the file is missing, unreadable, damaged or of no known format (a damaged TDMS
+        file's first npTDMS warning is quoted: nothing is printed), when its channels differ in
+        length or sample rate, or hold NaN or infinite samples; when an HDF5 file names other
+        files and `allow_external` is False; when a rate is over
+        `drivers.limits.MAX_SAMPLE_RATE_HZ`, a channel declares more than
+        `drivers.limits.MAX_SAMPLES` samples, or the record would not fit in memory (all
+        before the samples are read).
     ConfigError
         When a foreign file has no map, a map's source is not in the file (the error lists what
         is), the file's unit or sample rate contradicts the map's, or no sample rate is known.
@@ -371,18 +393,20 @@ def read_daq_file(
     if channel_map is not None and not isinstance(channel_map, ChannelMap):
         raise ArgumentError(f"channel_map must be a ChannelMap (see load_channel_map), got "
                             f"{type(channel_map).__name__}")
-    fmt = _detect(path)
+    fmt = _detect(path, allow_external)
     if fmt == "session":
-        return _read_session_daq(path, channel_map, trigger_sample)
+        return _read_session_daq(path, channel_map, trigger_sample, allow_external)
     if channel_map is None:
         raise ConfigError(
             f"{path}: a {fmt} DAQ file needs a channel map (read_daq_file(path, load_channel_map(...))) "
             f"saying what each channel is: top-level keys {', '.join(_MAP_KEYS)}; each entry of "
             f"channels: {', '.join(_SPEC_KEYS)}"
         )
-    reader = {"hdf5": _read_hdf5, "tdms": _read_tdms, "uff": _read_uff}[fmt]
     try:
-        raw = reader(path, channel_map)
+        if fmt == "hdf5":
+            raw = _read_hdf5(path, channel_map, allow_external)
+        else:
+            raw = {"tdms": _read_tdms, "uff": _read_uff}[fmt](path, channel_map)
     except OSError as exc:  # a read failing halfway (a vanished share, a truncated file)
         raise FormatError(f"{path}: cannot read the {fmt} file ({_reason(exc)})") from exc
     record = _assemble(path, channel_map, raw)
@@ -423,7 +447,7 @@ def _parse_spec(entry: Any, i: int, source: str) -> ChannelSpec:
 
 
 # -- formats -----------------------------------------------------------------
-def _detect(path: Path) -> str:
+def _detect(path: Path, allow_external: bool = False) -> str:
     if not path.is_file():
         raise FormatError(f"{path}: DAQ file not found")
     try:
@@ -436,6 +460,7 @@ def _detect(path: Path) -> str:
     if is_hdf5:
         try:
             with h5py.File(path, "r") as h5:
+                check_confined(h5, None, allow_external, path)  # before /daq is looked up: it may be a link
                 daq = h5.get("daq")
                 ours = isinstance(daq, h5py.Group) and "data" in daq and "channel_name" in daq.attrs
         except OSError as exc:
@@ -457,12 +482,14 @@ def _looks_like_uff(head: bytes) -> bool:
     return len(lines) >= 2 and lines[0] == "-1" and lines[1].split()[0].rstrip("b").isdigit()
 
 
-def _read_session_daq(path: Path, channel_map: ChannelMap | None, trigger_sample: int | None) -> ForeignDaq:
+def _read_session_daq(path: Path, channel_map: ChannelMap | None, trigger_sample: int | None,
+                      allow_external: bool = False) -> ForeignDaq:
     if channel_map is not None:
         raise ArgumentError(f"{path}: a fullfield session file describes its own channels; call "
                             "read_daq_file without a channel map")
     try:
         with h5py.File(path, "r") as h5:
+            check_confined(h5, None, allow_external, path)
             version = h5.attrs.get("schema_version")
             if version is not None:
                 version = version.decode() if isinstance(version, bytes) else str(version)
@@ -491,14 +518,16 @@ class _Raw:
     rate_rel_tol: float = 1e-9  # how precisely the file states its rate
 
 
-def _read_hdf5(path: Path, channel_map: ChannelMap) -> list[_Raw]:
-    out = []
+def _read_hdf5(path: Path, channel_map: ChannelMap, allow_external: bool = False) -> list[_Raw]:
     try:
         h5 = h5py.File(path, "r")
     except OSError as exc:
         raise FormatError(f"{path}: damaged HDF5 file ({_reason(exc)})") from exc
     with h5:
+        check_confined(h5, None, allow_external, path)
         root_rate = _rate_attribute(h5.attrs, path, "the file root")
+        # Every channel's layout, rate and declared length first; the samples once all are known to fit.
+        picked = []
         for spec in channel_map.channels:
             item = h5.get(spec.source)
             if not isinstance(item, h5py.Dataset):
@@ -506,19 +535,26 @@ def _read_hdf5(path: Path, channel_map: ChannelMap) -> list[_Raw]:
                                   f"{_listing(_datasets(h5))})")
             if item.dtype.kind not in "iuf":
                 raise FormatError(f"{path}: dataset {spec.source!r} holds {item.dtype} values, not real numbers")
-            samples = _hdf5_samples(path, item, spec, channel_map.samples_axis)
             rate = _rate_attribute(item.attrs, path, spec.source)
+            axis = _hdf5_axis(path, item, spec, channel_map.samples_axis)
+            n_samples = item.shape[0] if axis is None else item.shape[axis]
+            _check_length(f"{path}: dataset {spec.source!r} (channel {spec.name!r})", n_samples)
+            picked.append((spec, item, axis, rate, n_samples))
+        _check_record_fits(path, [n for *_, n in picked])
+        out = []
+        for spec, item, axis, rate, _ in picked:
             looked = f"attributes {', '.join(RATE_ATTRIBUTES)} on {spec.source!r} and on the file root"
-            out.append(_Raw(samples, rate if rate is not None else root_rate, looked))
+            out.append(_Raw(_hdf5_samples(item, spec, axis), rate if rate is not None else root_rate, looked))
     return out
 
 
-def _hdf5_samples(path: Path, dataset: h5py.Dataset, spec: ChannelSpec, samples_axis: int | None) -> np.ndarray:
+def _hdf5_axis(path: Path, dataset: h5py.Dataset, spec: ChannelSpec, samples_axis: int | None) -> int | None:
+    """The axis over samples of a channel's dataset (None: 1-D), its shape and column checked."""
     where = f"{path}: dataset {spec.source!r} (channel {spec.name!r})"
     if dataset.ndim == 1:
         if spec.column is not None:
             raise ConfigError(f"{where} is 1-D; column is only for 2-D datasets")
-        return np.asarray(dataset[()], dtype=float)
+        return None
     if dataset.ndim != 2:
         raise ConfigError(f"{where} has shape {dataset.shape}; a channel is a 1-D dataset or a column "
                           "of a 2-D one")
@@ -534,8 +570,40 @@ def _hdf5_samples(path: Path, dataset: h5py.Dataset, spec: ChannelSpec, samples_
     if spec.column >= across:
         raise ConfigError(f"{where}: column {spec.column} is out of range; it has {across} columns "
                           f"(0 to {across - 1}) across samples axis {axis}")
+    return axis
+
+
+def _hdf5_samples(dataset: h5py.Dataset, spec: ChannelSpec, axis: int | None) -> np.ndarray:
+    if axis is None:
+        return np.asarray(dataset[()], dtype=float)
     picked = dataset[:, spec.column] if axis == 0 else dataset[spec.column, :]
     return np.asarray(picked, dtype=float)
+
+
+def _check_length(where: str, n_samples: int) -> None:
+    """Refuse a channel declaring more samples than `MAX_SAMPLES`, before they are read."""
+    if n_samples > MAX_SAMPLES:
+        raise FormatError(f"{where} declares {n_samples} samples, over fullfield's limit of {MAX_SAMPLES} "
+                          "(MAX_SAMPLES in drivers/limits.py)")
+
+
+def _check_record_fits(path: Path, lengths: list[int], per_sample: float = 8.0) -> None:
+    """Refuse a record whose channels would not fit in memory, before any is read.
+
+    Each sample is held three times at the peak, as float64: the channel read, its row in SI
+    units and the assembled record; `per_sample` adds what the reader holds for it besides.
+    """
+    total = float(sum(lengths))
+    check_fits_memory(total * (3 * 8.0 + per_sample - 8.0),
+                      f"{path}: {len(lengths)} channel(s) of up to {max(lengths, default=0)} samples",
+                      hint="map fewer channels, or read the file on a machine with more memory")
+
+
+def _check_rate(rate: float, what: str) -> float:
+    """`rate` (Hz), or a FormatError naming `what` when it is over `MAX_SAMPLE_RATE_HZ`."""
+    if rate > MAX_SAMPLE_RATE_HZ:
+        raise FormatError(f"{what}: a sample rate of {rate:g} Hz, over {_RATE_LIMIT}")
+    return rate
 
 
 def _rate_attribute(attrs: Any, path: Path, where: str) -> float | None:
@@ -548,7 +616,13 @@ def _rate_attribute(attrs: Any, path: Path, where: str) -> float | None:
         number = float(value.reshape(()))
         if not (math.isfinite(number) and number > 0):
             raise FormatError(f"{path}: attribute {key!r} of {where} must be positive, got {number}")
-        return 1.0 / number if key == "dt" else number
+        if key == "dt":
+            # Compared as an interval: 1/dt of a subnormal dt overflows.
+            if number < 1.0 / MAX_SAMPLE_RATE_HZ:
+                raise FormatError(f"{path}: attribute 'dt' of {where} is {number:g} s, a sample rate over "
+                                  f"{_RATE_LIMIT}")
+            return 1.0 / number
+        return _check_rate(number, f"{path}: attribute {key!r} of {where} is {number:g}")
     return None
 
 
@@ -561,65 +635,156 @@ def _datasets(h5: h5py.File) -> list[str]:
 def _read_tdms(path: Path, channel_map: ChannelMap) -> list[_Raw]:
     from nptdms import TdmsFile  # loaded only for TDMS files, as the other vendor libraries
 
-    try:
-        tdms = TdmsFile.read(path)
-    except OSError:
-        raise
-    except Exception as exc:  # npTDMS reports a damaged file with ValueError, struct.error, KeyError...
-        raise FormatError(f"{path}: damaged TDMS file ({_reason(exc)})") from exc
-    channels = {f"{g.name}/{c.name}": c for g in tdms.groups() for c in g.channels()}
-    out = []
-    for spec in channel_map.channels:
-        channel = channels.get(spec.source)
-        if channel is None:
-            raise ConfigError(f"{path}: no channel {spec.source!r} (channels: {_listing(list(channels))}); "
-                              f"the source of channel {spec.name!r} in the channel map")
+    # npTDMS logs what it finds wrong (a truncated segment, a bad version...) on its own stderr
+    # handler and reads on, partly: caught here, and a file it warned about is refused.
+    with _nptdms_warnings() as warned:
         try:
-            data = np.asarray(channel[:])
-        except Exception as exc:  # as above: npTDMS's own errors on a damaged segment
-            raise FormatError(f"{path}: channel {spec.source!r} cannot be read ({_reason(exc)})") from exc
-        if data.ndim != 1 or data.dtype.kind not in "iuf":
-            raise FormatError(f"{path}: channel {spec.source!r} holds {data.dtype} values, not real numbers")
-        props = channel.properties
-        _check_unit(path, spec, props.get("unit_string"), "unit_string")
-        rate = None
-        if "wf_increment" in props:
-            increment = _number(props["wf_increment"])
-            if increment is None or not increment > 0:
-                raise FormatError(f"{path}: channel {spec.source!r} has wf_increment "
-                                  f"{props['wf_increment']!r}; it must be a positive number of s")
-            rate = 1.0 / increment
-        # wf_start_offset, wf_trigger_offset...: their meaning varies between writers; not used.
-        out.append(_Raw(data.astype(float), rate, f"property wf_increment of {spec.source!r}"))
+            tdms = TdmsFile.open(path)  # the metadata only: lengths and properties before samples
+        except OSError:
+            raise
+        except Exception as exc:  # npTDMS reports a damaged file with ValueError, struct.error, KeyError...
+            raise FormatError(f"{path}: damaged TDMS file ({_reason(exc)}{_first_warning(warned, '; ')})") from exc
+        with tdms:
+            _refuse_warned(path, warned)
+            channels = {f"{g.name}/{c.name}": c for g in tdms.groups() for c in g.channels()}
+            if not channels:  # npTDMS stops quietly at a lead-in cut short
+                raise FormatError(f"{path}: the TDMS file holds no channels: it is empty or damaged")
+            picked = []
+            for spec in channel_map.channels:
+                channel = channels.get(spec.source)
+                if channel is None:
+                    raise ConfigError(f"{path}: no channel {spec.source!r} (channels: {_listing(list(channels))}); "
+                                      f"the source of channel {spec.name!r} in the channel map")
+                props = channel.properties
+                _check_unit(path, spec, props.get("unit_string"), "unit_string")
+                rate = None
+                if "wf_increment" in props:
+                    increment = _number(props["wf_increment"])
+                    if increment is None or not increment > 0:
+                        raise FormatError(f"{path}: channel {spec.source!r} has wf_increment "
+                                          f"{props['wf_increment']!r}; it must be a positive number of s")
+                    if increment < 1.0 / MAX_SAMPLE_RATE_HZ:
+                        raise FormatError(f"{path}: channel {spec.source!r} has wf_increment {increment:g} s, a "
+                                          f"sample rate over {_RATE_LIMIT}")
+                    rate = 1.0 / increment
+                # wf_start_offset, wf_trigger_offset...: their meaning varies between writers; not used.
+                _check_length(f"{path}: channel {spec.source!r} (channel {spec.name!r})", len(channel))
+                picked.append((spec, channel, rate))
+            _check_record_fits(path, [len(channel) for _, channel, _ in picked])
+            out = []
+            for spec, channel, rate in picked:
+                try:
+                    data = np.asarray(channel[:])
+                except Exception as exc:  # as above: npTDMS's own errors on a damaged segment
+                    raise FormatError(f"{path}: channel {spec.source!r} cannot be read ({_reason(exc)}"
+                                      f"{_first_warning(warned, '; ')})") from exc
+                _refuse_warned(path, warned)
+                if data.ndim != 1 or data.dtype.kind not in "iuf":
+                    raise FormatError(f"{path}: channel {spec.source!r} holds {data.dtype} values, not real numbers")
+                out.append(_Raw(data.astype(float), rate, f"property wf_increment of {spec.source!r}"))
     return out
+
+
+@contextmanager
+def _nptdms_warnings() -> Iterator[list[str]]:
+    """Catch what npTDMS logs while the block runs: nothing is printed; its warnings are listed.
+
+    npTDMS logs through `logging`, to loggers named ``nptdms.<module>`` that each carry their
+    own stderr handler, so a handler added above them would not stop the printing: a filter on
+    each of those loggers drops their records (after noting the warnings).
+    """
+    caught: list[str] = []
+
+    class _Catch(logging.Filter):
+        def filter(self, record: logging.LogRecord) -> bool:
+            if record.levelno >= logging.WARNING:
+                try:
+                    caught.append(record.getMessage())
+                except Exception:  # a malformed log call: its template is still a clue
+                    caught.append(str(record.msg))
+            return False
+
+    catch = _Catch()
+    names = [name for name in list(logging.root.manager.loggerDict)
+             if name == "nptdms" or name.startswith("nptdms.")]
+    loggers = [logging.getLogger(name) for name in names]
+    for logger in loggers:
+        logger.addFilter(catch)
+    try:
+        yield caught
+    finally:
+        for logger in loggers:
+            logger.removeFilter(catch)
+
+
+def _first_warning(warned: list[str], lead: str = "") -> str:
+    """The first of `warned`, on one line and cut to `_WARNING_CHARS`, after `lead`; "" when none."""
+    if not warned:
+        return ""
+    text = " ".join(warned[0].split())
+    if len(text) > _WARNING_CHARS:
+        text = text[:_WARNING_CHARS - 3] + "..."
+    return f"{lead}npTDMS: {text}"
+
+
+def _refuse_warned(path: Path, warned: list[str]) -> None:
+    # A warning is npTDMS reading past damage (a truncated segment, a wrong version, an unknown
+    # scaling): what it returns would be partial or wrong, so the file is refused.
+    if warned:
+        raise FormatError(f"{path}: damaged TDMS file ({_first_warning(warned)})")
 
 
 def _read_uff(path: Path, channel_map: ChannelMap) -> list[_Raw]:
     import pyuff  # loaded only for UFF files
 
+    # pyuff reads the whole file, then parses its text into Python floats: a few times its size.
+    check_fits_memory(4.0 * path.stat().st_size, f"{path}: reading the UFF file ({path.stat().st_size} bytes)")
     try:
         uff = pyuff.UFF(str(path))
         types = [int(t) for t in np.atleast_1d(uff.get_set_types())]
-        records = {i: _one(uff.read_sets(i)) for i, t in enumerate(types) if t == 58}
+        # Headers first: the declared length and rate are checked before any record's samples are parsed.
+        headers = {i: _one(uff.read_sets(i, header_only=True)) for i, t in enumerate(types) if t == 58}
     except OSError:
         raise
     except Exception as exc:  # pyuff raises bare Exception, ValueError, IndexError on damaged records
         raise FormatError(f"{path}: damaged UFF file ({_reason(exc)})") from exc
-    if not records:
+    if not headers:
         found = ", ".join(str(t) for t in sorted(set(types))) or "none"
         raise FormatError(f"{path}: no dataset 58 records (time histories) in the UFF file "
                           f"(dataset types found: {found})")
-    exists = [f"{i} ({str(r.get('id1', '')).strip()!r})" for i, r in records.items()]
-    out = []
+    exists = [f"{i} ({str(r.get('id1', '')).strip()!r})" for i, r in headers.items()]
+    picked = []
     for spec in channel_map.channels:
-        index = _uff_record(path, spec, types, records, exists)
+        index = _uff_record(path, spec, types, headers, exists)
+        head = headers[index]
+        where = f"{path}: UFF record {index} ({str(head.get('id1', '')).strip()!r})"
+        if int(head.get("func_type", 0)) not in (0, 1):
+            raise FormatError(f"{where} is of function type {head.get('func_type')}, not a time response (1)")
+        declared = _number(head.get("num_pts"))
+        if declared is None or declared < 0 or declared != int(declared):
+            raise FormatError(f"{where} declares {head.get('num_pts')!r} samples; a record holds a whole number")
+        _check_length(where, int(declared))
+        if int(head.get("abscissa_spacing", 1)) == 1:
+            _uff_rate(where, head)  # refused here, before the samples, when impossible
+        picked.append((spec, index, where, int(declared)))
+    _check_record_fits(path, [n for *_, n in picked])
+    out = []
+    records: dict[int, dict] = {}
+    for spec, index, where, declared in picked:
+        if index not in records:
+            try:
+                records[index] = _one(uff.read_sets(index))
+            except OSError:
+                raise
+            except Exception as exc:
+                raise FormatError(f"{path}: damaged UFF file ({_reason(exc)})") from exc
         rec = records[index]
-        where = f"{path}: UFF record {index} ({str(rec.get('id1', '')).strip()!r})"
-        if int(rec.get("func_type", 0)) not in (0, 1):
-            raise FormatError(f"{where} is of function type {rec.get('func_type')}, not a time response (1)")
         data = np.asarray(rec["data"])
         if data.ndim != 1 or data.dtype.kind not in "iuf":
             raise FormatError(f"{where} holds {data.dtype} values, not a real time history")
+        if data.size != declared:
+            raise FormatError(f"{where} declares {declared} samples but holds {data.size}: the record is "
+                              "truncated or damaged")
         _check_unit(path, spec, rec.get("ordinate_axis_units_lab"), "ordinate units label")
         rate, tol = _uff_rate(where, rec)
         out.append(_Raw(data.astype(float), rate, f"abscissa of UFF record {index}", tol))
@@ -670,6 +835,8 @@ def _uff_rate(where: str, rec: Mapping) -> tuple[float, float]:
     if increment is None or not (math.isfinite(increment) and increment > 0):
         raise FormatError(f"{where} has abscissa increment {rec.get('abscissa_inc')!r}; it must be a "
                           "positive number of s")
+    if increment < 1.0 / MAX_SAMPLE_RATE_HZ:
+        raise FormatError(f"{where} has abscissa increment {increment:g} s, a sample rate over {_RATE_LIMIT}")
     half_digit = 0.5e-5 * 10.0 ** math.floor(math.log10(increment))  # half a unit of the 6th digit
     rel_tol = 1.001 * half_digit / increment
     rate = 1.0 / increment

@@ -118,10 +118,12 @@ def check_fits_memory(n_bytes: float, what: str, hint: str = "", error: type[Exc
     Raises
     ------
     FullfieldError
-        Of type `error`: ``"<what> needs 7.3 TiB of memory; 18.1 GiB are available"``.
+        Of type `error`: ``"<what> needs 7.3 TiB of memory; one allocation may take at most
+        18.4 GiB here (80 % of the 23 GiB available)"``.
     """
     available = available_memory()
     if available is None or n_bytes <= MEMORY_SHARE * available:
         return
-    raise error(f"{what} needs {describe_bytes(n_bytes)} of memory; {describe_bytes(available)} are available "
-                f"here" + (f"; {hint}" if hint else ""))
+    raise error(f"{what} needs {describe_bytes(n_bytes)} of memory; one allocation may take at most "
+                f"{describe_bytes(MEMORY_SHARE * available)} here ({100 * MEMORY_SHARE:.0f} % of the "
+                f"{describe_bytes(available)} available)" + (f"; {hint}" if hint else ""))

@@ -18,15 +18,22 @@ Layout (schema 1.x)::
 
 Writes are atomic: the file is written beside its final name and renamed
 when complete.
+
+Reading is confined: a session file is a file from elsewhere, so the files it makes the reader
+open (a linked video, an HDF5 external link, external raw storage, a virtual dataset's sources)
+must lie in its own folder or below it unless the caller trusts it (`check_confined`); and the
+sizes it declares are checked against `drivers.limits` before anything is allocated.
 """
 from __future__ import annotations
 
 import datetime as _dt
 import getpass
 import math
+import os
 import platform
 import socket
 import sys
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,16 +47,19 @@ from drivers.config import safe_load
 from drivers.disk_array import DiskArray, copy_dataset
 from drivers.errors import FormatError
 from drivers.h5write import atomic_h5
+from drivers.limits import MAX_CHANNELS, MAX_FRAMES, MAX_SAMPLE_RATE_HZ, MAX_SAMPLES, check_fits_memory
 from drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
 from drivers.version import package_version
 
 __all__ = [
-    "SCHEMA_VERSION", "Session", "open_h5", "read_daq_group", "read_session", "read_tree",
-    "write_daq_group", "write_session", "write_tree",
+    "ALLOW_EXTERNAL_HINT", "SCHEMA_VERSION", "Session", "check_confined", "check_daq_shape", "open_h5",
+    "read_daq_group", "read_session", "read_tree", "read_whole", "write_daq_group", "write_session", "write_tree",
 ]
 
 SCHEMA_VERSION = "1.0"
 _MAJOR = SCHEMA_VERSION.split(".")[0]
+#: How a caller says that a file from elsewhere is trusted to name other files (in refusals).
+ALLOW_EXTERNAL_HINT = "--allow-external (allow_external=True)"
 
 
 @dataclass
@@ -185,7 +195,8 @@ def write_session(
     return final
 
 
-def read_session(path: str | Path, *, allow_external_video: bool = False) -> Session:
+def read_session(path: str | Path, *, allow_external: bool = False,
+                 allow_external_video: bool | None = None) -> Session:
     """Open a session file.
 
     Parameters
@@ -193,10 +204,14 @@ def read_session(path: str | Path, *, allow_external_video: bool = False) -> Ses
     path : str or Path
         The ``.h5`` session file; it stays open (for the lazy frames) until
         the returned `Session` is closed.
-    allow_external_video : bool
-        Follow a linked video that lies outside the session file's folder (and the folders
-        below it). False by default: a session file received from elsewhere must not make
-        the reader open whatever path it names.
+    allow_external : bool
+        Follow what the file names outside its own folder (and the folders below it): a linked
+        video, an HDF5 external link, external raw storage, a virtual dataset's source files.
+        False by default: a session file received from elsewhere must not make the reader open
+        whatever path it names (`check_confined`).
+    allow_external_video : bool or None
+        Deprecated alias of `allow_external` (the name before external links were confined
+        too); True means the same as ``allow_external=True``.
 
     Returns
     -------
@@ -207,11 +222,17 @@ def read_session(path: str | Path, *, allow_external_video: bool = False) -> Ses
     ------
     FormatError
         When the file is missing, not HDF5, of an unknown major schema
-        version, or lacks a required group; when its linked video lies outside its
-        folder and `allow_external_video` is False.
+        version, or lacks a required group; when it names a file outside its folder
+        (a linked video, an external link, external storage, a virtual dataset's source) and
+        `allow_external` is False; when a dataset declares more samples, channels or frames than
+        `drivers.limits` allows, or more than fits in memory.
     """
+    if allow_external_video is not None:
+        warnings.warn("read_session(allow_external_video=...) is deprecated; use allow_external=...",
+                      DeprecationWarning, stacklevel=2)
+        allow_external = allow_external or bool(allow_external_video)
     path = Path(path)
-    h5 = open_h5(path)
+    h5 = open_h5(path, allow_external=allow_external)
     handles: list = [h5]
     try:
         version = h5.attrs.get("schema_version")
@@ -227,8 +248,8 @@ def read_session(path: str | Path, *, allow_external_video: bool = False) -> Ses
             if required not in h5:
                 raise FormatError(f"{path}: group /{required} is missing")
         daq = read_daq_group(h5["daq"], path) if "daq" in h5 else None
-        video = _read_video(h5["camera"], path, handles, allow_external_video) if "camera" in h5 else None
-        trigger = _read_trigger(h5["trigger"]) if "trigger" in h5 else None
+        video = _read_video(h5["camera"], path, handles, allow_external) if "camera" in h5 else None
+        trigger = _read_trigger(h5["trigger"], path) if "trigger" in h5 else None
         structure = safe_load(_text(h5["structure"].attrs["yaml"])) or {}
         config_text = _text(h5["config"].attrs.get("yaml", ""))
         provenance = {k: _plain(v) for k, v in h5["provenance"].attrs.items()}
@@ -246,20 +267,274 @@ def read_session(path: str | Path, *, allow_external_video: bool = False) -> Ses
                    complete, handles)
 
 
-def open_h5(path: Path) -> h5py.File:
-    """Open an HDF5 file for reading, a `FormatError` naming it when missing or not HDF5.
+def open_h5(path: Path, *, allow_external: bool = False) -> h5py.File:
+    """Open a session file for reading, confined to its folder (`check_confined`).
 
     Parameters
     ----------
     path : pathlib.Path
         The file to open read-only.
+    allow_external : bool
+        Follow external links, external raw storage and virtual-dataset sources outside the
+        file's folder (the caller trusts the file).
+
+    Returns
+    -------
+    h5py.File
+        The open file; the caller closes it.
+
+    Raises
+    ------
+    FormatError
+        Naming the file when it is missing or not HDF5, or (as `check_confined`) when it names
+        a file outside its folder and `allow_external` is False.
     """
     if not path.is_file():
         raise FormatError(f"{path}: session file not found")
     try:
-        return h5py.File(path, "r")
+        h5 = h5py.File(path, "r")
     except OSError as exc:
         raise FormatError(f"{path}: not an HDF5 session file ({exc})") from exc
+    try:
+        check_confined(h5, path.parent, allow_external, path)
+    except BaseException:
+        h5.close()
+        raise
+    return h5
+
+
+# -- what an HDF5 file makes the reader open -----------------------------------
+def check_confined(h5: h5py.File, folder: str | os.PathLike[str] | None, allow: bool,
+                   where: str | os.PathLike[str]) -> None:
+    """Refuse an HDF5 file that would make its reader open files it should not, before any data is read.
+
+    HDF5 follows, without being asked, an *external link* (an object of another file), *external
+    raw storage* (a dataset whose samples lie in a plain file) and a *virtual dataset*'s source
+    files. Every link of `h5` is walked (external links are not followed by the walk itself),
+    and each file those name is resolved the way HDF5 resolves it: with `folder` given, a target
+    in `folder` or below it is followed (and its own file checked the same way: its links, its
+    storage, and that the object named exists, since HDF5 reads a missing virtual source as
+    fill values); one outside it, one found nowhere, or one that is not a regular file (a FIFO
+    would block the reader) is refused. With `folder` None every such object is refused (a
+    foreign file is not trusted to name any file). Soft links inside the file, and virtual
+    sources in the file itself, are fine.
+
+    Parameters
+    ----------
+    h5 : h5py.File
+        The open file.
+    folder : str, path-like or None
+        The folder the file may reach into (a session file's own folder), or None for none.
+    allow : bool
+        The caller trusts the file: nothing is checked.
+    where : str or path-like
+        The file's name, as the errors name it.
+
+    Raises
+    ------
+    FormatError
+        One line naming `where`, the object's path inside the file, the file it names and the
+        option that allows it (`ALLOW_EXTERNAL_HINT`).
+    """
+    if allow:
+        return
+    try:
+        _Confinement(None if folder is None else Path(folder), str(where)).check(h5)
+    except (KeyError, ValueError, TypeError, OSError) as exc:  # h5py's words for a damaged object header
+        raise FormatError(f"{where}: damaged HDF5 file: its objects cannot be listed ({_first_line(exc)})") from exc
+
+
+class _Confinement:
+    """One run of `check_confined`: the root file and the files its links are followed into."""
+
+    def __init__(self, folder: Path | None, where: str) -> None:
+        self.folder = folder
+        self.where = where
+        self.walked: set[Path] = set()
+        self.opened: list[h5py.File] = []
+        # (object path, file, what, what is missing): checked once every file is walked, since a
+        # path inside a file may itself run through a link that the walk has yet to refuse.
+        self.wanted: list[tuple[str, h5py.File, str, str]] = []
+
+    def check(self, h5: h5py.File) -> None:
+        try:
+            self._walk(h5, root=True)
+            for obj_path, file, what, missing in self.wanted:
+                if not isinstance(file.get(obj_path), (h5py.Dataset, h5py.Group)):
+                    raise FormatError(f"{self.where}: {what} {missing}: the file is damaged or the link points "
+                                      "at another file")
+        finally:
+            for file in self.opened:
+                file.close()
+
+    def _walk(self, h5: h5py.File, root: bool = False) -> None:
+        here = Path(h5.filename).resolve()
+        if here in self.walked:
+            return  # files that link each other: each is walked once
+        self.walked.add(here)
+        for obj_path, link, obj in _walk_links(h5):
+            name = obj_path if root else f"{obj_path} of {here}"
+            if isinstance(link, h5py.SoftLink):
+                continue  # a path in this file: what it reaches is walked in its own right
+            if isinstance(link, h5py.ExternalLink):
+                what = f"{name} is an external link to {link.path} in"
+                other = self._follow(h5, _text(link.filename), "HDF5_EXT_PREFIX", what)
+                self.wanted.append((link.path, other, what, f"{other.filename}, which does not hold {link.path}"))
+            elif not isinstance(link, h5py.HardLink):
+                raise FormatError(f"{self.where}: {name} is a link of a kind fullfield does not follow; the file "
+                                  "is damaged or was written by a program with its own link classes")
+            elif isinstance(obj, h5py.Dataset):
+                self._external_storage(h5, obj, name)
+                self._virtual_sources(h5, obj, name)
+
+    def _follow(self, h5: h5py.File, file_name: str, env: str, what: str) -> h5py.File:
+        """The HDF5 file that `h5` names, open and walked, once it is allowed."""
+        if self.folder is None:
+            self._refuse(what, file_name)
+        target = _hdf5_search(file_name, Path(h5.filename), env)
+        if target is None:
+            raise FormatError(f"{self.where}: {what} {file_name!r}, which is found nowhere HDF5 looks (beside the "
+                              "file, in the current folder): the file it names is missing")
+        self._confine(what, target)
+        if not target.is_file():
+            raise FormatError(f"{self.where}: {what} {target}, which is not a regular file")
+        try:
+            other = h5py.File(target, "r")
+        except OSError as exc:
+            raise FormatError(f"{self.where}: {what} {target}, which is not a readable HDF5 file "
+                              f"({_first_line(exc)})") from exc
+        self.opened.append(other)
+        self._walk(other)
+        return other
+
+    def _external_storage(self, h5: h5py.File, dataset: h5py.Dataset, name: str) -> None:
+        slots = dataset.external
+        if not slots:
+            return
+        what = f"{name} stores its samples in the external file"
+        # HDF5 reads past the end of an external file as zeros: the slots must hold the dataset.
+        remaining = int(np.prod(dataset.shape, dtype=float)) * dataset.dtype.itemsize
+        for slot_name, offset, size in slots:
+            slot_name = _text(slot_name)
+            if self.folder is None:
+                self._refuse(what, slot_name)
+            target = _efile_path(slot_name, Path(h5.filename))
+            if not Path(slot_name).is_absolute():
+                # Unlike a link's, a relative external file is HDF5's to take from the current folder.
+                what = f"{name} stores its samples in the external file {slot_name!r}, taken from the current " \
+                       "folder (as HDF5 does), that is"
+            self._confine(what, target)
+            if not target.is_file():
+                raise FormatError(f"{self.where}: {what} {target}, which is "
+                                  f"{'not a regular file' if target.exists() else 'not found'}")
+            used = min(int(size), remaining)
+            held = target.stat().st_size
+            if held < int(offset) + used:
+                raise FormatError(f"{self.where}: {what} {target}, which holds {held} bytes; the dataset needs "
+                                  f"{used} from byte {int(offset)}: the external file is truncated")
+            remaining -= used
+
+    def _virtual_sources(self, h5: h5py.File, dataset: h5py.Dataset, name: str) -> None:
+        if not dataset.is_virtual:
+            return
+        for source in dataset.virtual_sources():
+            what = f"{name} is a virtual dataset reading {source.dset_name} of"
+            file_name = _text(source.file_name)
+            if file_name == ".":  # a source in this same file, walked with it
+                self.wanted.append((source.dset_name, h5, what, "its own file, which does not hold it"))
+                continue
+            other = self._follow(h5, file_name, "HDF5_VDS_PREFIX", what)
+            self.wanted.append((source.dset_name, other, what, f"{other.filename}, which does not hold it"))
+
+    def _confine(self, what: str, target: Path) -> None:
+        if self.folder is not None and not _inside(target, self.folder):
+            self._refuse(what, str(target))
+
+    def _refuse(self, what: str, target: str) -> None:
+        if self.folder is None:
+            raise FormatError(f"{self.where}: {what} {target}; an HDF5 file from elsewhere is not trusted to name "
+                              f"other files: pass {ALLOW_EXTERNAL_HINT} if you trust it")
+        raise FormatError(f"{self.where}: {what} {target}, outside the session file's folder; a session file only "
+                          f"reads files beside or below it: move the file there, or pass {ALLOW_EXTERNAL_HINT} if "
+                          "you trust the session file")
+
+
+def _walk_links(h5: h5py.File):
+    """``(path, link, object)`` for every link of `h5` reached through hard links; object None unless hard.
+
+    Iterating a group lists its links without traversing them, so no external file is opened
+    (h5py's ``visititems`` would follow nothing external either, but ``visititems_links`` needs
+    h5py 3.11 and both recurse in C, where a cycle of hard links is the library's to catch).
+    """
+    seen = {h5.id}
+    stack: list[tuple[str, h5py.Group]] = [("", h5)]
+    while stack:
+        prefix, group = stack.pop()
+        for name in group:
+            path = f"{prefix}/{name}"
+            try:
+                link = group.get(name, getlink=True)
+            except (TypeError, KeyError, OSError):  # a user-defined link class h5py cannot tell
+                link = None
+            if not isinstance(link, h5py.HardLink):
+                yield path, link, None
+                continue
+            obj = group.get(name)
+            yield path, link, obj
+            if isinstance(obj, h5py.Group) and obj.id not in seen:
+                seen.add(obj.id)
+                stack.append((path, obj))
+
+
+def _prefixes(env: str, origin: Path) -> list[Path]:
+    """The folders listed in the environment variable `env` (``${ORIGIN}``: `origin`)."""
+    text = os.environ.get(env, "")
+    return [Path(p.replace("${ORIGIN}", str(origin))) for p in text.split(os.pathsep) if p]
+
+
+def _hdf5_search(file_name: str, parent: Path, env: str) -> Path | None:
+    """The file HDF5 opens for an external link or virtual source `file_name` of the file `parent`.
+
+    HDF5's order (``H5F_prefix_open_file``): an absolute name as it is, then (by its last
+    component when that failed) each folder of `env`, the parent file's folder, the current
+    folder and the parent's resolved folder; the first that opens as HDF5 wins. A candidate that
+    exists but is not a regular file is returned as it is: HDF5 would try to open it (and
+    block on a FIFO), so the caller refuses it.
+    """
+    name = Path(file_name)
+    folder = parent.absolute().parent
+    candidates = []
+    if name.is_absolute():
+        candidates.append(name)
+        name = Path(name.name)
+    candidates += [prefix / name for prefix in _prefixes(env, folder)]
+    candidates += [folder / name, Path.cwd() / name, parent.resolve().parent / name]
+    for candidate in candidates:
+        if not candidate.exists():
+            continue
+        if not candidate.is_file():
+            return candidate
+        try:
+            if h5py.is_hdf5(candidate):
+                return candidate
+        except OSError:
+            continue
+    return None
+
+
+def _efile_path(file_name: str, parent: Path) -> Path:
+    """The plain file HDF5 reads for external raw storage named `file_name` in the file `parent`.
+
+    Unlike an external link, a relative name is taken from the *current* folder (or from
+    ``HDF5_EXTFILE_PREFIX``, ``${ORIGIN}`` being the file's folder), as HDF5 does by default.
+    """
+    name = Path(file_name)
+    if name.is_absolute():
+        return name
+    prefix = os.environ.get("HDF5_EXTFILE_PREFIX", "")  # one folder, not a list
+    if prefix:
+        return Path(prefix.replace("${ORIGIN}", str(parent.absolute().parent))) / name
+    return Path.cwd() / name
 
 
 # -- trees of plain values ---------------------------------------------------
@@ -309,6 +584,16 @@ def read_tree(group: h5py.Group, lazy_bytes: int | None = None) -> dict[str, Any
     lazy_bytes : int, optional
         A 2-D dataset larger than this many bytes comes back as a `DiskArray` of the file
         (read by blocks when used) instead of an array; None: every dataset is read whole.
+
+    Returns
+    -------
+    dict
+        Name -> value, as given to `write_tree`.
+
+    Raises
+    ------
+    FormatError
+        When a dataset to read whole would not fit in the memory available (`read_whole`).
     """
     out: dict[str, Any] = {k: _plain(v) for k, v in group.attrs.items()}
     for key, item in group.items():
@@ -317,8 +602,36 @@ def read_tree(group: h5py.Group, lazy_bytes: int | None = None) -> dict[str, Any
         elif lazy_bytes is not None and item.ndim == 2 and item.size * item.dtype.itemsize > lazy_bytes:
             out[key] = DiskArray(item.file.filename, item.name)
         else:
-            out[key] = item[()]
+            out[key] = read_whole(item, f"{item.file.filename}: dataset {item.name}")
     return {k: (None if isinstance(v, str) and v == "null" else v) for k, v in out.items()}
+
+
+def read_whole(dataset: h5py.Dataset, where: str) -> np.ndarray:
+    """A dataset read into memory, refused first when it would not fit (`drivers.limits.check_fits_memory`).
+
+    An HDF5 dataset may declare any shape without storing a byte (h5py fills the rest on
+    reading), so its size is what it declares, checked before the allocation.
+
+    Parameters
+    ----------
+    dataset : h5py.Dataset
+        The dataset.
+    where : str
+        The file and dataset, as the error names them.
+
+    Returns
+    -------
+    numpy.ndarray
+        Its values.
+
+    Raises
+    ------
+    FormatError
+        When the dataset would not fit in the memory available, with the estimate.
+    """
+    check_fits_memory(float(np.prod(dataset.shape, dtype=float)) * dataset.dtype.itemsize,
+                      f"{where} (shape {dataset.shape}, {dataset.dtype})")
+    return dataset[()]
 
 
 # -- groups ------------------------------------------------------------------
@@ -352,12 +665,28 @@ def write_daq_group(group: h5py.Group, daq: DaqRecord) -> None:
 def read_daq_group(group: h5py.Group, path: Path) -> DaqRecord:
     """The `DaqRecord` stored in `group` by `write_daq_group`; `path` names the file in errors.
 
+    The declared sizes and the rate are checked against `drivers.limits` before the samples
+    are read (a dataset may declare 10^12 samples and store none).
+
     Parameters
     ----------
     group : h5py.Group
         Group written by `write_daq_group`.
     path : pathlib.Path
         The file it is in, named in the `FormatError` of an invalid record.
+
+    Returns
+    -------
+    DaqRecord
+        The record, its samples read into memory.
+
+    Raises
+    ------
+    FormatError
+        When an attribute is impossible (a rate that is not finite, not positive or over
+        `MAX_SAMPLE_RATE_HZ`, a sensitivity that is not finite positive...), the data declares
+        more than `MAX_CHANNELS` channels or `MAX_SAMPLES` samples or would not fit in memory,
+        holds no real numbers, or cannot be read (a checksum error).
     """
     names = [_text(n) for n in group.attrs["channel_name"]]
     kinds = [_text(n) for n in group.attrs["channel_kind"]]
@@ -375,28 +704,64 @@ def read_daq_group(group: h5py.Group, path: Path) -> DaqRecord:
         for n, k, u, s, p, d in zip(names, kinds, units, sens, pos, directions)
     )
     rate = float(group.attrs["sample_rate"])
-    if not (math.isfinite(rate) and 0 < rate < 1e9):
-        raise FormatError(f"{path}: /{group.name.strip('/')}: sample rate {rate!r} Hz is not a finite rate below "
-                          "1 GHz")
-    trigger = _index(group.attrs["trigger_index"], f"{path}: /{group.name.strip('/')}: trigger index")
+    if not (math.isfinite(rate) and 0 < rate <= MAX_SAMPLE_RATE_HZ):
+        raise FormatError(f"{where}: sample rate {rate!r} Hz is not a finite rate below {MAX_SAMPLE_RATE_HZ / 1e9:g} "
+                          f"GHz (fullfield's limit, MAX_SAMPLE_RATE_HZ = {MAX_SAMPLE_RATE_HZ:g} in drivers/limits.py)")
+    trigger = _index(group.attrs["trigger_index"], f"{where}: trigger index")
     bad = [n for n, s in zip(names, sens) if not (math.isfinite(s) and s > 0)]
     if bad:
-        raise FormatError(f"{path}: /{group.name.strip('/')}: channel(s) {', '.join(bad)} have no finite positive "
-                          "sensitivity")
+        raise FormatError(f"{where}: channel(s) {', '.join(bad)} have no finite positive sensitivity")
+    dataset = group["data"]
+    if not isinstance(dataset, h5py.Dataset):
+        raise FormatError(f"{where}/data is a {type(dataset).__name__}, not a dataset of samples")
+    if dataset.dtype.kind not in "fiu":
+        raise FormatError(f"{where}/data holds {dataset.dtype} values; DAQ samples are real numbers")
+    check_daq_shape(dataset.shape, f"{where}/data", dataset.dtype.itemsize)
+    if dataset.shape[0] != len(channels):
+        raise FormatError(f"{where}/data has {dataset.shape[0]} rows but {len(channels)} channels are described")
     try:
-        data = group["data"][()]
+        data = dataset[()]
     except OSError as exc:
         # What h5py says when a chunk's Fletcher-32 checksum does not match.
-        raise FormatError(f"{path}: /{group.name.strip('/')}/data cannot be read: the file is damaged "
+        raise FormatError(f"{where}/data cannot be read: the file is damaged "
                           f"(checksum or read error: {exc})") from exc
-    if np.iscomplexobj(data) or data.dtype.kind not in "fiu":
-        raise FormatError(f"{path}: /{group.name.strip('/')}/data holds {data.dtype} values; DAQ samples are real "
-                          "numbers")
     try:
         return DaqRecord(data=data, sample_rate=rate, channels=channels, trigger_index=trigger,
                          complete=bool(group.attrs.get("complete", True)))
     except FormatError as exc:
         raise FormatError(f"{path}: /daq: {exc}") from exc
+
+
+def check_daq_shape(shape: tuple[int, ...], where: str, itemsize: int = 8) -> None:
+    """Refuse DAQ samples of shape (n_channels, n_samples) beyond `drivers.limits`, before reading them.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        The declared shape.
+    where : str
+        The file and dataset, as the error names them.
+    itemsize : int
+        Bytes per stored sample (the samples are read, then made float64).
+
+    Raises
+    ------
+    FormatError
+        When the shape is not 2-D, declares more than `MAX_CHANNELS` channels or `MAX_SAMPLES`
+        samples per channel, or would not fit in the memory available.
+    """
+    if len(shape) != 2:
+        raise FormatError(f"{where} has shape {shape}; DAQ samples are (n_channels, n_samples)")
+    n_channels, n_samples = (int(n) for n in shape)
+    if n_channels > MAX_CHANNELS:
+        raise FormatError(f"{where} declares {n_channels} channels, over fullfield's limit of {MAX_CHANNELS} "
+                          "(MAX_CHANNELS in drivers/limits.py)")
+    if n_samples > MAX_SAMPLES:
+        raise FormatError(f"{where} declares {n_samples} samples per channel, over fullfield's limit of "
+                          f"{MAX_SAMPLES} (MAX_SAMPLES in drivers/limits.py)")
+    # As read, plus the float64 copy a DaqRecord makes of any other type.
+    per_sample = itemsize + (8 if itemsize != 8 else 0)
+    check_fits_memory(float(n_channels) * n_samples * per_sample, f"{where} ({n_channels} x {n_samples} samples)")
 
 
 def _real_array(value: Any, where: str) -> np.ndarray:
@@ -463,6 +828,13 @@ def _read_video(group: h5py.Group, path: Path, handles: list, allow_external: bo
     source = None
     if "frames" in group:
         frames = group["frames"]
+        # Read lazily, a frame at a time, but a declared length of 10^12 frames would still
+        # send the analysis through them.
+        if not isinstance(frames, h5py.Dataset) or frames.ndim != 3:
+            raise FormatError(f"{path}: /camera/frames is not a dataset of shape (n_frames, height, width)")
+        if frames.shape[0] > MAX_FRAMES:
+            raise FormatError(f"{path}: /camera/frames declares {frames.shape[0]} frames, over fullfield's limit "
+                              f"of {MAX_FRAMES} (MAX_FRAMES in drivers/limits.py)")
     elif "source" in group.attrs:
         source_path = Path(_text(group.attrs["source"]))
         if not source_path.is_absolute():
@@ -470,7 +842,7 @@ def _read_video(group: h5py.Group, path: Path, handles: list, allow_external: bo
         if not allow_external and not _inside(source_path, path.parent):
             raise FormatError(f"{path}: /camera links the video {source_path}, outside the session file's folder; "
                               "a session file only opens videos beside or below it: move the video there, or "
-                              "pass --allow-external-video (allow_external_video=True) if you trust the file")
+                              f"pass {ALLOW_EXTERNAL_HINT} if you trust the file")
         from drivers.photron import open_video  # the codec is only needed for linked videos
 
         video_file = open_video(source_path)
@@ -505,14 +877,18 @@ def _write_trigger(group: h5py.Group, trigger: TriggerEvent) -> None:
     group.create_dataset("hit_times", data=np.asarray(trigger.hit_times, float))
 
 
-def _read_trigger(group: h5py.Group) -> TriggerEvent:
+def _read_trigger(group: h5py.Group, path: Path) -> TriggerEvent:
     level = float(group.attrs["level"])
+    hits = group["hit_times"]
+    if hits.size > MAX_SAMPLES:  # one per hit; a file may declare any number and store none
+        raise FormatError(f"{path}: /trigger/hit_times declares {hits.size} hits, over fullfield's limit of "
+                          f"{MAX_SAMPLES} (MAX_SAMPLES in drivers/limits.py)")
     return TriggerEvent(
         time=float(group.attrs["time"]),
         source=_text(group.attrs["source"]),
         level=None if np.isnan(level) else level,
         double_hit=bool(group.attrs["double_hit"]),
-        hit_times=tuple(float(t) for t in group["hit_times"][()]),
+        hit_times=tuple(float(t) for t in read_whole(hits, f"{path}: /trigger/hit_times")),
     )
 
 
@@ -544,6 +920,11 @@ def _user() -> str:
 
 def _text(value: Any) -> str:
     return value.decode("utf-8") if isinstance(value, bytes) else str(value)
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
 
 
 def _plain(value: Any) -> Any:

@@ -136,13 +136,17 @@ def _write_roving(group: h5py.Group, hits: list[DaqRecord], positions: np.ndarra
             sub.attrs["double_hit"] = trigger.double_hit
 
 
-def read_roving_group(path: str | Path) -> tuple[np.ndarray, list[DaqRecord], dict[str, Any]]:
+def read_roving_group(path: str | Path, *, allow_external: bool = False
+                      ) -> tuple[np.ndarray, list[DaqRecord], dict[str, Any]]:
     """The hits of a roving session file.
 
     Parameters
     ----------
     path : str or Path
         A session file written with ``roving_hits``.
+    allow_external : bool
+        Follow HDF5 external links, external raw storage and virtual datasets outside the
+        file's folder (`drivers.session.open_h5`); refused by default.
 
     Returns
     -------
@@ -160,7 +164,7 @@ def read_roving_group(path: str | Path) -> tuple[np.ndarray, list[DaqRecord], di
         When the file is missing, not HDF5, or has no ``/roving`` group.
     """
     path = Path(path)
-    with open_h5(path) as h5:
+    with open_h5(path, allow_external=allow_external) as h5:
         if ROVING_GROUP not in h5:
             raise FormatError(f"{path}: no /{ROVING_GROUP} group; not a roving-hammer session")
         group = h5[ROVING_GROUP]

@@ -417,7 +417,7 @@ def test_a_disk_that_fills_during_acquire_keeps_the_trigger_and_daq_block(lab_co
         monkeypatch.setenv("FULLFIELD_RESCUE_DIR", str(rescue))
         saved = aborted.value.saved
         assert saved is not None and saved.parent == rescue
-        with read_session(saved, allow_external_video=True) as s:
+        with read_session(saved, allow_external=True) as s:
             assert s.daq.data.shape == (3, int(0.2 * s.daq.sample_rate)) and s.trigger is not None
             assert (s.video is None) == (at == 0)
         saved.unlink()

@@ -121,14 +121,14 @@ def test_a_foreign_recording_gives_the_recorded_sessions_summary(recorded, forei
     _same_summary(read_summary(tmp_path / "recorded" / "results.h5"), read_summary(tmp_path / "offline" / "results.h5"))
     # The same files made a session by `acquire import`, then analysed as any session.
     assert acquire_main(["import", *args, "--out", str(tmp_path / "imported.h5")]) == 0
-    assert "analyze it with --allow-external-video" in capsys.readouterr().err
+    assert "analyze it with --allow-external" in capsys.readouterr().err
     # The video lies in another folder: a session file does not open it unless the user says so.
     err = analyze_fails([str(tmp_path / "imported.h5"), "--out", str(tmp_path / "imported"), *FAST], capsys)
     assert f"links the video {foreign['video'].resolve()}, outside the session file's folder" in err
     assert analyze_main([str(tmp_path / "imported.h5"), "--out", str(tmp_path / "imported"), *FAST,
-                         "--allow-external-video"]) == 0
+                         "--allow-external-video"]) == 0   # the old name of --allow-external
     _same_summary(read_summary(tmp_path / "recorded" / "results.h5"), read_summary(tmp_path / "imported" / "results.h5"))
-    with read_session(tmp_path / "imported.h5", allow_external_video=True) as s:
+    with read_session(tmp_path / "imported.h5", allow_external=True) as s:
         assert s.video.trigger_frame == 0 and s.daq.trigger_index == 0 and s.video.mm_per_px == pytest.approx(0.515)
         assert [c.name for c in s.daq.channels] == ["force", "acc1", "acc2"]
         assert "synchronisation" in s.config_text

@@ -76,8 +76,6 @@ def build_parser() -> argparse.ArgumentParser:
     add_offline_arguments(parser, help_prefix="offline: ")
     parser.add_argument("--roving", help="a roving-hammer session (acquire --preset roving-hammer) of the same "
                                          "structure: the accelerometer route then uses its hit positions")
-    parser.add_argument("--allow-external-video", action="store_true",
-                        help="follow a session's linked video even when it lies outside the session file's folder")
     parser.add_argument("--print-config", action="store_true", help="print the default analysis config and exit")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -177,7 +175,7 @@ def _main(args: argparse.Namespace) -> int:
             raise
     if args.roving:
         try:
-            add_roving(inputs, args.roving)
+            add_roving(inputs, args.roving, allow_external=args.allow_external)
         except Exception:
             inputs.close()
             raise
@@ -319,7 +317,7 @@ def _campaign(args: argparse.Namespace) -> int:
     for flag, value in (("--config", args.config), ("--from", args.start_from), ("--frames", args.frames)):
         if value:
             options += [flag, value]
-    options += ["--allow-external-video"] if args.allow_external_video else []
+    options += ["--allow-external"] if args.allow_external else []
     where = f"on {args.scheduler}" if args.scheduler else "here, one after the other"
     print(f"campaign: {len(sessions)} sessions into {out}, {where}")
 
@@ -352,7 +350,7 @@ def _load(args: argparse.Namespace):
     if given or args.scale_from_length:
         raise ArgumentError(f"{' '.join(given) or '--scale-from-length'}: for a video input; a session file holds its "
                             "DAQ, model, trigger and scale")
-    return load_session(path, allow_external_video=args.allow_external_video)
+    return load_session(path, allow_external=args.allow_external)
 
 
 def export_uff(outputs: FileSet, result: RunResult) -> None:

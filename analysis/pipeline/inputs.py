@@ -82,7 +82,7 @@ class Inputs:
         self.close()
 
 
-def load_session(path: str | Path, *, allow_external_video: bool = False) -> Inputs:
+def load_session(path: str | Path, *, allow_external: bool = False) -> Inputs:
     """Inputs from a session file written by ``acquire``.
 
     Parameters
@@ -91,9 +91,9 @@ def load_session(path: str | Path, *, allow_external_video: bool = False) -> Inp
         The session's HDF5 file; it needs ``/camera``, ``/daq`` and ``/structure`` (``/truth``
         is read when present). It stays open, for the video's frames, until the `Inputs`
         are closed.
-    allow_external_video : bool
-        Follow a linked video outside the session file's folder (see
-        `drivers.session.read_session`).
+    allow_external : bool
+        Follow a linked video, HDF5 external links, external raw storage and virtual datasets
+        that lie outside the session file's folder (see `drivers.session.read_session`).
 
     Raises
     ------
@@ -103,7 +103,7 @@ def load_session(path: str | Path, *, allow_external_video: bool = False) -> Inp
         When the file is damaged.
     """
     path = Path(path)
-    session = read_session(path, allow_external_video=allow_external_video)
+    session = read_session(path, allow_external=allow_external)
     try:
         if session.video is None:
             raise AnalysisError(
@@ -177,7 +177,7 @@ def fingerprint(*paths: Path) -> str:
     return digest.hexdigest()[:16]
 
 
-def add_roving(inputs: Inputs, path: str | Path) -> Inputs:
+def add_roving(inputs: Inputs, path: str | Path, *, allow_external: bool = False) -> Inputs:
     """Add a roving-hammer test (``acquire --preset roving-hammer``) for the accelerometer route.
 
     The hits' FRFs at a fixed accelerometer give, by reciprocity, the accelerometer shapes at
@@ -190,6 +190,8 @@ def add_roving(inputs: Inputs, path: str | Path) -> Inputs:
         ``identity`` and ``complete``) and returned.
     path : str or Path
         The roving-hammer session file (its ``/roving`` group, at least 3 hits).
+    allow_external : bool
+        Follow what the file names outside its folder (`drivers.session_roving.read_roving_group`).
 
     Raises
     ------
@@ -198,7 +200,7 @@ def add_roving(inputs: Inputs, path: str | Path) -> Inputs:
     AnalysisError
         When it holds fewer than 3 hits.
     """
-    positions, hits, info = read_roving_group(path)
+    positions, hits, info = read_roving_group(path, allow_external=allow_external)
     if len(hits) < 3:
         raise AnalysisError(f"{path}: {len(hits)} roving hits are too few for shapes; record at least 3")
     length = inputs.structure.length

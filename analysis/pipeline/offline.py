@@ -66,6 +66,10 @@ class OfflineOptions:
         ``"stated"``: the triggers come from the files or the two options above; ``"hit"``:
         from the hit's onset in the force and in the video's motion (neither trigger option
         may then be given).
+    allow_external : bool
+        Read a DAQ file (HDF5) whose data lie in other files (external links, external raw
+        storage, virtual datasets); refused by default, since such a file makes the reader open
+        whatever paths it names.
     """
 
     channels: str | Path | None = None
@@ -74,6 +78,7 @@ class OfflineOptions:
     scale: float | None = None
     scale_from_length: bool = False
     sync: str = "stated"
+    allow_external: bool = False
 
     def __post_init__(self) -> None:
         if self.sync not in ("stated", "hit"):
@@ -99,7 +104,8 @@ def add_offline_arguments(parser: argparse.ArgumentParser, help_prefix: str = ""
     ----------
     parser : argparse.ArgumentParser
         The command's parser: ``--channels``, ``--trigger-sample``, ``--trigger-frame``,
-        ``--sync`` and the exclusive ``--scale`` / ``--scale-from-length`` are added.
+        ``--sync``, ``--allow-external`` (``--allow-external-video``, its old name) and the
+        exclusive ``--scale`` / ``--scale-from-length`` are added.
     help_prefix : str
         Put before every help text (``"offline: "`` where the command also reads sessions).
     """
@@ -113,6 +119,11 @@ def add_offline_arguments(parser: argparse.ArgumentParser, help_prefix: str = ""
     parser.add_argument("--sync", choices=["hit"],
                         help=help_prefix + "find both triggers from the hit (the force's onset, the first frame "
                         "that moves) instead of stating them")
+    parser.add_argument("--allow-external", "--allow-external-video", dest="allow_external", action="store_true",
+                        help="follow what an HDF5 input names outside itself: a session's linked video, external "
+                        "links, external raw storage or virtual datasets outside its folder, or any of these in a "
+                        "DAQ file (refused by default: a file from elsewhere must not make fullfield open any path "
+                        "it names)")
     scale = parser.add_mutually_exclusive_group()
     scale.add_argument("--scale", help=help_prefix + "image scale, m/px (or with a unit: '0.515 mm/px')")
     scale.add_argument("--scale-from-length", action="store_true",
@@ -139,7 +150,8 @@ def options_from_args(args: argparse.Namespace) -> OfflineOptions:
     return OfflineOptions(channels=args.channels, trigger_sample=args.trigger_sample,
                           trigger_frame=args.trigger_frame,
                           scale=None if args.scale is None else parse_scale(args.scale),
-                          scale_from_length=args.scale_from_length, sync=args.sync or "stated")
+                          scale_from_length=args.scale_from_length, sync=args.sync or "stated",
+                          allow_external=bool(getattr(args, "allow_external", False)))
 
 
 def describe_sync(sync: dict[str, Any]) -> str:
@@ -331,7 +343,8 @@ def load_offline(video_path: str | Path, daq_path: str | Path, model_path: str |
     video_path, daq_path, model_path = Path(video_path), Path(daq_path), Path(model_path)
     spec = read_model(model_path)
     channel_map = load_channel_map(opts.channels) if opts.channels is not None else None
-    foreign = read_daq_file(daq_path, channel_map, trigger_sample=opts.trigger_sample)
+    foreign = read_daq_file(daq_path, channel_map, trigger_sample=opts.trigger_sample,
+                            allow_external=opts.allow_external)
     check_on_beam(foreign.record, spec, str(opts.channels if opts.channels is not None else daq_path))
     video_file = open_video(video_path)
     try:

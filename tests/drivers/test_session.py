@@ -122,7 +122,7 @@ def test_real_cihx_headers_are_stored(tmp_path, rng, photron_dir):
             path = write_session(tmp_path / f"{name}.h5", daq=_daq(rng), video=record, trigger=None,
                                  structure=STRUCTURE, video_mode="link")
             last = np.asarray(record.frames[-1])
-        with read_session(path, allow_external_video=True) as s:
+        with read_session(path, allow_external=True) as s:
             assert s.video.frames.shape == record.frames.shape
             assert set(record.header) <= set(s.video.header)
             np.testing.assert_array_equal(np.asarray(s.video.frames[-1]), last)
