@@ -54,7 +54,8 @@ from drivers.errors import ArgumentError, ConfigError, FormatError
 from drivers.limits import MAX_CHANNELS, MAX_SAMPLE_RATE_HZ, MAX_SAMPLES, check_fits_memory
 from drivers.nidaq_settings import POUND_FORCE, STANDARD_GRAVITY
 from drivers.records import CHANNEL_KINDS, SI_UNITS, ChannelInfo, DaqRecord
-from drivers.session import SCHEMA_VERSION, check_confined, read_daq_group
+from drivers.h5confine import check_confined
+from drivers.session import SCHEMA_VERSION, read_daq_group
 
 __all__ = [
     "DIRECTIONS", "FORMATS", "RATE_ATTRIBUTES", "UNITS", "ChannelMap", "ChannelSpec", "ForeignDaq",
@@ -363,7 +364,7 @@ def read_daq_file(
     allow_external : bool
         Read an HDF5 file (a session file too) that names other files: external links, external
         raw storage, virtual datasets. False by default, whatever the path they name: a DAQ file
-        from elsewhere is not trusted to make the reader open files (`drivers.session.check_confined`).
+        from elsewhere is not trusted to make the reader open files (`drivers.h5confine.check_confined`).
 
     Returns
     -------

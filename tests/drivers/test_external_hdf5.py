@@ -16,7 +16,8 @@ import pytest
 from drivers.daq_files import parse_channel_map, read_daq_file
 from drivers.errors import FormatError
 from drivers.records import ChannelInfo, DaqRecord
-from drivers.session import check_confined, read_session, write_session
+from drivers.h5confine import check_confined
+from drivers.session import read_session, write_session
 
 FS = 5120.0
 OPTION = "--allow-external (allow_external=True)"
