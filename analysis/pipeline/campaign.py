@@ -8,6 +8,28 @@ A session that fails is a row with its error; the others go on. Then ``DIR`` get
 ``campaign.csv`` and ``campaign.html`` (one row per session: frequencies, the updated E,
 the largest anomaly's position and depth, and the errors against the truth where the session
 knows it) and ``campaign_profile.png`` (each session's identified height profile along the beam).
+
+Session folders are named so that they never clash with the campaign's own files (a folder
+named ``campaign.csv`` would stop the table from ever being published) nor hide: a session's
+folder is its file's stem, except that
+
+- leading dots become underscores (``.cache.h5`` -> ``_cache``; a hidden folder is easily
+  missed, and ``..h5`` would otherwise be ``DIR`` itself);
+- a stem equal to one of the campaign's files (`PUBLISHED`, and the manifest
+  ``.fileset.json``) gets ``-session`` added (``campaign.csv.h5`` -> ``campaign.csv-session``);
+- an empty or blank stem becomes ``session``;
+- a name already taken gets ``-2``, ``-3`` ... (the first free one).
+
+Names are compared as a case-insensitive file system does (``Campaign.CSV`` is
+``campaign.csv``; Unicode normalised; trailing dots and spaces, which Windows drops, ignored),
+so a campaign folder means the same on every system. Before any session runs, the folder's
+unfinished publications are finished (`drivers.fileset.tidy`) and a folder standing where a
+campaign file goes (a session folder an older version named ``campaign.csv``) is said in one
+line: minutes of work are not spent on a table that cannot be published.
+
+In ``campaign.csv``, a text cell a spreadsheet would take for a formula (starting with ``=``,
+``+``, ``-``, ``@``, a tab or a carriage return: a session named ``=1+1.h5``) is written
+with a ``'`` before it, as OWASP advises; numbers (``-0.5``) are written as they are.
 """
 from __future__ import annotations
 
@@ -18,6 +40,8 @@ import glob
 import html
 import io
 import math
+import re
+import unicodedata
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,13 +50,17 @@ from typing import Any
 import h5py
 import numpy as np
 
-from analysis.dic.distributed import connect
+from analysis.dic.distributed import connect, gather_watched
 from analysis.errors import ArgumentError
 from analysis.pipeline.results_file import read_summary
 from drivers.errors import FormatError
-from drivers.fileset import FileSet
+from drivers.fileset import MANIFEST, FileSet, check_places, tidy
 
-__all__ = ["CampaignRow", "analyze_one", "campaign_table", "expand_sessions", "run_campaign", "write_campaign"]
+__all__ = ["PUBLISHED", "CampaignRow", "analyze_one", "campaign_table", "expand_sessions", "run_campaign",
+           "write_campaign"]
+
+#: The campaign's own files in its folder (published as one set, with the manifest).
+PUBLISHED = ("campaign.csv", "campaign.html", "campaign_profile.png")
 
 #: Route figures of each row, in the table's order (name in the summary after ``<route>_``, column title).
 ROUTE_COLUMNS = (("E_global", "E (GPa)"), ("anomaly_position_m", "anomaly at (m)"),
@@ -98,14 +126,50 @@ def expand_sessions(inputs: Sequence[str]) -> list[Path]:
     return found
 
 
+def _name_key(name: str) -> str:
+    """`name` as a case-insensitive file system compares it (macOS, Windows)."""
+    return unicodedata.normalize("NFC", name).casefold().rstrip(". ")
+
+
+#: The comparison keys of the names a session folder must not take.
+_RESERVED = frozenset(_name_key(name) for name in (*PUBLISHED, MANIFEST))
+
+
+def _folder_name(stem: str) -> str:
+    """The folder name for a session of this stem (the module's rule, before numbering)."""
+    dots = len(stem) - len(stem.lstrip("."))
+    name = "_" * dots + stem[dots:]
+    if not name.strip():
+        return "session"
+    return f"{name}-session" if _name_key(name) in _RESERVED else name
+
+
 def _folders(sessions: Sequence[Path], out: Path) -> list[Path]:
-    """One results folder per session under `out`, named after it (``name``, ``name-2`` ... on a clash)."""
-    used: dict[str, int] = {}
+    """One results folder per session under `out`, named after it (``name``, ``name-2`` ... on a clash).
+
+    Parameters
+    ----------
+    sessions : sequence of Path
+        The session files.
+    out : Path
+        The campaign's folder.
+
+    Returns
+    -------
+    list of Path
+        A distinct folder per session, in order, never one of the campaign's own files nor
+        hidden (the module's rule).
+    """
+    taken = set(_RESERVED)
     folders = []
     for path in sessions:
-        stem = path.stem
-        used[stem] = used.get(stem, 0) + 1
-        folders.append(out / (stem if used[stem] == 1 else f"{stem}-{used[stem]}"))
+        base = _folder_name(path.stem)
+        name, number = base, 1
+        while _name_key(name) in taken:
+            number += 1
+            name = f"{base}-{number}"
+        taken.add(_name_key(name))
+        folders.append(out / name)
     return folders
 
 
@@ -139,7 +203,8 @@ def _profiles(results: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], scheduler: str | None = None,
-                 report: Callable[[CampaignRow], None] | None = None) -> list[CampaignRow]:
+                 report: Callable[[CampaignRow], None] | None = None,
+                 note: Callable[[str], None] | None = None) -> list[CampaignRow]:
     """Analyse every session into its own folder under `out`; a row each, in the sessions' order.
 
     Parameters
@@ -155,7 +220,28 @@ def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], schedu
         A Dask scheduler's address: each session is one task there.
     report : callable(CampaignRow), optional
         Called as each session ends (in the order they end on a cluster).
+    note : callable(str), optional
+        Called with each line of what was tidied in `out` before the sessions (a publication
+        a killed campaign left half done, finished; its temporary files, removed).
+
+    Returns
+    -------
+    list of CampaignRow
+        One per session, in the sessions' order.
+
+    Raises
+    ------
+    StorageError
+        Before any session runs: `out` holds an unfinished publication that cannot be
+        finished, or a folder where a campaign file goes (the message names it).
+    FormatError
+        Before any session runs: `out` holds a journal that cannot be read.
     """
+    # Said now, not after every session has run: the table could not be published.
+    for line in tidy(out):
+        if note is not None:
+            note(line)
+    check_places(out, [*PUBLISHED, MANIFEST])
     folders = _folders(sessions, out)
     argvs = [[str(s), "--out", str(f), *options, "--quiet"] for s, f in zip(sessions, folders)]
     if scheduler is None:
@@ -165,17 +251,18 @@ def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], schedu
             if report is not None:
                 report(_row(sessions[i], folders[i], *statuses[-1]))
     else:
-        from distributed import as_completed
-
         client, own = connect(scheduler)
         try:
             futures = [client.submit(analyze_one, argv, pure=False) for argv in argvs]
             index = {f.key: i for i, f in enumerate(futures)}
-            for future in as_completed(futures):
+
+            def ended(future) -> None:
                 if report is not None:
                     i = index[future.key]
                     report(_row(sessions[i], folders[i], *future.result()))
-            statuses = client.gather(futures)
+
+            # watched: a cluster whose workers all leave stops the campaign after a stated wait
+            statuses = gather_watched(client, futures, ended)
         finally:
             if own:
                 client.close()
@@ -239,27 +326,45 @@ def campaign_table(rows: Sequence[CampaignRow]) -> tuple[list[str], list[list[st
 
 def _profile_png(rows: Sequence[CampaignRow], dpi: int = 110) -> bytes | None:
     """Each session's updated height profile (camera route, else the accelerometers'), as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
+    # Its own Agg canvas, no pyplot: a library must not change the user's backend.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     drawn = [(r, r.profiles.get("camera") or r.profiles.get("accelerometer")) for r in rows]
     drawn = [(r, p) for r, p in drawn if p is not None]
     if not drawn:
         return None
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig = Figure(figsize=(8, 3.6))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    lines, labels = [], []
     for r, (x, height) in drawn:
-        ax.plot(x, height * 1e3, label=Path(r.session).stem, lw=1.2)
+        lines += ax.plot(x, height * 1e3, lw=1.2)
+        # "$" escaped: a name is text, not mathtext (which may not parse); control characters
+        # (no glyph) drawn as spaces; labels given to the legend as they are, so that one
+        # starting with "_" is not dropped.
+        stem = "".join(" " if unicodedata.category(c) == "Cc" else c for c in Path(r.session).stem)
+        labels.append(stem.replace("$", r"\$"))
     ax.set_xlabel("position along the beam (m)")
     ax.set_ylabel("identified height (mm)")
     ax.set_title("identified height profile across the campaign")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=min(4, len(drawn)))
+    ax.legend(lines, labels, fontsize=8, ncol=min(4, len(drawn)))
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
     return buffer.getvalue()
+
+
+#: A cell a spreadsheet would read as a formula starts with one of these (OWASP, CSV injection).
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+_PLAIN_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
+def _csv_cell(text: str) -> str:
+    """`text` safe in a spreadsheet: a leading ``'`` before formula-like text, numbers unchanged."""
+    if text.startswith(_FORMULA_START) and not _PLAIN_NUMBER.fullmatch(text):
+        return "'" + text
+    return text
 
 
 def write_campaign(out: Path, rows: Sequence[CampaignRow]) -> list[str]:
@@ -276,12 +381,19 @@ def write_campaign(out: Path, rows: Sequence[CampaignRow]) -> list[str]:
     -------
     list of str
         The files written, relative to `out`.
+
+    Raises
+    ------
+    StorageError
+        When the set cannot be published (`drivers.fileset.FileSet.publish`: a folder where
+        a campaign file goes, an earlier publication that cannot be finished, a full disk);
+        the previous campaign files are then as they were.
     """
     header, body = campaign_table(rows)
     text = io.StringIO()
     writer = csv.writer(text)
-    writer.writerow(header)
-    writer.writerows(body)
+    for line in [header, *body]:
+        writer.writerow([_csv_cell(cell) for cell in line])
     png = _profile_png(rows)
     cells = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     lines = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in line) + "</tr>" for line in body)

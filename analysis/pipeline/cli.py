@@ -324,7 +324,8 @@ def _campaign(args: argparse.Namespace) -> int:
     def said(row) -> None:
         print(f"  {row.session}: " + ("done" if row.status == 0 else f"failed ({row.status}): {row.error}"))
 
-    rows = run_campaign(sessions, out, options, args.scheduler, report=said)
+    rows = run_campaign(sessions, out, options, args.scheduler, report=said,
+                        note=lambda line: print(f"analyze: note: {line}", file=sys.stderr))
     files = write_campaign(out, rows)
     print(f"wrote {', '.join(str(out / f) for f in files)}")
     failed = sum(r.status != 0 for r in rows)
