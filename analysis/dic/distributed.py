@@ -47,11 +47,12 @@ __all__ = ["CONNECT_S", "PROBE_S", "WORKER_WAIT_S", "connect", "gather_watched",
 
 #: Seconds a cluster may have no worker (none at the start, or all gone mid-run) before the run
 #: stops with an `AnalysisError`: long enough for ``dask worker`` processes to start or for a
-#: nanny to restart a dead one, short enough that nobody waits on an empty cluster unawares.
-WORKER_WAIT_S = 30.0
+#: nanny to restart a dead one (a few seconds), short enough that nobody waits on an empty cluster
+#: unawares (a refusal comes within 10 s).
+WORKER_WAIT_S = 6.0
 #: Seconds the plain-socket knock waits for the TCP connection, then for the scheduler's
 #: handshake (a scheduler sends it at once; one busy for longer than this is refused too).
-PROBE_S = 10.0
+PROBE_S = 5.0
 #: Seconds ``distributed.Client`` may take to connect, once the knock found a scheduler.
 CONNECT_S = 20.0
 
