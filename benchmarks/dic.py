@@ -77,8 +77,8 @@ import time
 import numba
 import numpy as np
 
-from analysis.dic import grid_points, track
-from sim.speckle import make_pattern, render
+from fullfield.analysis.dic import grid_points, track
+from fullfield.sim.speckle import make_pattern, render
 
 
 def motion(n_frames: int) -> np.ndarray:
@@ -239,9 +239,9 @@ def edge_beam_video(n_frames: int = 200, **camera):
 
     `camera`: further `SimCameraSettings` (flicker, drift).
     """
-    from sim.camera_model import SimCameraSettings
-    from sim.frames import FrameRenderer
-    from sim.lab import VirtualLab
+    from fullfield.sim.camera_model import SimCameraSettings
+    from fullfield.sim.frames import FrameRenderer
+    from fullfield.sim.lab import VirtualLab
 
     lab = VirtualLab({"speckle": {"texture": "edges"}})
     lab.arm("camera")
@@ -312,8 +312,8 @@ def falling_disc_video(brightening: float, n_frames: int = 15, shape: tuple[int,
 
 def directional_cases(repeat: int) -> dict:
     """Ours ("auto") against pyIDI's DirectionalLucasKanade on edge-textured videos (see the docstring)."""
-    from analysis.dic import find_face, texture_points
-    from drivers.photron import open_video
+    from fullfield.analysis.dic import find_face, texture_points
+    from fullfield.drivers.formats.photron import open_video
 
     out = {}
     frames, renderer, q = edge_beam_video()

@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from analysis.modal import lscf, lsfd, modal_shapes, refine_poles, select_poles  # noqa: E402
+from fullfield.analysis.modal import lscf, lsfd, modal_shapes, refine_poles, select_poles  # noqa: E402
 from tests.analysis.ema_synth import synth  # noqa: E402
 
 

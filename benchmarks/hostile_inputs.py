@@ -65,8 +65,8 @@ def _declared(path: Path, n: int) -> Path:
 
 
 def _session_linking_outside(folder: Path) -> Path:
-    from drivers.records import ChannelInfo, DaqRecord
-    from drivers.session import write_session
+    from fullfield.drivers.records import ChannelInfo, DaqRecord
+    from fullfield.drivers.session import write_session
 
     outside = folder / "elsewhere"
     outside.mkdir()
@@ -239,7 +239,7 @@ def run_case(name: str, make) -> dict:
 
 def alias_bomb_ratio(levels: int = 8) -> dict:
     """Plain PyYAML reading the bomb and quoting it (the loader before) against our refusal."""
-    from drivers.config import YamlError, safe_load
+    from fullfield.drivers.config import YamlError, safe_load
 
     text = _alias_bomb(levels)
     start = time.perf_counter()

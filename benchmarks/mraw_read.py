@@ -60,7 +60,7 @@ def _child(header: str, n: int, use_pymraw: bool) -> None:
         for i in range(n):
             total += int(np.asarray(frames[i])[0, 0])
     else:
-        from drivers.photron import open_video
+        from fullfield.drivers.formats.photron import open_video
 
         video = open_video(header)
         frames = video.frames
@@ -89,7 +89,7 @@ def _run_child(header: Path, n: int, use_pymraw: bool = False) -> dict:
 
 
 def main() -> None:
-    from drivers.photron import save_video
+    from fullfield.drivers.formats.photron import save_video
 
     try:
         import pyMRAW  # noqa: F401

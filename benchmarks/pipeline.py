@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from analysis.pipeline import read_summary
+from fullfield.analysis.pipeline import read_summary
 
 ROUTES = ("camera", "accelerometer")
 

@@ -37,8 +37,8 @@ import h5py
 import numpy as np
 import yaml
 
-from analysis.pipeline.summary import SECOND_DIP_SEPARATION, SMOOTH_ELEMENTS, depth_from_compliance, excess_compliance
-from analysis.updating import moving_average
+from fullfield.analysis.pipeline.summary import SECOND_DIP_SEPARATION, SMOOTH_ELEMENTS, depth_from_compliance, excess_compliance
+from fullfield.analysis.updating import moving_average
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / "robustness_scenarios.yaml"

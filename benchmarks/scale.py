@@ -16,7 +16,7 @@ a temporary folder that the workers read by path (as they would read shared stor
   frames, with `track` (every point's record), with `track_columns` (each column's sums), and
   ``on_disk``: `track_columns` handing each chunk's means to the DIC stage's scratch file
   (`analysis.pipeline.column_records.ColumnRecords`, as ``analyze`` runs on one machine), then
-  the record copied into a results file and read back by blocks (`drivers.disk_array`), as the
+  the record copied into a results file and read back by blocks (`drivers.storage.disk_array`), as the
   stage cache, ``results.h5`` and the FRF stage take it; and the bytes per point-frame beyond
   the 2 000-frame run (0 for memory that does not grow with the recording).
 - ``projection``: the paper's recording, 100 000 frames and 7 352 subsets, on 1, 8 and 64 workers
@@ -38,9 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.dic import grid_points, track
-from drivers.photron import open_video, save_video
-from sim.speckle import make_pattern, render
+from fullfield.analysis.dic import grid_points, track
+from fullfield.drivers.formats.photron import open_video, save_video
+from fullfield.sim.speckle import make_pattern, render
 
 H, W = 72, 1024
 
@@ -131,7 +131,7 @@ def peak_memory(folder: Path, lengths: list[int]) -> dict:
     code = ("import re, sys, h5py, numpy as np; from pathlib import Path; "
             "from analysis.dic import grid_points, track, track_columns; "
             "from analysis.pipeline.column_records import ColumnRecords; from drivers.session import write_tree; "
-            "from drivers.photron import open_video; v = open_video(sys.argv[1]); "
+            "from drivers.formats.photron import open_video; v = open_video(sys.argv[1]); "
             "p = grid_points((20, 20, 29, 982), (4, 8), 31, (72, 1024), 'bspline7'); mode = sys.argv[2]; "
             "n_cols = len(np.unique(p[:, 1])); n = v.frames.shape[0]; "
             "sink = ColumnRecords(Path(sys.argv[1]).parent, n_cols, n, lambda m: (m[:, :, 0], m[:, :, 1])) "

@@ -30,11 +30,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from sim.camera_model import SimCameraSettings, expose
-from sim.frames import FrameRenderer, default_render_threads
-from sim.lab import VirtualLab
-from sim.plain_render import plain_frame
-from sim.speckle import render_density
+from fullfield.sim.camera_model import SimCameraSettings, expose
+from fullfield.sim.frames import FrameRenderer, default_render_threads
+from fullfield.sim.lab import VirtualLab
+from fullfield.sim.plain_render import plain_frame
+from fullfield.sim.speckle import render_density
 
 
 def _renderer(n_frames: int, threads: int | None = None) -> FrameRenderer:

@@ -1,4 +1,4 @@
-"""Throughput and accuracy of the software level trigger (`drivers.level_detect`).
+"""Throughput and accuracy of the software level trigger (`drivers.devices.level_detect`).
 
 Prints one JSON line:
 
@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from drivers.level_detect import LevelDetector
+from fullfield.drivers.devices.level_detect import LevelDetector
 
 FS = 51200.0
 N_CHANNELS = 8

@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from analysis.updating import paper
-from analysis.updating import update
-from analysis.updating.evaluation import Evaluator
-from analysis.updating.layout import ParameterLayout
+from fullfield.analysis.updating import paper
+from fullfield.analysis.updating import update
+from fullfield.analysis.updating.evaluation import Evaluator
+from fullfield.analysis.updating.layout import ParameterLayout
 
 
 def per_iteration(n_elements: int, iterations: int) -> float:

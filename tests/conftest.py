@@ -33,7 +33,7 @@ def analyze_fails(args: list[str], capsys, status: int = 2) -> str:
 
     2: bad input (refused before any work); 3: a stage found no trustworthy result.
     """
-    from analysis.pipeline.cli import main as analyze_main
+    from fullfield.analysis.pipeline.cli import main as analyze_main
 
     assert analyze_main(args) == status
     err = capsys.readouterr().err.strip()
@@ -50,8 +50,8 @@ def short_session(tmp_path_factory) -> Path:
     """A 0.2 s test on the default virtual lab, recorded once for every end-to-end test (read-only)."""
     import yaml
 
-    from acquire import config as lab_config
-    from acquire.run import run_test
+    from fullfield.acquire import config as lab_config
+    from fullfield.acquire.run import run_test
 
     folder = tmp_path_factory.mktemp("lab")
     data = lab_config.merge(lab_config.load_yaml(lab_config.default_text()),

@@ -27,9 +27,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from acquire import config as lab_config
-from acquire.run import run_test
-from analysis.pipeline.cli import main as analyze_main
+from fullfield.acquire import config as lab_config
+from fullfield.acquire.run import run_test
+from fullfield.analysis.pipeline.cli import main as analyze_main
 
 pytestmark = pytest.mark.slow
 

@@ -8,18 +8,18 @@ import numpy as np
 import pytest
 import yaml
 
-from analysis.pipeline.campaign import expand_sessions
-from analysis.pipeline.cli import main as analyze_main
-from analysis.pipeline.results_file import read_summary
-from analysis.errors import ArgumentError
+from fullfield.analysis.pipeline.campaign import expand_sessions
+from fullfield.analysis.pipeline.cli import main as analyze_main
+from fullfield.analysis.pipeline.results_file import read_summary
+from fullfield.analysis.errors import ArgumentError
 from tests.conftest import FAST_ANALYSIS, analyze_fails
 
 QUICK = [*FAST_ANALYSIS, "--set", "dic.step=16", "--set", "dic.rows=1", "--set", "report.enabled=false"]
 
 
 def _record(folder, notch_position: float):
-    from acquire import config as lab_config
-    from acquire.run import run_test
+    from fullfield.acquire import config as lab_config
+    from fullfield.acquire.run import run_test
 
     folder.mkdir()
     data = lab_config.merge(lab_config.load_yaml(lab_config.default_text()),

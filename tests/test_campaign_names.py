@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.pipeline import campaign
-from analysis.pipeline.campaign import PUBLISHED, CampaignRow, run_campaign, write_campaign
-from analysis.pipeline.cli import main as analyze_main
-from drivers.errors import FormatError, StorageError
-from drivers.fileset import MANIFEST, FileSet, published_files, recover, tidy
+from fullfield.analysis.pipeline import campaign
+from fullfield.analysis.pipeline.campaign import PUBLISHED, CampaignRow, run_campaign, write_campaign
+from fullfield.analysis.pipeline.cli import main as analyze_main
+from fullfield.drivers.errors import FormatError, StorageError
+from fullfield.drivers.storage.fileset import MANIFEST, FileSet, published_files, recover, tidy
 from tests.conftest import FAST_ANALYSIS, REPO, analyze_fails
 
 QUICK = [*FAST_ANALYSIS, "--set", "dic.step=16", "--set", "dic.rows=1", "--set", "report.enabled=false"]
@@ -169,7 +169,7 @@ def test_a_publication_never_writes_a_journal_it_cannot_finish(tmp_path):
 
 
 def test_a_folder_made_during_the_renames_is_said_and_finished_once_moved(tmp_path, monkeypatch):
-    from drivers import fileset
+    from fullfield.drivers.storage import fileset
 
     monkeypatch.setattr(fileset, "check_places", lambda folder, names: None)   # as if made just after the check
     (tmp_path / "b.txt").mkdir()
@@ -274,7 +274,7 @@ def test_writing_a_campaign_keeps_the_users_backend_and_pyplot_unloaded():
         import numpy as np
         import matplotlib
         matplotlib.use("svg")
-        from analysis.pipeline.campaign import CampaignRow, write_campaign
+        from fullfield.analysis.pipeline.campaign import CampaignRow, write_campaign
         x = np.linspace(0, 1, 5)
         out = Path(tempfile.mkdtemp())
         files = write_campaign(out, [CampaignRow("s.h5", str(out / "s"), 0, profiles={"camera": (x, x)})])

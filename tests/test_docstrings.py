@@ -1,23 +1,38 @@
-"""Every public function, class and method documents every parameter (numpydoc ``Parameters``).
+"""Every public callable documents its parameters and what it returns (numpydoc).
 
-In the style of python-control's docstring test: each module of each package is imported, its
-public API is what ``__all__`` names, and every function, class constructor and public method
-defined there must list each of its parameters in a numpydoc ``Parameters`` section (a class
-may list its constructor's parameters under ``Attributes`` too, as the dataclass records do).
-Names may share an entry (``E, height : float``); ``*args`` and ``**kwargs`` are written with
-their stars. A failure names every undocumented parameter of the module.
+In the style of python-control's docstring test: each module of each package is imported and
+its public API is checked, which is what ``__all__`` names together with every public (name not
+starting with ``_``) function and class defined in the module, numba-jitted functions included
+(through their ``py_func``). For each of them and for each public method of such a class
+(classmethods and staticmethods too):
+
+* every parameter is listed in a numpydoc ``Parameters`` section (a class may list its
+  constructor's parameters under ``Attributes`` too, as the dataclass records do). Names may
+  share an entry (``E, height : float``); ``*args`` and ``**kwargs`` are written with their
+  stars;
+* a function that returns a value -- its own body (not a nested function or class) has a
+  ``return <expr>`` other than ``return None``, or its return annotation is something other
+  than None / NoReturn -- has a non-empty ``Returns`` section; a generator (a ``yield`` in its
+  own body) has a ``Yields`` section instead. ``__init__``, ``__post_init__`` and the other
+  dunder methods are exempt;
+* a property's getter has a docstring (its summary says what it is: no Parameters / Returns).
+
+A failure names the module and every problem in it.
 """
 from __future__ import annotations
 
+import ast
+import functools
 import importlib
 import inspect
 import pkgutil
+import textwrap
 import warnings
 
 import pytest
 from numpydoc.docscrape import NumpyDocString
 
-PACKAGES = ("acquire", "analysis", "drivers", "sim")
+PACKAGES = ("fullfield",)
 
 
 def _module_names() -> list[str]:
@@ -37,20 +52,31 @@ def _defined_here(module, obj) -> bool:
     return getattr(obj, "__module__", None) == module.__name__ and (inspect.isclass(obj) or callable(obj))
 
 
+def _is_function(obj) -> bool:
+    """A plain function or a numba-jitted one (which has ``py_func``)."""
+    return inspect.isfunction(obj) or inspect.isfunction(getattr(obj, "py_func", None))
+
+
 def _own_public_names(module) -> list[str]:
     """Functions and classes defined in `module` whose names are public."""
     return [name for name, obj in vars(module).items()
-            if not name.startswith("_") and (inspect.isfunction(obj) or inspect.isclass(obj))
+            if not name.startswith("_") and (_is_function(obj) or inspect.isclass(obj))
             and _defined_here(module, obj)]
 
 
-def _documented(doc: str | None, sections=("Parameters", "Other Parameters")) -> set[str] | None:
-    """Names listed in the given numpydoc sections of `doc`, or None without a docstring."""
+def _parse(doc: str | None) -> NumpyDocString | None:
     if not doc:
         return None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # an unusual section title is not this test's business
-        parsed = NumpyDocString(inspect.cleandoc(doc))
+        return NumpyDocString(inspect.cleandoc(doc))
+
+
+def _documented(doc: str | None, sections=("Parameters", "Other Parameters")) -> set[str] | None:
+    """Names listed in the given numpydoc sections of `doc`, or None without a docstring."""
+    parsed = _parse(doc)
+    if parsed is None:
+        return None
     names = set()
     for section in sections:
         for entry in parsed[section]:
@@ -86,6 +112,89 @@ def _missing(params: list[str], documented: set[str] | None) -> list[str]:
     return [p for p in params if p not in documented and p.lstrip("*") not in plain]
 
 
+_NOTHING = {"None", "NoneType", "NoReturn", "Never", "typing.NoReturn", "typing.Never",
+            "typing_extensions.NoReturn", "typing_extensions.Never"}
+
+
+def _annotated_value(func) -> bool:
+    """The return annotation names something other than None / NoReturn."""
+    try:
+        annotation = inspect.signature(func).return_annotation
+    except (TypeError, ValueError):
+        return False
+    if annotation is inspect.Signature.empty or annotation is None or annotation is type(None):
+        return False
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "_name", None) or repr(annotation)
+    return text.strip().strip("'\"") not in _NOTHING
+
+
+def _function_node(func) -> ast.FunctionDef | ast.AsyncFunctionDef | None:
+    """The syntax tree of `func`'s definition, or None when its source is not to be had."""
+    try:
+        source = inspect.getsource(func)
+    except (OSError, TypeError):
+        return None
+    for text in (textwrap.dedent(source), "if True:\n" + source):  # the latter: an indented def
+        try:                                                       # whose strings hold column-0 lines
+            tree = ast.parse(text)
+        except SyntaxError:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == func.__name__:
+                return node
+        return None
+    return None
+
+
+def _own_body(node) -> list[ast.AST]:
+    """Every node of a function's body outside nested functions, lambdas and classes."""
+    out, todo = [], list(node.body)
+    while todo:
+        item = todo.pop()
+        if isinstance(item, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef)):
+            continue
+        out.append(item)
+        todo.extend(ast.iter_child_nodes(item))
+    return out
+
+
+def _result_section(func) -> str | None:
+    """``"Returns"`` or ``"Yields"``: the section `func`'s docstring needs; None for neither."""
+    if func.__name__ == "<lambda>":
+        return "Returns"
+    node = _function_node(func)
+    if node is not None:
+        body = _own_body(node)
+        if any(isinstance(n, (ast.Yield, ast.YieldFrom)) for n in body):
+            return "Yields"
+        if any(isinstance(n, ast.Return) and n.value is not None
+               and not (isinstance(n.value, ast.Constant) and n.value.value is None) for n in body):
+            return "Returns"
+    return "Returns" if _annotated_value(func) else None
+
+
+def _missing_result(func, name: str) -> list[str]:
+    """Problems with `func`'s Returns / Yields section (named `name` in the messages)."""
+    bare = name.rsplit(".", 1)[-1]
+    if bare.startswith("__") and bare.endswith("__"):
+        return []  # __init__, __post_init__, __call__ ...: documented by the class or the protocol
+    section = _result_section(func)
+    if section is None:
+        return []
+    parsed = _parse(func.__doc__)
+    if parsed is None:
+        return [f"{name}: no docstring ({section})"]
+    if not parsed[section]:
+        return [f"{name}: no {section}"]
+    return []
+
+
+def _check_function(func, name: str) -> list[str]:
+    func = getattr(func, "py_func", func)
+    problems = [f"{name}({p})" for p in _missing(_parameter_names(func), _documented(func.__doc__))]
+    return problems + _missing_result(func, name)
+
+
 def _check_class(module, cls) -> list[str]:
     problems = []
     if not issubclass(cls, BaseException):
@@ -100,25 +209,33 @@ def _check_class(module, cls) -> list[str]:
     for name, member in vars(cls).items():
         if name.startswith("_"):
             continue
+        qualified = f"{cls.__name__}.{name}"
+        if isinstance(member, (property, functools.cached_property)):
+            getter = member.fget if isinstance(member, property) else member.func
+            if getter is not None and not inspect.getdoc(getter):
+                problems.append(f"{qualified}: property without a docstring")
+            continue
         func = member.__func__ if isinstance(member, (classmethod, staticmethod)) else member
-        if not inspect.isfunction(func):
-            continue  # properties and plain attributes take no parameters
-        problems += [f"{cls.__name__}.{name}({p})" for p in _missing(_parameter_names(func),
-                                                                       _documented(func.__doc__))]
+        if _is_function(func):
+            problems += _check_function(func, qualified)
     return problems
+
+
+def _public_api(module) -> dict[str, object]:
+    """What `_undocumented` checks: ``__all__``'s names and the public ones defined in `module`."""
+    names = list(getattr(module, "__all__", [])) + _own_public_names(module)
+    return {name: getattr(module, name) for name in dict.fromkeys(names)}
 
 
 def _undocumented(module) -> list[str]:
     problems = []
-    for name in getattr(module, "__all__", []):
-        obj = getattr(module, name)
+    for name, obj in _public_api(module).items():
         if not _defined_here(module, obj):
             continue  # re-exported: checked where it is defined
         if inspect.isclass(obj):
             problems += _check_class(module, obj)
-        elif inspect.isfunction(obj) or hasattr(obj, "py_func"):
-            func = getattr(obj, "py_func", obj)
-            problems += [f"{name}({p})" for p in _missing(_parameter_names(func), _documented(func.__doc__))]
+        elif _is_function(obj):
+            problems += _check_function(obj, name)
     return problems
 
 
@@ -133,10 +250,11 @@ def test_every_module_with_a_public_api_has_all(name):
 
 
 @pytest.mark.parametrize("name", MODULES)
-def test_every_public_parameter_is_documented(name):
+def test_every_public_callable_is_documented(name):
     module = importlib.import_module(name)
     problems = _undocumented(module)
-    assert not problems, f"{name}: undocumented parameters: {', '.join(problems)}"
+    assert not problems, (f"{name}: {len(problems)} documentation problems "
+                          f"(undocumented parameters, missing Returns / Yields): {', '.join(problems)}")
 
 
 def test_the_check_finds_an_undocumented_parameter():
@@ -166,3 +284,119 @@ def test_the_check_finds_an_undocumented_parameter():
     assert _missing(_parameter_names(half), _documented(half.__doc__)) == ["b"]
     assert _missing(_parameter_names(grouped), _documented(grouped.__doc__)) == []
     assert _missing(_parameter_names(lambda x: x), None) == ["(no docstring)"]
+
+
+def test_the_check_finds_a_missing_returns_or_yields():
+    def value(a):
+        """Returns a value but does not say so.
+
+        Parameters
+        ----------
+        a : int
+            Anything.
+        """
+        def inner():
+            return None
+        return a + 1
+
+    def annotated() -> int:
+        """Annotated to return an int; the body only raises."""
+        raise NotImplementedError
+
+    def generator():
+        """A generator documented with Returns, not Yields.
+
+        Returns
+        -------
+        int
+            Wrong section.
+        """
+        yield 1
+
+    def documented(a):
+        """Both documented.
+
+        Parameters
+        ----------
+        a : int
+            Anything.
+
+        Returns
+        -------
+        int
+            ``a + 1``.
+        """
+        return a + 1
+
+    def documented_generator() -> "Iterator[int]":
+        """Documented.
+
+        Yields
+        ------
+        int
+            1, then 2.
+        """
+        yield 1
+        yield 2
+
+    def nothing(a) -> None:
+        """Returns nothing: no Returns needed.
+
+        Parameters
+        ----------
+        a : list
+            Appended to.
+        """
+        def helper():
+            return 1  # a nested function's return is not the outer one's
+        a.append(helper())
+        if not a:
+            return
+        return None
+
+    class Record:
+        """A class.
+
+        Parameters
+        ----------
+        x : int
+            Anything.
+        """
+
+        def __init__(self, x):
+            self.x = x
+
+        def __len__(self):
+            return 1  # dunder: exempt
+
+        @property
+        def undocumented(self):
+            return self.x
+
+        @property
+        def documented(self) -> int:
+            """The value (no Returns needed for a property)."""
+            return self.x
+
+        @staticmethod
+        def make(x):
+            """Make one.
+
+            Parameters
+            ----------
+            x : int
+                Anything.
+            """
+            return Record(x)
+
+    assert _check_function(value, "value") == ["value: no Returns"]
+    assert _check_function(annotated, "annotated") == ["annotated: no Returns"]
+    assert _check_function(generator, "generator") == ["generator: no Yields"]
+    assert _check_function(documented, "documented") == []
+    assert _check_function(documented_generator, "documented_generator") == []
+    assert _check_function(nothing, "nothing") == []
+    assert _check_function(lambda: 1, "f") == ["f: no docstring (Returns)"]
+
+    module = inspect.getmodule(Record)
+    assert _check_class(module, Record) == ["Record.undocumented: property without a docstring",
+                                            "Record.make: no Returns"]

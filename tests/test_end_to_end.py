@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import yaml
 
-from acquire import config as lab_config
-from analysis.pipeline.cli import main as analyze_main
-from analysis.pipeline import read_summary
-from drivers.session import read_session, write_session
+from fullfield.acquire import config as lab_config
+from fullfield.analysis.pipeline.cli import main as analyze_main
+from fullfield.analysis.pipeline import read_summary
+from fullfield.drivers.session import read_session, write_session
 from tests.conftest import FAST_ANALYSIS, analyze_fails
 
 pytestmark = pytest.mark.slow
@@ -47,7 +47,7 @@ def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, cap
     assert page.count("data:image/png;base64,") >= 7
     assert {p.stem for p in (out / "figures").iterdir()} >= {"first_frame", "stabilization", "parameters", "mac"}
     assert (out / "figures" / "parameters.png").stat().st_size > 1000
-    from analysis.pipeline import read_uff
+    from fullfield.analysis.pipeline import read_uff
 
     shapes = [d for d in read_uff(out / "camera_shapes.uff") if d["type"] == 55]
     assert len(shapes) == found.size
@@ -99,7 +99,7 @@ def test_offline_recording_with_a_model_that_does_not_pair(session, tmp_path, ca
 
 
 def test_cli_entry_point_reports_bad_config_in_one_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "analysis.pipeline.cli", str(tmp_path / "x.h5"), "--out", str(tmp_path),
+    proc = subprocess.run([sys.executable, "-m", "fullfield.analysis.pipeline.cli", str(tmp_path / "x.h5"), "--out", str(tmp_path),
                            "--set", "updating.weightin=unitary"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "unknown key 'weightin' in section 'analysis.updating'" in proc.stderr
@@ -107,7 +107,7 @@ def test_cli_entry_point_reports_bad_config_in_one_line(tmp_path):
 
 
 def test_roving_hammer_session_feeds_the_accelerometer_route(session, tmp_path, capsys):
-    from acquire.roving import run_roving
+    from fullfield.acquire.roving import run_roving
 
     data = lab_config.load_yaml(lab_config.default_text())
     data = lab_config.merge(data, lab_config.load_yaml(lab_config.preset_text("roving-hammer")))
@@ -138,8 +138,8 @@ def test_roving_hammer_session_feeds_the_accelerometer_route(session, tmp_path, 
 def test_offline_route_takes_the_trigger_as_an_index_into_the_saved_frames(session, tmp_path):
     # PFV numbers the saved frames from the start frame (negative when frames were kept before
     # the trigger), so the trigger's frame number is 0 and its index is -start_frame.
-    from analysis.pipeline import load_offline, load_session
-    from drivers.photron import open_video
+    from fullfield.analysis.pipeline import load_offline, load_session
+    from fullfield.drivers.formats.photron import open_video
 
     with read_session(session) as s:
         model = tmp_path / "model.yaml"
@@ -152,7 +152,7 @@ def test_offline_route_takes_the_trigger_as_an_index_into_the_saved_frames(sessi
 
 
 def test_an_output_folder_that_cannot_be_written_is_said_before_any_work(session, tmp_path, capsys):
-    from acquire.cli import main as acquire_main
+    from fullfield.acquire.cli import main as acquire_main
 
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")

@@ -28,10 +28,10 @@ import numpy as np
 import pytest
 import yaml
 
-from analysis.pipeline import read_summary
-from analysis.pipeline.cli import main as analyze_main
-from drivers.fileset import published_files, tidy
-from drivers.session import read_session
+from fullfield.analysis.pipeline import read_summary
+from fullfield.analysis.pipeline.cli import main as analyze_main
+from fullfield.drivers.storage.fileset import published_files, tidy
+from fullfield.drivers.session import read_session
 from tests.conftest import FAST_ANALYSIS, REPO
 
 pytestmark = pytest.mark.slow
@@ -60,7 +60,7 @@ def check_results_set(out: Path) -> str | None:
         assert set(h5["stages"]) == {"dic", "frf", "ema", "update"} and "summary" in h5
     if "report.html" in names:
         assert f"content='{run_id}'" in (out / "report.html").read_text(), "report of another run"
-    from analysis.pipeline import read_uff
+    from fullfield.analysis.pipeline import read_uff
 
     for name in names:
         if name.endswith(".uff"):
@@ -72,7 +72,7 @@ def check_results_set(out: Path) -> str | None:
 
 
 def _writer_alive(part: Path) -> bool:
-    from drivers.atomic import process_running
+    from fullfield.drivers.storage.atomic import process_running
 
     pid = part.name[:-len(".part")].rsplit(".", 2)[1]
     return pid.isdigit() and process_running(int(pid))
@@ -83,7 +83,7 @@ def _kept_stages(out: Path) -> set[str]:
 
 
 def _analyze(session: Path, out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "analysis.pipeline.cli", str(session), "--out", str(out), *FAST_ANALYSIS, *extra]
+    return [sys.executable, "-m", "fullfield.analysis.pipeline.cli", str(session), "--out", str(out), *FAST_ANALYSIS, *extra]
 
 
 def _env() -> dict[str, str]:
@@ -209,7 +209,7 @@ def test_a_ctrl_c_while_a_program_exits_leaves_its_status():
     assert done.returncode == 3 and done.stdout.strip() == "True", done.stderr
     assert "KeyboardInterrupt" not in done.stderr
     scripts = (REPO / "pyproject.toml").read_text()
-    assert 'acquire = "acquire.cli:entry"' in scripts and 'analyze = "analysis.pipeline.cli:entry"' in scripts
+    assert 'acquire = "fullfield.acquire.cli:entry"' in scripts and 'analyze = "fullfield.analysis.pipeline.cli:entry"' in scripts
 
 
 def _fail_writes_under(folder: Path, monkeypatch, at: int | None) -> list[str]:
@@ -262,7 +262,7 @@ def test_a_disk_that_fills_at_any_write_of_analyze_loses_nothing(short_session, 
 
 def test_a_failing_report_leaves_the_previous_set_and_the_rerun_goes_on(short_session, tmp_path, monkeypatch,
                                                                         capsys):
-    from analysis.errors import AnalysisError
+    from fullfield.analysis.errors import AnalysisError
 
     out = tmp_path / "res"
     assert analyze_main([str(short_session), "--out", str(out), *FAST_ANALYSIS]) == 0
@@ -272,7 +272,7 @@ def test_a_failing_report_leaves_the_previous_set_and_the_rerun_goes_on(short_se
         raise AnalysisError("the figure of the shapes cannot be drawn")
 
     with monkeypatch.context() as patch:
-        patch.setattr("analysis.pipeline.report.build_report", broken)
+        patch.setattr("fullfield.analysis.pipeline.report.build_report", broken)
         assert analyze_main([str(short_session), "--out", str(out), *FAST_ANALYSIS,
                              "--set", "updating.weighting=unitary"]) == 2
     assert "cannot be drawn" in capsys.readouterr().err
@@ -332,7 +332,7 @@ def test_analyze_on_a_small_disk_says_so_in_one_line_and_keeps_what_fitted(short
 # -- acquire ---------------------------------------------------------------------------
 def _acquire(config: Path, out: Path) -> list[str]:
     # --overwrite: each run records over the one before, the case where a kill must never lose it
-    return [sys.executable, "-m", "acquire.cli", "--sim", "--config", str(config), "--out", str(out), "--quiet",
+    return [sys.executable, "-m", "fullfield.acquire.cli", "--sim", "--config", str(config), "--out", str(out), "--quiet",
             "--overwrite"]
 
 
@@ -346,7 +346,7 @@ def _check_session_folder(folder: Path) -> list[Path]:
                 assert s.video is not None and s.video.frames.shape[0] == 1600
                 np.asarray(s.video.frames[-1])              # the last frame decodes
     for header in folder.glob("*.cihx"):
-        from drivers.photron import open_video
+        from fullfield.drivers.formats.photron import open_video
 
         with open_video(header) as video:                   # a video under its name is whole
             np.asarray(video.frames[len(video.frames) - 1])
@@ -401,9 +401,9 @@ def test_acquire_interrupted_saves_what_it_recorded(tmp_path):
 
 
 def test_a_disk_that_fills_during_acquire_keeps_the_trigger_and_daq_block(lab_config, tmp_path, monkeypatch):
-    from acquire import config as lab
-    from acquire.partial import AcquisitionAborted
-    from acquire.run import run_test
+    from fullfield.acquire import config as lab
+    from fullfield.acquire.partial import AcquisitionAborted
+    from fullfield.acquire.run import run_test
 
     rescue = tmp_path / "rescue"
     monkeypatch.setenv("FULLFIELD_RESCUE_DIR", str(rescue))
@@ -438,12 +438,12 @@ def test_acquire_on_a_full_disk_saves_the_recording_in_the_rescue_folder(lab_con
 
 def test_a_read_only_folder_stops_acquire_and_analyze_before_any_work(short_session, lab_config, tmp_path,
                                                                       monkeypatch, capsys):
-    from acquire.cli import main as acquire_main
+    from fullfield.acquire.cli import main as acquire_main
 
     def refuse(*args, **kwargs):
         raise OSError(errno.EROFS, os.strerror(errno.EROFS))
 
-    monkeypatch.setattr("drivers.atomic.tempfile.mkstemp", refuse)
+    monkeypatch.setattr("fullfield.drivers.storage.atomic.tempfile.mkstemp", refuse)
     started = time.perf_counter()
     assert acquire_main(["--sim", "--config", str(lab_config), "--out", str(tmp_path / "ro" / "t.h5"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()

@@ -12,14 +12,14 @@ import h5py
 import numpy as np
 import pytest
 
-from analysis.dic import grid_points, track_columns
-from analysis.pipeline.column_records import ColumnRecords
-from analysis.pipeline.inputs import load_session
-from analysis.pipeline.settings import parse_settings
-from analysis.pipeline.stages import run_dic, run_frf
-from drivers.disk_array import DiskArray
-from drivers.session import read_tree, write_tree
-from sim.speckle import make_pattern, render
+from fullfield.analysis.dic import grid_points, track_columns
+from fullfield.analysis.pipeline.column_records import ColumnRecords
+from fullfield.analysis.pipeline.inputs import load_session
+from fullfield.analysis.pipeline.settings import parse_settings
+from fullfield.analysis.pipeline.stages import run_dic, run_frf
+from fullfield.drivers.storage.disk_array import DiskArray
+from fullfield.drivers.session import read_tree, write_tree
+from fullfield.sim.speckle import make_pattern, render
 
 
 def _video(n_frames: int) -> np.ndarray:
@@ -141,7 +141,7 @@ def test_a_failed_stage_leaves_no_scratch_file(short_session, tmp_path):
 
 
 def test_analyze_with_its_records_on_disk_gives_the_in_memory_stages(short_session, in_memory, tmp_path):
-    from analysis.pipeline.cli import main
+    from fullfield.analysis.pipeline.cli import main
     from tests.conftest import FAST_ANALYSIS
 
     here, frf_here = in_memory

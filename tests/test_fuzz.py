@@ -21,10 +21,10 @@ import yaml
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from analysis.pipeline import AnalysisSettings, parse_settings, settings_yaml
-from analysis.pipeline.inputs import load_session
-from analysis.pipeline.offline import read_model
-from drivers.errors import FullfieldError
+from fullfield.analysis.pipeline import AnalysisSettings, parse_settings, settings_yaml
+from fullfield.analysis.pipeline.inputs import load_session
+from fullfield.analysis.pipeline.offline import read_model
+from fullfield.drivers.errors import FullfieldError
 
 #: 300 examples per test, the same ones each run (fixed seed); FULLFIELD_FUZZ_EXAMPLES=N draws N new ones.
 CAMPAIGN = os.environ.get("FULLFIELD_FUZZ_EXAMPLES")

@@ -117,7 +117,7 @@ def _close(expected: Any, got: Any, where: str, rtol: float = 1e-9, atol: float 
 
 def write_golden(session: Path, folder: Path) -> dict[str, Any]:
     """Analyse `session` with the fast settings into `folder` and return its fingerprint."""
-    from analysis.pipeline.cli import main as analyze_main
+    from fullfield.analysis.pipeline.cli import main as analyze_main
 
     assert analyze_main([str(session), "--out", str(folder), *FAST_ANALYSIS]) == 0
     return fingerprint(folder / "results.h5")

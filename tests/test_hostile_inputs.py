@@ -16,17 +16,17 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from acquire.cli import main as acquire_main
-from analysis.fe import BeamSpec
-from analysis.pipeline.cli import _joined_values
-from analysis.pipeline.cli import main as analyze_main
-from analysis.pipeline.offline import read_model
-from analysis.pipeline.settings import parse_settings
-from drivers.config import YamlError, brief, read_yaml_file, safe_load
-from drivers.daq_files import load_channel_map
-from drivers.errors import ArgumentError, ConfigError, FormatError, FullfieldError
-from drivers.limits import MAX_ELEMENTS, MAX_SAMPLE_RATE_HZ, MAX_YAML_BYTES, MAX_YAML_DEPTH
-from drivers.records import ChannelInfo, DaqRecord
+from fullfield.acquire.cli import main as acquire_main
+from fullfield.analysis.fe import BeamSpec
+from fullfield.analysis.pipeline.cli import _joined_values
+from fullfield.analysis.pipeline.cli import main as analyze_main
+from fullfield.analysis.pipeline.offline import read_model
+from fullfield.analysis.pipeline.settings import parse_settings
+from fullfield.drivers.config import YamlError, brief, read_yaml_file, safe_load
+from fullfield.drivers.formats.channel_map import load_channel_map
+from fullfield.drivers.errors import ArgumentError, ConfigError, FormatError, FullfieldError
+from fullfield.drivers.limits import MAX_ELEMENTS, MAX_SAMPLE_RATE_HZ, MAX_YAML_BYTES, MAX_YAML_DEPTH
+from fullfield.drivers.records import ChannelInfo, DaqRecord
 from tests.test_fuzz import FUZZ
 
 pytestmark = pytest.mark.timeout(60)

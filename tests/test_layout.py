@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+#: The one top-level package, and its floors (named below without the ``fullfield.`` prefix).
+TOP = "fullfield"
 PACKAGES = ("drivers", "analysis", "sim", "acquire")
 
 # What each part may import of fullfield (besides itself). `analysis.errors` is the layer's
@@ -32,8 +34,8 @@ ALLOWED = {
 def _modules() -> list[tuple[str, Path]]:
     out = []
     for package in PACKAGES:
-        for path in sorted((REPO / package).rglob("*.py")):
-            parts = path.relative_to(REPO).with_suffix("").parts
+        for path in sorted((REPO / TOP / package).rglob("*.py")):
+            parts = path.relative_to(REPO / TOP).with_suffix("").parts
             name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
             out.append((name, path))
     return out
@@ -49,7 +51,10 @@ def _part(module: str) -> str:
 
 
 def _imports(path: Path, module: str) -> list[tuple[int, str, list[str]]]:
-    """(line, imported module, imported names) of every import in the file, relative ones resolved."""
+    """(line, imported module, imported names) of every import in the file, relative ones resolved.
+
+    Modules of fullfield are named without the ``fullfield.`` prefix, as `MODULES` names them.
+    """
     tree = ast.parse(path.read_text(encoding="utf-8"))
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     out = []
@@ -62,7 +67,12 @@ def _imports(path: Path, module: str) -> list[tuple[int, str, list[str]]]:
                 anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
                 base = ".".join(anchor + ([base] if base else []))
             out.append((node.lineno, base, [alias.name for alias in node.names]))
-    return out
+    return [(line, _short(target), names) for line, target, names in out]
+
+
+def _short(name: str) -> str:
+    """`name` without the top package's prefix (``fullfield.drivers.errors`` -> ``drivers.errors``)."""
+    return name[len(TOP) + 1:] if name.startswith(TOP + ".") else name
 
 
 def _ours(name: str) -> bool:
@@ -97,7 +107,7 @@ def test_no_module_takes_another_modules_private_names(module, path):
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             base = node.module if isinstance(node, ast.ImportFrom) else None
             for alias in node.names:
-                full = f"{base}.{alias.name}" if base else alias.name
+                full = _short(f"{base}.{alias.name}" if base else alias.name)
                 if _ours(full):
                     aliases.add(alias.asname or alias.name.split(".")[0])
     for node in ast.walk(tree):
@@ -108,9 +118,9 @@ def test_no_module_takes_another_modules_private_names(module, path):
 
 
 def test_analysis_is_sub_packages_by_concept():
-    top = sorted(p.stem for p in (REPO / "analysis").glob("*.py"))
+    top = sorted(p.stem for p in (REPO / TOP / "analysis").glob("*.py"))
     assert top == ["__init__", "errors"], f"analysis/ holds modules beside its sub-packages: {top}"
-    subs = sorted(p.parent.name for p in (REPO / "analysis").glob("*/__init__.py"))
+    subs = sorted(p.parent.name for p in (REPO / TOP / "analysis").glob("*/__init__.py"))
     assert subs == ["dic", "fe", "modal", "pipeline", "updating"]
 
 
@@ -124,3 +134,27 @@ def test_the_tests_read_nothing_outside_the_repository():
         text = path.read_text(encoding="utf-8")
         found += [f"{path.relative_to(REPO)}: {s}" for s in suspicious if s in text]
     assert not found, found
+
+
+def test_drivers_is_sub_packages_by_concept_and_a_few_shared_modules():
+    top = sorted(p.stem for p in (REPO / TOP / "drivers").glob("*.py") if p.stem != "__init__")
+    assert len(top) <= 6, f"drivers/ holds {len(top)} modules at its top: {top}"
+    subs = sorted(p.parent.name for p in (REPO / TOP / "drivers").glob("*/__init__.py"))
+    assert subs == ["devices", "formats", "session", "storage"]
+    architecture = (REPO / "docs" / "architecture.md").read_text(encoding="utf-8")
+    missing = [name for name in top + subs if f"`{name}`" not in architecture and f"drivers/{name}/" not in architecture]
+    assert not missing, f"docs/architecture.md does not name {missing}"
+    for sub in subs:
+        doc = ast.get_docstring(ast.parse((REPO / TOP / "drivers" / sub / "__init__.py").read_text(encoding="utf-8")))
+        assert doc and "What belongs here" in doc, f"drivers/{sub} does not say what belongs there"
+
+
+def test_one_top_level_package_is_installed():
+    # pip installs only what pyproject names: one package, fullfield; the console scripts live in it.
+    text = (REPO / "pyproject.toml").read_text(encoding="utf-8")
+    assert 'include = ["fullfield*"]' in text
+    packages = sorted(p.parent.name for p in REPO.glob("*/__init__.py") if p.parent.name not in ("tests", "benchmarks"))
+    assert packages == [TOP], packages
+    import fullfield
+
+    assert fullfield.__version__ and callable(fullfield.load_session) and callable(fullfield.run_analysis)

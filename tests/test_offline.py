@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 import yaml
 
-from acquire.cli import main as acquire_main
-from analysis.pipeline import read_summary
-from analysis.pipeline.cli import main as analyze_main
-from drivers.photron import open_video
-from drivers.photron.writer import save_video
-from drivers.session import read_session
+from fullfield.acquire.cli import main as acquire_main
+from fullfield.analysis.pipeline import read_summary
+from fullfield.analysis.pipeline.cli import main as analyze_main
+from fullfield.drivers.formats.photron import open_video
+from fullfield.drivers.formats.photron.writer import save_video
+from fullfield.drivers.session import read_session
 from tests.conftest import FAST_ANALYSIS, analyze_fails
 
 pytestmark = pytest.mark.slow
@@ -161,7 +161,7 @@ def test_nothing_only_the_user_knows_is_guessed(foreign, tmp_path, capsys):
 
 
 def test_the_scale_from_the_beams_length(foreign, recorded):
-    from analysis.pipeline.offline import scale_from_length
+    from fullfield.analysis.pipeline.offline import scale_from_length
 
     with open_video(foreign["video"]) as video, read_session(recorded) as s:
         length = float(s.structure["length"])

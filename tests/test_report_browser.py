@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from analysis.pipeline.cli import main as analyze_main
+from fullfield.analysis.pipeline.cli import main as analyze_main
 from tests.conftest import FAST_ANALYSIS
 
 pytestmark = pytest.mark.slow

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from acquire.cli import main
-from drivers.session import read_session
+from fullfield.acquire.cli import main
+from fullfield.drivers.session import read_session
 
 SHORT = """
 camera: {duration: 0.01, pretrigger: 0.002}
@@ -71,7 +71,7 @@ def test_copy_mode_puts_the_frames_in_the_session(tmp_path):
 
 @pytest.mark.slow
 def test_the_demo_records_the_default_virtual_lab(tmp_path, capsys):
-    from acquire.demo import main as demo
+    from fullfield.acquire.demo import main as demo
 
     assert demo([str(tmp_path / "demo")]) == 0
     with read_session(tmp_path / "demo" / "session.h5") as s:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import yaml
 
-from acquire.cli import main
+from fullfield.acquire.cli import main
 from tests.drivers.fake_daqmx import FakeInterpreter, install
 
 SMALL_SIM = "sim: {beam: {n_elements: 300}}\n"

@@ -6,9 +6,9 @@ import re
 import pytest
 import yaml
 
-from acquire import config as lab_config
-from acquire.cli import main
-from drivers.errors import ConfigError
+from fullfield.acquire import config as lab_config
+from fullfield.acquire.cli import main
+from fullfield.drivers.errors import ConfigError
 
 
 def test_default_is_the_paper_s_experiment_on_the_virtual_lab():
@@ -26,8 +26,8 @@ def test_default_is_the_paper_s_experiment_on_the_virtual_lab():
 
 def test_defaults_of_the_schemas_agree_with_the_embedded_file():
     # An empty sim: section means the same lab as the embedded file spells out.
-    from drivers.config import from_mapping, to_mapping
-    from sim.config import SimConfig
+    from fullfield.drivers.config import from_mapping, to_mapping
+    from fullfield.sim.config import SimConfig
 
     assert to_mapping(lab_config.load(sim=True).sim) == to_mapping(from_mapping(SimConfig, {}, "sim"))
 

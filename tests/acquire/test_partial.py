@@ -7,15 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from acquire.cli import main
-from acquire.roving import read_roving
-from drivers.errors import DriverError
-from drivers.protocols import Device
-from drivers.records import VideoRecord
-from drivers.registry import register
-from drivers.session import read_session
-from drivers.session_roving import read_roving_group
-from sim.devices import SimTrigger, lab_from_shared
+from fullfield.acquire.cli import main
+from fullfield.acquire.roving import read_roving
+from fullfield.drivers.errors import DriverError
+from fullfield.drivers.devices.protocols import Device
+from fullfield.drivers.records import VideoRecord
+from fullfield.drivers.devices.registry import register
+from fullfield.drivers.session import read_session
+from fullfield.drivers.session.roving import read_roving_group
+from fullfield.sim.devices import SimTrigger, lab_from_shared
 
 #: What the test camera does: {"fail_in": "read" or "wait", "error": the exception to raise}.
 CAMERA_PLAN: dict = {}

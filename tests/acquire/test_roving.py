@@ -4,12 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from acquire import config as lab_config
-from acquire.cli import main
-from acquire.roving import read_roving
-from drivers.errors import ConfigError, FormatError
-from drivers.session import read_session
-from sim.lab import VirtualLab
+from fullfield.acquire import config as lab_config
+from fullfield.acquire.cli import main
+from fullfield.acquire.roving import read_roving
+from fullfield.drivers.errors import ConfigError, FormatError
+from fullfield.drivers.session import read_session
+from fullfield.sim.lab import VirtualLab
 
 POSITIONS = [0.05, 0.15, 0.30, 0.45]
 SIM = {"beam": {"n_elements": 300}}
@@ -102,8 +102,8 @@ def test_roving_config_errors(tmp_path, text, match):
 
 
 def test_reading_roving_hits_from_a_plain_session_is_a_format_error(tmp_path):
-    from drivers.records import ChannelInfo, DaqRecord
-    from drivers.session import write_session
+    from fullfield.drivers.records import ChannelInfo, DaqRecord
+    from fullfield.drivers.session import write_session
 
     daq = DaqRecord(np.zeros((1, 4)), 100.0, (ChannelInfo("force", "force", "N"),))
     path = write_session(tmp_path / "plain.h5", daq=daq, video=None, trigger=None, structure={})
@@ -112,7 +112,7 @@ def test_reading_roving_hits_from_a_plain_session_is_a_format_error(tmp_path):
 
 
 def test_a_roving_config_is_not_run_as_one_test(tmp_path):
-    from acquire.run import run_test
+    from fullfield.acquire.run import run_test
 
     cfg = lab_config.load(preset="roving-hammer")
     with pytest.raises(ConfigError, match="run_roving"):

@@ -6,10 +6,10 @@ import pytest
 import yaml
 from nidaqmx.errors import DaqError
 
-from acquire import config as lab_config
-from acquire.partial import AcquisitionAborted
-from acquire.roving import read_roving, run_roving
-from drivers.session import read_session
+from fullfield.acquire import config as lab_config
+from fullfield.acquire.partial import AcquisitionAborted
+from fullfield.acquire.roving import read_roving, run_roving
+from fullfield.drivers.session import read_session
 from tests.drivers.fake_daqmx import FakeInterpreter, install
 
 FS = 51200.0

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.modal import model_frf
+from fullfield.analysis.modal import model_frf
 
 #: beta_n L of the free-free Euler-Bernoulli beam's first six bending modes.
 BETA_L = np.array([4.730041, 7.853205, 10.995608, 14.137165, 17.278760, 20.420352])

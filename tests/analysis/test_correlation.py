@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.updating import auto_mac, mac, msf, pair_modes
-from analysis.errors import AnalysisError, ArgumentError
-from analysis.fe import Beam
+from fullfield.analysis.updating import auto_mac, mac, msf, pair_modes
+from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.fe import Beam
 
 
 @pytest.fixture(scope="module")

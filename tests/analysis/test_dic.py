@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.dic import STATUS, DicResult, average_rows, grid_points, to_metres, track
-from analysis.errors import ArgumentError
-from sim.speckle import make_pattern, render
+from fullfield.analysis.dic import STATUS, DicResult, average_rows, grid_points, to_metres, track
+from fullfield.analysis.errors import ArgumentError
+from fullfield.sim.speckle import make_pattern, render
 
 H, W = 66, 120
 
@@ -240,7 +240,7 @@ def test_average_rows_and_metres():
 
 
 def test_real_photron_beam_video(photron_dir):
-    from drivers.photron.video import open_video
+    from fullfield.drivers.formats.photron.video import open_video
 
     video = open_video(photron_dir / "beam.cihx")
     try:

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.dic import average_rows, columns_of, grid_points, track, track_columns
-from sim.speckle import make_pattern, render
+from fullfield.analysis.dic import average_rows, columns_of, grid_points, track, track_columns
+from fullfield.sim.speckle import make_pattern, render
 
 
 def test_column_sums_chunk_by_chunk_equal_the_whole_record_s_average():

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from scipy.special import erf
 
-from analysis.dic import grid_points, track
-from analysis.errors import ArgumentError
-from analysis.pipeline.settings import parse_settings
-from drivers.errors import ConfigError
-from sim.speckle import make_pattern, render
+from fullfield.analysis.dic import grid_points, track
+from fullfield.analysis.errors import ArgumentError
+from fullfield.analysis.pipeline.settings import parse_settings
+from fullfield.drivers.errors import ConfigError
+from fullfield.sim.speckle import make_pattern, render
 
 SHIFTS = np.array([[0, 0], [0.01, -0.02], [0.137, 0.29], [0.31, -0.45], [0.52, 0.77], [1.26, -1.41]])
 

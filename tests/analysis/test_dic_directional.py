@@ -13,15 +13,15 @@ import pytest
 from scipy import ndimage
 from scipy.special import erf
 
-from analysis import dic
-from analysis.dic import STATUS, texture_map, texture_points, track
-from analysis.errors import ArgumentError
-from analysis.pipeline.settings import parse_settings
-from analysis.pipeline.stages import run_dic
-from drivers.photron import open_video
-from sim.camera_model import SimCameraSettings, expose
-from sim.frames import FrameRenderer
-from sim.lab import VirtualLab
+from fullfield.analysis import dic
+from fullfield.analysis.dic import STATUS, texture_map, texture_points, track
+from fullfield.analysis.errors import ArgumentError
+from fullfield.analysis.pipeline.settings import parse_settings
+from fullfield.analysis.pipeline.stages import run_dic
+from fullfield.drivers.formats.photron import open_video
+from fullfield.sim.camera_model import SimCameraSettings, expose
+from fullfield.sim.frames import FrameRenderer
+from fullfield.sim.lab import VirtualLab
 
 
 def _ramp(u, sigma):
@@ -193,7 +193,7 @@ def test_a_bad_direction_is_refused_before_any_frame(bad, words):
 
 
 def test_auto_changes_nothing_on_a_speckle_where_every_subset_is_2d(rng):
-    from sim.speckle import make_pattern, render
+    from fullfield.sim.speckle import make_pattern, render
     pattern = make_pattern(60, 200, rng=rng)
     video = np.stack([render(pattern, (60, 200), shift=(0.2 * k, -0.1 * k)) for k in range(6)]).astype(np.float32)
     pts = dic.grid_points((22, 30, 16, 140), 8, 21, (60, 200))
@@ -277,7 +277,7 @@ def test_the_texture_map_s_hessian_is_the_tracker_s():
     for criterion, res in (("ssd", ssd), ("znssd", znssd)):
         strength = tex.noise_strength("y", criterion)[POINTS[:, 0], POINTS[:, 1]]
         assert np.allclose(1.0 / np.sqrt(strength), res.quality.noise_gain, rtol=1e-6)
-    from sim.speckle import make_pattern, render
+    from fullfield.sim.speckle import make_pattern, render
     speckle = render(make_pattern(60, 120, rng=np.random.default_rng(3)), (60, 120))
     pts = dic.grid_points((20, 30, 20, 60), 10, 21, (60, 120))
     tex = texture_map(speckle, 21)

@@ -9,11 +9,11 @@ import pytest
 
 distributed = pytest.importorskip("distributed")  # in the test extras: skipped only outside `make test`
 
-from analysis.dic import grid_points, track  # noqa: E402
-from analysis.dic.distributed import point_blocks  # noqa: E402
-from analysis.errors import ArgumentError  # noqa: E402
-from drivers.photron import open_video, save_video  # noqa: E402
-from sim.speckle import make_pattern, render  # noqa: E402
+from fullfield.analysis.dic import grid_points, track  # noqa: E402
+from fullfield.analysis.dic.distributed import point_blocks  # noqa: E402
+from fullfield.analysis.errors import ArgumentError  # noqa: E402
+from fullfield.drivers.formats.photron import open_video, save_video  # noqa: E402
+from fullfield.sim.speckle import make_pattern, render  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -127,9 +127,9 @@ def test_bad_cluster_settings_are_refused_before_any_work(recording):
 def test_analyze_s_dic_stage_on_the_cluster_equals_the_local_one(short_session):
     # dic.scheduler (analyze --scheduler) through the stage: the same outputs (to the last
     # bits: see `_same`)
-    from analysis.pipeline import load_session, parse_settings
-    from analysis.pipeline.settings import section_dict
-    from analysis.pipeline.stages import run_dic
+    from fullfield.analysis.pipeline import load_session, parse_settings
+    from fullfield.analysis.pipeline.settings import section_dict
+    from fullfield.analysis.pipeline.stages import run_dic
 
     inputs = load_session(short_session)
     coarse = ["dic.step=16", "dic.rows=1"]                    # fewer points: the same path, sooner

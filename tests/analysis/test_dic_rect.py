@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.dic import STATUS, grid_points, track
-from analysis.errors import ArgumentError
-from sim.speckle import make_pattern, render
+from fullfield.analysis.dic import STATUS, grid_points, track
+from fullfield.analysis.errors import ArgumentError
+from fullfield.sim.speckle import make_pattern, render
 
 H, W = 96, 200
 WIDE, TALL = (17, 61), (61, 17)

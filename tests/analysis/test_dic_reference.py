@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.dic.interpolation import prefilter_axis, reference_gradient
-from analysis.errors import ArgumentError
+from fullfield.analysis.dic.interpolation import prefilter_axis, reference_gradient
+from fullfield.analysis.errors import ArgumentError
 
 
 def _windows(rng, shape, n=25):
@@ -99,7 +99,7 @@ def test_a_window_outside_the_image_is_refused(call):
 def test_the_runs_gram_matrix_is_their_dot_products_in_float64(axis, subset):
     # the axis kernel's sums of f f, f d and d d are quadratic forms in it; summed down its
     # diagonals, it must still be the full products of the float32 runs (not float32 products)
-    from analysis.dic.axis_kernel import RUNS, reference_runs
+    from fullfield.analysis.dic.axis_kernel import RUNS, reference_runs
 
     rng = np.random.default_rng(7)
     image = (rng.random((120, 640)) * 4000.0).astype(np.float32)

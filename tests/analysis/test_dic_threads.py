@@ -5,8 +5,8 @@ import numba
 import numpy as np
 import pytest
 
-from analysis.dic import axis_kernel, interpolation, kernel, threads, track
-from sim.speckle import make_pattern, render
+from fullfield.analysis.dic import axis_kernel, interpolation, kernel, threads, track
+from fullfield.sim.speckle import make_pattern, render
 
 MODULES = (axis_kernel, interpolation, kernel)
 

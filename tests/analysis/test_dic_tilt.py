@@ -13,13 +13,13 @@ from dataclasses import astuple
 import numpy as np
 import pytest
 
-from analysis import dic
-from analysis.dic import Face, face_grid, find_face
-from analysis.pipeline.settings import AnalysisSettings
-from analysis.pipeline.stages import run_dic
-from sim.camera_model import SimCameraSettings, expose
-from sim.frames import FrameRenderer
-from sim.lab import VirtualLab
+from fullfield.analysis import dic
+from fullfield.analysis.dic import Face, face_grid, find_face
+from fullfield.analysis.pipeline.settings import AnalysisSettings
+from fullfield.analysis.pipeline.stages import run_dic
+from fullfield.sim.camera_model import SimCameraSettings, expose
+from fullfield.sim.frames import FrameRenderer
+from fullfield.sim.lab import VirtualLab
 
 SCALE = SimCameraSettings().mm_per_px / 1000          # m per px
 NOTCH = {"position": 0.2, "width": 0.010, "depth": 0.004, "sides": "top"}
@@ -97,7 +97,7 @@ def test_a_level_default_frame_gives_today_s_face_bit_for_bit():
 
 
 def test_the_real_photron_beam_is_found_as_before(photron_dir):
-    from drivers.photron.video import open_video
+    from fullfield.drivers.formats.photron.video import open_video
 
     with open_video(photron_dir / "beam.cihx") as video:
         frame = np.asarray(video.frames[0], dtype=float)

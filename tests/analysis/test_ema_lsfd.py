@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.modal import LsfdResult, lscf, lsfd, modal_shapes, model_frf, select_poles
-from analysis.errors import AnalysisError, ArgumentError
-from analysis.modal import ModeShapes
+from fullfield.analysis.modal import LsfdResult, lscf, lsfd, modal_shapes, model_frf, select_poles
+from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.modal import ModeShapes
 from tests.analysis.ema_synth import beam_shapes, synth
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.modal import lscf, lsfd, modal_shapes, refine_poles, select_poles
-from analysis.modal.frf import h1
+from fullfield.analysis.modal import lscf, lsfd, modal_shapes, refine_poles, select_poles
+from fullfield.analysis.modal.frf import h1
 from tests.analysis.test_frf import FN, FPS, FS, LAM, PHI, ZETA, _record
 
 

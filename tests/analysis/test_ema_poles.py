@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.modal import Poles, StabilityData, lscf, pole_frequency_damping, refine_poles, select_poles
-from analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.modal import Poles, StabilityData, lscf, pole_frequency_damping, refine_poles, select_poles
+from fullfield.analysis.errors import AnalysisError, ArgumentError
 from tests.analysis.ema_synth import synth
 
 
@@ -89,7 +89,7 @@ def test_approximate_frequencies_override_the_automatic_choice(noisy):
 def test_window_decay_is_removed_from_reported_damping(clean):
     sigma = 6.0
     # FRFs of the windowed structure: every pole shifted by -sigma (receptance residues kept).
-    from analysis.modal import model_frf
+    from fullfield.analysis.modal import model_frf
     a = clean.phi_acc * clean.phi_acc[:1] / (2j * clean.lambdas.imag[:, None])
     f = clean.freq[1:]
     h = model_frf(f, clean.lambdas - sigma, a, kind="receptance")

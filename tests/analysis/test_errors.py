@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis import dic, fe, modal, updating
-from analysis.errors import AnalysisError, ArgumentError
-from drivers.errors import FullfieldError
+from fullfield.analysis import dic, fe, modal, updating
+from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.drivers.errors import FullfieldError
 
 
 @pytest.mark.parametrize("call, words", [

@@ -6,8 +6,8 @@ import pytest
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
-from analysis.errors import ArgumentError
-from analysis.fe import Beam, Modes, PointMass, Spring
+from fullfield.analysis.errors import ArgumentError
+from fullfield.analysis.fe import Beam, Modes, PointMass, Spring
 
 E, RHO, LENGTH, H, B = 180e9, 7400.0, 0.5, 0.015, 0.010
 AREA, INERTIA = B * H, B * H**3 / 12

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from analysis.errors import AnalysisError, ArgumentError
-from analysis.modal.frf import (FrfEstimate, common_duration, common_window, convert, correct_window_damping, exponential_window,
+from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.modal.frf import (FrfEstimate, common_duration, common_window, convert, correct_window_damping, exponential_window,
                           force_window, h1, h2)
 
 FS = 51200.0

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.dic import motion_onset
-from analysis.errors import AnalysisError, ArgumentError
-from analysis.modal import force_onset
+from fullfield.analysis.dic import motion_onset
+from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.modal import force_onset
 
 
 def test_force_onset_is_the_start_of_the_rise_to_a_sample():

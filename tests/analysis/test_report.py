@@ -14,9 +14,9 @@ def test_building_a_report_keeps_the_users_backend_and_pyplot_unloaded():
         from types import SimpleNamespace
         import matplotlib
         matplotlib.use("svg")
-        from analysis.pipeline import AnalysisSettings
-        from analysis.pipeline.report import build_report
-        import analysis.pipeline.cli  # the command's module too
+        from fullfield.analysis.pipeline import AnalysisSettings
+        from fullfield.analysis.pipeline.report import build_report
+        import fullfield.analysis.pipeline.cli  # the command's module too
         outputs = {"update": {"camera": {"cost_history": [3.0, 2.0, 1.5]}}}
         result = SimpleNamespace(outputs=outputs, summary={}, run_id="0" * 32)
         figures, page = build_report(SimpleNamespace(label="t"), AnalysisSettings(), result)

@@ -17,17 +17,17 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from analysis.pipeline import cli
-from analysis.pipeline.results_file import (
+from fullfield.analysis.pipeline import cli
+from fullfield.analysis.pipeline.results_file import (
     DIMENSION_ROLE, RESULTS_SCHEMA, ROLE_ATTRIBUTE, UNITS_OF, read_cached_stages, read_stage, read_summary,
     write_results,
 )
-from analysis.pipeline.results_schema import (
+from fullfield.analysis.pipeline.results_schema import (
     DIMENSIONS, GROUP_FIELDS, SUMMARY_FIELDS, field_for, summary_field, undescribed,
 )
-from drivers.errors import ArgumentError
-from drivers.fileset import MANIFEST, published_files
-from drivers.session import write_tree
+from fullfield.drivers.errors import ArgumentError
+from fullfield.drivers.storage.fileset import MANIFEST, published_files
+from fullfield.drivers.session import write_tree
 from tests.conftest import FAST_ANALYSIS, REPO
 
 pytestmark = pytest.mark.slow

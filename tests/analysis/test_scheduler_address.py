@@ -15,10 +15,10 @@ import time
 
 import pytest
 
-from analysis.dic import distributed as dd
-from analysis.dic.distributed import validate_address
-from analysis.errors import AnalysisError
-from drivers.errors import ConfigError, FullfieldError
+from fullfield.analysis.dic import distributed as dd
+from fullfield.analysis.dic.distributed import validate_address
+from fullfield.analysis.errors import AnalysisError
+from fullfield.drivers.errors import ConfigError, FullfieldError
 from tests.conftest import analyze_fails
 
 BAD = {
@@ -81,7 +81,7 @@ def test_a_well_formed_address_is_kept(address, expected):
 
 
 def test_the_settings_refuse_a_malformed_scheduler_before_any_work():
-    from analysis.pipeline import parse_settings
+    from fullfield.analysis.pipeline import parse_settings
 
     assert parse_settings(overrides=["dic.scheduler=tcp://127.0.0.1:8786"]).dic.scheduler == "tcp://127.0.0.1:8786"
     with pytest.raises(ConfigError) as caught:

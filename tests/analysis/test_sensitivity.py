@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.errors import ArgumentError
-from analysis.fe import Beam, PointMass
-from analysis.updating.sensitivity import (element_derivatives, finite_difference_sensitivity,
+from fullfield.analysis.errors import ArgumentError
+from fullfield.analysis.fe import Beam, PointMass
+from fullfield.analysis.updating.sensitivity import (element_derivatives, finite_difference_sensitivity,
                                   modal_sensitivity)
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.pipeline import read_cached_stages, read_summary, write_results
-from analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
-from analysis.pipeline.summary import depth_from_compliance, excess_compliance, largest_reduction, second_reduction
-from drivers.errors import ArgumentError, ConfigError
+from fullfield.analysis.pipeline import read_cached_stages, read_summary, write_results
+from fullfield.analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
+from fullfield.analysis.pipeline.summary import depth_from_compliance, excess_compliance, largest_reduction, second_reduction
+from fullfield.drivers.errors import ArgumentError, ConfigError
 
 
 def test_defaults_are_the_papers_choices():

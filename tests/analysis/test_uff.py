@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import pyuff
 
-from analysis.errors import AnalysisError, ArgumentError
-from analysis.pipeline import read_uff, write_frf_uff, write_run_uff, write_shapes_uff
-from analysis.pipeline.uff_export import HIT_NODE
-from drivers.fileset import FileSet
+from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.pipeline import read_uff, write_frf_uff, write_run_uff, write_shapes_uff
+from fullfield.analysis.pipeline.uff_export import HIT_NODE
+from fullfield.drivers.storage.fileset import FileSet
 
 
 def test_frfs_round_trip_through_dataset_58(tmp_path, rng):

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.errors import AnalysisError, ArgumentError
-from analysis.fe import Beam, PointMass
-from analysis.updating import MeasuredModes, UpdateOptions, UpdateResult, update
+from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.fe import Beam, PointMass
+from fullfield.analysis.updating import MeasuredModes, UpdateOptions, UpdateResult, update
 
 N = 40
 
@@ -268,7 +268,7 @@ def test_modelling_the_window_removes_the_smoothing_bias():
     # Shapes of the true beam averaged over 30 mm windows (as a long DIC subset sees them):
     # read as point values they give meaningless moduli; with the window modelled, the
     # noiseless data give the moduli back.
-    from analysis.updating.residuals import WINDOW_SAMPLES
+    from fullfield.analysis.updating.residuals import WINDOW_SAMPLES
 
     truth = soft_truth()
     modes = truth.modes(4)
@@ -301,8 +301,8 @@ def test_prior_holds_per_element_parameters_but_not_the_global_modulus():
 def test_the_nominal_prior_weighs_the_same_at_every_iteration():
     # The prior c * prior * sum (theta_e - 1)^2 has the curvature prior * I on the per-element
     # parameters, whatever the iteration: its matrix must not build up step after step.
-    from analysis.updating.layout import ParameterLayout
-    from analysis.updating.regularisation import Penalty
+    from fullfield.analysis.updating.layout import ParameterLayout
+    from fullfield.analysis.updating.regularisation import Penalty
 
     layout = ParameterLayout(make_beam(), ("height", "E_global"))
     penalty = Penalty(layout, "paper", smoothness=0.02, tv_epsilon=0.01, step_damping=0.2, prior=3.0)
@@ -350,8 +350,8 @@ def test_rigid_free_shapes_ignore_rigid_motion_leaking_into_the_measurement():
 
 
 def test_rigid_free_jacobian_matches_finite_differences():
-    from analysis.updating.evaluation import Evaluator
-    from analysis.updating.layout import ParameterLayout
+    from fullfield.analysis.updating.evaluation import Evaluator
+    from fullfield.analysis.updating.layout import ParameterLayout
 
     x = np.linspace(0, 0.5, 41)
     data = MeasuredModes(*(lambda m: (m.frequencies, m.shapes, x))(measure(soft_truth(), x, n_modes=3)),
@@ -365,7 +365,7 @@ def test_rigid_free_jacobian_matches_finite_differences():
 
 
 def test_the_anomaly_support_is_where_the_profile_drops_significantly():
-    from analysis.updating import anomaly_support
+    from fullfield.analysis.updating import anomaly_support
 
     rng = np.random.default_rng(4)
     x = np.linspace(0.0, 0.5, 1000)
@@ -400,8 +400,8 @@ def test_per_element_prior_weights_hold_only_the_weighted_elements():
 
 
 def test_nominal_section_scale_undoes_the_modulus_height_trade_off():
-    from analysis.fe import Beam
-    from analysis.updating import nominal_section_scale
+    from fullfield.analysis.fe import Beam
+    from fullfield.analysis.updating import nominal_section_scale
     nominal = Beam(length=0.5, n_elements=100, height=0.010, width=0.015, E=2.0e11, density=7850.0,
                    theory="euler")
     lifted = nominal.with_parameters(height=0.0102 * np.ones(100), E=2.0e11 / 1.02 ** 2)

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.updating import paper
-from analysis.updating import update
+from fullfield.analysis.updating import paper
+from fullfield.analysis.updating import update
 
 pytestmark = pytest.mark.slow
 

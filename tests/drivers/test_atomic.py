@@ -7,8 +7,8 @@ import stat
 
 import pytest
 
-from drivers.atomic import atomic_path, check_writable, remove_stale_parts, write_text_atomic
-from drivers.errors import FullfieldError, StorageError
+from fullfield.drivers.storage.atomic import atomic_path, check_writable, remove_stale_parts, write_text_atomic
+from fullfield.drivers.errors import FullfieldError, StorageError
 
 
 def test_written_files_follow_the_umask(tmp_path):
@@ -28,7 +28,7 @@ def test_a_read_only_folder_is_one_line_naming_it(tmp_path, monkeypatch):
     def refuse(*args, **kwargs):
         raise OSError(errno.EROFS, os.strerror(errno.EROFS))
 
-    monkeypatch.setattr("drivers.atomic.tempfile.mkstemp", refuse)
+    monkeypatch.setattr("fullfield.drivers.storage.atomic.tempfile.mkstemp", refuse)
     with pytest.raises(StorageError, match=r"ro: cannot write into this folder \(Read-only file system\); the file "
                                            r"system is read-only"):
         check_writable(tmp_path / "ro")
@@ -80,7 +80,7 @@ def test_parts_left_by_killed_writers_are_removed_and_live_ones_kept(tmp_path):
 def test_the_next_analyze_into_the_folder_removes_what_a_killed_run_left(tmp_path, capsys):
     import subprocess
 
-    from analysis.pipeline.cli import main as analyze_main
+    from fullfield.analysis.pipeline.cli import main as analyze_main
 
     dead = subprocess.Popen(["true"])
     dead.wait()

@@ -6,8 +6,8 @@ from typing import Literal
 
 import pytest
 
-from drivers.config import dump_yaml, from_mapping, load_yaml
-from drivers.errors import ConfigError
+from fullfield.drivers.config import dump_yaml, from_mapping, load_yaml
+from fullfield.drivers.errors import ConfigError
 
 
 @dataclass
@@ -62,7 +62,7 @@ def test_bad_yaml_is_config_error():
 
 
 def test_yaml_1_2_floats_are_numbers_and_nothing_else_changes():
-    from drivers.config import safe_load
+    from fullfield.drivers.config import safe_load
 
     data = load_yaml("E: 180e9\nsmall: 1e-3\nneg: -2E+4\ndotted: 1.5e3\nplain: 7\ntext: e9\nhalf: 1e\nver: 1.2.3\n")
     assert data == {"E": 180e9, "small": 1e-3, "neg": -2e4, "dotted": 1500.0, "plain": 7, "text": "e9",

@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-import drivers.backends  # noqa: F401  (registers the real backends)
-import sim  # noqa: F401  (registers the sim backends)
-from drivers import registry
-from drivers.errors import ConfigError, DriverError
-from drivers.protocols import DAQ, Camera, Trigger
-from drivers.records import DaqRecord, TriggerEvent, VideoRecord
+import fullfield.drivers.devices.backends  # noqa: F401  (registers the real backends)
+import fullfield.sim  # noqa: F401  (registers the sim backends)
+from fullfield.drivers.devices import registry
+from fullfield.drivers.errors import ConfigError, DriverError
+from fullfield.drivers.devices.protocols import DAQ, Camera, Trigger
+from fullfield.drivers.records import DaqRecord, TriggerEvent, VideoRecord
 from tests.conftest import PHOTRON_DATA
 
 PROTOCOLS = {"camera": Camera, "daq": DAQ, "trigger": Trigger}

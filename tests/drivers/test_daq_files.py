@@ -8,12 +8,11 @@ import pytest
 import pyuff
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-from drivers.daq_files import (
-    ChannelMap, ChannelSpec, ForeignDaq, load_channel_map, parse_channel_map, read_daq_file,
-)
-from drivers.errors import ArgumentError, ConfigError, FormatError
-from drivers.records import ChannelInfo, DaqRecord
-from drivers.session import write_session
+from fullfield.drivers.formats.channel_map import ChannelMap, ChannelSpec, load_channel_map, parse_channel_map
+from fullfield.drivers.formats.daq_files import ForeignDaq, read_daq_file
+from fullfield.drivers.errors import ArgumentError, ConfigError, FormatError
+from fullfield.drivers.records import ChannelInfo, DaqRecord
+from fullfield.drivers.session import write_session
 
 FS = 5120.0
 N = 2048

@@ -12,12 +12,13 @@ import pyuff
 import yaml
 from nptdms import ChannelObject, GroupObject, TdmsWriter
 
-import drivers.limits
-from drivers.config import FieldError
-from drivers.daq_files import ChannelMap, ChannelSpec, parse_channel_map, read_daq_file
-from drivers.errors import ConfigError, FormatError
-from drivers.records import ChannelInfo, DaqRecord
-from drivers.session import read_session, write_session
+from fullfield.drivers import limits as driver_limits
+from fullfield.drivers.config import FieldError
+from fullfield.drivers.formats.channel_map import ChannelMap, ChannelSpec, parse_channel_map
+from fullfield.drivers.formats.daq_files import read_daq_file
+from fullfield.drivers.errors import ConfigError, FormatError
+from fullfield.drivers.records import ChannelInfo, DaqRecord
+from fullfield.drivers.session import read_session, write_session
 
 FS = 5120.0
 N = 2048
@@ -62,7 +63,7 @@ def test_a_session_declaring_a_trillion_samples_is_refused_at_once(tmp_path):
 
 
 def test_a_record_within_the_limits_that_would_not_fit_is_refused_with_the_estimate(tmp_path, monkeypatch):
-    monkeypatch.setattr(drivers.limits, "available_memory", lambda: 1 << 20)  # 1 MiB to spare
+    monkeypatch.setattr(driver_limits, "available_memory", lambda: 1 << 20)  # 1 MiB to spare
     path = _declared(tmp_path / "big.h5", (10 ** 6,), sample_rate=FS)
     with pytest.raises(FormatError, match=r"big\.h5: 1 channel\(s\) of up to 1000000 samples needs 22\.9 MiB of "
                                           r"memory; one allocation may take at most 819 KiB here \(80 % of the "
@@ -71,13 +72,13 @@ def test_a_record_within_the_limits_that_would_not_fit_is_refused_with_the_estim
     record = DaqRecord(np.zeros((1, 10 ** 5)), FS, (ChannelInfo("force", "force", "N", 0.0023, 0.1),))
     session = write_session(tmp_path / "s.h5", daq=record, video=None, trigger=None, structure={"length": 0.5})
     with pytest.raises(FormatError, match=r"s\.h5: /daq/data \(1 x 100000 samples\) needs 781 KiB"):
-        monkeypatch.setattr(drivers.limits, "available_memory", lambda: 1 << 19)
+        monkeypatch.setattr(driver_limits, "available_memory", lambda: 1 << 19)
         read_session(session)
 
 
 def test_a_tdms_or_uff_channel_over_the_limit_is_refused_before_its_samples(tmp_path, monkeypatch):
     # A TDMS channel's length is in its metadata, a UFF record's in its header: both known first.
-    monkeypatch.setattr("drivers.daq_files.MAX_SAMPLES", 1000)
+    monkeypatch.setattr("fullfield.drivers.formats.daq_common.MAX_SAMPLES", 1000)
     path = _tdms(tmp_path / "daq.tdms")
     with pytest.raises(FormatError, match=r"daq\.tdms: channel 'Messung/Kraft' \(channel 'force'\) declares 2048 "
                                           r"samples, over fullfield's limit of 1000 \(MAX_SAMPLES"):
@@ -197,7 +198,7 @@ def test_a_tdms_cut_inside_its_lead_in_is_refused_as_damaged(tmp_path, capfd):
 def test_analyze_with_a_damaged_tdms_file_prints_one_line(tmp_path, capfd, photron_dir):
     import shutil
 
-    from analysis.pipeline.cli import main as analyze_main
+    from fullfield.analysis.pipeline.cli import main as analyze_main
 
     for name in ("beam.cihx", "beam.mraw"):
         shutil.copy(photron_dir / name, tmp_path / name)

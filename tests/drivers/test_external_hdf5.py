@@ -13,11 +13,12 @@ import h5py
 import numpy as np
 import pytest
 
-from drivers.daq_files import parse_channel_map, read_daq_file
-from drivers.errors import FormatError
-from drivers.records import ChannelInfo, DaqRecord
-from drivers.h5confine import check_confined
-from drivers.session import read_session, write_session
+from fullfield.drivers.formats.channel_map import parse_channel_map
+from fullfield.drivers.formats.daq_files import read_daq_file
+from fullfield.drivers.errors import FormatError
+from fullfield.drivers.records import ChannelInfo, DaqRecord
+from fullfield.drivers.storage.h5confine import check_confined
+from fullfield.drivers.session import read_session, write_session
 
 FS = 5120.0
 OPTION = "--allow-external (allow_external=True)"

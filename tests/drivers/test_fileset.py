@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from drivers.errors import StorageError
-from drivers.fileset import MANIFEST, FileSet, published_files, recover, tidy
+from fullfield.drivers.errors import StorageError
+from fullfield.drivers.storage.fileset import MANIFEST, FileSet, published_files, recover, tidy
 
 
 def _dead_pid() -> int:

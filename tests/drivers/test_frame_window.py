@@ -6,9 +6,9 @@ import pickle
 import numpy as np
 import pytest
 
-from drivers.errors import FormatError
-from drivers.photron import open_video, save_video
-from drivers.records import FrameWindow
+from fullfield.drivers.errors import FormatError
+from fullfield.drivers.formats.photron import open_video, save_video
+from fullfield.drivers.records import FrameWindow
 
 
 def test_a_window_reads_what_the_video_reads_there_and_pickles_by_path(tmp_path):

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from nidaqmx._base_interpreter import BaseInterpreter
 
-from drivers import backends, registry  # noqa: F401  (backends registers nidaqmx)
-from drivers.errors import ConfigError, DriverError
-from drivers.nidaq import NidaqDAQ, factory
+from fullfield.drivers.devices import backends, registry  # noqa: F401  (backends registers nidaqmx)
+from fullfield.drivers.errors import ConfigError, DriverError
+from fullfield.drivers.devices.nidaq import NidaqDAQ, factory
 from tests.drivers import fake_daqmx as fx
 from tests.drivers.fake_daqmx import FakeInterpreter, install
 
@@ -325,13 +325,13 @@ def test_continuous_daq_needs_the_trigger_first(hardware):
 
 
 def test_the_documented_config_example_is_valid():
-    import drivers.nidaq
-    from drivers.config import load_yaml
+    from fullfield.drivers.devices import nidaq
+    from fullfield.drivers.config import load_yaml
 
-    text = drivers.nidaq.__doc__.split("A config section looks like::")[1]
+    text = nidaq.__doc__.split("A config section looks like::")[1]
     section = load_yaml(text)["daq"]
     assert section.pop("backend") == "nidaqmx"
-    config = drivers.nidaq.from_mapping(drivers.nidaq.NidaqSettings, section, "daq")
+    config = nidaq.from_mapping(nidaq.NidaqSettings, section, "daq")
     assert config.record_length == 102400 and config.trigger.pretrigger == 2048
     assert [c.sensitivity_si for c in config.channels] == pytest.approx([2.25e-3, 0.1 / 9.80665])
 

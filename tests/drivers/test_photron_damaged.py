@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from drivers.errors import FormatError
-from drivers.photron import open_video, parse_header, read_header
+from fullfield.drivers.errors import FormatError
+from fullfield.drivers.formats.photron import open_video, parse_header, read_header
 from tests.conftest import PHOTRON_DATA
 
 REAL = PHOTRON_DATA

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import drivers.backends  # noqa: F401  (registers the real backends)
-from drivers.errors import ConfigError, DriverError
-from drivers.photron_file import PhotronFileCamera
-from drivers.registry import create
+import fullfield.drivers.devices.backends  # noqa: F401  (registers the real backends)
+from fullfield.drivers.errors import ConfigError, DriverError
+from fullfield.drivers.devices.photron_file import PhotronFileCamera
+from fullfield.drivers.devices.registry import create
 
 
 def _copy_slowly(src_dir: Path, dst_dir: Path, stem: str, header_suffix: str, delay: float = 0.15,

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers.errors import FormatError
-from drivers.photron import open_video, read_header, resolve_paths, video_meta
+from fullfield.drivers.errors import FormatError
+from fullfield.drivers.formats.photron import open_video, read_header, resolve_paths, video_meta
 
 
 def _unpack12_reference(path: Path, shape: tuple[int, int, int]) -> np.ndarray:
@@ -183,8 +183,8 @@ def _rss_bytes() -> int:
 @pytest.mark.parametrize("bits", [12, 16])
 def test_opening_a_10_gb_video_costs_no_memory(tmp_path: Path, bits: int) -> None:
     """A sparse 10 GB .mraw: opening and reading its last frame stays far below its size."""
-    from drivers.photron.writer import cihx_bytes
-    from drivers.photron.meta import PhotronMeta
+    from fullfield.drivers.formats.photron.writer import cihx_bytes
+    from fullfield.drivers.formats.photron.meta import PhotronMeta
 
     n, h, w = (40960 if bits == 16 else 54614), 512, 256
     meta = PhotronMeta(source=str(tmp_path / "big.cihx"), header_format="cihx", width=w, height=h,
@@ -216,9 +216,9 @@ def test_reads_from_worker_threads(photron_dir: Path) -> None:
 
 def test_reading_a_whole_video_keeps_memory_flat(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Mapped pages are handed back as frames are read: 400 MB read, far less resident."""
-    import drivers.photron.mraw as mraw
-    from drivers.photron.meta import PhotronMeta
-    from drivers.photron.writer import cihx_bytes
+    import fullfield.drivers.formats.photron.mraw as mraw
+    from fullfield.drivers.formats.photron.meta import PhotronMeta
+    from fullfield.drivers.formats.photron.writer import cihx_bytes
 
     monkeypatch.setattr(mraw, "RELEASE_BYTES", 16 << 20)
     meta = PhotronMeta(source=str(tmp_path / "long.cihx"), header_format="cihx", width=1024, height=256,

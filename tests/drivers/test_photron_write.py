@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import drivers.photron.writer as writer
-from drivers.errors import FormatError
-from drivers.photron import open_video, parse_header, save_video
-from drivers.photron.bitpack import pack12, unpack12
+import fullfield.drivers.formats.photron.writer as writer
+from fullfield.drivers.errors import FormatError
+from fullfield.drivers.formats.photron import open_video, parse_header, save_video
+from fullfield.drivers.formats.photron.bitpack import pack12, unpack12
 
 
 def test_12bit_packer_reencodes_the_real_file_exactly(photron_dir: Path, tmp_path: Path) -> None:

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import pytest
 
-from drivers import registry
-from drivers.errors import ConfigError, DriverError
-from drivers.protocols import Device
+from fullfield.drivers.devices import registry
+from fullfield.drivers.errors import ConfigError, DriverError
+from fullfield.drivers.devices.protocols import Device
 
 
 class Recorder(Device):

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import pytest
 
-from drivers import backends, registry  # noqa: F401  (backends registers serial)
-from drivers.errors import ConfigError, DriverError
-from drivers.serial_trigger import SerialTrigger
+from fullfield.drivers.devices import backends, registry  # noqa: F401  (backends registers serial)
+from fullfield.drivers.errors import ConfigError, DriverError
+from fullfield.drivers.devices.serial_trigger import SerialTrigger
 from tests.drivers.trigger_box_emulator import TriggerBoxEmulator
 
 

@@ -5,9 +5,9 @@ import h5py
 import numpy as np
 import pytest
 
-from drivers.errors import FormatError
-from drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
-from drivers.session import SCHEMA_VERSION, read_session, write_session
+from fullfield.drivers.errors import FormatError
+from fullfield.drivers.records import ChannelInfo, DaqRecord, TriggerEvent, VideoRecord
+from fullfield.drivers.session import SCHEMA_VERSION, read_session, write_session
 
 STRUCTURE = {
     "length": 0.5,
@@ -114,7 +114,7 @@ def test_nan_in_signals_is_refused(rng):
 
 
 def test_real_cihx_headers_are_stored(tmp_path, rng, photron_dir):
-    from drivers.photron import open_video
+    from fullfield.drivers.formats.photron import open_video
 
     for name in ("beam.cihx", "ball_12bit.cihx"):
         with open_video(photron_dir / name) as video:
@@ -195,7 +195,7 @@ def test_a_link_to_another_recording_is_refused(tmp_path, rng, photron_dir):
 
     for name in ("beam.cihx", "beam.mraw"):
         shutil.copy(photron_dir / name, tmp_path / name)
-    from drivers.photron import open_video
+    from fullfield.drivers.formats.photron import open_video
 
     with open_video(tmp_path / "beam.cihx") as v:
         record = v.to_record(mm_per_px=0.5)

@@ -1,13 +1,13 @@
-"""drivers.session_roving: /roving hits and a forced 'incomplete' on top of an ordinary session file."""
+"""drivers.session.roving: /roving hits and a forced 'incomplete' on top of an ordinary session file."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from drivers.errors import FormatError
-from drivers.records import ChannelInfo, DaqRecord, TriggerEvent
-from drivers.session import read_session
-from drivers.session_roving import read_roving_group, write_session_ext
+from fullfield.drivers.errors import FormatError
+from fullfield.drivers.records import ChannelInfo, DaqRecord, TriggerEvent
+from fullfield.drivers.session import read_session
+from fullfield.drivers.session.roving import read_roving_group, write_session_ext
 
 CHANNELS = (ChannelInfo("force", "force", "N", 2.25e-3, 0.1), ChannelInfo("acc1", "acceleration", "m/s^2", 5e-4, 0.3))
 

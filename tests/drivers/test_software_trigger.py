@@ -8,11 +8,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers import backends, registry  # noqa: F401  (backends registers software)
-from drivers.errors import ConfigError, DriverError
-from drivers.level_detect import LevelDetector, find_hits, schmitt_crossings
-from drivers.records import ChannelInfo
-from drivers.software_trigger import SoftwareTrigger
+from fullfield.drivers.devices import backends, registry  # noqa: F401  (backends registers software)
+from fullfield.drivers.errors import ConfigError, DriverError
+from fullfield.drivers.devices.level_detect import LevelDetector, find_hits, schmitt_crossings
+from fullfield.drivers.records import ChannelInfo
+from fullfield.drivers.devices.software_trigger import SoftwareTrigger
 
 FS = 51200.0
 PULSE_S = 5e-4  # half-sine hammer pulse length

@@ -6,15 +6,15 @@ import math
 import numpy as np
 import pytest
 
-import sim  # noqa: F401  (registers the sim backends)
-from drivers import registry
-from drivers.config import from_mapping
-from drivers.errors import ArgumentError, ConfigError
-from drivers.photron import open_video
-from sim.camera_model import SimCameraSettings
-from sim.frames import FrameRenderer
-from sim.lab import STREAMS, VirtualLab
-from sim.speckle import SpecklePattern
+import fullfield.sim  # noqa: F401  (registers the sim backends)
+from fullfield.drivers.devices import registry
+from fullfield.drivers.config import from_mapping
+from fullfield.drivers.errors import ArgumentError, ConfigError
+from fullfield.drivers.formats.photron import open_video
+from fullfield.sim.camera_model import SimCameraSettings
+from fullfield.sim.frames import FrameRenderer
+from fullfield.sim.lab import STREAMS, VirtualLab
+from fullfield.sim.speckle import SpecklePattern
 
 # A small view on the beam's middle (the beam is longer than the view: the face spans its width),
 # 80 frames at 8000 fps: fast to render.

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.config import from_mapping
-from drivers.errors import ConfigError
-from sim.daq import SimDaqSettings, check_against_lab, synthesize
-from sim.lab import VirtualLab
+from fullfield.drivers.config import from_mapping
+from fullfield.drivers.errors import ConfigError
+from fullfield.sim.daq import SimDaqSettings, check_against_lab, synthesize
+from fullfield.sim.lab import VirtualLab
 
 
 @pytest.fixture(scope="module")
@@ -94,14 +94,14 @@ def test_schema_errors_name_the_key():
 # -- the DSA anti-alias filter --------------------------------------------------------------------
 def _oversampled(n: int, factor: int = 4):
     """Sample times (in sample periods) of the signal the filter needs for n output samples."""
-    from sim.daq import anti_alias_taps
+    from fullfield.sim.daq import anti_alias_taps
 
     d = anti_alias_taps(factor).size // 2
     return (np.arange(factor * (n - 1) + 1 + 2 * d) - d) / factor
 
 
 def test_the_anti_alias_filter_keeps_the_pass_band_and_removes_the_stop_band():
-    from sim.daq import anti_alias, anti_alias_taps
+    from fullfield.sim.daq import anti_alias, anti_alias_taps
 
     taps = anti_alias_taps()
     assert taps.size % 2 == 1 and np.array_equal(taps, taps[::-1]) and taps.sum() == pytest.approx(1.0, abs=1e-15)
@@ -120,7 +120,7 @@ def test_the_anti_alias_filter_keeps_the_pass_band_and_removes_the_stop_band():
 
 
 def test_the_anti_alias_filter_removes_white_noise_above_half_the_rate():
-    from sim.daq import anti_alias, anti_alias_taps
+    from fullfield.sim.daq import anti_alias, anti_alias_taps
 
     n = 1 << 16
     x = np.random.default_rng(4).standard_normal(_oversampled(n).size)
@@ -143,7 +143,7 @@ def test_the_anti_alias_filter_removes_white_noise_above_half_the_rate():
 
 
 def test_an_anti_aliased_record_keeps_the_response_and_its_timing(lab):
-    from sim.daq import anti_alias, anti_alias_taps
+    from fullfield.sim.daq import anti_alias, anti_alias_taps
 
     s = _settings(noise=0.0, bits=32, anti_alias=True)
     rec = synthesize(lab, s, np.random.default_rng(0))
@@ -176,7 +176,7 @@ def test_an_anti_aliased_record_keeps_the_response_and_its_timing(lab):
 
 
 def test_anti_aliased_noise_keeps_its_density_in_the_band(lab):
-    from sim.daq import anti_alias_taps
+    from fullfield.sim.daq import anti_alias_taps
 
     s = _settings(noise=0.5, anti_alias=True, duration=0.4)
     noise = synthesize(lab, s, np.random.default_rng(5)).data - synthesize(

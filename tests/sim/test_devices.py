@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import sim  # noqa: F401  (registers the sim backends)
-from drivers import registry
-from drivers.errors import ConfigError, DriverError
-from drivers.photron import open_video
-from sim.devices import SimCamera
+import fullfield.sim  # noqa: F401  (registers the sim backends)
+from fullfield.drivers.devices import registry
+from fullfield.drivers.errors import ConfigError, DriverError
+from fullfield.drivers.formats.photron import open_video
+from fullfield.sim.devices import SimCamera
 
 SIM = {"beam": {"n_elements": 600}}
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.config import from_mapping
-from drivers.errors import ConfigError
-from sim.camera_model import SimCameraSettings, expose
-from sim.frames import FrameRenderer
-from sim.lab import VirtualLab
-from sim.plain_render import plain_frame, plain_image
+from fullfield.drivers.config import from_mapping
+from fullfield.drivers.errors import ConfigError
+from fullfield.sim.camera_model import SimCameraSettings, expose
+from fullfield.sim.frames import FrameRenderer
+from fullfield.sim.lab import VirtualLab
+from fullfield.sim.plain_render import plain_frame, plain_image
 
 CAMERA = SimCameraSettings(duration=0.02)
 

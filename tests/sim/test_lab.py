@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.errors import DriverError
-from sim.lab import VirtualLab
-from sim.response import hammer_force
+from fullfield.drivers.errors import DriverError
+from fullfield.sim.lab import VirtualLab
+from fullfield.sim.response import hammer_force
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +100,7 @@ def test_streams_depend_on_the_seed_only():
 def _stored_truth(truth, tmp_path):
     import h5py
 
-    from drivers.session import read_tree, write_tree
+    from fullfield.drivers.session import read_tree, write_tree
 
     with h5py.File(tmp_path / "truth.h5", "w") as f:
         write_tree(f.create_group("truth"), truth)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from sim.response import Pulse, hammer_force, modal_response
+from fullfield.sim.response import Pulse, hammer_force, modal_response
 
 PULSES = (Pulse(0.001, 200.0, 2.5e-4), Pulse(0.004, 60.0, 3e-4))
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.special import erf
 
-from drivers.errors import ArgumentError
-from sim.speckle import FWHM_PER_SIGMA, SpecklePattern, make_pattern, render, render_density
+from fullfield.drivers.errors import ArgumentError
+from fullfield.sim.speckle import FWHM_PER_SIGMA, SpecklePattern, make_pattern, render, render_density
 
 
 def _reference_density(pattern, shape, shift=(0.0, 0.0), derivative=None):
@@ -39,7 +39,7 @@ def test_density_matches_untruncated_erf_reference(small_pattern):
 def test_both_density_kernels_equal_scipy_s_erf_over_the_same_windows():
     # The compiled erf (erfcx pieces and a Gaussian recurrence) against scipy's, through the plain
     # numpy renderer's same 6-sigma windows; speckles from 1 to 4 px wide, cut by the image's edges.
-    from sim.plain_render import plain_density
+    from fullfield.sim.plain_render import plain_density
 
     rng = np.random.default_rng(8)
     pattern = make_pattern(30, 90, grid_step=5.0, speckle_size=4.0, size_variation=0.6, rng=rng)

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.config import from_mapping
-from drivers.errors import ConfigError
-from sim.config import SimConfig
-from sim.structure import build_structure, modal_model
+from fullfield.drivers.config import from_mapping
+from fullfield.drivers.errors import ConfigError
+from fullfield.sim.config import SimConfig
+from fullfield.sim.structure import build_structure, modal_model
 
 BETA_L = np.array([4.730040745, 7.853204624, 10.99560784])  # free-free Euler-Bernoulli
 
@@ -162,7 +162,7 @@ def test_notches_may_touch():
 def test_a_smooth_soft_zone_is_the_compliance_mean_of_its_raised_cosine():
     from scipy.integrate import quad
 
-    from sim.structure import smooth_zone_modulus
+    from fullfield.sim.structure import smooth_zone_modulus
 
     start, end, e0, ez = 0.20013, 0.26037, 190e9, 60e9
     cfg = _config(beam={"n_elements": 1000, "theory": "euler", "point_masses": []},
@@ -229,7 +229,7 @@ def test_a_soft_suspension_bounces_and_rocks_at_the_rigid_beam_on_springs_freque
 
 
 def test_a_soft_suspension_s_motion_lasts_the_whole_record():
-    from sim.lab import VirtualLab
+    from fullfield.sim.lab import VirtualLab
 
     lab = VirtualLab({"suspension": {"stiffness": 540.0, "damping": 0.005}})
     lab.arm("daq")
