@@ -456,7 +456,7 @@ def first_call() -> dict:
     import subprocess
     import sys
 
-    code = ("import time, numpy as np; t0 = time.perf_counter(); from analysis.dic import track, grid_points; "
+    code = ("import time, numpy as np; t0 = time.perf_counter(); from fullfield.analysis.dic import track, grid_points; "
             "v = np.random.default_rng(0).random((6, 72, 200)).astype(np.float32); "
             "p = grid_points((20, 20, 29, 150), 8, 31, (72, 200), 'bspline7'); t1 = time.perf_counter(); "
             "track(v, p); t2 = time.perf_counter(); track(v, p); t3 = time.perf_counter(); "

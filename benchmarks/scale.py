@@ -129,9 +129,9 @@ def peak_memory(folder: Path, lengths: list[int]) -> dict:
     """
     # VmHWM, not getrusage's ru_maxrss: Linux carries the latter over from the forking parent
     code = ("import re, sys, h5py, numpy as np; from pathlib import Path; "
-            "from analysis.dic import grid_points, track, track_columns; "
-            "from analysis.pipeline.column_records import ColumnRecords; from drivers.session import write_tree; "
-            "from drivers.formats.photron import open_video; v = open_video(sys.argv[1]); "
+            "from fullfield.analysis.dic import grid_points, track, track_columns; "
+            "from fullfield.analysis.pipeline.column_records import ColumnRecords; from fullfield.drivers.session import write_tree; "
+            "from fullfield.drivers.formats.photron import open_video; v = open_video(sys.argv[1]); "
             "p = grid_points((20, 20, 29, 982), (4, 8), 31, (72, 1024), 'bspline7'); mode = sys.argv[2]; "
             "n_cols = len(np.unique(p[:, 1])); n = v.frames.shape[0]; "
             "sink = ColumnRecords(Path(sys.argv[1]).parent, n_cols, n, lambda m: (m[:, :, 0], m[:, :, 1])) "

@@ -116,9 +116,9 @@ def test_an_old_clash_folder_is_said_in_one_line_and_the_next_run_recovers_once_
 
     # A campaign says so before any session runs, and a publication into the folder does too.
     ran = []
-    monkeypatch.setattr(campaign, "analyze_one", lambda argv: ran.append(argv) or (0, ""))
+    monkeypatch.setattr(campaign, "analyze_one", lambda *task: ran.append(task) or (0, ""))
     with pytest.raises(StorageError, match="a folder is in the way"):
-        run_campaign([Path("s/campaign.csv.h5")], out, [])
+        run_campaign([Path("s/campaign.csv.h5")], out)
     assert ran == []
     rows = [_row("s/campaign.csv.h5", out / "campaign.csv-session")]
     with pytest.raises(StorageError, match="a folder is in the way"):
@@ -129,8 +129,8 @@ def test_an_old_clash_folder_is_said_in_one_line_and_the_next_run_recovers_once_
     # then the new set replaces it whole.
     (out / "campaign.csv").rename(out / "campaign.csv-session")
     notes = []
-    monkeypatch.setattr(campaign, "analyze_one", lambda argv: (2, "not analysed here"))
-    rows = run_campaign([Path("s/campaign.csv.h5")], out, [], note=notes.append)
+    monkeypatch.setattr(campaign, "analyze_one", lambda *task: (2, "not analysed here"))
+    rows = run_campaign([Path("s/campaign.csv.h5")], out, note=notes.append)
     assert notes == [f"finished publishing the results a killed run left half placed ({journal.name})"]
     assert rows[0].folder == str(out / "campaign.csv-session")
     assert (out / "campaign.csv").read_text() == "old table"          # the old set, whole, until ...
@@ -333,7 +333,7 @@ def test_a_campaign_on_a_cluster_reports_each_session_as_it_ends(tmp_path):
     ended = []
     with distributed.LocalCluster(n_workers=1, processes=False, protocol="tcp://", host="127.0.0.1",
                                   dashboard_address=None) as cluster:
-        rows = run_campaign(sessions, tmp_path / "out", [], cluster.scheduler_address, report=ended.append)
+        rows = run_campaign(sessions, tmp_path / "out", scheduler=cluster.scheduler_address, report=ended.append)
     assert [r.session for r in rows] == [str(p) for p in sessions]
     assert all(r.status == 2 and str(tmp_path) in r.error for r in rows), [r.error for r in rows]
     assert sorted(r.session for r in ended) == sorted(r.session for r in rows)

@@ -201,7 +201,7 @@ def test_an_interrupt_a_library_turns_into_its_own_error_still_reads_as_interrup
 def test_a_ctrl_c_while_a_program_exits_leaves_its_status():
     # the interpreter's teardown puts back SIGINT's default action (a death by the signal, no
     # word said): the programs end through exit_with, which ignores Ctrl-C first
-    code = ("import atexit, os, signal; from drivers.program_exit import exit_with; "
+    code = ("import atexit, os, signal; from fullfield.drivers.program_exit import exit_with; "
             "atexit.register(lambda: print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)); "
             "atexit.register(lambda: os.kill(os.getpid(), signal.SIGINT)); exit_with(3)")
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=_env(), capture_output=True, text=True,

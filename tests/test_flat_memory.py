@@ -17,6 +17,7 @@ from fullfield.analysis.pipeline.column_records import ColumnRecords
 from fullfield.analysis.pipeline.inputs import load_session
 from fullfield.analysis.pipeline.settings import parse_settings
 from fullfield.analysis.pipeline.stages import run_dic, run_frf
+from fullfield.analysis.pipeline.outputs import DicOutput, StageOutputs
 from fullfield.drivers.storage.disk_array import DiskArray
 from fullfield.drivers.session import read_tree, write_tree
 from fullfield.sim.speckle import make_pattern, render
@@ -84,36 +85,37 @@ def in_memory(short_session):
     """The DIC and FRF stages of the short session with every record in memory (the reference)."""
     settings = parse_settings()
     with load_session(short_session) as inputs:
-        dic_out = run_dic(inputs, settings, {}, None)
-        return dic_out, run_frf(inputs, settings, {"dic": dic_out}, None)
+        dic_out = run_dic(inputs, settings, StageOutputs(), None)
+        return dic_out, run_frf(inputs, settings, StageOutputs(dic=dic_out), None)
 
 
 def test_the_dic_stage_on_disk_equals_the_one_in_memory_through_the_frf_stage(short_session, in_memory, tmp_path):
     here, frf_here = in_memory
-    assert isinstance(here["displacement_m"], np.ndarray)
+    assert isinstance(here.displacement_m, np.ndarray)
     with load_session(short_session) as inputs:
         inputs.scratch = tmp_path / "scratch"
-        assert isinstance(run_dic(inputs, parse_settings(overrides=["dic.step=64"]), {}, None)["displacement_m"],
+        assert isinstance(run_dic(inputs, parse_settings(overrides=["dic.step=64"]), StageOutputs(), None).displacement_m,
                           np.ndarray)                                        # small: in memory
         settings = parse_settings(overrides=["dic.memory_mb=0"])
-        there = run_dic(inputs, settings, {}, None)
-        assert isinstance(there["displacement_m"], DiskArray) and there["displacement_m"].shape == here[
-            "displacement_m"].shape
+        there = run_dic(inputs, settings, StageOutputs(), None)
+        assert isinstance(there.displacement_m, DiskArray) and there.displacement_m.shape == here.displacement_m.shape
         for key in ("displacement_m", "horizontal_m"):
-            assert np.array_equal(np.asarray(there[key]), here[key], equal_nan=True)
+            assert np.array_equal(np.asarray(getattr(there, key)), getattr(here, key), equal_nan=True)
         # blocks of a few rows: the FRF of each block of locations, joined
-        there["displacement_m"].blocks = lambda bytes_per_block=0, _b=there["displacement_m"].blocks: _b(40_000)
-        frf_there = run_frf(inputs, settings, {"dic": there}, None)
-        assert np.array_equal(frf_here["cam_frf"], frf_there["cam_frf"])
+        there.displacement_m.blocks = lambda bytes_per_block=0, _b=there.displacement_m.blocks: _b(40_000)
+        frf_there = run_frf(inputs, settings, StageOutputs(dic=there), None)
+        assert np.array_equal(frf_here.cam_frf, frf_there.cam_frf)
     # the stage cache and results.h5 copy the record a block at a time, and read it back lazily
     with h5py.File(tmp_path / "kept.h5", "w") as h5:
-        write_tree(h5.create_group("outputs"), there)
+        write_tree(h5.create_group("outputs"), there.to_tree())
         assert h5["outputs/displacement_m"].compression == "lzf"
     with h5py.File(tmp_path / "kept.h5", "r") as h5:
         back = read_tree(h5["outputs"], lazy_bytes=1000)
     assert isinstance(back["displacement_m"], DiskArray)
-    assert np.array_equal(np.asarray(back["displacement_m"]), here["displacement_m"])
+    assert np.array_equal(np.asarray(back["displacement_m"]), here.displacement_m)
     assert not isinstance(back["time_s"], DiskArray)          # 1-D: read whole
+    again = DicOutput.from_tree(back)                         # the stage's outputs again, record on disk
+    assert isinstance(again.displacement_m, DiskArray) and again.point_layout == here.point_layout
 
 
 def test_lost_columns_are_dropped_a_block_at_a_time(tmp_path):
@@ -136,7 +138,7 @@ def test_a_failed_stage_leaves_no_scratch_file(short_session, tmp_path):
     with load_session(short_session) as inputs:
         inputs.scratch = tmp_path
         with pytest.raises(Exception, match="DIC lost"):
-            run_dic(inputs, settings, {}, None)
+            run_dic(inputs, settings, StageOutputs(), None)
     assert not list(tmp_path.glob("dic-records-*.h5"))
 
 
@@ -148,8 +150,8 @@ def test_analyze_with_its_records_on_disk_gives_the_in_memory_stages(short_sessi
     assert main([str(short_session), "--out", str(tmp_path / "disk"), *FAST_ANALYSIS, "--set", "dic.memory_mb=0"]) == 0
     with h5py.File(tmp_path / "disk" / "results.h5", "r") as h5:
         for key in ("displacement_m", "horizontal_m"):
-            assert np.array_equal(h5[f"stages/dic/{key}"][()], here[key], equal_nan=True)
+            assert np.array_equal(h5[f"stages/dic/{key}"][()], getattr(here, key), equal_nan=True)
         assert h5["stages/dic/displacement_m"].chunks is not None
-        assert np.array_equal(h5["stages/frf/cam_frf"][()], frf_here["cam_frf"])
+        assert np.array_equal(h5["stages/frf/cam_frf"][()], frf_here.cam_frf)
     assert (tmp_path / "disk" / "report.html").is_file()
     assert not (tmp_path / "disk" / ".cache").exists()            # the scratch went with the cache

@@ -158,3 +158,111 @@ def test_one_top_level_package_is_installed():
     import fullfield
 
     assert fullfield.__version__ and callable(fullfield.load_session) and callable(fullfield.run_analysis)
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Module -> the modules of fullfield it imports (every import statement, at any depth).
+
+    ``from a.b import c`` is an import of ``a.b.c`` where that is a module, else of ``a.b``
+    (the package's ``__init__`` when ``a.b`` is a package), as import checkers count them.
+    """
+    known = {name for name, _ in MODULES}
+    graph: dict[str, set[str]] = {}
+    for module, path in MODULES:
+        edges = set()
+        for _, target, names in _imports(path, module):
+            if not _ours(target):
+                continue
+            subs = [f"{target}.{n}" for n in names if f"{target}.{n}" in known]
+            edges.update(subs if subs and len(subs) == len(names) else [*subs, target])
+        graph[module] = {t for t in edges if t in known and t != module}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every strongly connected group of more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for other in sorted(graph.get(node, ())):
+            if other not in index:
+                visit(other)
+                low[node] = min(low[node], low[other])
+            elif other in on_stack:
+                low[node] = min(low[node], index[other])
+        if low[node] == index[node]:
+            group = []
+            while True:
+                item = stack.pop()
+                on_stack.discard(item)
+                group.append(item)
+                if item == node:
+                    break
+            if len(group) > 1:
+                found.append(sorted(group))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def test_the_house_has_no_import_circle():
+    # Lazy imports inside functions and `if TYPE_CHECKING:` imports count: a circle is a
+    # circle whenever it closes.
+    cycles = _cycles(_module_graph())
+    assert not cycles, f"import circles: {cycles}"
+
+
+def test_the_circle_check_finds_a_circle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+#: No module of the package is longer than this many lines (one concept, read in one sitting).
+MAX_MODULE_LINES = 900
+
+
+def test_no_module_is_over_the_line_limit():
+    long = {module: n for module, path in MODULES
+            if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES}
+    assert not long, f"modules over {MAX_MODULE_LINES} lines: {long}"
+
+
+def test_stage_functions_say_what_they_take_and_give():
+    # No `Any` in a stage's signature: they take the records, the settings and the earlier
+    # outputs, and give their own dataclass (analysis.pipeline.outputs).
+    import inspect
+    import typing
+
+    from fullfield.analysis.pipeline import outputs, stages
+
+    for name in ("run_dic", "run_frf", "run_ema", "run_update"):
+        function = getattr(stages, name)
+        hints = typing.get_type_hints(function)
+        assert all(hint is not typing.Any for hint in hints.values()), f"{name}: {hints}"
+        assert set(inspect.signature(function).parameters) <= set(hints), name
+        assert issubclass(hints["return"], outputs.StageOutput), name
+        assert hints["done"] is outputs.StageOutputs, name
+
+
+def test_the_plotting_backend_is_chosen_only_by_entry_points():
+    # Library code draws on its own canvases (matplotlib.figure.Figure + FigureCanvasAgg); only
+    # a command's entry point may pick matplotlib's backend.
+    wrong = []
+    for module, path in MODULES:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "use"
+                    and isinstance(node.func.value, ast.Name) and node.func.value.id in ("matplotlib", "mpl")):
+                wrong.append(f"{module}:{node.lineno}")
+            if isinstance(node, ast.ImportFrom) and node.module == "matplotlib.pyplot" or (
+                    isinstance(node, ast.Import) and any(a.name == "matplotlib.pyplot" for a in node.names)):
+                wrong.append(f"{module}:{node.lineno} (pyplot)")
+    assert not wrong, wrong

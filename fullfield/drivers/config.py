@@ -26,12 +26,15 @@ import types
 import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import yaml
 
 from fullfield.drivers.errors import ArgumentError, ConfigError
 from fullfield.drivers.limits import MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 __all__ = ["FieldError", "YamlError", "brief", "dump_yaml", "from_mapping", "load_yaml", "read_text_file",
            "read_yaml_file", "refuse_unknown_keys", "safe_load", "to_mapping"]
@@ -320,7 +323,7 @@ def read_yaml_file(path: str | os.PathLike, what: str) -> Any:
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: {what} is not valid YAML: {exc}") from None
 
-T = TypeVar("T")
+T = TypeVar("T", bound="DataclassInstance")  # a config section: a dataclass
 
 
 class FieldError(ArgumentError):
@@ -534,7 +537,7 @@ def _coerce(value: Any, annotation: Any, where: str) -> Any:
         if not isinstance(value, Mapping):
             raise ConfigError(f"{where}: expected a mapping, got {type(value).__name__}")
         return dict(value)
-    if dataclasses.is_dataclass(annotation):
+    if isinstance(annotation, type) and dataclasses.is_dataclass(annotation):
         return from_mapping(annotation, value, where)
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -95,12 +95,14 @@ class StorageError(FullfieldError, OSError):
         import errno
 
         reason = exc.strerror or str(exc)
-        hint = {errno.ENOSPC: "free some space or write elsewhere",
-                errno.EDQUOT: "free some space or write elsewhere",
-                errno.EACCES: "choose a folder you may write to",
-                errno.EPERM: "choose a folder you may write to",
-                errno.EROFS: "the file system is read-only: choose another folder",
-                errno.ENOENT: "check the path"}.get(exc.errno, "check the path and the disk")
+        hints: dict[int | None, str] = {  # exc.errno is None when the error carries no code
+            errno.ENOSPC: "free some space or write elsewhere",
+            errno.EDQUOT: "free some space or write elsewhere",
+            errno.EACCES: "choose a folder you may write to",
+            errno.EPERM: "choose a folder you may write to",
+            errno.EROFS: "the file system is read-only: choose another folder",
+            errno.ENOENT: "check the path"}
+        hint = hints.get(exc.errno, "check the path and the disk")
         error = cls(f"{path}: cannot {doing} ({reason}); {hint}")
         error.errno, error.strerror, error.filename = exc.errno, exc.strerror, str(path)
         return error

@@ -18,6 +18,7 @@ from fullfield.analysis.dic import STATUS, texture_map, texture_points, track
 from fullfield.analysis.errors import ArgumentError
 from fullfield.analysis.pipeline.settings import parse_settings
 from fullfield.analysis.pipeline.stages import run_dic
+from fullfield.analysis.pipeline.outputs import StageOutputs
 from fullfield.drivers.formats.photron import open_video
 from fullfield.sim.camera_model import SimCameraSettings, expose
 from fullfield.sim.frames import FrameRenderer
@@ -341,21 +342,21 @@ def test_flicker_drift_and_an_8_bit_camera_are_absorbed_by_the_znssd():
 def test_the_dic_stage_on_a_bare_beam_picks_edge_points_and_gets_the_deflection():
     r, frames, _ = _edge_beam(FRAMES_AT)
     video = types.SimpleNamespace(frames=frames, mm_per_px=r.settings.mm_per_px, fps=r.settings.fps, trigger_frame=0)
-    out = run_dic(types.SimpleNamespace(video=video), parse_settings(overrides=["dic.step=16"]), {}, None)
-    assert out["point_layout"] == "texture"
+    out = run_dic(types.SimpleNamespace(video=video), parse_settings(overrides=["dic.step=16"]), StageOutputs(), None)
+    assert out.point_layout == "texture"
     # along y on the long edges; 2-D where an end or a notch's wall adds vertical edges
-    assert np.mean(np.isfinite(out["point_direction"][:, 0])) > 0.8
-    truth = r.lab.displacement(out["positions_m"], r.times[FRAMES_AT])
-    error = out["displacement_m"] - (truth - truth[:, :1])
+    assert np.mean(np.isfinite(out.point_direction[:, 0])) > 0.8
+    truth = r.lab.displacement(out.positions_m, r.times[FRAMES_AT])
+    error = out.displacement_m - (truth - truth[:, :1])
     assert np.sqrt(np.mean(error ** 2)) < 0.01 * np.sqrt(np.mean(truth ** 2))
     # dic.criterion reaches the tracker: the plain SSD's own numbers, as close to the truth
     ssd = run_dic(types.SimpleNamespace(video=video), parse_settings(overrides=["dic.step=16", "dic.criterion=ssd"]),
-                  {}, None)
-    assert not np.array_equal(ssd["displacement_m"], out["displacement_m"])
-    assert np.sqrt(np.mean((ssd["displacement_m"] - (truth - truth[:, :1])) ** 2)) < 0.01 * np.sqrt(np.mean(truth ** 2))
+                  StageOutputs(), None)
+    assert not np.array_equal(ssd.displacement_m, out.displacement_m)
+    assert np.sqrt(np.mean((ssd.displacement_m - (truth - truth[:, :1])) ** 2)) < 0.01 * np.sqrt(np.mean(truth ** 2))
     with pytest.raises(Exception, match="DIC lost"):
         run_dic(types.SimpleNamespace(video=video), parse_settings(overrides=["dic.step=16", "dic.points=grid"]),
-                {}, None)
+                StageOutputs(), None)
 
 
 def test_on_the_real_photron_ball_its_outline_is_tracked_along_y_and_auto_tracks_the_real_beam(photron_dir):

@@ -9,7 +9,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")  # in the test extras: skipped only outside `make test`
 
-from fullfield.analysis.dic import grid_points, track  # noqa: E402
+from fullfield.analysis.dic import TrackOptions, grid_points, track  # noqa: E402
 from fullfield.analysis.dic.distributed import point_blocks  # noqa: E402
 from fullfield.analysis.errors import ArgumentError  # noqa: E402
 from fullfield.drivers.formats.photron import open_video, save_video  # noqa: E402
@@ -72,6 +72,9 @@ def test_two_workers_reading_the_recording_by_path_give_the_local_result(recordi
             # an array in memory is scattered to the workers, and the same array again by the next call
             in_memory = np.asarray(video.frames[:6])
             twice = [track(in_memory, points[:50], scheduler=client) for _ in range(2)]
+            # one options object for all; a direction per point goes to each block with its points
+            per_point = TrackOptions(direction=np.tile([2.0, 0.0], (50, 1)), chunk_frames=2)
+            by_blocks = track(in_memory, points[:50], 31, 0, per_point, scheduler=client, block_points=7)
             # 1-D along y: the axis kernel, reading the 12-bit words of the file as they are
             along_y = track(video.frames, points, scheduler=client, block_points=37, direction="y")
             ssd = track(video.frames, points, scheduler=client, block_points=37, criterion="ssd")
@@ -88,6 +91,8 @@ def test_two_workers_reading_the_recording_by_path_give_the_local_result(recordi
     assert done[-1] == (40, 40) and len(done) == len(point_blocks(len(points), 37))
     for result in twice:
         assert _close(result.displacement, local.displacement[:50, :6], 1e-12)
+    _same(by_blocks, track(in_memory, points[:50], 31, 0, per_point))
+    _same(by_blocks, track(in_memory, points[:50], 31, 0, direction="y"))
 
 
 def test_a_worker_killed_mid_run_changes_nothing(recording):
@@ -130,16 +135,17 @@ def test_analyze_s_dic_stage_on_the_cluster_equals_the_local_one(short_session):
     from fullfield.analysis.pipeline import load_session, parse_settings
     from fullfield.analysis.pipeline.settings import section_dict
     from fullfield.analysis.pipeline.stages import run_dic
+    from fullfield.analysis.pipeline.outputs import StageOutputs
 
     inputs = load_session(short_session)
     coarse = ["dic.step=16", "dic.rows=1"]                    # fewer points: the same path, sooner
-    local = run_dic(inputs, parse_settings(overrides=coarse), {}, None)
+    local = run_dic(inputs, parse_settings(overrides=coarse), StageOutputs(), None)
     with _cluster() as cluster:
         settings = parse_settings(overrides=coarse + [f"dic.scheduler={cluster.scheduler_address}"])
         assert "scheduler" in section_dict(settings, "dic")
-        remote = run_dic(inputs, settings, {}, None)
-    assert np.array_equal(local["points"], remote["points"])
+        remote = run_dic(inputs, settings, StageOutputs(), None)
+    assert np.array_equal(local.points, remote.points)
     for name in ("positions_m", "displacement_m", "horizontal_m", "zncc_min"):
-        assert _close(local[name], remote[name], 1e-12 * np.nanmax(np.abs(local[name]))), name
+        assert _close(getattr(local, name), getattr(remote, name), 1e-12 * np.nanmax(np.abs(getattr(local, name)))), name
     with pytest.raises(Exception, match="scheduler address"):
         parse_settings(overrides=["dic.scheduler=localhost"])

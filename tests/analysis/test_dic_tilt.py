@@ -16,6 +16,7 @@ import pytest
 from fullfield.analysis import dic
 from fullfield.analysis.dic import Face, face_grid, find_face
 from fullfield.analysis.pipeline.settings import AnalysisSettings
+from fullfield.analysis.pipeline.outputs import StageOutputs
 from fullfield.analysis.pipeline.stages import run_dic
 from fullfield.sim.camera_model import SimCameraSettings, expose
 from fullfield.sim.frames import FrameRenderer
@@ -189,9 +190,9 @@ def test_rigid_motions_along_the_normal_and_the_axis_come_out_as_deflection_and_
     normal = (-w0 * np.cos(t) / SCALE, -w0 * np.sin(t) / SCALE)
     axial = (-u0 * np.sin(t) / SCALE, u0 * np.cos(t) / SCALE)
     frames = 4000.0 * np.stack([r.image(q0), r.image(q0, normal), r.image(q0, axial)])
-    out = run_dic(_inputs(r, frames), AnalysisSettings(), {}, None)
-    assert out["tilt_deg"] == pytest.approx(tilt, abs=0.02)
-    w, u = out["displacement_m"], out["horizontal_m"]
+    out = run_dic(_inputs(r, frames), AnalysisSettings(), StageOutputs(), None)
+    assert out.tilt_deg == pytest.approx(tilt, abs=0.02)
+    w, u = out.displacement_m, out.horizontal_m
     assert np.max(np.abs(w[:, 1] - w0)) < 0.5e-6 and np.max(np.abs(u[:, 1])) < 0.5e-6
     assert np.max(np.abs(w[:, 2])) < 0.5e-6 and np.max(np.abs(u[:, 2] - u0)) < 0.5e-6
     # The level formulas would be far off: -dy s = u0 sin t (14-28 um) for the axial motion.
@@ -207,27 +208,27 @@ def test_a_tilted_beam_s_recovered_deflection_is_the_true_one_along_its_normal(t
         r = _renderer(tilt_deg)
         q = r.modal_coordinates()
         frames = _noisy(r, [r.image(q[:, k]) for k in frames_at], seed)
-        out = run_dic(_inputs(r, frames), AnalysisSettings(), {}, None)
-        x = out["positions_m"]
+        out = run_dic(_inputs(r, frames), AnalysisSettings(), StageOutputs(), None)
+        x = out.positions_m
         truth = r.lab.displacement(x, r.times[frames_at])
-        return r, out, out["displacement_m"] - (truth - truth[:, :1]), truth
+        return r, out, out.displacement_m - (truth - truth[:, :1]), truth
 
     r, out, error, truth = analysed(tilt, 7)
-    assert out["tilt_deg"] == pytest.approx(tilt, abs=0.02)
+    assert out.tilt_deg == pytest.approx(tilt, abs=0.02)
     # One location per grid column, at the distance along the tilted axis of its points' mean row.
-    points = out["points"]
+    points = out.points
     cols = np.unique(points[:, 1])
-    assert out["positions_m"].size == cols.size
+    assert out.positions_m.size == cols.size
     mean_rows = np.array([points[points[:, 1] == c, 0].mean() for c in cols])
     along, _ = _beam_px(r, mean_rows, cols)
-    assert np.max(np.abs(out["positions_m"] / SCALE - along)) < 0.1
+    assert np.max(np.abs(out.positions_m / SCALE - along)) < 0.1
     if abs(tilt) >= 2:   # (c - left) s, the level formula, is 0.57 px short at the right end at 2 degrees
-        assert np.max(np.abs((cols - out["left_edge_px"]) - along)) > 0.4
+        assert np.max(np.abs((cols - out.left_edge_px) - along)) > 0.4
     # The deflection: as close to the truth as on the same beam level in the image (DIC noise).
     _, _, level_error, _ = analysed(0.0, 7)
     rms = np.sqrt(np.mean(error ** 2))
     assert rms < 1.5 * np.sqrt(np.mean(level_error ** 2)) and rms < 0.02 * np.sqrt(np.mean(truth ** 2))
-    assert np.max(np.abs(out["displacement_m"])) > 5e-4     # (a real motion: 1 px and more)
+    assert np.max(np.abs(out.displacement_m)) > 5e-4     # (a real motion: 1 px and more)
 
 
 def test_the_level_default_beam_s_dic_stage_is_the_level_formulas():
@@ -235,15 +236,15 @@ def test_the_level_default_beam_s_dic_stage_is_the_level_formulas():
     q = r.modal_coordinates()
     frames = _noisy(r, [r.image(q[:, k]) for k in (0, 100, 130)], 8)
     settings = AnalysisSettings()
-    out = run_dic(_inputs(r, frames), settings, {}, None)
-    assert out["tilt_deg"] == 0.0
-    points = out["points"]
+    out = run_dic(_inputs(r, frames), settings, StageOutputs(), None)
+    assert out.tilt_deg == 0.0
+    points = out.points
     rows = np.unique(points[:, 0])
     assert points.shape[0] == rows.size * np.unique(points[:, 1]).size     # the same rows in every column
     s = settings.dic
-    result = dic.track(frames, points, tuple(out["subset"]), 0, tol=s.tolerance, max_iter=s.max_iterations)
+    result = dic.track(frames, points, tuple(out.subset), 0, tol=s.tolerance, max_iter=s.max_iterations)
     cols, averaged = dic.average_rows(result)
     metres = dic.to_metres(averaged, r.settings.mm_per_px)
-    assert np.array_equal(out["displacement_m"], -metres[:, :, 0])
-    assert np.array_equal(out["horizontal_m"], metres[:, :, 1])
-    assert np.array_equal(out["positions_m"], (cols - out["left_edge_px"]) * r.settings.mm_per_px / 1000.0)
+    assert np.array_equal(out.displacement_m, -metres[:, :, 0])
+    assert np.array_equal(out.horizontal_m, metres[:, :, 1])
+    assert np.array_equal(out.positions_m, (cols - out.left_edge_px) * r.settings.mm_per_px / 1000.0)

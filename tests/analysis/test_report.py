@@ -17,9 +17,23 @@ def test_building_a_report_keeps_the_users_backend_and_pyplot_unloaded():
         from fullfield.analysis.pipeline import AnalysisSettings
         from fullfield.analysis.pipeline.report import build_report
         import fullfield.analysis.pipeline.cli  # the command's module too
-        outputs = {"update": {"camera": {"cost_history": [3.0, 2.0, 1.5]}}}
-        result = SimpleNamespace(outputs=outputs, summary={}, run_id="0" * 32)
-        figures, page = build_report(SimpleNamespace(label="t"), AnalysisSettings(), result)
+        import numpy as np
+        from fullfield.analysis.pipeline.outputs import RouteUpdate, StageOutputs, UpdateOutput
+        from fullfield.analysis.pipeline.runner import RunResult
+        x = np.linspace(0.01, 0.49, 10)
+        route = RouteUpdate(element_centres=x, height=np.full(10, 0.02), E=np.full(10, 190e9), iterations=2,
+                            stop_reason="cost", cost_history=np.array([3.0, 2.0, 1.5]),
+                            frequencies_updated=np.array([300.0]), frequencies_measured=np.array([300.0]),
+                            mac_matrix_initial=np.ones((1, 1)), mac_matrix_final=np.ones((1, 1)),
+                            mac_initial=np.ones(1), mac_final=np.ones(1), fe_positions=x,
+                            fe_shapes=np.sin(x)[None], E_global=190e9)
+        update = UpdateOutput(accelerometer_positions=x[:2], modes_used=np.array([0]),
+                              suspension_modes=np.array([], int), fe_initial_frequencies=np.array([300.0]),
+                              camera=route)
+        result = RunResult(StageOutputs(update=update), {}, [], {}, {})
+        beam = SimpleNamespace(height=0.02, length=0.5, E=190e9)
+        inputs = SimpleNamespace(label="t", identity="", truth=None, structure=beam)
+        figures, page = build_report(inputs, AnalysisSettings(), result)
         assert figures["convergence"][:8] == b"\\x89PNG\\r\\n\\x1a\\n", "not a PNG"
         assert "data:image/png;base64," in page
         print(matplotlib.get_backend(), "matplotlib.pyplot" in sys.modules)

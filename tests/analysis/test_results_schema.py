@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from fullfield.analysis.pipeline import cli
+from fullfield.analysis.pipeline import analyze, cli
 from fullfield.analysis.pipeline.results_file import (
     DIMENSION_ROLE, RESULTS_SCHEMA, ROLE_ATTRIBUTE, UNITS_OF, read_cached_stages, read_stage, read_summary,
     write_results,
@@ -39,7 +39,7 @@ DOCS = REPO / "docs" / "results.md"
 def run(short_session, tmp_path_factory) -> dict[str, Any]:
     """One ``analyze`` run: its output folder and the arguments it gave `write_results`."""
     captured: dict[str, Any] = {}
-    real = cli.write_results
+    real = analyze.write_results
 
     def capture(path, stages, summary, attrs):
         captured.update(stages=dict(stages), summary=dict(summary), attrs=dict(attrs))
@@ -47,7 +47,7 @@ def run(short_session, tmp_path_factory) -> dict[str, Any]:
 
     out = tmp_path_factory.mktemp("schema") / "res"
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(cli, "write_results", capture)
+        patch.setattr(analyze, "write_results", capture)
         assert cli.main([str(short_session), "--out", str(out), *FAST_ANALYSIS]) == 0
     assert captured, "analyze did not write its results through write_results"
     return {"out": out, "path": out / "results.h5", **captured}

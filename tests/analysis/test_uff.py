@@ -5,12 +5,15 @@ uses, field by field: units (164), nodes (2411), FRFs (58) and shapes (55).
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import pyuff
 
 from fullfield.analysis.errors import AnalysisError, ArgumentError
 from fullfield.analysis.pipeline import read_uff, write_frf_uff, write_run_uff, write_shapes_uff
+from fullfield.analysis.pipeline.outputs import DicOutput, EmaOutput, FrfOutput
 from fullfield.analysis.pipeline.uff_export import HIT_NODE
 from fullfield.drivers.storage.fileset import FileSet
 
@@ -86,9 +89,19 @@ def _stage_outputs(rng, *, force_position=0.1, scaling="mass-normalised"):
     return frf, ema, {"positions_m": CAM_X}
 
 
+def _typed(frf, ema, dic):
+    """The stages' dataclasses of the small dict outputs; what the export does not read is empty."""
+    def make(cls, given):
+        filler = {f.name: (np.zeros(0) if f.type.startswith("np.") or f.type == "Record" else
+                           "" if f.type == "str" else 0.0)
+                  for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING and f.name not in given}
+        return cls(**given, **filler)
+    return make(FrfOutput, frf), make(EmaOutput, ema), make(DicOutput, dic)
+
+
 def _export(tmp_path, frf, ema, dic):
     fs = FileSet(tmp_path)
-    numbering = write_run_uff(fs, frf, ema, dic)
+    numbering = write_run_uff(fs, *_typed(frf, ema, dic))
     fs.publish()
     return numbering, {name: pyuff.UFF(str(tmp_path / name)).read_sets() for name in RUN_FILES}
 
@@ -198,7 +211,7 @@ def test_unknown_hit_position_names_the_reference_without_coordinates(tmp_path, 
     (lambda f, e, d: d.update(positions_m=CAM_X[:-1]), "11 camera positions for 12 FRFs"),
     (lambda f, e, d: f.update(acc_names="acc1"), "1 accelerometer names for 2"),
     (lambda f, e, d: e.update(acc_scaling="unit-norm"), "scaling 'unit-norm' is unknown"),
-    (lambda f, e, d: e.pop("damping_ratio"), "no 'damping_ratio'"),
+    (lambda f, e, d: e.update(damping_ratio=e["damping_ratio"][:2]), "damping"),
     (lambda f, e, d: f.update(acc_positions=np.array([0.1, np.nan])), "NaN"),
     (lambda f, e, d: f["acc_frf"].__setitem__((1, 0), np.nan), "NaN"),
     (lambda f, e, d: e.update(camera_shapes=e["camera_shapes"][:, :5]), "shapes at 5 camera"),
@@ -207,7 +220,7 @@ def test_run_export_refuses_inconsistent_outputs_before_writing(tmp_path, rng, c
     frf, ema, dic = _stage_outputs(rng)
     change(frf, ema, dic)
     with pytest.raises(ArgumentError, match=match):
-        write_run_uff(FileSet(tmp_path), frf, ema, dic)
+        write_run_uff(FileSet(tmp_path), *_typed(frf, ema, dic))
     assert not any(tmp_path.iterdir())  # not one file begun
 
 

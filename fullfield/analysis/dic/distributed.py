@@ -1,4 +1,4 @@
-"""DIC on a Dask cluster: the points split into blocks, each block tracked by `track` on a worker.
+"""DIC on a Dask cluster: the points split into blocks, each block tracked on a worker as `track` would here.
 
 Every point is tracked independently of the others (its own reference subset, its own
 predictor), and each worker prefilters the same frames the same way, so a block's result is
@@ -25,6 +25,7 @@ leave mid-run are waited on as long (`gather_watched`), then the run stops with 
 """
 from __future__ import annotations
 
+import dataclasses
 import ipaddress
 import math
 import re
@@ -37,8 +38,12 @@ from typing import Any
 
 import numpy as np
 
+from fullfield.analysis.dic.direction import direction_mode
+from fullfield.analysis.dic.options import TrackOptions, check_frames, resolve_options
+from fullfield.analysis.dic.progress import Progress
+from fullfield.analysis.dic.records import track_local
+from fullfield.analysis.dic.results import DicQuality, DicResult
 from fullfield.analysis.dic.subsets import check_points
-from fullfield.analysis.dic.tracking import DicQuality, DicResult, criterion_code, direction_mode, track
 from fullfield.analysis.errors import AnalysisError, ArgumentError
 from fullfield.drivers.errors import ConfigError
 
@@ -509,9 +514,9 @@ def gather_watched(client: Any, futures: Iterable[Any],
                             "scheduler still running?") from None
 
 
-def track_distributed(frames, points, subset: int | tuple[int, int] = 31, reference: int = 0, *,
-                      scheduler: Any, block_points: int | None = None,
-                      progress: Callable[[int, int], None] | None = None, **options: Any) -> DicResult:
+def track_distributed(frames: Any, points: Any, subset: int | tuple[int, int] = 31, reference: int = 0,
+                      options: TrackOptions | None = None, *, scheduler: Any, block_points: int | None = None,
+                      progress: Progress | None = None, **overrides: Any) -> DicResult:
     """`track` on a Dask cluster, the points split into blocks (one task each).
 
     Parameters
@@ -521,43 +526,47 @@ def track_distributed(frames, points, subset: int | tuple[int, int] = 31, refere
         or an array (sent to the workers once).
     points : array_like (n_points, 2)
         Integer subset centres ``(row, col)`` px, checked here before any task starts.
-    subset, reference
-        As for `track`.
+    subset : int or (height, width)
+        Subset side, or rectangle, px (see `track`).
+    reference : int
+        Index of the reference frame (checked by each task).
+    options : TrackOptions, optional
+        How to track (None: ``TrackOptions()``); a direction per point is split with the points.
     scheduler : str or distributed.Client
         The scheduler's address (``tcp://HOST:8786``) or a connected client.
     block_points : int, optional
         Points per task; by default one task per worker thread. Each task reads and prefilters
         every frame (1.1 ms for a 1024 x 72 px 12-bit frame on one thread, as long as tracking
-        about 900 points through it: `benchmarks/scale.py`), so fewer, larger blocks waste less; smaller ones share the work out better
-        when the workers differ, and lose less to a worker that dies.
+        about 900 points through it: `benchmarks/scale.py`), so fewer, larger blocks waste
+        less; smaller ones share the work out better when the workers differ, and lose less to
+        a worker that dies.
     progress : callable(points_done, n_points), optional
         Called as blocks finish, in points (each tracked through every frame).
-    **options
-        `track`'s keyword options (``interpolant``, ``tol``, ``max_iter``, ...).
+    **overrides
+        Fields of `TrackOptions` by name, applied over `options`.
 
     Returns
     -------
     DicResult
-        The same as ``track(frames, points, subset, reference, **options)``.
+        The same as ``track(frames, points, subset, reference, options)`` here, to the bit.
 
     Raises
     ------
     ArgumentError
-        For frames, points, a direction or a criterion that `track` refuses (before connecting).
+        For frames, points, options or a direction that `track` refuses (before connecting).
     ConfigError
         For a scheduler address of the wrong form (before connecting).
     AnalysisError
         When no Dask scheduler answers at the address, the cluster has no worker for
         `WORKER_WAIT_S` (at the start, or all gone mid-run), or a task killed its workers.
     """
-    shape = getattr(frames, "shape", None)
-    if shape is None or len(shape) != 3:
-        raise ArgumentError(f"DIC frames must be array-like (n_frames, height, width), got shape {shape}")
-    pts = check_points(points, subset, tuple(int(v) for v in shape[1:]), options.get("interpolant", "bspline7"))
-    # a bad direction or criterion refused here, before connecting, not in every task
-    direction = options.pop("direction", None)
+    # the options (a criterion, a direction's form), the frames and the points refused here,
+    # before connecting, not in every task
+    options = resolve_options(options, overrides)
+    frames, shape = check_frames(frames)
+    pts = check_points(points, subset, shape[1:], options.interpolant)
+    direction = options.direction
     direction_mode(direction, len(pts))
-    criterion_code(options.get("criterion", "znssd"))
     client, own = connect(scheduler)
     try:
         if block_points is None:
@@ -568,9 +577,15 @@ def track_distributed(frames, points, subset: int | tuple[int, int] = 31, refere
         # share a key that this call releases when it ends)
         data = client.scatter(frames, broadcast=True, hash=False) if isinstance(frames, np.ndarray) else frames
         run = uuid.uuid4().hex[:12]
-        per_point = not (direction is None or isinstance(direction, str) or np.ndim(direction) == 1)
-        futures = [client.submit(track, data, pts[a:b], subset, reference, key=f"fullfield-dic-{run}-{i}",
-                                 direction=np.asarray(direction)[a:b] if per_point else direction, **options)
+
+        def block_options(a: int, b: int) -> TrackOptions:
+            # a direction per point (held by the checked options as a tuple of (uy, ux), one per
+            # point; a single vector is a tuple of two floats) goes with its points
+            if isinstance(direction, tuple) and isinstance(direction[0], tuple):
+                return dataclasses.replace(options, direction=direction[a:b])
+            return options
+        futures = [client.submit(track_local, data, pts[a:b], subset, reference, block_options(a, b),
+                                 key=f"fullfield-dic-{run}-{i}")
                    for i, (a, b) in enumerate(blocks)]
         on_done = None
         if progress is not None:

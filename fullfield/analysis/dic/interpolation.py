@@ -46,6 +46,16 @@ def kernel_id(name: str) -> int:
     name : str
         Interpolant name, a key of :data:`KERNELS` (``"bspline3"``, ``"omoms3"``,
         ``"bspline5"`` or ``"bspline7"``).
+
+    Returns
+    -------
+    int
+        The kernels' id of the interpolant (the first entry of its :data:`KERNELS` row).
+
+    Raises
+    ------
+    ArgumentError
+        For a name that is not a key of :data:`KERNELS`.
     """
     if name not in KERNELS:
         raise ArgumentError(f"unknown interpolant {name!r}; choose one of {sorted(KERNELS)}")
@@ -59,6 +69,11 @@ def n_taps(name: str) -> int:
     ----------
     name : str
         Interpolant name, a key of :data:`KERNELS`.
+
+    Returns
+    -------
+    int
+        ``K``: 4 (cubic), 6 (quintic) or 8 (septic).
     """
     kernel_id(name)
     return KERNELS[name][1]
@@ -127,8 +142,16 @@ def _bspline7(x: float) -> float:
 def weights(kind: int, t: float, out: np.ndarray) -> None:
     """Tap weights for the fractional offset ``t`` in [0, 1): ``out[j] = phi(t - j + left)``.
 
-    ``left = K//2 - 1`` is the number of taps before the integer position; ``out`` has K
-    entries (float32 or float64).
+    ``left = K//2 - 1`` is the number of taps before the integer position.
+
+    Parameters
+    ----------
+    kind : int
+        The interpolant's id (`kernel_id`).
+    t : float
+        The fractional offset, in [0, 1) px.
+    out : ndarray (K,), float32 or float64
+        Written with the K tap weights.
     """
     if kind == 0:
         for j in range(4):

@@ -171,11 +171,13 @@ def _hpass6(coef, fi, ra, ca, P, SW, SP, w, tmp):
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _vpass4(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
-    sg = 0.0
-    sgg = 0.0
-    sy = 0.0
-    sx = 0.0
-    sf = 0.0
+    # float64 sums of the rows' float32 sums (numba widens float32 + float into float64;
+    # numpy's stubs follow NEP 50 and type the sum as float32)
+    sg: float | np.floating = 0.0
+    sgg: float | np.floating = 0.0
+    sy: float | np.floating = 0.0
+    sx: float | np.floating = 0.0
+    sf: float | np.floating = 0.0
     for r in range(SH):
         t0, t1, t2, t3 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3]
         ayr, axr, fr = ay[i, r], ax[i, r], fhat[i, r]
@@ -202,11 +204,13 @@ def _vpass4(tmp, SH, SP, w, ay, ax, fhat, i):
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _vpass6(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3, w4, w5 = w[0], w[1], w[2], w[3], w[4], w[5]
-    sg = 0.0
-    sgg = 0.0
-    sy = 0.0
-    sx = 0.0
-    sf = 0.0
+    # float64 sums of the rows' float32 sums (numba widens float32 + float into float64;
+    # numpy's stubs follow NEP 50 and type the sum as float32)
+    sg: float | np.floating = 0.0
+    sgg: float | np.floating = 0.0
+    sy: float | np.floating = 0.0
+    sx: float | np.floating = 0.0
+    sf: float | np.floating = 0.0
     for r in range(SH):
         t0, t1, t2, t3, t4, t5 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3], tmp[r + 4], tmp[r + 5]
         ayr, axr, fr = ay[i, r], ax[i, r], fhat[i, r]
@@ -246,11 +250,13 @@ def _hpass8(coef, fi, ra, ca, P, SW, SP, w, tmp):
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _vpass8(tmp, SH, SP, w, ay, ax, fhat, i):
     w0, w1, w2, w3, w4, w5, w6, w7 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
-    sg = 0.0
-    sgg = 0.0
-    sy = 0.0
-    sx = 0.0
-    sf = 0.0
+    # float64 sums of the rows' float32 sums (numba widens float32 + float into float64;
+    # numpy's stubs follow NEP 50 and type the sum as float32)
+    sg: float | np.floating = 0.0
+    sgg: float | np.floating = 0.0
+    sy: float | np.floating = 0.0
+    sx: float | np.floating = 0.0
+    sf: float | np.floating = 0.0
     for r in range(SH):
         t0, t1, t2, t3 = tmp[r], tmp[r + 1], tmp[r + 2], tmp[r + 3]
         t4, t5, t6, t7 = tmp[r + 4], tmp[r + 5], tmp[r + 6], tmp[r + 7]
@@ -294,6 +300,11 @@ def same_as_reference(raw, fi, r0, c0, ref, q0, s0, SH, SW) -> bool:
         The reference subset's first row and column.
     SH, SW : int
         Subset rows and columns.
+
+    Returns
+    -------
+    bool
+        Every pixel of the two subsets is the same.
     """
     for r in range(SH):
         for c in range(SW):
@@ -528,6 +539,12 @@ def copy_frames(src, out) -> bool:
     src : real array (m, H, W)
         Frames of any integer or float dtype and layout.
     out : float32 (m, H, W)
+        Written with the frames.
+
+    Returns
+    -------
+    bool
+        Every value of `src` is finite.
     """
     bad = np.zeros(len(src), dtype=np.uint8)
     # about 0.2 ns per pixel on one thread

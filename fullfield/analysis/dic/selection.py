@@ -24,9 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fullfield.analysis.dic.direction import AXES
 from fullfield.analysis.dic.interpolation import reference_gradient
+from fullfield.analysis.dic.options import criterion_code
 from fullfield.analysis.dic.subsets import subset_border, subset_shape
-from fullfield.analysis.dic.tracking import AXES, criterion_code
 from fullfield.analysis.errors import ArgumentError
 
 __all__ = ["TextureMap", "TextureChoice", "texture_map", "texture_points"]
@@ -71,15 +72,32 @@ class TextureMap:
         ----------
         direction : "y", "x" or (uy, ux)
             The direction ``u`` (a vector is normalised).
+
+        Returns
+        -------
+        ndarray (height, width), float64
+            ``u' H u``, (intensity / px)^2; NaN where the subset does not fit.
         """
         return _along(direction, self.hyy, self.hyx, self.hxx)
 
     def largest(self) -> np.ndarray:
-        """The Hessian's largest eigenvalue at every centre, (intensity / px)^2."""
+        """The Hessian's largest eigenvalue at every centre, (intensity / px)^2.
+
+        Returns
+        -------
+        ndarray (height, width), float64
+            The eigenvalue; NaN where the subset does not fit.
+        """
         return _eigenvalues(self.hyy, self.hyx, self.hxx)[1]
 
     def smallest(self) -> np.ndarray:
-        """The Hessian's smallest eigenvalue at every centre (the 2-D noise gain's), (intensity / px)^2."""
+        """The Hessian's smallest eigenvalue at every centre (the 2-D noise gain's), (intensity / px)^2.
+
+        Returns
+        -------
+        ndarray (height, width), float64
+            The eigenvalue; NaN where the subset does not fit.
+        """
         return _eigenvalues(self.hyy, self.hyx, self.hxx)[0]
 
     def noise_strength(self, direction, criterion: str = "znssd") -> np.ndarray:
@@ -94,6 +112,12 @@ class TextureMap:
         direction : "y", "x", (uy, ux) or None
             Along ``u``; None: the weakest direction (2-D).
         criterion : {"znssd", "ssd"}
+            The criterion whose noise is meant (`TrackOptions.criterion`).
+
+        Returns
+        -------
+        ndarray (height, width), float64
+            ``1 / noise_gain**2``, (intensity / px)^2; NaN where the subset does not fit.
         """
         criterion_code(criterion)
         if criterion == "ssd":

@@ -28,6 +28,16 @@ def subset_spec(subset) -> int | tuple[int, int]:
     ----------
     subset : int or (int, int)
         Square side in px, or ``(height, width)`` px as a tuple, list or array of two integers.
+
+    Returns
+    -------
+    int or (int, int)
+        The side px, or ``(height, width)`` px, as Python ints.
+
+    Raises
+    ------
+    ArgumentError
+        For anything else (an even side, too small, not integers, not one or two values).
     """
     if _is_int(subset):
         if subset < 5 or subset % 2 == 0:
@@ -59,6 +69,11 @@ def subset_shape(subset) -> tuple[int, int]:
     ----------
     subset : int or (int, int)
         Square side in px, or ``(height, width)`` px; checked by :func:`subset_spec`.
+
+    Returns
+    -------
+    (int, int)
+        Rows and columns px.
     """
     spec = subset_spec(subset)
     return (spec, spec) if isinstance(spec, int) else spec
@@ -71,6 +86,11 @@ def subset_name(subset) -> str:
     ----------
     subset : int or (int, int)
         Square side in px, or ``(height, width)`` px; checked by :func:`subset_spec`.
+
+    Returns
+    -------
+    str
+        The subset's size for messages.
     """
     spec = subset_spec(subset)
     return f"{spec} px" if isinstance(spec, int) else f"{spec[0]} x {spec[1]} px (rows x columns)"
@@ -83,6 +103,11 @@ def padded_width(width: int) -> int:
     ----------
     width : int
         Subset width in px (columns); rounded up to the next multiple of 8.
+
+    Returns
+    -------
+    int
+        The padded width, px.
     """
     return -(-int(width) // 8) * 8
 
@@ -98,6 +123,11 @@ def subset_border(subset, interpolant: str) -> tuple[int, int, int, int]:
         Interpolant name (a key of ``interpolation.KERNELS``); its taps, plus one px of motion,
         widen the border. The right border also covers the kernel's padding of the subset's
         rows to :func:`padded_width`.
+
+    Returns
+    -------
+    (int, int, int, int)
+        Pixels needed above, below, left and right of the centre.
     """
     sh, sw = subset_shape(subset)
     k = n_taps(interpolant)

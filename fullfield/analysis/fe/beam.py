@@ -11,7 +11,9 @@ or shift-invert for a supported one). The Timoshenko element's frequencies conve
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 import scipy.sparse as sp
@@ -26,7 +28,7 @@ __all__ = ["DEFAULT_POISSON", "DEFAULT_SHEAR_COEFFICIENT", "DEFAULT_SUPPORTS", "
 _END_CONDITIONS = ("free", "pinned", "clamped")
 
 # The defaults every description of a beam shares (`Beam` and `analysis.fe.BeamSpec`).
-DEFAULT_THEORY = "timoshenko"
+DEFAULT_THEORY: Final = "timoshenko"  # Final: typed as the literal, one of BeamSpec's theories
 DEFAULT_POISSON = 0.3
 DEFAULT_SHEAR_COEFFICIENT = 5.0 / 6.0
 DEFAULT_SUPPORTS = "free-free"
@@ -168,12 +170,13 @@ class Beam:
         mechanism other than the free-free rigid-body modes.
     """
 
+    # The fields hold what __post_init__ stores: per-element arrays, tuples of attachments.
     length: float
     n_elements: int
-    E: np.ndarray | float
-    height: np.ndarray | float
-    width: np.ndarray | float
-    density: np.ndarray | float
+    E: np.ndarray
+    height: np.ndarray
+    width: np.ndarray
+    density: np.ndarray
     theory: str = DEFAULT_THEORY
     poisson: float = DEFAULT_POISSON
     shear_coefficient: float = DEFAULT_SHEAR_COEFFICIENT
@@ -181,6 +184,16 @@ class Beam:
     springs: tuple[Spring, ...] = ()
     supports: str = DEFAULT_SUPPORTS
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    if TYPE_CHECKING:
+        # What the constructor accepts, for type checkers only (at run time the dataclass's
+        # own __init__, with these fields in this order): a scalar per-element property, any
+        # sequence of attachments.
+        def __init__(self, length: float, n_elements: int, E: float | np.ndarray, height: float | np.ndarray,
+                     width: float | np.ndarray, density: float | np.ndarray, theory: str = DEFAULT_THEORY,
+                     poisson: float = DEFAULT_POISSON, shear_coefficient: float = DEFAULT_SHEAR_COEFFICIENT,
+                     point_masses: Sequence[PointMass] = (), springs: Sequence[Spring] = (),
+                     supports: str = DEFAULT_SUPPORTS) -> None: ...
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_elements, (int, np.integer)) and self.n_elements >= 1):
@@ -362,15 +375,30 @@ class Beam:
         return el.deformation_coefficients(E, inertia, self.element_length, phi)
 
     def stiffness_matrix(self) -> sp.csr_matrix:
-        """Global stiffness on the free DOFs, N/m etc., sparse (n_free, n_free)."""
+        """Global stiffness on the free DOFs, N/m etc.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix, shape (n_free, n_free)
+        """
         return self._free(self._assembled()[0])
 
     def mass_matrix(self) -> sp.csr_matrix:
-        """Global consistent mass on the free DOFs, kg etc., sparse (n_free, n_free)."""
+        """Global consistent mass on the free DOFs, kg etc.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix, shape (n_free, n_free)
+        """
         return self._free(self._assembled()[1])
 
     def full_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        """Global stiffness and mass on all DOFs (supports not applied), sparse (n_dof, n_dof)."""
+        """Global stiffness and mass on all DOFs (supports not applied).
+
+        Returns
+        -------
+        stiffness, mass : scipy.sparse.csr_matrix, shape (n_dof, n_dof)
+        """
         return self._assembled()
 
     def assemble(self, blocks: np.ndarray) -> sp.csr_matrix:
@@ -594,7 +622,9 @@ class Beam:
             kg, mg = self.assemble(k), self.assemble(m)
             for s in self.springs:
                 if s.rotational_stiffness > 0:
-                    d = 2 * self._node_at(s.position) + 1
+                    node = self._node_at(s.position)
+                    assert node is not None  # a rotational spring sits at a node: checked on construction
+                    d = 2 * node + 1
                     kg = kg + sp.csr_matrix(([s.rotational_stiffness], ([d], [d])),
                                             shape=kg.shape)
             self._cache["km"] = (kg, mg)

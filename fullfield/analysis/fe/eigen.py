@@ -39,77 +39,89 @@ __all__ = ["BeamModel", "flexibility", "free_free_modes", "rigid_body_modes", "s
 class BeamModel(Protocol):
     """What the eigen-solvers read of a beam model: an `analysis.fe.Beam` is one.
 
-    Attributes
-    ----------
-    length : float
-        m.
-    n_nodes, n_dof : int
-        Number of nodes and of DOFs (two per node: deflection, rotation).
-    node_positions : ndarray, shape (n_nodes,)
-        Node positions from the left end, m.
-    element_length : ndarray, shape (n_elements,)
-        Element lengths, m.
-    free_dofs : ndarray
-        DOFs not held by the supports, ascending.
-    E, height, width : ndarray, shape (n_elements,)
-        Young's modulus (Pa), section height and width (m), per element.
-    theory : str
-        ``"timoshenko"`` or ``"euler"``.
-    poisson, shear_coefficient : float
-        Poisson's ratio and shear coefficient (Timoshenko only).
+    The properties and matrices below, as `analysis.fe.Beam` defines them; nothing else of a
+    beam is used here.
     """
 
     @property
-    def length(self) -> float: ...
+    def length(self) -> float:
+        """Length of the beam, m."""
 
     @property
-    def n_nodes(self) -> int: ...
+    def n_nodes(self) -> int:
+        """Number of nodes."""
 
     @property
-    def n_dof(self) -> int: ...
+    def n_dof(self) -> int:
+        """Number of DOFs, two per node."""
 
     @property
-    def node_positions(self) -> np.ndarray: ...
+    def node_positions(self) -> np.ndarray:
+        """Node positions from the left end, m, shape (n_nodes,)."""
 
     @property
-    def element_length(self) -> np.ndarray: ...
+    def element_length(self) -> np.ndarray:
+        """Element lengths, m, shape (n_elements,)."""
 
     @property
-    def free_dofs(self) -> np.ndarray: ...
+    def free_dofs(self) -> np.ndarray:
+        """DOFs not held by the supports, ascending."""
 
     @property
-    def E(self) -> np.ndarray | float: ...  # noqa: N802 (the modulus, as Beam names it)
+    def E(self) -> np.ndarray:  # noqa: N802 (the modulus, as Beam names it)
+        """Young's modulus per element, Pa."""
 
     @property
-    def height(self) -> np.ndarray | float: ...
+    def height(self) -> np.ndarray:
+        """Section height in the bending plane per element, m."""
 
     @property
-    def width(self) -> np.ndarray | float: ...
+    def width(self) -> np.ndarray:
+        """Section width per element, m."""
 
     @property
-    def theory(self) -> str: ...
+    def theory(self) -> str:
+        """``"timoshenko"`` or ``"euler"``."""
 
     @property
-    def poisson(self) -> float: ...
+    def poisson(self) -> float:
+        """Poisson's ratio (Timoshenko only)."""
 
     @property
-    def shear_coefficient(self) -> float: ...
+    def shear_coefficient(self) -> float:
+        """Shear coefficient (Timoshenko only)."""
 
     def stiffness_matrix(self) -> sp.csr_matrix:
-        """Global stiffness on the free DOFs, sparse (n_free, n_free)."""
-        ...
+        """Global stiffness on the free DOFs.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix, shape (n_free, n_free)
+        """
 
     def mass_matrix(self) -> sp.csr_matrix:
-        """Global consistent mass on the free DOFs, sparse (n_free, n_free)."""
-        ...
+        """Global consistent mass on the free DOFs.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix, shape (n_free, n_free)
+        """
 
     def full_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        """Global stiffness and mass on all DOFs (supports not applied), sparse (n_dof, n_dof)."""
-        ...
+        """Global stiffness and mass on all DOFs (supports not applied).
+
+        Returns
+        -------
+        stiffness, mass : scipy.sparse.csr_matrix, shape (n_dof, n_dof)
+        """
 
     def rigid_body_modes(self) -> np.ndarray:
-        """Mass-orthonormal rigid-body modes of a free-free beam, shape (n_dof, 2) (cached)."""
-        ...
+        """Mass-orthonormal rigid-body modes of a free-free beam (cached).
+
+        Returns
+        -------
+        ndarray, shape (n_dof, 2)
+        """
 
     def flexibility(self, loads: np.ndarray) -> np.ndarray:
         """Apply the free-free flexibility operator on the elastic subspace.
@@ -124,7 +136,6 @@ class BeamModel(Protocol):
         ndarray, same shape as ``loads``
             Deflections (m) and rotations (rad).
         """
-        ...
 
 
 def rigid_body_modes(beam: BeamModel) -> np.ndarray:
@@ -141,7 +152,7 @@ def rigid_body_modes(beam: BeamModel) -> np.ndarray:
         ``R`` with ``R^T M R = I``.
     """
     x = beam.node_positions
-    r = np.zeros((beam.n_dof, 2))
+    r: np.ndarray = np.zeros((beam.n_dof, 2))
     r[0::2, 0] = 1.0
     r[0::2, 1] = x - 0.5 * beam.length
     r[1::2, 1] = 1.0

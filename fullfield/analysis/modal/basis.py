@@ -73,12 +73,12 @@ def partial_fraction_basis(freq: np.ndarray, lam: np.ndarray, power: int, lower:
     cols = [p + q, 1j * (p - q)]
     # Interleave (Re A_r, Im A_r) per mode.
     modal = np.stack(cols, axis=-1).reshape(freq.size, 2 * lam.size)
-    extra = []
+    columns = []
     if lower:
-        extra.append(-1.0 / (2 * np.pi * freq) ** 2)
+        columns.append(-1.0 / (2 * np.pi * freq) ** 2)
     if upper:
-        extra.append(np.ones(freq.size))
-    extra = np.asarray(extra, dtype=complex).T.reshape(freq.size, len(extra))
+        columns.append(np.ones(freq.size))
+    extra = np.asarray(columns, dtype=complex).T.reshape(freq.size, len(columns))
     if power:
         extra = extra * (iw ** power)[:, None]
     return np.concatenate([modal, extra], axis=1)

@@ -74,7 +74,7 @@ class FrfEstimate:
     freq: np.ndarray
     frf: np.ndarray
     coherence: np.ndarray | None
-    kind: str
+    kind: FrfKind
     window_decay: float
     duration: float
     start: float

@@ -99,7 +99,7 @@ class StabilityData:
     residues: np.ndarray
     band: tuple[float, float]
     window_decay: float
-    kind: str
+    kind: FrfKind
     tol_freq: float
     tol_damping: float
     mac_min: float
@@ -200,7 +200,7 @@ def lscf(frf: np.ndarray, freq: np.ndarray, max_order: int = 60, *, min_order: i
     t_full = c[1 + n_loc:][:, lag]
 
     orders = np.arange(min_order, max_order + 1, step)
-    rec = {k: [] for k in ("order", "lam", "phys", "res")}
+    rec: dict[str, list[np.ndarray]] = {k: [] for k in ("order", "lam", "phys", "res")}
     lo, hi = float(f.min()), float(f_max)
     for m in orders:
         r = r_full[:m + 1, :m + 1]

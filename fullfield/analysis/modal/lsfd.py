@@ -105,7 +105,7 @@ class LsfdResult:
     lower: np.ndarray
     upper: np.ndarray
     lambdas: np.ndarray
-    kind: str
+    kind: FrfKind
     freq: np.ndarray
     residual_rms: np.ndarray = field(repr=False)
     window_decay: float = 0.0

@@ -141,11 +141,11 @@ def _refine_local(lam0: np.ndarray, r: int, h: np.ndarray, f: np.ndarray, bandwi
     # Other selected poles inside this band are kept fixed in the model.
     others = np.delete(lam0, r)
     others = others[np.abs(others.imag / (2 * np.pi) - fr) <= half]
-    fixed = [np.ones_like(s), 1j * np.ones_like(s), s - 2j * np.pi * fr, 1j * (s - 2j * np.pi * fr)]
+    columns = [np.ones_like(s), 1j * np.ones_like(s), s - 2j * np.pi * fr, 1j * (s - 2j * np.pi * fr)]
     for lo in others:
         p, q = 1 / (s - lo), 1 / (s - np.conj(lo))
-        fixed += [p + q, 1j * (p - q)]
-    fixed = np.stack(fixed, axis=1)
+        columns += [p + q, 1j * (p - q)]
+    fixed = np.stack(columns, axis=1)
     x0 = np.array([-lam_r.real, lam_r.imag])
     scale = np.abs(x0)
 

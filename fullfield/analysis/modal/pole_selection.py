@@ -107,11 +107,11 @@ def _cluster_pole(members: np.ndarray, sd: StabilityData) -> tuple[complex, int,
     """Median pole of a cluster, with one pole per order."""
     f = sd.frequency[members]
     med = np.median(f)
-    chosen = []
+    picks = []
     for m in np.unique(sd.order[members]):
         at = members[sd.order[members] == m]
-        chosen.append(at[np.argmin(np.abs(sd.frequency[at] - med))])
-    chosen = np.asarray(chosen)
+        picks.append(at[np.argmin(np.abs(sd.frequency[at] - med))])
+    chosen = np.asarray(picks)
     lam = sd.lambdas[chosen]
     pole = complex(np.median(lam.real), np.median(lam.imag))
     fc = sd.frequency[chosen]
@@ -172,7 +172,9 @@ def select_poles(stability: StabilityData, approx_frequencies: Sequence[float] |
             n_have = np.unique(stability.order[g]).size
             if n_have >= max(min_count, min_fraction * n_possible):
                 p, c, s = _cluster_pole(g, stability)
-                poles.append(p), support.append(c), spread.append(s)
+                poles.append(p)
+                support.append(c)
+                spread.append(s)
         if not poles:
             raise AnalysisError("no pole is stable over enough model orders: raise max_order in lscf, "
                                 "check the FRFs (band, noise), or pass approx_frequencies")
@@ -192,7 +194,9 @@ def select_poles(stability: StabilityData, approx_frequencies: Sequence[float] |
                 raise AnalysisError(f"no stable pole within {100 * approx_tol:g} % of {fa} Hz (nearest "
                                     f"{centres[k]:.6g} Hz); check the frequency or relax the criteria")
             p, c, s = _cluster_pole(groups[k], stability)
-            poles.append(p), support.append(c), spread.append(s)
+            poles.append(p)
+            support.append(c)
+            spread.append(s)
     lam = np.asarray(poles, dtype=complex)
     order = np.argsort(lam.imag)
     return Poles(lam[order], stability.window_decay, np.asarray(support)[order], np.asarray(spread)[order])

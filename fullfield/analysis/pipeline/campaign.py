@@ -34,7 +34,6 @@ with a ``'`` before it, as OWASP advises; numbers (``-0.5``) are written as they
 from __future__ import annotations
 
 import base64
-import contextlib
 import csv
 import glob
 import html
@@ -52,8 +51,9 @@ import numpy as np
 
 from fullfield.analysis.dic.distributed import connect, gather_watched
 from fullfield.analysis.errors import ArgumentError
+from fullfield.analysis.pipeline.analyze import EXIT_BAD_INPUT, EXIT_NO_RESULT, NoResult, SessionOptions, analyze_session
 from fullfield.analysis.pipeline.results_file import read_summary
-from fullfield.drivers.errors import FormatError
+from fullfield.drivers.errors import FormatError, FullfieldError, one_line
 from fullfield.drivers.storage.fileset import MANIFEST, FileSet, check_places, tidy
 
 __all__ = ["PUBLISHED", "CampaignRow", "analyze_one", "campaign_table", "expand_sessions", "run_campaign",
@@ -173,22 +173,33 @@ def _folders(sessions: Sequence[Path], out: Path) -> list[Path]:
     return folders
 
 
-def analyze_one(argv: list[str]) -> tuple[int, str]:
-    """``analyze`` with `argv` in this process (a campaign's task): its exit status and its error lines.
+def analyze_one(session: Path, folder: Path, options: SessionOptions) -> tuple[int, str]:
+    """One session's analysis (a campaign's task), as ``analyze SESSION --out FOLDER`` would run it.
 
     Parameters
     ----------
-    argv : list of str
-        The arguments, as after ``analyze`` on a command line.
-    """
-    from fullfield.analysis.pipeline.cli import main
+    session : Path
+        The session file.
+    folder : Path
+        Its output folder.
+    options : SessionOptions
+        What every session of the campaign is given.
 
-    errors = io.StringIO()
-    with contextlib.redirect_stderr(errors), contextlib.redirect_stdout(io.StringIO()):
-        status = main(argv)
-    prefix = "analyze: error: "
-    lines = [line[len(prefix):] for line in errors.getvalue().splitlines() if line.startswith(prefix)]
-    return status, " ".join(lines)
+    Returns
+    -------
+    status : int
+        0 done; `EXIT_NO_RESULT` when a stage found no trustworthy result; `EXIT_BAD_INPUT`
+        on bad input (the session, the settings, the folder), as ``analyze`` exits.
+    error : str
+        The error in one line; empty when done.
+    """
+    try:
+        analyze_session(session, folder, options)
+    except NoResult as exc:
+        return EXIT_NO_RESULT, one_line(exc)
+    except FullfieldError as exc:
+        return EXIT_BAD_INPUT, one_line(exc)
+    return 0, ""
 
 
 def _profiles(results: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -202,7 +213,8 @@ def _profiles(results: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], scheduler: str | None = None,
+def run_campaign(sessions: Sequence[Path], out: Path, options: SessionOptions = SessionOptions(),
+                 scheduler: str | None = None,
                  report: Callable[[CampaignRow], None] | None = None,
                  note: Callable[[str], None] | None = None) -> list[CampaignRow]:
     """Analyse every session into its own folder under `out`; a row each, in the sessions' order.
@@ -213,9 +225,9 @@ def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], schedu
         The session files.
     out : Path
         The campaign's folder.
-    options : list of str
-        ``analyze`` options given to every session (``--config``, ``--set``, ...), without
-        ``--out`` and ``--scheduler``.
+    options : SessionOptions
+        What every session's analysis is given (``--config``, ``--set``, ``--from``,
+        ``--frames``, ``--allow-external``).
     scheduler : str, optional
         A Dask scheduler's address: each session is one task there.
     report : callable(CampaignRow), optional
@@ -243,17 +255,17 @@ def run_campaign(sessions: Sequence[Path], out: Path, options: list[str], schedu
             note(line)
     check_places(out, [*PUBLISHED, MANIFEST])
     folders = _folders(sessions, out)
-    argvs = [[str(s), "--out", str(f), *options, "--quiet"] for s, f in zip(sessions, folders)]
     if scheduler is None:
         statuses = []
-        for i, argv in enumerate(argvs):
-            statuses.append(analyze_one(argv))
+        for i, (session, folder) in enumerate(zip(sessions, folders)):
+            statuses.append(analyze_one(session, folder, options))
             if report is not None:
                 report(_row(sessions[i], folders[i], *statuses[-1]))
     else:
         client, own = connect(scheduler)
         try:
-            futures = [client.submit(analyze_one, argv, pure=False) for argv in argvs]
+            futures = [client.submit(analyze_one, session, folder, options, pure=False)
+                       for session, folder in zip(sessions, folders)]
             index = {f.key: i for i, f in enumerate(futures)}
 
             def ended(future) -> None:
@@ -330,8 +342,8 @@ def _profile_png(rows: Sequence[CampaignRow], dpi: int = 110) -> bytes | None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    drawn = [(r, r.profiles.get("camera") or r.profiles.get("accelerometer")) for r in rows]
-    drawn = [(r, p) for r, p in drawn if p is not None]
+    found = [(r, r.profiles.get("camera") or r.profiles.get("accelerometer")) for r in rows]
+    drawn = [(r, p) for r, p in found if p is not None]
     if not drawn:
         return None
     fig = Figure(figsize=(8, 3.6))

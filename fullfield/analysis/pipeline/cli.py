@@ -14,36 +14,27 @@ from __future__ import annotations
 import argparse
 import glob
 import sys
-import time
 import traceback
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
 
-from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.errors import ArgumentError
+from fullfield.analysis.pipeline.analyze import (EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_NO_RESULT, NoResult,
+                                                 SessionOptions, analyze_into, check_cluster, prepare_output,
+                                                 settings_from)
 from fullfield.analysis.pipeline.inputs import add_roving, frame_window, load_session, parse_frames
 from fullfield.analysis.pipeline.offline import add_offline_arguments, describe_sync, load_offline, options_from_args, video_files
-from fullfield.analysis.pipeline.results_file import write_results
-from fullfield.analysis.pipeline.runner import STAGES, RunResult, run
-from fullfield.analysis.pipeline.settings import parse_settings, settings_yaml
-from fullfield.analysis.pipeline.stage_cache import CACHE_FOLDER, StageCache
-from fullfield.drivers.storage.atomic import check_writable, same_file
-from fullfield.drivers.config import read_text_file
+from fullfield.analysis.pipeline.outputs import ROUTES
+from fullfield.analysis.pipeline.runner import STAGES, RunResult
+from fullfield.analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
 from fullfield.drivers.errors import FullfieldError, one_line
-from fullfield.drivers.storage.fileset import MANIFEST, FileSet, published_files, tidy
+from fullfield.drivers.storage.atomic import check_writable
 from fullfield.drivers.program_exit import exit_with
 from fullfield.drivers.version import package_version
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_NO_RESULT", "build_parser", "export_uff",
-           "format_summary", "main"]
-
-#: Exit status of a usage error or bad input (arguments, settings, files, the output folder).
-EXIT_BAD_INPUT = 2
-#: Exit status of an analysis that could not produce a trustworthy result on its data.
-EXIT_NO_RESULT = 3
-#: Exit status of a run stopped by Ctrl-C (the shell's 128 + SIGINT).
-EXIT_INTERRUPTED = 130
+__all__ = ["build_parser", "format_summary", "main"]
 
 VIDEO_SUFFIXES = (".cih", ".cihx", ".mraw")
 SESSION_SUFFIXES = (".h5", ".hdf5")
@@ -108,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             traceback.print_exc()
         print(f"analyze: error: {one_line(exc)}", file=sys.stderr)
-        return EXIT_NO_RESULT if isinstance(exc, _NoResult) else EXIT_BAD_INPUT
+        return EXIT_NO_RESULT if isinstance(exc, NoResult) else EXIT_BAD_INPUT
 
 
 #: Options whose value may start with "-" (a negative frame index counts from the end).
@@ -145,10 +136,6 @@ def _interrupted(exc: BaseException | None) -> bool:
     return False
 
 
-class _NoResult(FullfieldError):
-    """A stage found that these data give no trustworthy answer (the input itself was usable)."""
-
-
 def _main(args: argparse.Namespace) -> int:
     if args.print_config:
         print(settings_yaml(parse_settings()), end="")
@@ -161,11 +148,8 @@ def _main(args: argparse.Namespace) -> int:
     settings = _settings(args, [f"dic.scheduler={args.scheduler}"] if args.scheduler else [])
     out = Path(args.out)
     # Before any stage: a read-only or full output folder is said now, not after minutes of work.
-    check_writable(out)
-    _check_inputs_apart(out, _input_files(args))
-    _check_cluster(settings.dic.scheduler)
-    for note in tidy(out, ("figures",)):
-        print(f"analyze: note: {note}", file=sys.stderr)
+    prepare_output(out, _input_files(args), note=lambda line: print(f"analyze: note: {line}", file=sys.stderr))
+    check_cluster(settings.dic.scheduler)
     inputs = _load(args)
     if args.frames:
         try:
@@ -185,114 +169,32 @@ def _main(args: argparse.Namespace) -> int:
     if not inputs.complete:
         print(f"analyze: warning: {inputs.label} is marked incomplete (the test was interrupted); "
               "the results rest on a partial record", file=sys.stderr)
-    cache = StageCache(out)
-    # Record-long intermediates (the DIC's deflection records) go to the cache folder as they
-    # are made, not into memory; `cache.clear` removes them with the rest.
-    inputs.scratch = cache.scratch
-    with inputs, FileSet(out) as outputs:
-        bars = _Bars(enabled=not args.quiet)
-        started = time.perf_counter()
-        try:
-            # Each stage is kept the moment it ends: a later failure or a kill costs no finished stage.
-            result = run(inputs, settings, start_from=args.start_from, progress=bars,
-                         lookup=cache.lookup, on_stage=cache.store)
-        except AnalysisError as exc:
-            raise _NoResult(str(exc)) from exc
-        finally:
-            bars.close()
-        elapsed = time.perf_counter() - started
-        metadata = {"input": inputs.label, "input_complete": inputs.complete, "settings": settings_yaml(settings),
-                    "run_id": result.run_id}
-        if inputs.sync is not None:
-            metadata["synchronisation"] = describe_sync(inputs.sync)
-        # Results, UFF files, report and figures are written whole, then published together:
-        # a failure before the end leaves the previous run's set as it was, never a mix.
-        with outputs.file("results.h5") as tmp:
-            write_results(tmp, {n: (result.keys[n], result.outputs[n]) for n in STAGES}, result.summary, metadata)
-        if settings.report.uff:
-            export_uff(outputs, result)
-        html = None
-        if settings.report.enabled:
-            from fullfield.analysis.pipeline.report import build_report  # matplotlib loads only when a report is made
-
-            figures, html = build_report(inputs, settings, result)
-            for name, png in figures.items():
-                outputs.write_bytes(f"figures/{name}.png", png)
-            outputs.write_text("report.html", html)
-        outputs.publish()
-    cache.clear()
+    bars = _Bars(enabled=not args.quiet)
+    try:
+        analysis = analyze_into(inputs, settings, out, start_from=args.start_from, progress=bars)
+    finally:
+        bars.close()
+    result, elapsed, html = analysis.result, analysis.elapsed, analysis.report
     print(format_summary(result, elapsed))
     print(f"wrote {out / 'results.h5'}" + (f" and {out / 'report.html'}" if html else ""))
     return 0
 
 
-def _settings(args: argparse.Namespace, extra: list[str]):
+def _settings(args: argparse.Namespace, extra: list[str]) -> AnalysisSettings:
     """The analysis settings of --config and --set (then `extra` overrides), checked."""
-    config_text, config_name = "", "<defaults>"
-    if args.config:
-        config_text = read_text_file(args.config, "the analysis config")
-        config_name = str(args.config)
-    return parse_settings(config_text, config_name, list(args.set) + extra)
+    return settings_from(args.config, list(args.set) + extra)
 
 
 OFFLINE_OPTIONS = ("daq", "channels", "model", "trigger_sample", "trigger_frame", "scale", "sync")
 
-#: What a run writes in its output folder: these names at its top, and everything below these folders.
-RUN_FILES = ("results.h5", "report.html", MANIFEST)
-RUN_FOLDERS = (CACHE_FOLDER, "figures")
-
-
-def _check_cluster(scheduler: str | None) -> None:
-    """Connect to the Dask scheduler once before any work: a wrong address, a peer that is not a
-    scheduler or a cluster without workers is bad input (exit 2), said now, not in the DIC stage."""
-    if scheduler is None:
-        return
-    from fullfield.analysis.dic.distributed import connect
-
-    try:
-        client, own = connect(scheduler)
-    except AnalysisError as exc:
-        raise ArgumentError(f"--scheduler: {exc}") from None
-    if own:
-        client.close()
-
-
 def _input_files(args: argparse.Namespace) -> dict[str, str | Path | None]:
     """Every file the run reads, by what it is (the video with the files beside it)."""
     given = Path(args.input)
-    files: dict[str, str | Path | None] = (
-        video_files(given) if given.suffix.lower() in VIDEO_SUFFIXES else {"the session file": given})
+    files: dict[str, str | Path | None] = {}
+    files.update(video_files(given) if given.suffix.lower() in VIDEO_SUFFIXES else {"the session file": given})
     files.update({"the DAQ file": args.daq, "the model": args.model, "the channel map": args.channels,
                   "the analysis config": args.config, "the roving session": args.roving})
     return files
-
-
-def _check_inputs_apart(out: Path, inputs: dict[str, str | Path | None]) -> None:
-    """Refuse a run whose output folder would write over (or remove) one of its own inputs.
-
-    A run writes `RUN_FILES`, the UFF files and everything under `RUN_FOLDERS` in `out`, and
-    removes the files the previous set published that the new one lacks.
-    """
-    folder = out.resolve()
-    previous = set(published_files(out))
-    for what, path in inputs.items():
-        if path is None:
-            continue
-        resolved = Path(path).resolve()
-        try:
-            relative = resolved.relative_to(folder)
-        except ValueError:
-            relative = None
-        at_risk = relative is not None and (
-            relative.parts[0] in RUN_FOLDERS or relative.as_posix() in previous
-            or (len(relative.parts) == 1 and (relative.name in RUN_FILES or relative.suffix.lower() == ".uff")))
-        # a hard link or symbolic link to the input under a name the run writes is the input too
-        at_risk = at_risk or any(same_file(path, out / name) for name in (*RUN_FILES, *previous)
-                                 if (out / name).exists())
-        if at_risk:
-            raise ArgumentError(f"--out {out}: the run would write over {what} {path} (results.h5, report.html, "
-                                f"*.uff, figures/ and .cache/ are the run's); move it out of the folder or choose "
-                                "another --out")
 
 
 def _campaign(args: argparse.Namespace) -> int:
@@ -312,12 +214,9 @@ def _campaign(args: argparse.Namespace) -> int:
     check_writable(out)
     # Settings are checked once here, before any session starts; --scheduler runs sessions as tasks
     # (each session's DIC then runs on the worker that has it).
-    _check_cluster(_settings(args, [f"dic.scheduler={args.scheduler}"] if args.scheduler else []).dic.scheduler)
-    options = [option for item in args.set for option in ("--set", item)]
-    for flag, value in (("--config", args.config), ("--from", args.start_from), ("--frames", args.frames)):
-        if value:
-            options += [flag, value]
-    options += ["--allow-external"] if args.allow_external else []
+    check_cluster(_settings(args, [f"dic.scheduler={args.scheduler}"] if args.scheduler else []).dic.scheduler)
+    options = SessionOptions(config=args.config, overrides=tuple(args.set), start_from=args.start_from,
+                             frames=args.frames, allow_external=args.allow_external)
     where = f"on {args.scheduler}" if args.scheduler else "here, one after the other"
     print(f"campaign: {len(sessions)} sessions into {out}, {where}")
 
@@ -354,24 +253,6 @@ def _load(args: argparse.Namespace):
     return load_session(path, allow_external=args.allow_external)
 
 
-def export_uff(outputs: FileSet, result: RunResult) -> None:
-    """FRFs and mode shapes of camera and accelerometers as UFF files of the run's set.
-
-    Parameters
-    ----------
-    outputs : FileSet
-        The run's files: ``camera_frf.uff``, ``accelerometer_frf.uff``,
-        ``camera_shapes.uff`` and ``accelerometer_shapes.uff`` join it, each with its units
-        (164) and nodes (2411), one node numbering for the run
-        (`analysis.pipeline.uff_export.write_run_uff`).
-    result : RunResult
-        The run whose ``"dic"``, ``"frf"`` and ``"ema"`` outputs are exported.
-    """
-    from fullfield.analysis.pipeline.uff_export import write_run_uff
-
-    write_run_uff(outputs, result.outputs["frf"], result.outputs["ema"], result.outputs["dic"])
-
-
 def _regions(positions: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     """The contiguous runs of `mask` as (first, last) positions."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
@@ -400,13 +281,13 @@ def format_summary(result: RunResult, elapsed: float) -> str:
         sd = damping_std[i] if i < len(damping_std) else np.nan
         zeta = f"{100 * z:.3f}" + ("" if np.isnan(sd) else f" +- {100 * sd:.2g}")
         lines.append(f"{i + 1:>4}  {f:>14.2f}  {zeta:>16}  {'' if np.isnan(err) else f'{100 * err:+.3f}':>18}")
-    update = result.outputs.get("update", {})
-    for route in ("camera", "accelerometer"):
+    routes = result.outputs.update.routes if result.outputs.update is not None else {}
+    for route in ROUTES:
         if f"{route}_E_global" not in s:
             continue
-        r = update.get(route, {})
-        mac0 = np.atleast_1d(r.get("mac_initial", []))
-        mac1 = np.atleast_1d(r.get("mac_final", []))
+        r = routes.get(route)
+        mac0 = np.atleast_1d(r.mac_initial if r is not None else [])
+        mac1 = np.atleast_1d(r.mac_final if r is not None else [])
         lines.append(
             f"{route:>13}: E = {s[f'{route}_E_global'] / 1e9:.1f} GPa, largest height reduction "
             f"{1000 * s[f'{route}_anomaly_depth_m']:.2f} mm at {1000 * s[f'{route}_anomaly_position_m']:.1f} mm, "
@@ -418,11 +299,11 @@ def format_summary(result: RunResult, elapsed: float) -> str:
                         if (width := s.get("anomaly_width_m")) and f"{route}_depth_at_width_m" in s else "")
             lines.append(f"{'':>15}excess compliance of the dip {1000 * s[f'{route}_anomaly_compliance_m']:.2f} mm "
                          f"of beam (what the modes determine; depth and width apart they do not){at_width}")
-        if "support" in r and "element_centres" in r:
-            regions = _regions(np.asarray(r["element_centres"]), np.asarray(r["support"], bool))
+        if r is not None and r.support is not None:
+            regions = _regions(np.asarray(r.element_centres), np.asarray(r.support, bool))
             where = ", ".join(f"{1000 * a:.0f}-{1000 * b:.0f} mm" for a, b in regions) or "none"
-            lines.append(f"{'':>15}localised in {int(r.get('localisation_iterations', 0))} iterations "
-                         f"({r.get('localisation_stop_reason', '')}); anomalies quantified at {where}")
+            lines.append(f"{'':>15}localised in {int(r.localisation_iterations or 0)} iterations "
+                         f"({r.localisation_stop_reason or ''}); anomalies quantified at {where}")
         if f"{route}_element_dip_depth_m" in s:
             second = s[f"{route}_second_dip_depth_m"]
             flag = "  AMBIGUOUS: two dips of nearly the same depth" if s.get(f"{route}_ambiguous") else ""
@@ -453,7 +334,7 @@ class _Bars:
 
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled
-        self.bars: dict[str, object] = {}
+        self.bars: dict[str, Any] = {}  # stage -> its tqdm bar
 
     def __call__(self, stage: str, done: int, total: int) -> None:
         if not self.enabled:

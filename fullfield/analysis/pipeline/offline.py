@@ -393,10 +393,10 @@ def _synchronisation(foreign: Any, video_file: Any, video_path: Path, daq_path: 
                                 f"{meta.save_step}); give --trigger-frame N, the index of the saved frame at the "
                                 "DAQ's trigger")
     else:
-        frame, frame_from = None, None
+        frame, frame_from = 0, None
         missing.append(f"{video_path.name}'s header gives no trigger frame (--trigger-frame N, the index of the "
                        "saved frame at that instant)")
-    if missing:
+    if missing or frame_from is None:
         raise AnalysisError("cannot line up the camera with the DAQ: " + "; ".join(missing)
                             + ". Camera and DAQ started together: --trigger-sample 0 --trigger-frame 0")
     return {"daq_trigger_sample": int(daq.trigger_index), "daq_trigger_from": foreign.trigger_source,

@@ -10,13 +10,17 @@ from __future__ import annotations
 import base64
 import html
 import io
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from fullfield.analysis.pipeline.inputs import Inputs
+from fullfield.analysis.pipeline.outputs import RouteUpdate, StageOutputs
+from fullfield.analysis.pipeline.runner import RunResult
+from fullfield.analysis.pipeline.settings import AnalysisSettings
 from fullfield.analysis.pipeline.summary import (AMBIGUOUS_RATIO, END_MARGIN, SECOND_DIP_SEPARATION, largest_reduction,
                                        second_reduction)
 from fullfield.drivers.storage.disk_array import row_blocks
@@ -32,7 +36,7 @@ img{max-width:100%}.good{color:#176d2a}.bad{color:#a31515}
 """
 
 
-def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, bytes], str]:
+def build_report(inputs: Inputs, settings: AnalysisSettings, result: RunResult) -> tuple[dict[str, bytes], str]:
     """Draw the figures and compose the page.
 
     Parameters
@@ -55,7 +59,7 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
     dpi = settings.report.dpi
     figures: dict[str, bytes] = {}
     sections: list[str] = [_summary_section(inputs, result)]
-    plots: list[tuple[str, str, Callable[..., None]]] = [
+    plots: list[tuple[str, str, Callable[[StageOutputs, Inputs], Figure | None]]] = [
         ("first_frame", "First frame with the centres of the tracked subsets, and how each was tracked.", _plot_first_frame),
         ("displacement", "Vertical displacement at the location of largest response, and its spectrum.",
          _plot_displacement),
@@ -97,14 +101,14 @@ def build_report(inputs: Any, settings: Any, result: Any) -> tuple[dict[str, byt
     return figures, page
 
 
-def _subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **kw: Any):
+def _subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
     """A figure on its own Agg canvas and its axes (as ``pyplot.subplots``, without pyplot)."""
     fig = Figure(figsize=figsize)
     FigureCanvasAgg(fig)
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
-def _summary_section(inputs: Any, result: Any) -> str:
+def _summary_section(inputs: Inputs, result: RunResult) -> str:
     s = result.summary
     rows = []
     freqs = np.atleast_1d(s.get("frequencies_hz", []))
@@ -117,7 +121,7 @@ def _summary_section(inputs: Any, result: Any) -> str:
         rows.append(f"<tr><td>{i + 1}</td><td>{f:.2f}</td><td>{100 * z:.3f}</td>"
                     f"<td>{'' if np.isnan(sd) else f'{100 * sd:.2g}'}</td>"
                     f"<td>{'' if np.isnan(err) else f'{100 * err:+.3f}'}</td></tr>")
-    refinement = str(result.outputs.get("ema", {}).get("pole_refinement", "none"))
+    refinement = str(result.outputs.ema.pole_refinement) if result.outputs.ema is not None else "none"
     table = ("<h2>Identified modes</h2><table><tr><th>mode</th><th>frequency [Hz]</th><th>damping [%]</th>"
              "<th>damping std [%]</th><th>error vs truth [%]</th></tr>" + "".join(rows) + "</table>"
              f"<p>Poles: LSCF on the accelerometers, refinement: {html.escape(refinement)} (the standard "
@@ -150,17 +154,17 @@ def _summary_section(inputs: Any, result: Any) -> str:
     return table + routes
 
 
-def _plot_first_frame(out: Mapping, inputs: Any):
-    dic = out.get("dic", {})
-    if "first_frame" not in dic:
+def _plot_first_frame(out: StageOutputs, inputs: Inputs) -> Figure | None:
+    dic = out.dic
+    if dic is None:
         return None
-    frame = np.asarray(dic["first_frame"])
+    frame = np.asarray(dic.first_frame)
     fig, ax = _subplots(figsize=(11, 2.2))
     ax.imshow(frame, cmap="gray", aspect="equal")
-    points = np.asarray(dic["points"])
-    direction = np.asarray(dic.get("point_direction", np.full(points.shape, np.nan)), dtype=float)
+    points = np.asarray(dic.points)
+    direction = np.asarray(dic.point_direction, dtype=float)
     one_d = np.isfinite(direction[:, 0]) if direction.shape == points.shape else np.zeros(len(points), bool)
-    layout = str(dic.get("point_layout", "grid"))
+    layout = str(dic.point_layout)
     if (~one_d).any():
         ax.plot(points[~one_d, 1], points[~one_d, 0], ".", ms=1.5, color="tab:orange",
                 label=f"{int((~one_d).sum())} subsets in 2-D")
@@ -173,12 +177,12 @@ def _plot_first_frame(out: Mapping, inputs: Any):
     return fig
 
 
-def _plot_displacement(out: Mapping, inputs: Any):
-    dic = out.get("dic", {})
-    if "displacement_m" not in dic:
+def _plot_displacement(out: StageOutputs, inputs: Inputs) -> Figure | None:
+    dic = out.dic
+    if dic is None:
         return None
-    disp = dic["displacement_m"]
-    time = np.asarray(dic["time_s"])
+    disp = dic.displacement_m
+    time = np.asarray(dic.time_s)
     # the location that moves most; a record on disk is read a block of rows at a time
     spread = np.concatenate([np.nanstd(values, axis=1) for _, values in row_blocks(disp)])
     index = int(np.nanargmax(spread))
@@ -187,7 +191,7 @@ def _plot_displacement(out: Mapping, inputs: Any):
     a.plot(time * 1e3, x, lw=0.6)
     a.set_xlabel("time from trigger [ms]")
     a.set_ylabel("displacement [µm]")
-    a.set_title(f"at {1000 * float(np.asarray(dic['positions_m'])[index]):.1f} mm")
+    a.set_title(f"at {1000 * float(np.asarray(dic.positions_m)[index]):.1f} mm")
     spectrum = np.abs(np.fft.rfft(np.nan_to_num(x - np.nanmean(x))))
     freq = np.fft.rfftfreq(len(x), d=float(time[1] - time[0]))
     b.semilogy(freq, spectrum + 1e-30, lw=0.6)
@@ -198,25 +202,25 @@ def _plot_displacement(out: Mapping, inputs: Any):
     return fig
 
 
-def _plot_frfs(out: Mapping, inputs: Any):
-    frf = out.get("frf", {})
-    if "freq" not in frf:
+def _plot_frfs(out: StageOutputs, inputs: Inputs) -> Figure | None:
+    frf = out.frf
+    if frf is None:
         return None
-    freq = np.asarray(frf["freq"])
+    freq = np.asarray(frf.freq)
     fig, axes = _subplots(2, 2, figsize=(11, 5), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
-    names = str(frf.get("acc_names", "")).split(",")
-    positions = np.atleast_1d(frf.get("acc_positions", []))
-    for i, row in enumerate(np.atleast_2d(frf["acc_frf"])):
+    names = str(frf.acc_names).split(",")
+    positions = np.atleast_1d(frf.acc_positions)
+    for i, row in enumerate(np.atleast_2d(frf.acc_frf)):
         name = names[i] if i < len(names) and names[i] else f"acc {i + 1}"
         where = f" at {1000 * positions[i]:.0f} mm" if i < positions.size else ""
         axes[0, 0].semilogy(freq, np.abs(row), lw=0.7, label=name + where)
         axes[1, 0].plot(freq, np.degrees(np.angle(row)), lw=0.6)
-    cam = np.atleast_2d(frf["cam_frf"])
-    x = np.asarray(out.get("dic", {}).get("positions_m", np.full(cam.shape[0], np.nan)))
+    cam = np.atleast_2d(frf.cam_frf)
+    x = np.asarray(out.dic.positions_m if out.dic is not None else np.full(cam.shape[0], np.nan))
     for i in np.unique(np.linspace(0, cam.shape[0] - 1, 4).astype(int)):
         axes[0, 1].semilogy(freq, np.abs(cam[i]), lw=0.6, label=f"camera at {1000 * x[i]:.0f} mm")
         axes[1, 1].plot(freq, np.degrees(np.angle(cam[i])), lw=0.5)
-    force = frf.get("force_position", np.nan)
+    force = frf.force_position
     hit = "" if not np.isfinite(force) else f", force at {1000 * float(force):.0f} mm"
     axes[0, 0].set_title(f"accelerometers (accelerance{hit})", fontsize=9)
     axes[0, 1].set_title("camera (receptance)", fontsize=9)
@@ -231,15 +235,15 @@ def _plot_frfs(out: Mapping, inputs: Any):
     return fig
 
 
-def _plot_stabilization(out: Mapping, inputs: Any):
-    ema = out.get("ema", {})
-    if "stab_freq" not in ema:
+def _plot_stabilization(out: StageOutputs, inputs: Inputs) -> Figure | None:
+    ema = out.ema
+    if ema is None:
         return None
     fig, ax = _subplots(figsize=(11, 3.8))
-    f, order = np.asarray(ema["stab_freq"]), np.asarray(ema["stab_order"])
-    shape = np.asarray(ema["stab_stable"], bool)
-    freq_ok = np.asarray(ema.get("stab_stable_freq", shape), bool)
-    damp_ok = np.asarray(ema.get("stab_stable_damping", shape), bool)
+    f, order = np.asarray(ema.stab_freq), np.asarray(ema.stab_order)
+    shape = np.asarray(ema.stab_stable, bool)
+    freq_ok = np.asarray(ema.stab_stable_freq, bool)
+    damp_ok = np.asarray(ema.stab_stable_damping, bool)
     # The usual symbols, each pole drawn once by the most criteria it meets.
     all_ok = freq_ok & damp_ok & shape
     groups = [
@@ -252,12 +256,12 @@ def _plot_stabilization(out: Mapping, inputs: Any):
     for mask, marker, colour, label in groups:
         if mask.any():
             ax.plot(f[mask], order[mask], marker, ms=4, mfc="none", color=colour, label=label, lw=0)
-    for i, fr in enumerate(np.atleast_1d(ema["frequencies_hz"])):
+    for i, fr in enumerate(np.atleast_1d(ema.frequencies_hz)):
         ax.axvline(fr, color="tab:red", lw=0.8, label="selected poles" if i == 0 else None)
-    if "acc_frf" in out.get("frf", {}):
+    if out.frf is not None:
         twin = ax.twinx()
-        freq = np.asarray(out["frf"]["freq"])
-        twin.semilogy(freq, np.abs(np.atleast_2d(out["frf"]["acc_frf"])).sum(axis=0), color="0.3", lw=0.5)
+        freq = np.asarray(out.frf.freq)
+        twin.semilogy(freq, np.abs(np.atleast_2d(out.frf.acc_frf)).sum(axis=0), color="0.3", lw=0.5)
         twin.set_ylabel("sum of |accelerance| [m/s²/N]", fontsize=8)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("model order")
@@ -265,24 +269,24 @@ def _plot_stabilization(out: Mapping, inputs: Any):
     return fig
 
 
-def _plot_shapes(out: Mapping, inputs: Any):
-    ema, update, dic = out.get("ema", {}), out.get("update", {}), out.get("dic", {})
-    if "camera_shapes" not in ema or "modes_used" not in update:
+def _plot_shapes(out: StageOutputs, inputs: Inputs) -> Figure | None:
+    ema, update, dic, frf = out.ema, out.update, out.dic, out.frf
+    if ema is None or update is None or dic is None or frf is None:
         return None
-    used = np.atleast_1d(update["modes_used"]).astype(int)
-    shapes = np.atleast_2d(ema["camera_shapes"])[used]
-    roving = "roving_shapes" in ema
-    acc_all = np.atleast_2d(ema["roving_shapes" if roving else "acc_shapes"])[used]
-    x = np.asarray(dic["positions_m"])
-    acc_x = np.asarray(out["frf"]["roving_positions" if roving else "acc_positions"])
-    cam = update.get("camera", {})
+    used = np.atleast_1d(update.modes_used).astype(int)
+    shapes = np.atleast_2d(ema.camera_shapes)[used]
+    roving = ema.roving_shapes is not None
+    acc_all = np.atleast_2d(ema.roving_shapes if ema.roving_shapes is not None else ema.acc_shapes)[used]
+    x = np.asarray(dic.positions_m)
+    acc_x = np.asarray(frf.roving_positions if roving else frf.acc_positions)
+    cam = update.camera
     fig, axes = _subplots(len(used), 1, figsize=(11, 1.9 * len(used)), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
         peak = np.max(np.abs(shapes[i]))
         ax.plot(x * 1e3, shapes[i] / peak, ".", ms=2, label="camera")
-        if "fe_shapes" in cam:
-            fe_x = np.asarray(cam["fe_positions"])
-            fe = np.atleast_2d(cam["fe_shapes"])[i]
+        if cam is not None:
+            fe_x = np.asarray(cam.fe_positions)
+            fe = np.atleast_2d(cam.fe_shapes)[i]
             at_camera = np.interp(x, fe_x, fe)
             scale = np.dot(at_camera, shapes[i]) / np.dot(at_camera, at_camera)
             ax.plot(fe_x * 1e3, scale * fe / peak, lw=1, color="tab:red", label="updated FE (camera route)")
@@ -291,19 +295,20 @@ def _plot_shapes(out: Mapping, inputs: Any):
         scale = np.dot(reference, acc) / max(np.dot(acc, acc), 1e-300)
         ax.plot(acc_x * 1e3, scale * acc / peak, "s", color="tab:green",
                 label="roving hammer" if roving else "accelerometers")
-        ax.set_ylabel(f"{float(np.atleast_1d(ema['frequencies_hz'])[used[i]]):.0f} Hz")
+        ax.set_ylabel(f"{float(np.atleast_1d(ema.frequencies_hz)[used[i]]):.0f} Hz")
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("position [mm]")
     return fig
 
 
-def _plot_mac(out: Mapping, inputs: Any):
-    cam = out.get("update", {}).get("camera", {})
-    if "mac_matrix_initial" not in cam:
+def _plot_mac(out: StageOutputs, inputs: Inputs) -> Figure | None:
+    cam = out.update.camera if out.update is not None else None
+    if cam is None:
         return None
     fig, axes = _subplots(1, 2, figsize=(8, 3.5))
-    for ax, key, title in zip(axes, ("mac_matrix_initial", "mac_matrix_final"), ("initial model", "updated model")):
-        matrix = np.atleast_2d(cam[key])
+    for ax, matrix, title in zip(axes, (cam.mac_matrix_initial, cam.mac_matrix_final),
+                                 ("initial model", "updated model")):
+        matrix = np.atleast_2d(matrix)
         image = ax.imshow(matrix, vmin=0, vmax=1, cmap="viridis")
         ax.set_title(title)
         ax.set_xlabel("FE mode")
@@ -317,9 +322,8 @@ def _plot_mac(out: Mapping, inputs: Any):
     return fig
 
 
-def _plot_parameters(out: Mapping, inputs: Any):
-    update = out.get("update", {})
-    routes = [r for r in ("camera", "accelerometer") if "height" in update.get(r, {})]
+def _plot_parameters(out: StageOutputs, inputs: Inputs) -> Figure | None:
+    routes = _routes(out)
     if not routes:
         return None
     fig, ax = _subplots(figsize=(11, 3.5))
@@ -330,22 +334,21 @@ def _plot_parameters(out: Mapping, inputs: Any):
         ax.plot(np.asarray(truth["element_centres"]) * 1e3, np.asarray(truth["element_height"]) * 1e3,
                 color="k", lw=1.2, label="true")
     span = (END_MARGIN * inputs.structure.length, (1 - END_MARGIN) * inputs.structure.length)
-    for route in routes:
-        r = update[route]
-        x = np.asarray(r["element_centres"])
-        h = np.asarray(r["height"])
+    for route, r in routes:
+        x = np.asarray(r.element_centres)
+        h = np.asarray(r.height)
         (line,) = ax.plot(x * 1e3, h * 1e3, lw=0.9, label=f"updated ({route})")
-        if "localisation_height" in r:
+        if r.localisation_height is not None:
             # Localise, then quantify: the first profile, and where the anomalies were freed.
-            ax.plot(x * 1e3, np.asarray(r["localisation_height"]) * 1e3, lw=0.7, ls=":", color=line.get_color(),
+            ax.plot(x * 1e3, np.asarray(r.localisation_height) * 1e3, lw=0.7, ls=":", color=line.get_color(),
                     label=f"localisation ({route})")
-            support = np.asarray(r.get("support", []), bool)
+            support = np.asarray(r.support if r.support is not None else [], bool)
             if support.size == x.size and support.any():
                 ax.fill_between(x * 1e3, 0, 1, where=support, transform=ax.get_xaxis_transform(),
                                 color=line.get_color(), alpha=0.07, lw=0)
-        if "height_std" in r:
+        if r.height_std is not None:
             # The parameters' spread from the final Gauss-Newton matrix: +-2 standard deviations.
-            std = np.asarray(r["height_std"])
+            std = np.asarray(r.height_std)
             ax.fill_between(x * 1e3, (h - 2 * std) * 1e3, (h + 2 * std) * 1e3, color=line.get_color(),
                             alpha=0.2, lw=0, label=f"+-2 std ({route})")
         pos, depth = largest_reduction(x, h, nominal, span=span)
@@ -362,15 +365,14 @@ def _plot_parameters(out: Mapping, inputs: Any):
     return fig
 
 
-def _plot_convergence(out: Mapping, inputs: Any):
-    update = out.get("update", {})
-    routes = [r for r in ("camera", "accelerometer") if "cost_history" in update.get(r, {})]
+def _plot_convergence(out: StageOutputs, inputs: Inputs) -> Figure | None:
+    routes = _routes(out)
     if not routes:
         return None
     fig, ax = _subplots(figsize=(8, 3))
-    for route in routes:
-        cost = np.asarray(update[route]["cost_history"])
-        reason = str(update[route].get("stop_reason", ""))
+    for route, r in routes:
+        cost = np.asarray(r.cost_history)
+        reason = str(r.stop_reason)
         ax.semilogy(np.arange(len(cost)), cost / cost[0], ".-", label=f"{route}: stopped, {reason}")
     ax.set_xlabel("iteration")
     ax.set_ylabel("cost / initial cost")
@@ -378,11 +380,9 @@ def _plot_convergence(out: Mapping, inputs: Any):
     return fig
 
 
-def _plot_modulus(out: Mapping, inputs: Any):
+def _plot_modulus(out: StageOutputs, inputs: Inputs) -> Figure | None:
     """The Young's modulus along the beam, when the update gave each element its own."""
-    update = out.get("update", {})
-    routes = [r for r in ("camera", "accelerometer") if "E" in update.get(r, {})
-              and np.ptp(np.asarray(update[r]["E"], float)) > 0]
+    routes = [(route, r) for route, r in _routes(out) if np.ptp(np.asarray(r.E, float)) > 0]
     if not routes:
         return None
     fig, ax = _subplots(figsize=(11, 3))
@@ -391,12 +391,11 @@ def _plot_modulus(out: Mapping, inputs: Any):
     if "element_E" in truth and "element_centres" in truth:
         ax.plot(np.asarray(truth["element_centres"]) * 1e3, np.asarray(truth["element_E"]) / 1e9, color="k",
                 lw=1.2, label="true")
-    for route in routes:
-        r = update[route]
-        x, e = np.asarray(r["element_centres"]) * 1e3, np.asarray(r["E"], float) / 1e9
+    for route, r in routes:
+        x, e = np.asarray(r.element_centres) * 1e3, np.asarray(r.E, float) / 1e9
         (line,) = ax.plot(x, e, lw=0.9, label=f"updated ({route})")
-        if "E_std" in r:
-            std = np.asarray(r["E_std"], float) / 1e9
+        if r.E_std is not None:
+            std = np.asarray(r.E_std, float) / 1e9
             ax.fill_between(x, e - 2 * std, e + 2 * std, color=line.get_color(), alpha=0.2, lw=0,
                             label=f"+-2 std ({route})")
     ax.set_xlabel("position [mm]")
@@ -405,19 +404,19 @@ def _plot_modulus(out: Mapping, inputs: Any):
     return fig
 
 
-def _run_section(inputs: Any, settings: Any, result: Any) -> str:
+def _run_section(inputs: Inputs, settings: AnalysisSettings, result: RunResult) -> str:
     """How the result was made: version, input, time per stage, why each update stopped, settings."""
     from fullfield.analysis.pipeline.settings import settings_yaml
     from fullfield.drivers.version import package_version
 
-    seconds = getattr(result, "seconds", {}) or {}
-    ran = ", ".join(f"{name} {seconds[name]:.1f} s" for name in getattr(result, "recomputed", []) if name in seconds)
+    seconds = result.seconds
+    ran = ", ".join(f"{name} {seconds[name]:.1f} s" for name in result.recomputed if name in seconds)
     stops = "".join(
-        f"<tr><td>{html.escape(route)}</td><td>{int(r.get('iterations', 0))}</td>"
-        f"<td>{html.escape(str(r.get('stop_reason', '')))}</td></tr>"
+        f"<tr><td>{html.escape(route)}</td><td>{int(r.iterations)}</td>"
+        f"<td>{html.escape(str(r.stop_reason))}</td></tr>"
         for route, r in _routes(result.outputs))
     rows = [("fullfield version", package_version()), ("input", str(inputs.label)),
-            ("input fingerprint", str(getattr(inputs, "identity", ""))), ("run id", str(result.run_id)),
+            ("input fingerprint", str(inputs.identity)), ("run id", str(result.run_id)),
             ("stages run", ran or "none (all cached)")]
     table = "".join(f"<tr><th>{html.escape(k)}</th><td style='text-align:left'>{html.escape(v)}</td></tr>"
                     for k, v in rows)
@@ -427,7 +426,6 @@ def _run_section(inputs: Any, settings: Any, result: Any) -> str:
             + "<h3>Settings</h3><pre>" + html.escape(settings_yaml(settings)) + "</pre>")
 
 
-def _routes(outputs: Mapping) -> list[tuple[str, Mapping]]:
+def _routes(outputs: StageOutputs) -> list[tuple[str, RouteUpdate]]:
     """The update's routes in `outputs` as (name, outputs) pairs, camera first."""
-    update = outputs.get("update", {})
-    return [(r, update[r]) for r in ("camera", "accelerometer") if isinstance(update.get(r), Mapping)]
+    return list(outputs.update.routes.items()) if outputs.update is not None else []

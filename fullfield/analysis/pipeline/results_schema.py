@@ -438,9 +438,9 @@ def undescribed(outputs: Mapping[str, Mapping[str, Any]], summary: Mapping[str, 
         for key, value in tree.items():
             if isinstance(value, Mapping) and path == "update":
                 visit(f"{path}/{key}", value)  # a route's subgroup
-            elif field_for(path, str(key)) is None:
+            elif (described := field_for(path, str(key))) is None:
                 missing.append(f"{path}/{key}")
-            elif isinstance(value, np.ndarray) and len(field_for(path, str(key)).dims) != value.ndim:
+            elif isinstance(value, np.ndarray) and len(described.dims) != value.ndim:
                 missing.append(f"{path}/{key} (its {value.ndim} axes are not those described)")
 
     for stage, tree in outputs.items():

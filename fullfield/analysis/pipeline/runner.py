@@ -1,8 +1,12 @@
 """The ``analyze`` chain: DIC -> FRFs -> hybrid EMA -> updating, with stage caching.
 
 Each stage is a function ``stage(inputs, settings, done, progress) -> outputs``
-in `analysis.pipeline.stages`, where ``done`` holds the outputs of the stages before it
-and ``outputs`` is a tree of arrays and scalars (what ``results.h5`` stores).
+in `analysis.pipeline.stages`, where ``done`` (`analysis.pipeline.outputs.StageOutputs`)
+holds the outputs of the stages before it and ``outputs`` is the stage's frozen dataclass
+(`DicOutput`, `FrfOutput`, `EmaOutput`, `UpdateOutput`); the stored form of each (what
+``results.h5`` and the stage cache hold) is its tree (`StageOutput.to_tree`), made into the
+dataclass again here (`StageOutput.from_tree`); a stored tree that does not make one is a
+cache miss.
 A stage's cache key hashes its own settings section and the key of the stage
 before it (the first starts from the input files' fingerprint), so changing
 ``updating.weighting`` re-runs only the update, and ``start_from`` forces a
@@ -21,13 +25,14 @@ from typing import Any
 from fullfield.analysis.errors import ArgumentError
 from fullfield.analysis.pipeline import stages
 from fullfield.analysis.pipeline.inputs import Inputs
+from fullfield.analysis.pipeline.outputs import OutputsMismatch, StageOutput, StageOutputs, output_from_tree
 from fullfield.analysis.pipeline.settings import AnalysisSettings, section_dict
 from fullfield.analysis.pipeline.summary import summarise
 
 __all__ = ["STAGES", "RunResult", "run"]
 
 #: Stage name -> (settings section it depends on, function).
-STAGES: dict[str, tuple[str, Callable[..., dict[str, Any]]]] = {
+STAGES: dict[str, tuple[str, Callable[..., StageOutput]]] = {
     "dic": ("dic", stages.run_dic),
     "frf": ("frf", stages.run_frf),
     "ema": ("ema", stages.run_ema),
@@ -42,8 +47,8 @@ class RunResult:
 
     Attributes
     ----------
-    outputs : dict
-        Stage name -> outputs tree.
+    outputs : StageOutputs
+        Every stage's outputs.
     keys : dict
         Stage name -> cache key.
     recomputed : list of str
@@ -57,7 +62,7 @@ class RunResult:
         run both carry it, so a file of another run beside them is told apart.
     """
 
-    outputs: dict[str, dict[str, Any]]
+    outputs: StageOutputs
     keys: dict[str, str]
     recomputed: list[str]
     summary: dict[str, Any]
@@ -69,7 +74,7 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
         cached: Mapping[str, tuple[str, Mapping[str, Any]]] | None = None,
         start_from: str | None = None, progress: Progress | None = None,
         lookup: Callable[[str, str], Mapping[str, Any] | None] | None = None,
-        on_stage: Callable[[str, str, Mapping[str, Any]], None] | None = None) -> RunResult:
+        on_stage: Callable[[str, str, StageOutput], None] | None = None) -> RunResult:
     """Run every stage on `inputs`, reusing `cached` stages whose key is unchanged.
 
     Parameters
@@ -79,17 +84,22 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
     settings : AnalysisSettings
         The choices of every stage.
     cached : mapping, optional
-        Stage name -> (key, outputs) from an earlier run (`read_cached_stages`).
+        Stage name -> (key, outputs tree) from an earlier run (`read_cached_stages`).
     start_from : str, optional
         Re-run this stage and all after it even if cached.
     progress : callable, optional
         ``progress(stage, done, total)`` for progress bars.
     lookup : callable, optional
-        ``lookup(stage, key)`` -> the outputs kept for that stage and key, or None
+        ``lookup(stage, key)`` -> the outputs tree kept for that stage and key, or None
         (`analysis.pipeline.stage_cache.StageCache.lookup`); asked when `cached` has no match.
     on_stage : callable, optional
         ``on_stage(stage, key, outputs)``, called the moment each recomputed stage ends, to keep
         its outputs (`analysis.pipeline.stage_cache.StageCache.store`).
+
+    Returns
+    -------
+    RunResult
+        Every stage's outputs, their cache keys, which ran, the summary and the stages' times.
 
     Raises
     ------
@@ -101,7 +111,7 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
     if start_from is not None and start_from not in STAGES:
         raise ArgumentError(f"--from {start_from!r}: no such stage; stages: {', '.join(STAGES)}")
     cached = cached or {}
-    outputs: dict[str, dict[str, Any]] = {}
+    outputs = StageOutputs()
     keys: dict[str, str] = {}
     recomputed: list[str] = []
     seconds: dict[str, float] = {}
@@ -111,17 +121,18 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
         forced = forced or name == start_from
         key = _key(previous, {k: v for k, v in section_dict(settings, section).items()
                               if (section, k) not in NOT_IN_KEY})
-        kept = None if forced else _kept(cached.get(name), key, lambda: lookup and lookup(name, key))
+        kept = None if forced else _kept(name, cached.get(name), key, lambda: lookup and lookup(name, key))
         if kept is not None:
-            outputs[name] = dict(kept)
+            outputs = outputs.with_stage(name, kept)
         else:
             started = time.perf_counter()
-            outputs[name] = function(inputs, settings, outputs, progress)
+            output = function(inputs, settings, outputs, progress)
             seconds[name] = time.perf_counter() - started
+            outputs = outputs.with_stage(name, output)
             recomputed.append(name)
             forced = True  # everything downstream of a recomputed stage is stale
             if on_stage is not None:
-                on_stage(name, key, outputs[name])
+                on_stage(name, key, output)
         keys[name] = key
         previous = key
     return RunResult(outputs, keys, recomputed, summarise(inputs, settings, outputs), seconds)
@@ -131,12 +142,23 @@ def run(inputs: Inputs, settings: AnalysisSettings, *,
 NOT_IN_KEY = {("dic", "scheduler"), ("dic", "memory_mb")}
 
 
-def _kept(hit: tuple[str, Mapping[str, Any]] | None, key: str,
-          look: Callable[[], Mapping[str, Any] | None]) -> Mapping[str, Any] | None:
-    """The outputs kept for a stage under `key`: `hit` when its key matches, else `look()`."""
-    if hit is not None and hit[0] == key:
-        return hit[1]
-    return look() or None
+def _kept(name: str, hit: tuple[str, Mapping[str, Any]] | None, key: str,
+          look: Callable[[], Mapping[str, Any] | None]) -> StageOutput | None:
+    """Stage `name`'s outputs kept under `key`: `hit` when its key matches, else `look()`'s.
+
+    A kept tree that does not make the stage's outputs (another version's) is not kept.
+    """
+    for tree in ((hit[1] if hit is not None and hit[0] == key else None), None):
+        tree = tree if tree is not None else look()
+        if not tree:
+            return None
+        try:
+            return output_from_tree(name, tree)
+        except OutputsMismatch:
+            if hit is None or hit[0] != key:
+                return None
+            hit = None  # the results file's copy is stale: try the stage cache's
+    return None
 
 
 def _key(previous: str, section: Mapping[str, Any]) -> str:

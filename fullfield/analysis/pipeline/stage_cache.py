@@ -9,12 +9,12 @@ stage), its cache files are removed.
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import h5py
 
+from fullfield.analysis.pipeline.outputs import StageOutput
 from fullfield.analysis.pipeline.results_file import RESULTS_SCHEMA, read_stage
 from fullfield.drivers.storage.disk_array import LAZY_BYTES
 from fullfield.drivers.storage.h5write import atomic_h5, holds_records, tree_nbytes
@@ -45,7 +45,7 @@ class StageCache:
         self.folder = self.out / CACHE_FOLDER
 
     def lookup(self, name: str, key: str) -> dict[str, Any] | None:
-        """The outputs of stage `name` computed under `key`, or None when none is kept.
+        """The outputs tree of stage `name` computed under `key`, or None when none is kept.
 
         Parameters
         ----------
@@ -53,6 +53,13 @@ class StageCache:
             Stage name (``"dic"``).
         key : str
             The stage's cache key in this run.
+
+        Returns
+        -------
+        dict or None
+            The tree (`analysis.pipeline.outputs.StageOutput.from_tree` makes the outputs of
+            it): from ``.cache/<name>.h5``, else from the published ``results.h5``; None when
+            neither holds the stage under `key` (or the cache file is damaged).
         """
         path = self.folder / f"{name}.h5"
         if path.is_file():
@@ -65,7 +72,7 @@ class StageCache:
                 pass  # a damaged cache file is only a lost shortcut: the stage runs again
         return read_stage(self.out / "results.h5", name, key)
 
-    def store(self, name: str, key: str, outputs: Mapping[str, Any]) -> None:
+    def store(self, name: str, key: str, outputs: StageOutput) -> None:
         """Keep stage `name`'s outputs under `key` (written atomically).
 
         Parameters
@@ -74,18 +81,19 @@ class StageCache:
             Stage name.
         key : str
             Its cache key.
-        outputs : mapping
-            The stage's outputs tree.
+        outputs : StageOutput
+            The stage's outputs (stored as their tree, `StageOutput.to_tree`).
 
         Raises
         ------
         StorageError
             When the file cannot be written (disk full, no permission).
         """
-        with atomic_h5(self.folder / f"{name}.h5", tree_nbytes(outputs), on_disk=holds_records(outputs)) as h5:
+        tree = outputs.to_tree()
+        with atomic_h5(self.folder / f"{name}.h5", tree_nbytes(tree), on_disk=holds_records(tree)) as h5:
             h5.attrs["schema_version"] = RESULTS_SCHEMA
             h5.attrs["key"] = key
-            write_tree(h5.create_group("outputs"), outputs)
+            write_tree(h5.create_group("outputs"), tree)
 
     @property
     def scratch(self) -> Path:

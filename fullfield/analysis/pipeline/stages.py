@@ -1,9 +1,10 @@
-"""The stages of ``analyze``: each turns records and earlier outputs into an outputs tree.
+"""The stages of ``analyze``: each turns records and earlier outputs into its outputs.
 
-Every stage is ``run_<name>(inputs, settings, done, progress) -> dict`` where
-``done`` holds the earlier stages' outputs (as `analysis.pipeline.run` passes
-them) and the returned dict holds only arrays, scalars, text and nested dicts,
-so that it can be cached in ``results.h5`` and read back unchanged.
+Every stage is ``run_<name>(inputs, settings, done, progress) -> <Name>Output`` where
+``done`` (`analysis.pipeline.outputs.StageOutputs`) holds the earlier stages' outputs (as
+`analysis.pipeline.run` passes them) and the returned frozen dataclass
+(`analysis.pipeline.outputs`) holds only arrays, scalars, text and nested outputs, so that it
+can be cached in ``results.h5`` and read back unchanged.
 
 Conventions at the stage boundaries: positions along the beam in m from its
 left end as the camera sees it; deflections in m, positive up (image rows grow
@@ -13,8 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from collections.abc import Callable, Mapping
-from typing import Any
+from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
 
@@ -24,6 +25,10 @@ from fullfield.analysis.errors import AnalysisError
 from fullfield.analysis.fe import beam_from_spec
 from fullfield.analysis.updating import MeasuredModes, mac, update
 from fullfield.analysis.pipeline.column_records import ColumnRecords
+from fullfield.analysis.pipeline.inputs import Inputs
+from fullfield.analysis.pipeline.outputs import (DicOutput, EmaOutput, FrfOutput, RouteUpdate, StageOutputs,
+                                                 UpdateOutput, needed)
+from fullfield.analysis.pipeline.settings import AnalysisSettings
 from fullfield.analysis.pipeline.summary import END_MARGIN
 from fullfield.drivers.storage.disk_array import row_blocks
 from fullfield.analysis.updating.anomalies import anomaly_support
@@ -37,7 +42,7 @@ Progress = Callable[[str, int, int], None] | None
 RIGID_MAC = 0.9
 
 
-def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
+def run_dic(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, progress: Progress) -> DicOutput:
     """Track a grid of subsets on the beam's face; average each column; convert to m.
 
     The face and its tilt t (rad, positive: right end higher) come from
@@ -65,12 +70,17 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         every record in memory).
     settings : AnalysisSettings
         Every stage's settings; this stage reads ``settings.dic``.
-    done : mapping
-        Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
-        passes them); not used (DIC is the first stage).
+    done : StageOutputs
+        Outputs of the stages before (as `analysis.pipeline.run` passes them); not used (DIC
+        is the first stage).
     progress : callable or None
         ``progress(stage, done, total)``, called with stage ``"dic"`` after each chunk, in
         subset-frames (points tracked x frames); None: no reports.
+
+    Returns
+    -------
+    DicOutput
+        The tracked columns' positions and motion (m), the subsets and their quality.
     """
     s = settings.dic
     video = inputs.video
@@ -83,8 +93,11 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     if s.subset == "auto":
         subset: int | tuple[int, int] = (dic.subset_height_inside(face, s.edge_margin, s.subset_width),
                                          s.subset_width)
+    elif isinstance(s.subset, int):
+        subset = int(s.subset)
     else:
-        subset = int(s.subset) if isinstance(s.subset, int) else tuple(int(v) for v in s.subset)
+        # [height, width] as the settings give it; `dic.subset_shape` refuses any other length
+        subset = cast("tuple[int, int]", tuple(int(v) for v in s.subset))
     if s.roi == "auto":
         # Subset centres whose pixels and taps stay inside the face (as far as the face allows).
         points, roi = dic.face_grid(face, subset, s.edge_margin, s.rows, s.step)
@@ -99,8 +112,8 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     n_points = len(points)
     # In subset-frames (points x frames): the unit DIC throughput is quoted in.
     report = (lambda d, t: progress("dic", d * n_points, t * n_points)) if progress else None
-    options = dict(tol=s.tolerance, max_iter=s.max_iterations, chunk_frames=s.chunk_frames, progress=report,
-                   direction=s.direction, criterion=s.criterion)
+    options = dic.TrackOptions(tol=s.tolerance, max_iter=s.max_iterations, chunk_frames=s.chunk_frames,
+                               direction=s.direction, criterion=s.criterion)
     motion = _beam_motion(face.tilt, video.mm_per_px)
     scratch = getattr(inputs, "scratch", None)
     n_cols = len(np.unique(points[:, 1]))
@@ -111,14 +124,15 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         if scratch is not None and 16 * n_cols * n_frames > s.memory_mb * 2 ** 20:
             records = ColumnRecords(scratch, n_cols, n_frames, motion)
         try:
-            result = dic.track_columns(video.frames, points, subset, s.reference, sink=records, **options)
+            result = dic.track_columns(video.frames, points, subset, s.reference, options, progress=report,
+                                       sink=records)
         except BaseException:
             if records is not None:
                 records.discard()
             raise
     else:
-        result = dic.columns_of(dic.track(video.frames, points, subset, s.reference, scheduler=s.scheduler,
-                                          **options))
+        result = dic.columns_of(dic.track(video.frames, points, subset, s.reference, options, progress=report,
+                                          scheduler=s.scheduler))
     columns = result.columns
     if face.tilt == 0.0:
         positions = (columns - left) * video.mm_per_px / 1000.0
@@ -142,27 +156,27 @@ def run_dic(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     else:
         deflection, axial = records.finish(keep)
     time = (np.arange(n_frames) - video.trigger_frame) / video.fps
-    return {
-        "points": result.points,
-        "subset": np.atleast_1d(subset),
-        "roi": np.asarray(roi),
-        "face": np.asarray([face.top, face.bottom, face.left, face.right]),
-        "tilt_deg": float(face.tilt_deg),
-        "left_edge_px": left,
-        "first_frame": np.asarray(video.frames[s.reference]),
-        "positions_m": positions[keep],
-        "displacement_m": deflection,
-        "horizontal_m": axial,
-        "lost_locations_m": positions[~keep],
-        "time_s": time,
-        "fps": float(video.fps),
-        "trigger_frame": int(video.trigger_frame),
-        "zncc_min": result.zncc_min,
-        "noise_gain": result.noise_gain,
-        "n_invalid_points": int((~result.valid).sum()),
-        "point_direction": result.direction,
-        "point_layout": layout,
-    }
+    return DicOutput(
+        points=result.points,
+        subset=np.atleast_1d(subset),
+        roi=np.asarray(roi),
+        face=np.asarray([face.top, face.bottom, face.left, face.right]),
+        tilt_deg=float(face.tilt_deg),
+        left_edge_px=left,
+        first_frame=np.asarray(video.frames[s.reference]),
+        positions_m=positions[keep],
+        displacement_m=deflection,
+        horizontal_m=axial,
+        lost_locations_m=positions[~keep],
+        time_s=time,
+        fps=float(video.fps),
+        trigger_frame=int(video.trigger_frame),
+        zncc_min=result.zncc_min,
+        noise_gain=result.noise_gain,
+        n_invalid_points=int((~result.valid).sum()),
+        point_direction=result.direction,
+        point_layout=layout,
+    )
 
 
 def _beam_motion(tilt: float, mm_per_px: float):
@@ -217,7 +231,7 @@ def _texture_points(reference: np.ndarray, face: Any, subset, s: Any) -> tuple[n
     return choice.points, roi
 
 
-def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
+def run_frf(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, progress: Progress) -> FrfOutput:
     """Accelerometer accelerances and camera receptances on the same lines of the band.
 
     Parameters
@@ -227,11 +241,16 @@ def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         accelerometer channels) and any roving hits.
     settings : AnalysisSettings
         Every stage's settings; this stage reads ``settings.frf``.
-    done : mapping
-        Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
-        passes them); reads ``done["dic"]``.
+    done : StageOutputs
+        Outputs of the stages before (as `analysis.pipeline.run` passes them); reads
+        ``done.dic``.
     progress : callable or None
         ``progress(stage, done, total)`` callback; this stage does not call it.
+
+    Returns
+    -------
+    FrfOutput
+        The camera receptances and accelerometer accelerances on the same frequency lines.
     """
     s = settings.frf
     daq = inputs.daq
@@ -246,11 +265,11 @@ def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     if not acc_rows:
         raise AnalysisError("the DAQ record has no acceleration channel: the poles come from the accelerometers")
     force = daq.data[force_rows[0]]
-    d = done["dic"]
-    band = tuple(s.band_hz)
-    cam = _by_blocks(d["displacement_m"], lambda rows: modal.h1(
-        force, rows, daq.sample_rate, response_rate=d["fps"], trigger_index=daq.trigger_index,
-        response_trigger_index=d["trigger_frame"], band=band, force_window=_force_window(s), exp_decay=_decay(s),
+    d = needed(done.dic, "dic")
+    band: tuple[float, float] = (s.band_hz[0], s.band_hz[1])
+    cam = _by_blocks(d.displacement_m, lambda rows: modal.h1(
+        force, rows, daq.sample_rate, response_rate=d.fps, trigger_index=daq.trigger_index,
+        response_trigger_index=d.trigger_frame, band=band, force_window=_force_window(s), exp_decay=_decay(s),
         kind="receptance"))
     acc = modal.h1(force, daq.data[acc_rows], daq.sample_rate, trigger_index=daq.trigger_index, band=band,
                  start=cam.start, duration=cam.duration, force_window=_force_window(s), exp_decay=_decay(s),
@@ -258,24 +277,24 @@ def run_frf(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     positions = [daq.channels[i].position for i in acc_rows]
     if any(p is None for p in positions):
         raise AnalysisError("every accelerometer channel needs its position along the beam (ChannelInfo.position)")
-    roving = {}
+    roving: dict[str, Any] = {}
     if inputs.roving_hits is not None:
         roving = _roving_frfs(inputs, s, band, cam.duration)
         if not np.allclose(roving["roving_freq"], cam.freq):
             raise AnalysisError("the roving test's frequency lines differ from the camera test's: record both "
                                 "with the same DAQ duration and sample rate")
-    return {
+    return FrfOutput(
+        freq=cam.freq,
+        cam_frf=cam.frf,
+        acc_frf=acc.frf,
+        acc_names=",".join(daq.channels[i].name for i in acc_rows),
+        acc_positions=np.asarray(positions, float),
+        force_position=float(daq.channels[force_rows[0]].position or np.nan),
+        window_decay=float(cam.window_decay),
+        duration_s=float(cam.duration),
+        start_s=float(cam.start),
         **roving,
-        "freq": cam.freq,
-        "cam_frf": cam.frf,
-        "acc_frf": acc.frf,
-        "acc_names": ",".join(daq.channels[i].name for i in acc_rows),
-        "acc_positions": np.asarray(positions, float),
-        "force_position": float(daq.channels[force_rows[0]].position or np.nan),
-        "window_decay": float(cam.window_decay),
-        "duration_s": float(cam.duration),
-        "start_s": float(cam.start),
-    }
+    )
 
 
 def _by_blocks(records: Any, estimate: Callable[[np.ndarray], Any]) -> Any:
@@ -291,9 +310,9 @@ def _by_blocks(records: Any, estimate: Callable[[np.ndarray], Any]) -> Any:
     return dataclasses.replace(parts[0], frf=np.concatenate([p.frf for p in parts]), coherence=coherence)
 
 
-def _roving_frfs(inputs: Any, s: Any, band: tuple, duration: float) -> dict[str, Any]:
-    """FRFs from each roving hit's force to the accelerometer nearest the first hit, (n_hits, n_freq)."""
-    hits = inputs.roving_hits
+def _roving_frfs(inputs: Inputs, s: Any, band: tuple[float, float], duration: float) -> dict[str, Any]:
+    """`FrfOutput`'s ``roving_*``: FRFs from each roving hit's force to the first hit's accelerometer."""
+    hits = inputs.roving_hits or []
     first = hits[0]
     acc_rows = first.of_kind("acceleration")
     force_rows = first.of_kind("force")
@@ -301,6 +320,8 @@ def _roving_frfs(inputs: Any, s: Any, band: tuple, duration: float) -> dict[str,
         raise AnalysisError("the roving test needs a force and an acceleration channel in every hit")
     # The accelerometer the roving FRFs are read at: the first one (any fixed one will do).
     sensor = first.channels[acc_rows[0]]
+    if sensor.position is None:
+        raise AnalysisError(f"the roving test's accelerometer {sensor.name!r} needs its position along the beam")
     frfs = []
     for k, hit in enumerate(hits):
         try:
@@ -315,7 +336,7 @@ def _roving_frfs(inputs: Any, s: Any, band: tuple, duration: float) -> dict[str,
             "roving_sensor_position": float(sensor.position)}
 
 
-def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
+def run_ema(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, progress: Progress) -> EmaOutput:
     """LSCF poles from the accelerometers; LSFD shapes, with those poles, from camera and accelerometers.
 
     Parameters
@@ -325,15 +346,20 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
         comes from the FRF stage).
     settings : AnalysisSettings
         Every stage's settings; this stage reads ``settings.ema``.
-    done : mapping
-        Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
-        passes them); reads ``done["frf"]``.
+    done : StageOutputs
+        Outputs of the stages before (as `analysis.pipeline.run` passes them); reads
+        ``done.frf``.
     progress : callable or None
         ``progress(stage, done, total)`` callback; this stage does not call it.
+
+    Returns
+    -------
+    EmaOutput
+        The poles, the camera and accelerometer shapes, and the stabilisation chart.
     """
     s = settings.ema
-    f = done["frf"]
-    freq = np.asarray(f["freq"])
+    f = needed(done.frf, "frf")
+    freq = np.asarray(f.freq)
     band = (max(s.min_frequency_hz, float(freq[1])), float(freq[-1]))
     n_lines = int(np.count_nonzero((freq >= band[0]) & (freq <= band[1])))
     # A narrow band holds few lines: cap the order there rather than refuse to look.
@@ -341,8 +367,8 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     if max_order < 4:
         raise AnalysisError(f"the band {band[0]:.0f}-{band[1]:.0f} Hz holds only {n_lines} frequency lines: "
                             "widen frf.band_hz or record longer")
-    stability = modal.lscf(np.asarray(f["acc_frf"]), freq, max_order=max_order, band=band, kind="accelerance",
-                         window_decay=f["window_decay"])
+    stability = modal.lscf(np.asarray(f.acc_frf), freq, max_order=max_order, band=band, kind="accelerance",
+                           window_decay=f.window_decay)
     try:
         poles = modal.select_poles(stability, approx_frequencies=s.approx_frequencies_hz)
     except AnalysisError as exc:
@@ -354,56 +380,57 @@ def run_ema(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> di
     lscf_poles, refinement = poles, "none"
     if s.refine_poles != "none":
         try:
-            poles = modal.refine_poles(poles, np.asarray(f["acc_frf"]), freq, kind="accelerance",
+            poles = modal.refine_poles(poles, np.asarray(f.acc_frf), freq, kind="accelerance",
                                        method=s.refine_poles, band=band)
             refinement = s.refine_poles
         except AnalysisError as exc:
             # The LSCF poles stay usable; the reason is kept with the results.
             refinement = f"failed, LSCF poles kept: {exc}"
     fit_band = (max(band[0], s.lsfd_start_fraction * float(np.min(poles.frequencies))), band[1])
-    cam = modal.lsfd(np.asarray(f["cam_frf"]), freq, poles, kind="receptance", residuals=s.residuals,
-                   band=fit_band, window_decay=f["window_decay"])
-    acc = modal.lsfd(np.asarray(f["acc_frf"]), freq, poles, kind="accelerance", residuals=s.residuals,
-                   band=fit_band, window_decay=f["window_decay"])
-    acc_positions = np.asarray(f["acc_positions"])
-    driving = np.flatnonzero(np.isclose(acc_positions, f["force_position"], atol=1e-3))
+    cam = modal.lsfd(np.asarray(f.cam_frf), freq, poles, kind="receptance", residuals=s.residuals,
+                     band=fit_band, window_decay=f.window_decay)
+    acc = modal.lsfd(np.asarray(f.acc_frf), freq, poles, kind="accelerance", residuals=s.residuals,
+                     band=fit_band, window_decay=f.window_decay)
+    acc_positions = np.asarray(f.acc_positions)
+    driving = np.flatnonzero(np.isclose(acc_positions, f.force_position, atol=1e-3))
     acc_shapes = modal.modal_shapes(acc, driving_point=int(driving[0]) if driving.size else None)
     cam_shapes = modal.modal_shapes(cam)
-    roving = {}
-    if "roving_frf" in f:
-        fit = modal.lsfd(np.asarray(f["roving_frf"]), freq, poles, kind="accelerance", residuals=s.residuals,
-                       band=fit_band, window_decay=f["window_decay"])
-        hit_at = np.flatnonzero(np.isclose(f["roving_positions"], f["roving_sensor_position"], atol=1e-3))
-        roving_shapes = modal.modal_shapes(fit, driving_point=int(hit_at[0]) if hit_at.size else None)
-        roving = {"roving_shapes": roving_shapes.shapes, "roving_scaling": roving_shapes.scaling}
-    return {
-        **roving,
-        "frequencies_hz": poles.frequencies,
-        "lsfd_band_hz": np.asarray(fit_band),
-        "damping_ratio": poles.damping,
-        "damping_std": poles.damping_std,
-        "frequency_std_hz": poles.frequency_std,
-        "lscf_frequencies_hz": lscf_poles.frequencies,
-        "lscf_damping_ratio": lscf_poles.damping,
-        "pole_refinement": refinement,
-        "lambdas": poles.lambdas,
-        "support": poles.support,
-        "camera_shapes": cam_shapes.shapes,
-        "camera_shape_std": cam_shapes.std,
-        "camera_collinearity": cam_shapes.collinearity,
-        "camera_fit_rms": cam.residual_rms,
-        "acc_shapes": acc_shapes.shapes,
-        "acc_scaling": acc_shapes.scaling,
-        "stab_freq": stability.frequency,
-        "stab_order": stability.order,
-        "stab_stable": np.asarray(stability.stable_shape, bool),
-        "stab_stable_freq": np.asarray(stability.stable_freq, bool),
-        "stab_stable_damping": np.asarray(stability.stable_damping, bool),
-        "stab_physical": np.asarray(stability.physical, bool),
-    }
+    roving_shapes = roving_scaling = None
+    if f.roving_frf is not None and f.roving_positions is not None and f.roving_sensor_position is not None:
+        fit = modal.lsfd(np.asarray(f.roving_frf), freq, poles, kind="accelerance", residuals=s.residuals,
+                         band=fit_band, window_decay=f.window_decay)
+        hit_at = np.flatnonzero(np.isclose(f.roving_positions, f.roving_sensor_position, atol=1e-3))
+        roving = modal.modal_shapes(fit, driving_point=int(hit_at[0]) if hit_at.size else None)
+        roving_shapes, roving_scaling = roving.shapes, roving.scaling
+    return EmaOutput(
+        frequencies_hz=poles.frequencies,
+        lsfd_band_hz=np.asarray(fit_band),
+        damping_ratio=poles.damping,
+        damping_std=poles.damping_std,
+        frequency_std_hz=poles.frequency_std,
+        lscf_frequencies_hz=lscf_poles.frequencies,
+        lscf_damping_ratio=lscf_poles.damping,
+        pole_refinement=refinement,
+        lambdas=poles.lambdas,
+        support=poles.support,
+        camera_shapes=cam_shapes.shapes,
+        camera_shape_std=cam_shapes.std,
+        camera_collinearity=cam_shapes.collinearity,
+        camera_fit_rms=cam.residual_rms,
+        acc_shapes=acc_shapes.shapes,
+        acc_scaling=acc_shapes.scaling,
+        stab_freq=stability.frequency,
+        stab_order=stability.order,
+        stab_stable=np.asarray(stability.stable_shape, bool),
+        stab_stable_freq=np.asarray(stability.stable_freq, bool),
+        stab_stable_damping=np.asarray(stability.stable_damping, bool),
+        stab_physical=np.asarray(stability.physical, bool),
+        roving_shapes=roving_shapes,
+        roving_scaling=roving_scaling,
+    )
 
 
-def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) -> dict[str, Any]:
+def run_update(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, progress: Progress) -> UpdateOutput:
     """Update the nominal model to the camera's and (separately) the accelerometers' modes.
 
     Parameters
@@ -413,17 +440,22 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
         the video's ``mm_per_px`` (for the subset's length along the beam).
     settings : AnalysisSettings
         Every stage's settings; this stage reads ``settings.updating``.
-    done : mapping
-        Outputs of the stages before, stage name -> outputs tree (as `analysis.pipeline.run`
-        passes them); reads ``done["dic"]``, ``done["frf"]`` and ``done["ema"]``.
+    done : StageOutputs
+        Outputs of the stages before (as `analysis.pipeline.run` passes them); reads
+        ``done.dic``, ``done.frf`` and ``done.ema``.
     progress : callable or None
         ``progress(stage, done, total)``, called with stage ``"update"`` after every
         iteration: ``done`` counts the iterations against ``total``, the budget of every
         update run (``max_iterations`` per run, two runs per route with ``refine``); a run
         that stops early jumps to its budget's end. None: no reports.
+
+    Returns
+    -------
+    UpdateOutput
+        The modes used, and each route's updated elements (`RouteUpdate`).
     """
     s = settings.updating
-    e, d, f = done["ema"], done["dic"], done["frf"]
+    e, d, f = needed(done.ema, "ema"), needed(done.dic, "dic"), needed(done.frf, "frf")
     n_parameters = ((s.n_elements or inputs.structure.n_elements) * sum(p in ("E", "height") for p in s.parameters)
                     + sum(p == "E_global" for p in s.parameters))
     # The update's normal equations, their factor and the resolution products are dense
@@ -431,16 +463,19 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
     check_fits_memory(8 * 8.0 * n_parameters ** 2, f"the update of {n_parameters} parameters",
                       "lower updating.n_elements (or the model's n_elements)", error=AnalysisError)
     beam = beam_from_spec(inputs.structure, n_elements=s.n_elements, theory=s.theory)
-    freqs = np.asarray(e["frequencies_hz"])
-    cam_x = np.asarray(d["positions_m"])
-    cam_shapes = np.atleast_2d(e["camera_shapes"])
+    freqs = np.asarray(e.frequencies_hz)
+    cam_x = np.asarray(d.positions_m)
+    cam_shapes = np.atleast_2d(e.camera_shapes)
     elastic = _elastic_modes(cam_shapes, cam_x)
     if elastic.size < s.n_modes:
         raise AnalysisError(f"only {elastic.size} elastic modes identified in the band (need updating.n_modes = "
                             f"{s.n_modes}): widen frf.band_hz or lower updating.n_modes")
     use = elastic[: s.n_modes]
-    subset = np.atleast_1d(d["subset"])
-    window = float(subset[-1]) * inputs.video.mm_per_px / 1000.0 if s.model_subset_window else 0.0
+    subset = np.atleast_1d(d.subset)
+    scale = inputs.video.mm_per_px
+    if scale is None:  # the DIC stage refuses such a video; its outputs may come from the cache
+        raise AnalysisError("the video has no image scale (mm/px): the subset's length along the beam is unknown")
+    window = float(subset[-1]) * scale / 1000.0 if s.model_subset_window else 0.0
     # Rigid motion leaks into the shapes of a beam on soft supports; a model held at its ends has
     # none to leave out, and its shapes compared whole keep a wrong support from pairing.
     rigid_free = s.rigid_free and beam.supports == "free-free"
@@ -449,26 +484,22 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
     if s.stop == "discrepancy":
         # The shapes' noise from the LSFD fit (the FRFs' residual carried into the constants);
         # from the shapes' roughness for results cached before it was stored.
-        std = np.atleast_2d(e["camera_shape_std"])[use] if "camera_shape_std" in e else camera.estimated_noise()
+        std = (np.atleast_2d(e.camera_shape_std)[use] if e.camera_shape_std is not None
+               else camera.estimated_noise())
         camera = dataclasses.replace(camera, noise_std=std)
     sets = {
         "camera": camera,
-        "accelerometer": MeasuredModes(freqs[use], np.atleast_2d(e["acc_shapes"])[use], np.asarray(f["acc_positions"]),
+        "accelerometer": MeasuredModes(freqs[use], np.atleast_2d(e.acc_shapes)[use], np.asarray(f.acc_positions),
                                        label="accelerometer", weighting=s.accelerometer_weighting,
                                        eigenvalue_weight=s.eigenvalue_weight),
     }
-    if "roving_shapes" in e:
+    if e.roving_shapes is not None:
         # The paper's accelerometer route: shapes at the roving hammer's hit positions.
         sets["accelerometer"] = MeasuredModes(
-            freqs[use], np.atleast_2d(e["roving_shapes"])[use], np.asarray(f["roving_positions"]),
+            freqs[use], np.atleast_2d(e.roving_shapes)[use], np.asarray(f.roving_positions),
             label="accelerometer", weighting=s.accelerometer_weighting, eigenvalue_weight=s.eigenvalue_weight)
     initial = beam.modes(s.n_modes + 4)
-    out: dict[str, Any] = {
-        "accelerometer_positions": sets["accelerometer"].positions,
-        "modes_used": use,
-        "suspension_modes": np.setdiff1d(np.arange(freqs.size), elastic),
-        "fe_initial_frequencies": initial.frequencies,
-    }
+    routes: dict[str, RouteUpdate] = {}
     centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
     span = (END_MARGIN * beam.length, (1.0 - END_MARGIN) * beam.length)
     # The nominal section: the heights' median off the free ends, where the modes determine the
@@ -489,7 +520,7 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
         tick(0, np.nan)
         measured = sets[route]
         stop = s.stop if measured.noise_std is not None or s.stop != "discrepancy" else "cost"
-        common = dict(parameters=tuple(s.parameters), normalisation=s.normalisation,
+        common: dict[str, Any] = dict(parameters=tuple(s.parameters), normalisation=s.normalisation,
                       max_iterations=s.max_iterations, mac_threshold=s.mac_threshold, stop=stop,
                       tolerance=s.tolerance, discrepancy_factor=s.discrepancy_factor, hold_median=hold)
         result = update(beam, measured, regularisation=s.regularisation, prior=s.prior, smoothness=s.smoothness,
@@ -505,18 +536,27 @@ def run_update(inputs: Any, settings: Any, done: Mapping, progress: Progress) ->
             ticks["done"] = number * budget + s.max_iterations
             result = update(beam, measured, regularisation="paper", prior=np.where(support, 0.0, s.refine_hold),
                             on_iteration=tick, **common)
-        out[route] = _route_outputs(beam, result, measured, sets["camera"], initial)
+        routes[route] = _route_outputs(beam, result, measured, sets["camera"], initial)
         if localisation is not None:
             first, support = localisation
-            out[route].update(localisation_height=np.asarray(first.parameters["height"], float),
-                              localisation_iterations=int(first.iterations),
-                              localisation_stop_reason=first.stop_reason, support=support)
+            routes[route] = dataclasses.replace(
+                routes[route], localisation_height=np.asarray(first.parameters["height"], float),
+                localisation_iterations=int(first.iterations), localisation_stop_reason=first.stop_reason,
+                support=support)
     if progress:
         progress("update", budget * len(s.routes), budget * len(s.routes))
-    return out
+    return UpdateOutput(
+        accelerometer_positions=sets["accelerometer"].positions,
+        modes_used=use,
+        suspension_modes=np.setdiff1d(np.arange(freqs.size), elastic),
+        fe_initial_frequencies=initial.frequencies,
+        **routes,
+    )
 
 
-def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes, initial) -> dict[str, Any]:
+def _route_outputs(beam: Any, result: Any, measured: MeasuredModes, camera: MeasuredModes,
+                   initial: Any) -> RouteUpdate:
+    """One route's `RouteUpdate` from its `analysis.updating.update` result."""
     updated = result.beam
     n = len(measured)
     final = updated.modes(initial.frequencies.size)
@@ -524,32 +564,32 @@ def _route_outputs(beam, result, measured: MeasuredModes, camera: MeasuredModes,
     mac0 = mac(camera.shapes, beam.deflection_at(initial, camera.positions))
     mac1 = mac(camera.shapes, updated.deflection_at(final, camera.positions))
     paired = np.argmax(mac1, axis=1)
-    out = {
-        "element_centres": 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1]),
-        "height": np.asarray(updated.height, float) * np.ones(beam.n_elements),
-        "E": np.asarray(updated.E, float) * np.ones(beam.n_elements),
-        "iterations": int(result.iterations),
-        "stop_reason": result.stop_reason,
-        "cost_history": result.history.cost,
-        "frequencies_updated": final.frequencies,
-        "frequencies_measured": measured.frequencies,
-        "mac_matrix_initial": mac0,
-        "mac_matrix_final": mac1,
-        "mac_initial": mac0.max(axis=1),
-        "mac_final": mac1.max(axis=1),
-        "fe_positions": fine,
-        "fe_shapes": updated.deflection_at(final, fine)[paired[:n]],
-    }
+    moduli = np.asarray(updated.E, float) * np.ones(beam.n_elements)
     if "E_global" in result.parameters:
-        out["E_global"] = float(np.asarray(result.parameters["E_global"]).ravel()[0])
-        out["E_global_std"] = float(np.asarray(result.std["E_global"]).ravel()[0])
+        e_global = float(np.asarray(result.parameters["E_global"]).ravel()[0])
+        e_global_std: float | None = float(np.asarray(result.std["E_global"]).ravel()[0])
     else:
-        out["E_global"] = float(np.mean(out["E"]))
-    if "height" in result.std:
-        out["height_std"] = np.asarray(result.std["height"])
-    if "E" in result.std:
-        out["E_std"] = np.asarray(result.std["E"])
-    return out
+        e_global, e_global_std = float(np.mean(moduli)), None
+    return RouteUpdate(
+        element_centres=0.5 * (beam.node_positions[1:] + beam.node_positions[:-1]),
+        height=np.asarray(updated.height, float) * np.ones(beam.n_elements),
+        E=moduli,
+        iterations=int(result.iterations),
+        stop_reason=result.stop_reason,
+        cost_history=result.history.cost,
+        frequencies_updated=final.frequencies,
+        frequencies_measured=measured.frequencies,
+        mac_matrix_initial=mac0,
+        mac_matrix_final=mac1,
+        mac_initial=mac0.max(axis=1),
+        mac_final=mac1.max(axis=1),
+        fe_positions=fine,
+        fe_shapes=updated.deflection_at(final, fine)[paired[:n]],
+        E_global=e_global,
+        E_global_std=e_global_std,
+        height_std=np.asarray(result.std["height"]) if "height" in result.std else None,
+        E_std=np.asarray(result.std["E"]) if "E" in result.std else None,
+    )
 
 
 def _elastic_modes(shapes: np.ndarray, positions: np.ndarray) -> np.ndarray:

@@ -29,6 +29,9 @@ import numpy as np
 
 from fullfield.analysis.errors import ArgumentError
 from fullfield.analysis.updating import moving_average
+from fullfield.analysis.pipeline.inputs import Inputs
+from fullfield.analysis.pipeline.outputs import StageOutputs
+from fullfield.analysis.pipeline.settings import AnalysisSettings
 
 __all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS", "depth_from_compliance",
            "excess_compliance",
@@ -176,7 +179,7 @@ def depth_from_compliance(compliance: float, width: float, height: float) -> flo
     return float(height * (1.0 - (1.0 + max(float(compliance), 0.0) / width) ** (-1.0 / 3.0)))
 
 
-def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+def summarise(inputs: Inputs, settings: AnalysisSettings, outputs: StageOutputs) -> dict[str, Any]:
     """Headline figures from the stage outputs (and /truth when the session has it).
 
     Parameters
@@ -187,9 +190,8 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
     settings : AnalysisSettings
         The run's settings: only ``updating.anomaly_width_m`` is read (the figures depend on
         the outputs otherwise).
-    outputs : mapping
-        Stage name -> outputs tree; the ``"ema"`` and ``"update"`` trees are read, either
-        may be missing.
+    outputs : StageOutputs
+        The stages' outputs; ``ema`` and ``update`` are read, either may be None (not run).
 
     Returns
     -------
@@ -214,32 +216,30 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         ``<route>_position_error``, ``_depth_error``, ``_compliance_error`` (a notch of known
         width), ``_E_error`` and ``frequency_errors``.
     """
-    ema = outputs.get("ema", {})
-    update = outputs.get("update", {})
+    ema = outputs.ema
     summary: dict[str, Any] = {
-        "frequencies_hz": np.asarray(ema.get("frequencies_hz", [])),
-        "damping_ratio": np.asarray(ema.get("damping_ratio", [])),
-        "damping_std": np.asarray(ema.get("damping_std", np.full(np.shape(ema.get("damping_ratio", [])), np.nan))),
+        "frequencies_hz": np.asarray(ema.frequencies_hz if ema is not None else []),
+        "damping_ratio": np.asarray(ema.damping_ratio if ema is not None else []),
+        "damping_std": np.asarray(ema.damping_std if ema is not None else []),
     }
     spec = inputs.structure
     truth = inputs.truth or {}
     known_width = getattr(getattr(settings, "updating", None), "anomaly_width_m", None)
-    for route, result in update.items():
-        if not isinstance(result, Mapping) or "height" not in result:
-            continue
-        positions = np.asarray(result["element_centres"])
+    routes = outputs.update.routes if outputs.update is not None else {}
+    for route, result in routes.items():
+        positions = np.asarray(result.element_centres)
         span = (END_MARGIN * spec.length, (1.0 - END_MARGIN) * spec.length)
-        height = np.asarray(result["height"])
+        height = np.asarray(result.height)
         position, depth = largest_reduction(positions, height, spec.height, span=span)
         # The dips beside the largest come from the localisation profile when the anomalies were
         # quantified on their own: the final profile is nominal elsewhere by construction.
-        searched = np.asarray(result.get("localisation_height", height))
-        first = (largest_reduction(positions, searched, spec.height, span=span) if "localisation_height" in result
-                 else (position, depth))
+        localised = result.localisation_height is not None
+        searched = np.asarray(result.localisation_height if localised else height)
+        first = largest_reduction(positions, searched, spec.height, span=span) if localised else (position, depth)
         element_position, element_depth = largest_reduction(positions, searched, spec.height, smooth=1, span=span)
         second_position, second_depth = second_reduction(positions, searched, spec.height, first[0],
                                                          SECOND_DIP_SEPARATION * spec.length, span=span)
-        summary[f"{route}_E_global"] = float(result.get("E_global", np.nan))
+        summary[f"{route}_E_global"] = float(result.E_global)
         summary[f"{route}_anomaly_position_m"] = position
         summary[f"{route}_anomaly_depth_m"] = depth
         inside = (positions >= span[0]) & (positions <= span[1])
@@ -256,13 +256,11 @@ def summarise(inputs: Any, settings: Any, outputs: Mapping[str, Mapping[str, Any
         summary[f"{route}_second_dip_position_m"] = second_position
         summary[f"{route}_second_dip_depth_m"] = second_depth
         summary[f"{route}_ambiguous"] = bool(first[1] > 0 and second_depth >= AMBIGUOUS_RATIO * first[1])
-        if "frequencies_updated" in result and "frequencies_measured" in result and "mac_matrix_final" in result:
-            paired = np.argmax(np.asarray(result["mac_matrix_final"]), axis=1)
-            measured = np.asarray(result["frequencies_measured"], float)
-            summary[f"{route}_model_frequency_errors"] = (
-                np.asarray(result["frequencies_updated"], float)[paired] / measured - 1.0)
-        summary[f"{route}_iterations"] = int(result.get("iterations", 0))
-        summary[f"{route}_stop_reason"] = str(result.get("stop_reason", ""))
+        paired = np.argmax(np.asarray(result.mac_matrix_final), axis=1)
+        measured = np.asarray(result.frequencies_measured, float)
+        summary[f"{route}_model_frequency_errors"] = np.asarray(result.frequencies_updated, float)[paired] / measured - 1.0
+        summary[f"{route}_iterations"] = int(result.iterations)
+        summary[f"{route}_stop_reason"] = str(result.stop_reason)
         notch = truth.get("notch") if isinstance(truth.get("notch"), Mapping) else None
         if notch:
             summary[f"{route}_position_error"] = abs(position - float(notch["position"])) / spec.length

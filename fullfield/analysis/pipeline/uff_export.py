@@ -13,9 +13,9 @@ then 2411 with the nodes its records name, then its 58 or 55 records. One node n
 serves every file of a run, so that the same number is the same point everywhere:
 
 - camera points ``10001, 10002, ...`` (``CAMERA_NODE_BASE + 1 + i``) in the order of
-  ``dic["positions_m"]``;
+  ``DicOutput.positions_m``;
 - accelerometers ``20001, 20002, ...`` (``ACCELEROMETER_NODE_BASE + 1 + i``) in the order of
-  ``frf["acc_names"]``;
+  ``FrfOutput.acc_names``;
 - the hit (the FRFs' reference): the node of the accelerometer it lies within 1 mm of (the
   driving point, as `stages.run_ema` takes it for mass normalisation), so that the
   driving-point FRF reads ``rsp_node == ref_node`` as modal software expects; else its own
@@ -38,23 +38,22 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pyuff
 
 from fullfield.analysis.errors import AnalysisError, ArgumentError
+from fullfield.analysis.pipeline.outputs import DicOutput, EmaOutput, FrfOutput
 from fullfield.drivers.storage.atomic import atomic_path
-
-if TYPE_CHECKING:
-    from fullfield.drivers.storage.fileset import FileSet
+from fullfield.drivers.storage.fileset import FileSet
 
 __all__ = ["ACCELEROMETER_NODE_BASE", "CAMERA_NODE_BASE", "HIT_NODE", "read_uff", "write_frf_uff",
            "write_run_uff", "write_shapes_uff"]
 
-#: Camera point i (0-based, left to right as in ``dic["positions_m"]``) is node CAMERA_NODE_BASE + 1 + i.
+#: Camera point i (0-based, left to right as in ``DicOutput.positions_m``) is node CAMERA_NODE_BASE + 1 + i.
 CAMERA_NODE_BASE = 10000
-#: Accelerometer i (0-based, in the order of ``frf["acc_names"]``) is node ACCELEROMETER_NODE_BASE + 1 + i.
+#: Accelerometer i (0-based, in the order of ``FrfOutput.acc_names``) is node ACCELEROMETER_NODE_BASE + 1 + i.
 ACCELEROMETER_NODE_BASE = 20000
 #: The hit's node where it is not at an accelerometer (or its position is unknown).
 HIT_NODE = 30001
@@ -81,12 +80,12 @@ _SCALING_NOTE = {
 def _nodes(nodes: Sequence[int] | None, n: int, what: str) -> np.ndarray:
     if nodes is None:
         return np.arange(1, n + 1)
-    nodes = np.asarray(nodes, dtype=int)
-    if nodes.shape != (n,):
-        raise ArgumentError(f"{what}: {nodes.size} node numbers given for {n} locations")
-    if np.any(nodes < 1):
+    numbers = np.asarray(nodes, dtype=int)
+    if numbers.shape != (n,):
+        raise ArgumentError(f"{what}: {numbers.size} node numbers given for {n} locations")
+    if np.any(numbers < 1):
         raise ArgumentError(f"{what}: UFF node numbers must be >= 1")
-    return nodes
+    return numbers
 
 
 def _check_dir(direction: int) -> int:
@@ -300,12 +299,6 @@ def write_shapes_uff(path: str | os.PathLike, shapes: np.ndarray, frequencies: n
                              modal_mass=modal_mass, description=description, notes=notes, geometry=geometry))
 
 
-def _field(mapping: Mapping[str, Any], key: str, stage: str) -> Any:
-    if key not in mapping:
-        raise ArgumentError(f"write_run_uff: the {stage} outputs have no {key!r}")
-    return mapping[key]
-
-
 def _text(value: Any) -> str:
     """A text output as str (HDF5 gives bytes back for some)."""
     if isinstance(value, np.ndarray):
@@ -324,8 +317,7 @@ def _positions(value: Any, n: int, what: str) -> np.ndarray:
     return x
 
 
-def write_run_uff(outputs: FileSet, frf: Mapping[str, Any], ema: Mapping[str, Any],
-                  dic: Mapping[str, Any]) -> dict[str, np.ndarray]:
+def write_run_uff(outputs: FileSet, frf: FrfOutput, ema: EmaOutput, dic: DicOutput) -> dict[str, np.ndarray]:
     """Write a run's four UFF files into its file set, with one node numbering for all.
 
     The files, each starting with dataset 164 (SI) and 2411 (the nodes its records name):
@@ -343,7 +335,7 @@ def write_run_uff(outputs: FileSet, frf: Mapping[str, Any], ema: Mapping[str, An
     or 30001; responses and reference along +y (code 2). The id lines (id3..id5) of every
     record say where the hit was and the shapes' scaling.
 
-    Where ``frf["force_position"]`` is NaN (the hit position was not given), the FRFs keep the
+    Where ``frf.force_position`` is NaN (the hit position was not given), the FRFs keep the
     hit node 30001 as their reference, the files hold no node 30001 (a UFF node needs
     coordinates; a guessed one would put the excitation where it was not), and the records'
     id lines say "hit position unknown". Nothing is raised: the FRFs and shapes are still
@@ -355,18 +347,18 @@ def write_run_uff(outputs: FileSet, frf: Mapping[str, Any], ema: Mapping[str, An
     outputs : FileSet
         The run's files (`drivers.storage.fileset.FileSet`); the four files join it (published with
         the rest by the caller).
-    frf : mapping
-        The FRF stage's outputs: ``freq`` (n_freq,) Hz, equally spaced; ``cam_frf``
+    frf : FrfOutput
+        The FRF stage's outputs; read: ``freq`` (n_freq,) Hz, equally spaced; ``cam_frf``
         (n_cam, n_freq) complex receptance, m/N; ``acc_frf`` (n_acc, n_freq) complex
         accelerance, m/s^2/N; ``acc_positions`` (n_acc,) m; ``acc_names`` (comma-joined
-        channel names, str); ``force_position`` (float, m; NaN when unknown).
-    ema : mapping
-        The EMA stage's outputs: ``camera_shapes`` (n_modes, n_cam), unit-max;
+        channel names); ``force_position`` (m; NaN when unknown).
+    ema : EmaOutput
+        The EMA stage's outputs; read: ``camera_shapes`` (n_modes, n_cam), unit-max;
         ``acc_shapes`` (n_modes, n_acc); ``acc_scaling`` ("mass-normalised" or "unit-max");
         ``frequencies_hz`` (n_modes,) Hz; ``damping_ratio`` (n_modes,).
-    dic : mapping
-        The DIC stage's outputs: ``positions_m`` (n_cam,), each camera point's position along
-        the beam from its left end, m.
+    dic : DicOutput
+        The DIC stage's outputs; read: ``positions_m`` (n_cam,), each camera point's position
+        along the beam from its left end, m.
 
     Returns
     -------
@@ -379,29 +371,29 @@ def write_run_uff(outputs: FileSet, frf: Mapping[str, Any], ema: Mapping[str, An
     Raises
     ------
     ArgumentError
-        Before any file is written: a missing output, arrays whose sizes disagree, positions
+        Before any file is written: arrays whose sizes disagree, positions
         with NaN/inf, an unknown shape scaling, more than 9999 points of a kind, and whatever
         :func:`write_frf_uff` and :func:`write_shapes_uff` refuse.
     StorageError
         When a file cannot be written (from `drivers.storage.fileset.FileSet.file`).
     """
-    freq = np.asarray(_field(frf, "freq", "frf"), dtype=float)
-    cam_frf = np.atleast_2d(np.asarray(_field(frf, "cam_frf", "frf")))
-    acc_frf = np.atleast_2d(np.asarray(_field(frf, "acc_frf", "frf")))
-    cam_x = _positions(_field(dic, "positions_m", "dic"), cam_frf.shape[0], "camera")
-    acc_x = _positions(_field(frf, "acc_positions", "frf"), acc_frf.shape[0], "accelerometer")
-    acc_names = [n.strip() for n in _text(_field(frf, "acc_names", "frf")).split(",")]
+    freq = np.asarray(frf.freq, dtype=float)
+    cam_frf = np.atleast_2d(np.asarray(frf.cam_frf))
+    acc_frf = np.atleast_2d(np.asarray(frf.acc_frf))
+    cam_x = _positions(dic.positions_m, cam_frf.shape[0], "camera")
+    acc_x = _positions(frf.acc_positions, acc_frf.shape[0], "accelerometer")
+    acc_names = [n.strip() for n in _text(frf.acc_names).split(",")]
     if len(acc_names) != acc_x.size:
         raise ArgumentError(f"write_run_uff: {len(acc_names)} accelerometer names for {acc_x.size} FRFs")
-    hit_x = float(np.asarray(frf.get("force_position", np.nan), dtype=float))
-    scaling = _text(_field(ema, "acc_scaling", "ema"))
+    hit_x = float(np.asarray(frf.force_position, dtype=float))
+    scaling = _text(ema.acc_scaling)
     if scaling not in _SCALING_NOTE:
         raise ArgumentError(f"write_run_uff: shape scaling {scaling!r} is unknown; "
                             f"expected one of {sorted(_SCALING_NOTE)}")
-    cam_shapes = np.atleast_2d(np.asarray(_field(ema, "camera_shapes", "ema"), dtype=float))
-    acc_shapes = np.atleast_2d(np.asarray(_field(ema, "acc_shapes", "ema"), dtype=float))
-    freqs = np.atleast_1d(np.asarray(_field(ema, "frequencies_hz", "ema"), dtype=float))
-    damping = np.atleast_1d(np.asarray(_field(ema, "damping_ratio", "ema"), dtype=float))
+    cam_shapes = np.atleast_2d(np.asarray(ema.camera_shapes, dtype=float))
+    acc_shapes = np.atleast_2d(np.asarray(ema.acc_shapes, dtype=float))
+    freqs = np.atleast_1d(np.asarray(ema.frequencies_hz, dtype=float))
+    damping = np.atleast_1d(np.asarray(ema.damping_ratio, dtype=float))
     if cam_shapes.shape[1] != cam_x.size or acc_shapes.shape[1] != acc_x.size:
         raise ArgumentError(f"write_run_uff: shapes at {cam_shapes.shape[1]} camera and {acc_shapes.shape[1]} "
                             f"accelerometer locations for {cam_x.size} and {acc_x.size} FRFs")

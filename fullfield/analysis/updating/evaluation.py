@@ -127,8 +127,9 @@ class Evaluator:
         z = np.concatenate([r.vector() for r in results])
         w = np.concatenate([r.weights() for r in results])
         expected = None
-        if all(r.expected_cost is not None for r in results):
-            expected = float(sum(r.expected_cost for r in results))
+        known = [r.expected_cost for r in results if r.expected_cost is not None]
+        if len(known) == len(results):  # every set has noise levels
+            expected = float(sum(known))
         return Evaluation(beam, modes, results, z, w, float(np.sum(w * z * z)), expected)
 
     def jacobian(self, theta: np.ndarray, ev: Evaluation) -> np.ndarray:

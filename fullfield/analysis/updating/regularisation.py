@@ -180,13 +180,13 @@ def regularisation_weight(regularisation: str | float, w: np.ndarray, a: np.ndar
     bb = float(b @ b)
     cs = paper * np.logspace(-6, 4, 61)
     n = len(b)
-    resid, norm, trace = [], [], []
+    resid_c, norm_c, trace_c = [], [], []
     for c in cs:
         f = 1.0 / (sig2 + c)
-        resid.append(max(bb - np.sum((2.0 * f - sig2 * f * f) * beta2), 1e-300))
-        norm.append(np.sum(sig2 * 0 + beta2 * f * f))
-        trace.append(np.sum(sig2 * f))
-    resid, norm, trace = map(np.array, (resid, norm, trace))
+        resid_c.append(max(bb - np.sum((2.0 * f - sig2 * f * f) * beta2), 1e-300))
+        norm_c.append(np.sum(sig2 * 0 + beta2 * f * f))
+        trace_c.append(np.sum(sig2 * f))
+    resid, norm, trace = map(np.array, (resid_c, norm_c, trace_c))
     if regularisation == "gcv":
         g = resid / np.maximum(n - trace, 1e-12) ** 2
         return float(cs[int(np.argmin(g))])
@@ -234,6 +234,7 @@ def solve_step(a: np.ndarray, b: np.ndarray, c: float, smooth_op: np.ndarray | N
     """
     n, m = a.shape
     if prior_grad is not None:
+        assert smooth_op is not None, "solve_step: prior_grad needs smooth_op"
         h = a.T @ a + c * smooth_op
         return -_solve_positive(h, a.T @ b + prior_grad)
     if smooth_op is None and m > n:

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import scipy.sparse as sp
@@ -346,8 +347,9 @@ def _nelson_contracted(kg: sp.csr_matrix, mg: sp.csr_matrix, held: np.ndarray, l
     w = c_rows @ phi                   # phi^T c_j
     g = mphi @ sol[:, :n_pos] - (mphi @ z) * w
     for wvec, q, out in zip(wvecs, qs, outs):
-        bz = sum(z[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4))
-        bphi = sum(phi[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4))
+        # sum() of arrays is an array (typeshed's sum says "or the start value 0").
+        bz = cast(np.ndarray, sum(z[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4)))
+        bphi = cast(np.ndarray, sum(phi[k:k + 2 * n_e:2] * wvec[:, k] for k in range(4)))
         # a = X - z w^T - phi ((M phi)^T X - (M phi . z) w)^T, contracted with the w_e.
         contract_elements(sol, n_pos, np.ascontiguousarray(wvec), w, bz, g, bphi, 0.5 * q, out)
 

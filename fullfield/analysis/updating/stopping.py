@@ -53,7 +53,10 @@ def stop_reason(rule: str, costs: Sequence[float], expected: float | None, toler
     if rule == "cost" and change < tolerance:
         return (f"{what} rose by {-change:.2e} (relative)" if change < 0 else
                 f"relative {what} decrease {change:.2e} < tolerance {tolerance:g}")
-    if rule == "discrepancy" and costs[-1] <= discrepancy_factor * expected:
-        return (f"cost {costs[-1]:.4g} reached {discrepancy_factor:g} x the noise's expected "
-                f"cost {expected:.4g}")
+    if rule == "discrepancy":
+        # The update refuses stop="discrepancy" unless every set has noise levels.
+        assert expected is not None, "stop='discrepancy' needs the noise's expected cost"
+        if costs[-1] <= discrepancy_factor * expected:
+            return (f"cost {costs[-1]:.4g} reached {discrepancy_factor:g} x the noise's expected "
+                    f"cost {expected:.4g}")
     return None

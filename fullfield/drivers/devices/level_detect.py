@@ -215,6 +215,10 @@ class LevelDetector:
         On settings that cannot describe a trigger.
     """
 
+    # The stream's counters, set by `reset` (which reads `_seen` when a stream goes on).
+    _offset: int
+    _seen: int
+
     def __init__(
         self,
         n_channels: int,
@@ -327,6 +331,7 @@ class LevelDetector:
             raise DriverError("software trigger: stream block holds NaN or infinite samples; check the DAQ")
         if self.complete or block.shape[1] == 0:
             return self.complete
+        start: int | None
         if self.triggered:
             start = 0
             self._seen += block.shape[1]

@@ -242,6 +242,7 @@ class NidaqDAQ(Device):
                     trigger_level=trig.level,
                 )
             elif trig.type == "start-digital":
+                assert trig.source is not None  # NidaqSettings refuses a start-digital trigger without one
                 task.triggers.start_trigger.cfg_dig_edge_start_trig(
                     config.terminal(trig.source),
                     trigger_edge=Edge.RISING if trig.slope == "rising" else Edge.FALLING,

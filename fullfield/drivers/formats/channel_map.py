@@ -158,6 +158,7 @@ class ChannelSpec:
         """What multiplies a stored sample to give it in the kind's SI unit (direction aside)."""
         unit = _unit(self.unit)
         if unit in _VOLTS and self.kind != "voltage":
+            assert self.sensitivity is not None  # required in volts: checked on construction
             return _VOLTS[unit] / float(self.sensitivity)  # volts over V per SI unit
         return UNITS[self.kind][unit]
 
@@ -281,7 +282,7 @@ def parse_channel_map(data: Mapping[str, Any], source: str = "<channel map>") ->
                           f"{', '.join(SPEC_KEYS)}; got {entries!r}")
     specs = [_parse_spec(entry, i, source) for i, entry in enumerate(entries)]
     try:
-        rate = data.get("sample_rate")
+        rate: Any = data.get("sample_rate")  # anything the file holds: ChannelMap checks it
         rate = float(rate) if is_int(rate) else rate
         return ChannelMap(tuple(specs), sample_rate=rate,
                           trigger_sample=data.get("trigger_sample"), samples_axis=data.get("samples_axis"))

@@ -241,7 +241,7 @@ def _assemble(path: Path, channel_map: ChannelMap, raw: list[RawChannel]) -> Daq
         raise FormatError(f"{path}: channels differ in length: "
                           f"{', '.join(f'{n} {k} samples' for n, k in lengths.items())}; fullfield needs "
                           "one length")
-    rates = {}
+    rates: dict[str, float] = {}
     for spec, r in zip(specs, raw):
         if r.rate is None and channel_map.sample_rate is None:
             raise ConfigError(f"{path}: no sample rate for channel {spec.name!r} (looked for {r.rate_where}); "
@@ -251,7 +251,11 @@ def _assemble(path: Path, channel_map: ChannelMap, raw: list[RawChannel]) -> Daq
             raise ConfigError(f"{path}: channel {spec.name!r} is sampled at {r.rate:g} Hz by the file "
                               f"({r.rate_where}), but the channel map says sample_rate {channel_map.sample_rate:g} Hz")
         # Where both say it (and agree), the map's: it may be more precise than the file's text.
-        rates[spec.name] = float(channel_map.sample_rate) if channel_map.sample_rate is not None else r.rate
+        if channel_map.sample_rate is not None:
+            rates[spec.name] = float(channel_map.sample_rate)
+        else:
+            assert r.rate is not None  # refused above where neither the file nor the map gives it
+            rates[spec.name] = r.rate
     first = next(iter(rates.values()))
     if any(not math.isclose(rate, first, rel_tol=1e-9) for rate in rates.values()):
         raise FormatError(f"{path}: channels differ in sample rate: "

@@ -103,7 +103,8 @@ def write_session_ext(
     hits = list(roving_hits) if roving_hits is not None else None
     if hits is not None:
         positions = np.asarray(roving_positions if roving_positions is not None else [], float)
-        triggers = list(roving_triggers) if roving_triggers is not None else [None] * len(hits)
+        triggers: list[TriggerEvent | None] = (list(roving_triggers) if roving_triggers is not None
+                                               else [None] * len(hits))
         if positions.shape != (len(hits),) or len(triggers) != len(hits):
             raise FormatError(
                 f"roving session: {len(hits)} hits but {positions.size} positions and {len(triggers)} "

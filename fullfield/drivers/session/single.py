@@ -173,7 +173,8 @@ def write_session(
     complete = all(r is None or r.complete for r in (daq, video))
     copied = video is not None and (video_mode == "copy" or video.source is None)
     expected = (0 if daq is None else daq.data.nbytes) + (
-        int(np.prod(video.frames.shape)) * np.dtype(video.frames.dtype).itemsize if copied else 0)
+        int(np.prod(video.frames.shape)) * np.dtype(video.frames.dtype).itemsize
+        if copied and video is not None else 0)  # `copied` implies a video: said again for mypy
     with atomic_h5(final, expected) as h5:
         h5.attrs["schema_version"] = SCHEMA_VERSION
         h5.attrs["complete"] = complete

@@ -300,14 +300,14 @@ def atomic_path(path: str | os.PathLike, *, rename: bool = True) -> Iterator[Pat
         raise
 
 
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
+def write_bytes_atomic(path: str | os.PathLike, data: bytes | bytearray | memoryview) -> None:
     """Write `data` to `path` atomically.
 
     Parameters
     ----------
     path : str or os.PathLike
         Final path of the file (replaced only once `data` is all written).
-    data : bytes
+    data : bytes, bytearray or memoryview
         The whole content of the file.
     """
     with atomic_path(path) as tmp:

@@ -97,7 +97,8 @@ class DiskArray:
         if dataset.ndim != 2:
             raise ValueError(f"DiskArray: {self.path}:{name} is {dataset.ndim}-D; records are 2-D")
         self._dataset = dataset
-        self.shape = tuple(int(v) for v in dataset.shape)
+        n_rows, n_columns = dataset.shape  # 2-D, checked above
+        self.shape: tuple[int, int] = (int(n_rows), int(n_columns))
         self.dtype = dataset.dtype
 
     @property

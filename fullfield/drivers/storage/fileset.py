@@ -310,9 +310,9 @@ def _recover(folder: Path) -> list[tuple[Path, str]]:
         else:
             # Nothing left to place. Its removals are due only if its manifest is the one in place
             # (killed just before removing the journal); otherwise its files were removed unplaced.
-            names = [final for _, final in journal["place"] if final != MANIFEST]
+            placed = [final for _, final in journal["place"] if final != MANIFEST]
             complete = (any(final == MANIFEST for _, final in journal["place"])
-                        and published_files(folder) == names)
+                        and published_files(folder) == placed)
             if not complete:
                 journal = {"place": [], "remove": []}
                 note = f"removed {journal_path.name}, the journal of a publication whose files are gone"

@@ -139,6 +139,8 @@ class TriggerBoxFirmware:
 class Serial(SerialBase):
     """A pyserial port whose far end is a `TriggerBoxFirmware`."""
 
+    is_open: bool  # set by SerialBase.__init__ (pyserial is untyped), then by open/close
+
     def open(self) -> None:
         """Start the simulated box with the URL's options (pyserial's ``open``)."""
         if self._port is None:

@@ -277,7 +277,7 @@ def _parse_cih_text(data: bytes, source: str) -> dict[str, Any]:
         # PFV writes comments in the Windows code page; Latin-1 keeps every byte.
         text = data.decode("latin-1")
     raw: dict[str, Any] = {}
-    section = raw
+    section: dict[str, Any] | None = raw  # None: between sections (after the recording's)
     seen_main = False
     for number, line in enumerate(text.splitlines(), start=1):
         line = line.strip()

@@ -174,7 +174,13 @@ class PhotronMeta:
         return index if 0 <= index < self.n_frames else None
 
     def describe(self) -> str:
-        """The fields that fix the ``.mraw`` size, for error messages."""
+        """The fields that fix the ``.mraw`` size, for error messages.
+
+        Returns
+        -------
+        str
+            One line, ``"<n> frames x <width> x <height> px x <bits> bit / 8 = <bytes> bytes"``.
+        """
         return (
             f"{self.n_frames} frames x {self.width} x {self.height} px x {self.bits} bit / 8 "
             f"= {self.file_bytes} bytes"

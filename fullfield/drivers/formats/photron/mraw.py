@@ -80,19 +80,21 @@ class MrawFrames:
             raise FormatError(f"{self.path}: cannot open the .mraw file: {exc.strerror or exc}") from exc
         try:
             self._check_size()
-            self._mmap = mmap.mmap(self._file.fileno(), 0, access=mmap.ACCESS_READ)
+            self._mmap: mmap.mmap | None = mmap.mmap(self._file.fileno(), 0, access=mmap.ACCESS_READ)
         except BaseException:
             self._file.close()
             raise
-        self._raw = self._layout(np.frombuffer(self._mmap, dtype=np.uint8))
+        self._raw: np.ndarray | None = self._layout(np.frombuffer(self._mmap, dtype=np.uint8))  # None: closed
 
     # -- array-like -------------------------------------------------------
     @property
     def ndim(self) -> int:
+        """Number of axes: 3 (frame, row, column), as an array's ``ndim``."""
         return 3
 
     @property
     def size(self) -> int:
+        """Number of pixels over all frames, ``n_frames * height * width``, as an array's ``size``."""
         return self.shape[0] * self.shape[1] * self.shape[2]
 
     def __len__(self) -> int:
@@ -117,6 +119,7 @@ class MrawFrames:
 
     @property
     def closed(self) -> bool:
+        """Whether `close` has unmapped the file (indexing then raises `FormatError`)."""
         return self._raw is None
 
     def close(self) -> None:

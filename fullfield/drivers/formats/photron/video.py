@@ -30,6 +30,12 @@ def sibling(path: Path, suffix: str) -> Path:
     suffix : str
         The wanted suffix in lower case with its dot (``".mraw"``); the
         lower-case file is returned when neither exists.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` with `suffix` in lower case if that file exists, else in upper case if
+        that one exists, else in lower case (a file that may not exist).
     """
     for candidate in (path.with_suffix(suffix), path.with_suffix(suffix.upper())):
         if candidate.exists():
@@ -132,6 +138,14 @@ class PhotronVideo:
             Image scale, mm per px; by default the header's, if any.
         trigger_frame : int, optional
             Index of the trigger frame; by default the header's, else 0.
+
+        Returns
+        -------
+        VideoRecord
+            Its ``frames`` this video's `MrawFrames` (shape (n_frames, height, width), uint8
+            or uint16, not read; closing this video closes them), ``fps`` the saved-frame
+            rate (Hz), ``mm_per_px`` None when neither the argument nor the header gives a
+            scale, ``source`` the header's path and ``header`` its raw fields.
         """
         if trigger_frame is None:
             trigger_frame = self.meta.trigger_index or 0
@@ -194,6 +208,13 @@ def video_meta(path: str | os.PathLike) -> tuple[dict[str, Any], PhotronMeta]:
     path : path-like
         The ``.cih``, ``.cihx`` or ``.mraw`` file of the recording (see
         `resolve_paths`).
+
+    Returns
+    -------
+    raw : dict
+        Every header field as text, as `read_header` gives it.
+    meta : PhotronMeta
+        The typed fields (geometry, bits, rates, frame numbering, scale).
     """
     header, _ = resolve_paths(path)
     return read_header(header)

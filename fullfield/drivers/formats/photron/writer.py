@@ -46,6 +46,12 @@ def output_paths(path: str | os.PathLike) -> tuple[Path, Path]:
         A ``.cihx`` or ``.mraw`` path (its suffix is replaced), or a path
         with any other suffix, to which ``.cihx`` / ``.mraw`` is appended;
         a ``.cih`` is refused with a `FormatError`.
+
+    Returns
+    -------
+    header, mraw : pathlib.Path
+        The ``.cihx`` and ``.mraw`` files, side by side with the same stem (neither is
+        created here).
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -261,6 +267,12 @@ def cihx_bytes(meta: PhotronMeta, comment: str = "") -> bytes:
         scale) to write.
     comment : str
         Free text stored in ``basicInfo/comment``.
+
+    Returns
+    -------
+    bytes
+        The whole file: 256 + 12 + 48 bytes of preamble and block table, then the XML of
+        `cihx_xml` (its date and time now).
     """
     xml = cihx_xml(meta, comment)
     table_end = CIHX_TEXT_BYTES + 12 + 2 * 24
