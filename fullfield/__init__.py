@@ -11,6 +11,7 @@ A notebook starts from these names (loaded when first used)::
     inputs = fullfield.load_session("test.h5")                # or fullfield.load_offline(video, daq, model, options)
     result = fullfield.run_analysis(inputs, fullfield.parse_settings())
     result.summary["camera_E_global"]
+    fullfield.analyze_session("test.h5", "results")           # or all of `analyze test.h5 --out results`
     fullfield.read_summary("results/results.h5")              # a finished run's headline figures
 """
 from __future__ import annotations
@@ -21,7 +22,7 @@ from fullfield.drivers.version import package_version
 
 __version__ = package_version()
 
-__all__ = ["__version__", "load_offline", "load_session", "parse_settings", "read_session",
+__all__ = ["__version__", "analyze_session", "load_offline", "load_session", "parse_settings", "read_session",
            "read_summary", "run_analysis"]
 
 #: Name -> (module, attribute) of the names loaded when first used: ``import fullfield`` stays light.
@@ -30,6 +31,7 @@ _LAZY = {
     "load_offline": ("fullfield.analysis.pipeline.offline", "load_offline"),
     "parse_settings": ("fullfield.analysis.pipeline.settings", "parse_settings"),
     "run_analysis": ("fullfield.analysis.pipeline.runner", "run"),
+    "analyze_session": ("fullfield.analysis.pipeline.analyze", "analyze_session"),
     "read_summary": ("fullfield.analysis.pipeline.results_file", "read_summary"),
     "read_session": ("fullfield.drivers.session", "read_session"),
 }

@@ -42,6 +42,17 @@ def blur(src, weights, tmp, out):
 
     Each output sums its taps in the order of `weights`, so the result does not depend on how
     the loops run; they run tap by tap over whole rows, which the compiler vectorises.
+
+    Parameters
+    ----------
+    src : numpy.ndarray, shape (height, width), float64
+        The image to blur.
+    weights : numpy.ndarray, shape (2 r + 1,), float64
+        The taps, centre at index ``r`` (`psf_weights`); the same along rows and columns.
+    tmp : numpy.ndarray, shape (height, width), float64
+        Work array: overwritten with the rows' pass.
+    out : numpy.ndarray, shape (height, width), float64
+        Written with the blurred image (the columns' pass reads `tmp` only, so it may be `src`).
     """
     h, w = src.shape
     r = weights.size // 2
@@ -104,7 +115,7 @@ def _covered(lo, hi, a, b, sigma):
 
 @numba.njit(cache=True, nogil=True)
 def compose(density, background, contrast, top, bottom, ends, top_walls, bottom_walls,
-             depth_top, depth_bottom, dark, out, sigma):
+            depth_top, depth_bottom, dark, out, sigma):
     """out = dark + coverage * (texture - dark), coverage the lit face's area in each pixel.
 
     The texture is `sim.speckle.render`'s, ``background (1 - contrast (1 - exp(-density)))``,
@@ -114,6 +125,30 @@ def compose(density, background, contrast, top, bottom, ends, top_walls, bottom_
     coverage of the face blurred by a Gaussian of that std, px, before the pixels integrate it
     (`_covered`; the face and its cuts are rectangles, whose blur is the product of their
     sides' blurs); 0: the plain coverage.
+
+    Parameters
+    ----------
+    density : numpy.ndarray, shape (height, width), float64
+        Speckle density of each pixel (`sim.speckle.render_density`; zeros for a bare face,
+        whose texture is then `background`).
+    background : float
+        The lit paint's intensity, fraction of full scale.
+    contrast : float
+        The speckles' darkness (``SpeckleConfig.contrast``).
+    top, bottom : numpy.ndarray, shape (width,), float64
+        Rows of the face's top and bottom edges at every column's centre (`FaceOutline`).
+    ends : numpy.ndarray, shape (2,), float64
+        Columns of the beam's left and right ends.
+    top_walls, bottom_walls : numpy.ndarray, shape (n_notches, 2), float64
+        Columns of each notch's two walls in its top and its bottom cut.
+    depth_top, depth_bottom : numpy.ndarray, shape (n_notches,), float64
+        Each notch's depth below the top edge and above the bottom edge, px (0: no cut there).
+    dark : float
+        Intensity of the screen behind the beam, fraction of full scale.
+    out : numpy.ndarray, shape (height, width), float64
+        Written with the image.
+    sigma : float
+        Std of the lens's Gaussian blur of the face, px (0: no blur).
     """
     h, w = density.shape
     n_notches = depth_top.size
@@ -184,12 +219,38 @@ def _below(a, half_spread):
 
 @numba.njit(cache=True, nogil=True)
 def compose_tilted(density, background, contrast, top, bottom, half_spread, slope_cols, ends,
-                    top_walls, bottom_walls, depth_top, depth_bottom, dark, out):
+                   top_walls, bottom_walls, depth_top, depth_bottom, dark, out):
     """`compose` for a tilted beam: slanted edges (exact coverage), slanted ends and walls.
 
     `top` and `bottom` are the edges' rows at the column centres, their slope ``2 half_spread``
     rows per column in magnitude; `ends` and the walls are columns at row 0 of lines of
     `slope_cols` columns per row, evaluated at each pixel's mid row; the depths are per column.
+
+    Parameters
+    ----------
+    density : numpy.ndarray, shape (height, width), float64
+        Speckle density of each pixel, as for `compose`.
+    background, contrast : float
+        The lit paint's intensity (fraction of full scale) and the speckles' darkness, as for
+        `compose`.
+    top, bottom : numpy.ndarray, shape (width,), float64
+        Rows of the face's top and bottom edges at every column's centre.
+    half_spread : float
+        Half the edges' slope in magnitude, rows per column (``|slope_rows| / 2``): how far an
+        edge moves between a column's centre and its sides.
+    slope_cols : float
+        The ends' and walls' slope, columns per row.
+    ends : numpy.ndarray, shape (2,), float64
+        Columns of the beam's left and right ends at row 0 of their slanted lines.
+    top_walls, bottom_walls : numpy.ndarray, shape (n_notches, 2), float64
+        Columns of each notch's two walls in its top and its bottom cut, at row 0.
+    depth_top, depth_bottom : numpy.ndarray, shape (n_notches,), float64
+        Each notch's depth below the top edge and above the bottom edge, rows along a column
+        (0: no cut there).
+    dark : float
+        Intensity of the screen behind the beam, fraction of full scale.
+    out : numpy.ndarray, shape (height, width), float64
+        Written with the image.
     """
     h, w = density.shape
     n_notches = depth_top.size

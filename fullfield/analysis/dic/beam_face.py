@@ -401,7 +401,8 @@ def face_grid(face: Face, subset, edge_margin: int, rows: int, step: int) -> tup
     AnalysisError
         When the face is shorter than a subset with its margins.
     """
-    half_h, half_w = (subset // 2, subset // 2) if np.isscalar(subset) else (subset[0] // 2, subset[1] // 2)
+    # np.ndim, not np.isscalar: the latter's stubs narrow to any NumPy scalar or str/bytes
+    half_h, half_w = (subset // 2, subset // 2) if np.ndim(subset) == 0 else (subset[0] // 2, subset[1] // 2)
     margin = int(edge_margin)
     if face.tilt == 0.0:
         # Level: the same rows in every column.

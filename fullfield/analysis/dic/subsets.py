@@ -165,7 +165,8 @@ def grid_points(roi, step, subset: int | tuple[int, int] = 31, image_shape=None,
         row0, col0, height, width = (int(v) for v in roi)
     except (TypeError, ValueError):
         raise ArgumentError(f"grid_points: roi must be (row0, col0, height, width) px, got {roi!r}") from None
-    dy, dx = (int(step), int(step)) if np.isscalar(step) else (int(step[0]), int(step[1]))
+    # np.ndim, not np.isscalar: the latter's stubs narrow to any NumPy scalar or str/bytes
+    dy, dx = (int(step), int(step)) if np.ndim(step) == 0 else (int(step[0]), int(step[1]))
     if dy < 1 or dx < 1 or height < 1 or width < 1:
         raise ArgumentError(f"grid_points: step {step!r} and roi size {roi!r} must be >= 1 px")
     rows = np.arange(row0, row0 + height, dy)

@@ -310,14 +310,14 @@ def analyze_into(inputs: Inputs, settings: AnalysisSettings, out: Path, *, start
     return Analysis(result, elapsed, bool(settings.report.enabled), out)
 
 
-def analyze_session(session: Path, out: Path, options: SessionOptions = SessionOptions()) -> Analysis:
+def analyze_session(session: str | Path, out: str | Path, options: SessionOptions = SessionOptions()) -> Analysis:
     """Analyse one session file into `out`, as ``analyze SESSION --out OUT`` with `options` does.
 
     Parameters
     ----------
-    session : Path
+    session : str or Path
         The session file.
-    out : Path
+    out : str or Path
         Its output folder.
     options : SessionOptions
         Config, overrides, ``--from``, ``--frames``, ``--allow-external``.
@@ -334,6 +334,7 @@ def analyze_session(session: Path, out: Path, options: SessionOptions = SessionO
     FullfieldError
         On bad input: settings, the session, the frames, the output folder.
     """
+    session, out = Path(session), Path(out)
     settings = settings_from(options.config, options.overrides)
     prepare_output(out, {"the session file": session, "the analysis config": options.config})
     inputs = load_session(session, allow_external=options.allow_external)

@@ -105,6 +105,12 @@ def expand_sessions(inputs: Sequence[str]) -> list[Path]:
     inputs : sequence of str
         Session paths, or patterns such as ``"tests/*.h5"`` (for a shell that left them as they are).
 
+    Returns
+    -------
+    list of Path
+        The session files: each path as given, each pattern's matches sorted; a file
+        named twice is kept at its first place.
+
     Raises
     ------
     ArgumentError

@@ -41,6 +41,13 @@ SESSION_SUFFIXES = (".h5", ".hdf5")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``analyze`` command line's parser.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Its options and their help (``analyze --help``).
+    """
     parser = argparse.ArgumentParser(
         prog="analyze",
         description="DIC -> FRFs -> hybrid EMA -> FE model updating, from a session file or a recording.",
@@ -85,6 +92,11 @@ def main(argv: list[str] | None = None) -> int:
     ----------
     argv : list of str, optional
         The command-line arguments, without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0, `EXIT_BAD_INPUT`, `EXIT_NO_RESULT` or `EXIT_INTERRUPTED`.
     """
     args = build_parser().parse_args(_joined_values(sys.argv[1:] if argv is None else list(argv)))
     try:
@@ -268,6 +280,12 @@ def format_summary(result: RunResult, elapsed: float) -> str:
         The run: its summary, the stages it ran with their times, and the update's MACs.
     elapsed : float
         Wall time of the whole run, s.
+
+    Returns
+    -------
+    str
+        The table's lines: the stages run, the identified modes, and per route the
+        updated E, the anomaly and the MACs.
     """
     s = result.summary
     ran = ", ".join(f"{name} {result.seconds[name]:.1f} s" for name in result.recomputed)

@@ -88,6 +88,12 @@ class ColumnRecords:
         ----------
         keep : ndarray (n_cols,), bool
             The columns to keep (the others are dropped a block at a time into new datasets).
+
+        Returns
+        -------
+        deflection, axial : DiskArray
+            The kept columns' deflection and axial motion, m, shape (n_kept,
+            n_frames), read back from the scratch file by blocks.
         """
         try:
             return self._finish(np.asarray(keep, dtype=bool))

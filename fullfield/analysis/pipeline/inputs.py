@@ -95,6 +95,12 @@ def load_session(path: str | Path, *, allow_external: bool = False) -> Inputs:
         Follow a linked video, HDF5 external links, external raw storage and virtual datasets
         that lie outside the session file's folder (see `drivers.session.read_session`).
 
+    Returns
+    -------
+    Inputs
+        The session's DAQ record, video (frames read lazily), nominal model and truth
+        (simulated sessions); close it (or use ``with``) to close the file.
+
     Raises
     ------
     AnalysisError
@@ -193,6 +199,11 @@ def add_roving(inputs: Inputs, path: str | Path, *, allow_external: bool = False
     allow_external : bool
         Follow what the file names outside its folder (`drivers.session.roving.read_roving_group`).
 
+    Returns
+    -------
+    Inputs
+        `inputs` itself, with ``roving_positions`` and ``roving_hits`` set.
+
     Raises
     ------
     FormatError
@@ -228,6 +239,12 @@ def parse_frames(text: str, n_frames: int) -> tuple[int, int]:
     n_frames : int
         Frames in the video.
 
+    Returns
+    -------
+    start, stop : int
+        The first frame and one past the last, 0 <= start < stop <= `n_frames` (negative
+        values in `text` counted from the end).
+
     Raises
     ------
     ArgumentError
@@ -260,6 +277,12 @@ def frame_window(inputs: Inputs, start: int, stop: int) -> Inputs:
         The records.
     start, stop : int
         The window (from `parse_frames`).
+
+    Returns
+    -------
+    Inputs
+        A copy whose video holds only those frames (its trigger frame counted from
+        `start`) and whose identity names the window, so the stage cache tells it apart.
 
     Raises
     ------

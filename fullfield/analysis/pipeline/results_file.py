@@ -73,6 +73,12 @@ def read_cached_stages(path: Path) -> dict[str, tuple[str, dict[str, Any]]]:
     path : Path
         The ``results.h5`` of an earlier run (it need not exist); one of another major
         schema version gives an empty dict too.
+
+    Returns
+    -------
+    dict
+        Stage name -> (cache key, outputs tree, as `read_stage` gives it); empty when
+        the file is missing, unreadable or of another major schema version.
     """
     if not path.is_file():
         return {}
@@ -99,6 +105,13 @@ def read_stage(path: Path, name: str, key: str) -> dict[str, Any] | None:
         Stage name.
     key : str
         The cache key wanted.
+
+    Returns
+    -------
+    dict or None
+        The stage's outputs tree (records larger than
+        `drivers.storage.disk_array.LAZY_BYTES` as `DiskArray` of the file), without the
+        file's descriptions; None when the file, the stage or that key is not there.
     """
     if not path.is_file():
         return None

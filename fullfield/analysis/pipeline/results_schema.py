@@ -348,6 +348,11 @@ def summary_field(key: str) -> Field | None:
     ----------
     key : str
         A key of `analysis.pipeline.summary.summarise`'s mapping.
+
+    Returns
+    -------
+    Field or None
+        The key's description; None for a key the table does not describe.
     """
     if key in SUMMARY_FIELDS:
         return SUMMARY_FIELDS[key]
@@ -409,6 +414,12 @@ def summary_units(summary: Mapping[str, Any]) -> dict[str, str | None]:
     ----------
     summary : mapping
         The headline figures (`analysis.pipeline.summary.summarise`).
+
+    Returns
+    -------
+    dict
+        Key -> units (``None`` for text and for keys the table does not describe), for
+        every key of `summary`.
     """
     out: dict[str, str | None] = {}
     for key in summary:

@@ -435,6 +435,12 @@ def parse_settings(text: str = "", source: str = "<analysis config>",
         ``section.key=value`` items (``--set``), the value parsed as YAML, applied after
         ``text``.
 
+    Returns
+    -------
+    AnalysisSettings
+        Every stage's settings, checked (the defaults where `text` and `overrides` say
+        nothing).
+
     Raises
     ------
     ConfigError
@@ -464,6 +470,11 @@ def settings_yaml(settings: AnalysisSettings) -> str:
     ----------
     settings : AnalysisSettings
         The settings to write; :func:`parse_settings` reads the text back to equal ones.
+
+    Returns
+    -------
+    str
+        YAML text that `parse_settings` reads back to the same settings.
     """
     return dump_yaml(settings)
 
@@ -477,5 +488,10 @@ def section_dict(settings: AnalysisSettings, name: str) -> dict[str, Any]:
         The settings.
     name : {"dic", "frf", "ema", "updating", "report"}
         Section (attribute of `settings`).
+
+    Returns
+    -------
+    dict
+        Setting name -> value of section `name`, as plain YAML types.
     """
     return to_mapping(getattr(settings, name))

@@ -465,6 +465,12 @@ def read_uff(path: str | os.PathLike) -> list[dict]:
     ----------
     path : path-like
         A ``.uff`` file (e.g. from :func:`write_frf_uff` or :func:`write_shapes_uff`).
+
+    Returns
+    -------
+    list of dict
+        One dictionary per dataset, in the file's order, with pyuff's keys (``type``,
+        ``data``, ``x``, ...).
     """
     try:
         sets = pyuff.UFF(str(path)).read_sets()
