@@ -27,7 +27,6 @@ import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -35,12 +34,17 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-import yaml
 
 from fullfield.analysis.pipeline.summary import SECOND_DIP_SEPARATION, SMOOTH_ELEMENTS, depth_from_compliance, excess_compliance
 from fullfield.analysis.updating import moving_average
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # the helpers beside this script, also when a test loads it by its path
+try:
+    from _scenarios import acquire_session, analyse, last_line, read_scenarios, select, truth_notches  # noqa: E402
+finally:
+    sys.path.remove(str(HERE))
+
 SCENARIOS = HERE / "robustness_scenarios.yaml"
 
 # Acceptance (issue 12), camera route, in every scenario.
@@ -62,7 +66,7 @@ PREVIOUS = ["updating.regularisation=paper", "updating.eigenvalue_weight=1.0", "
 
 def load_scenarios() -> list[dict]:
     """The scenario matrix: name, tags, lab-config overlay, analysis overrides."""
-    return yaml.safe_load(SCENARIOS.read_text(encoding="utf-8"))["scenarios"]
+    return read_scenarios(SCENARIOS)
 
 
 def run_scenario(folder: Path, scenario: dict, previous: bool = False) -> dict:
@@ -71,45 +75,28 @@ def run_scenario(folder: Path, scenario: dict, previous: bool = False) -> dict:
     With `previous`, the update is run again with the `PREVIOUS` defaults (``--from update``
     on a copy of the results) and its figures go under ``"previous"``.
     """
-    bin_dir = Path(sys.executable).parent
-    lab = folder / "lab.yaml"
-    lab.write_text(yaml.safe_dump(scenario.get("lab") or {}), encoding="utf-8")
-    session = folder / "session.h5"
     start = time.perf_counter()
-    subprocess.run([str(bin_dir / "acquire"), "--sim", "--config", str(lab), "--out", str(session), "--quiet"],
-                   check=True, stdout=subprocess.DEVNULL)
+    session = acquire_session(folder, scenario.get("lab"))
     acquired = time.perf_counter()
-    command = [str(bin_dir / "analyze"), str(session), "--out", str(folder / "res"), "--quiet"]
-    for item in scenario.get("analysis") or []:
-        command += ["--set", item]
-    proc = subprocess.run(command, capture_output=True, text=True)
+    proc = analyse(session, folder / "res", scenario.get("analysis") or [])
     done = time.perf_counter()
     out = {"acquire_s": round(acquired - start, 1), "analyze_s": round(done - acquired, 1)}
     if proc.returncode != 0:
-        out["error"] = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
+        out["error"] = last_line(proc.stderr)
         return out
     out.update(figures(session, folder / "res" / "results.h5"))
     if previous:
         shutil.copytree(folder / "res", folder / "res_previous")
-        command = [str(bin_dir / "analyze"), str(session), "--out", str(folder / "res_previous"), "--quiet",
-                   "--from", "update"]
-        for item in [*(scenario.get("analysis") or []), *PREVIOUS]:
-            command += ["--set", item]
-        proc = subprocess.run(command, capture_output=True, text=True)
-        out["previous"] = ({"error": (proc.stderr.strip().splitlines() or ["(no message)"])[-1]} if proc.returncode
+        proc = analyse(session, folder / "res_previous", [*(scenario.get("analysis") or []), *PREVIOUS],
+                       extra=["--from", "update"])
+        out["previous"] = ({"error": last_line(proc.stderr)} if proc.returncode
                            else figures(session, folder / "res_previous" / "results.h5"))
         out["previous"]["failed"] = failures(scenario, out["previous"])
     return out
 
 
-def _truth_notches(truth: h5py.Group) -> list[dict]:
-    """The true notches of a session: /truth/notches (several) or /truth/notch (one)."""
-    if "notches" in truth:
-        group = truth["notches"]
-        return [dict(group[k].attrs) for k in sorted(group, key=int)]
-    if "notch" in truth:
-        return [dict(truth["notch"].attrs)]
-    return []
+#: The true notches of a session (kept under its old name; the function lives in ``_scenarios``).
+_truth_notches = truth_notches
 
 
 def figures(session_path: Path, results_path: Path) -> dict:
@@ -235,9 +222,7 @@ def main() -> None:
                         help="also run the update with the defaults before issue 12, beside the current ones")
     args = parser.parse_args()
     scenarios = load_scenarios()
-    if args.only:
-        wanted = set(args.only.split(","))
-        scenarios = [s for s in scenarios if s["name"] in wanted or wanted & set(s.get("tags", []))]
+    scenarios = select(scenarios, args.only)
     result: dict = {"benchmark": "robustness", "cpus": os.cpu_count(),
                     "load_avg_1min": round(os.getloadavg()[0], 2), "scenarios": {}}
     tmp = tempfile.mkdtemp()

@@ -41,8 +41,10 @@ def analyze_fails(args: list[str], capsys, status: int = 2) -> str:
     return err
 
 
-#: analyze options for the end-to-end tests: a coarse mesh and few iterations (the chain, not its accuracy).
-FAST_ANALYSIS = ["--set", "updating.n_elements=150", "--set", "updating.max_iterations=8", "--quiet"]
+#: analyze options for the end-to-end tests: a coarse mesh (the chain, not its accuracy). The cap leaves
+#: room for the stopping rule to end the update (7-12 iterations on the short lab): an update that hits
+#: its cap is not trusted (analysis.pipeline.route_status), and a run with no trusted route exits 3.
+FAST_ANALYSIS = ["--set", "updating.n_elements=150", "--set", "updating.max_iterations=40", "--quiet"]
 
 
 @pytest.fixture(scope="session")

@@ -39,8 +39,13 @@ def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, cap
         kinds = str(modes["kinds"]).split(",")
         elastic = np.asarray(modes["frequencies"])[[k == "elastic" for k in kinds]]
     found = np.asarray(summary["frequencies_hz"])
-    in_band = elastic[elastic < 2000 * 0.99]
-    assert found.size == in_band.size
+    with h5py.File(out / "results.h5", "r") as h5:
+        band = h5["stages/frf/band_hz"][()]          # frf.band_hz: auto, from the record
+        modes_used = h5["stages/update/modes_used"][()]
+    # The default lab's 8000 fps and 0.25 ms hammer pulse: 0.8 x the camera's Nyquist frequency.
+    assert band.tolist() == [0.0, 3200.0]
+    in_band = elastic[elastic < band[1] * 0.99]
+    assert found.size == in_band.size == modes_used.size == 4     # every bending mode the record resolves
     np.testing.assert_allclose(found, in_band, rtol=2e-3)
     assert 150e9 < summary["camera_E_global"] < 230e9
     page = (out / "report.html").read_text()
@@ -59,9 +64,12 @@ def test_analysis_writes_results_report_and_caches_stages(session, tmp_path, cap
     assert re.search(r"stages run: update [\d.]+ s;", printed)
     # With the anomaly's width stated, the depth its excess compliance means for a notch that wide.
     summary = read_summary(out / "results.h5")
-    assert re.search(r"a notch 20\.0 mm wide that adds it is [\d.]+ mm deep", printed)
-    assert summary["camera_depth_at_width_m"] == pytest.approx(
-        0.015 * (1 - (1 + summary["camera_anomaly_compliance_m"] / 0.02) ** (-1 / 3)), rel=1e-9)
+    assert re.search(r"a notch 20\.0 mm wide that adds that compliance is [\d.]+ mm deep", printed)
+    trusted = [r for r in ("camera", "accelerometer") if summary[f"{r}_status"] == "ok"]
+    assert trusted, [summary[f"{r}_status"] for r in ("camera", "accelerometer")]
+    for route in trusted:
+        assert summary[f"{route}_depth_at_width_m"] == pytest.approx(
+            0.015 * (1 - (1 + summary[f"{route}_anomaly_compliance_m"] / 0.02) ** (-1 / 3)), rel=1e-9)
     assert analyze_main([str(session), "--out", str(out), *FAST, "--set", "updating.weighting=unitary",
                          "--from", "ema"]) == 0
     assert re.search(r"stages run: ema [\d.]+ s, update", capsys.readouterr().out)
@@ -125,10 +133,13 @@ def test_roving_hammer_session_feeds_the_accelerometer_route(session, tmp_path, 
     np.testing.assert_allclose(positions, np.arange(1, 10) * 0.05)
     assert shapes.shape[1] == 9
     # By reciprocity the roving shapes are the camera's shapes at the hit positions, up to scale.
+    assert len(shapes) == 4                # frf.band_hz: auto, 0-3200 Hz: the fourth bending mode too
+    macs = []
     for roving_shape, camera_shape in zip(shapes, camera):
         at_hits = np.interp(positions, camera_x, camera_shape)
-        mac = np.dot(roving_shape, at_hits) ** 2 / (np.dot(roving_shape, roving_shape) * np.dot(at_hits, at_hits))
-        assert mac > 0.99
+        macs.append(np.dot(roving_shape, at_hits) ** 2 / (np.dot(roving_shape, roving_shape) * np.dot(at_hits, at_hits)))
+    # The fourth (2676 Hz, about two hits per half wave and the noisiest of the shapes) a little less.
+    assert min(macs[:3]) > 0.99 and macs[3] > 0.98, macs
     summary = read_summary(out / "results.h5")
     assert summary["accelerometer_iterations"] >= 1
     err = analyze_fails([str(session), "--roving", str(session), "--out", str(tmp_path / "bad"), *FAST], capsys)

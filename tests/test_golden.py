@@ -5,7 +5,10 @@ virtual-lab session (`tests.conftest.short_session`) analysed with `FAST_ANALYSI
 attribute of ``/summary`` and of each stage's group, and every dataset of ``/stages`` (its
 shape, dtype, and its values where it is small; for a long record its sum, its sum of squares
 and a hundred samples spread over it). It was written by the code as it was before the house
-was rearranged (`write_golden`); any reorganisation that changes no numerics must give it back.
+was rearranged (`write_golden`), and written anew on purpose once since, when issue 30 changed
+the numerics (the band and modes from the data, each shape weighted by its noise, the
+covariance read off the residuals, the headline figures); any reorganisation that changes no
+numerics must give it back.
 
 The comparison allows 1e-9 relative: a numba kernel compiled afresh and one loaded from its
 cache round differently (4e-16 px, README "Scale"), and a fresh clone compiles afresh.

@@ -97,7 +97,9 @@ def _same_summary(a: dict, b: dict, rtol: float = 1e-7) -> None:
     # and back); a DAQ record of another length moves the FRF lines, and the figures by ~1e-4.
     np.testing.assert_allclose(b["frequencies_hz"], a["frequencies_hz"], rtol=rtol)
     for route in ("camera", "accelerometer"):
-        assert b[f"{route}_anomaly_position_m"] == a[f"{route}_anomaly_position_m"]     # the same element
+        # the same element; one element either way where the FRF lines moved (rtol above round-off)
+        tolerance = 0.0 if rtol < 1e-6 else 0.004
+        assert abs(b[f"{route}_element_dip_position_m"] - a[f"{route}_element_dip_position_m"]) <= tolerance
         assert b[f"{route}_E_global"] == pytest.approx(a[f"{route}_E_global"], rel=10 * rtol)
 
 
@@ -224,7 +226,7 @@ def test_lined_up_by_the_hit(recorded, foreign, tmp_path, capsys):
     # The bar: frequencies within 0.1 %, the same notch element.
     a, b = read_summary(tmp_path / "recorded" / "results.h5"), read_summary(tmp_path / "hit" / "results.h5")
     np.testing.assert_allclose(b["frequencies_hz"], a["frequencies_hz"], rtol=1e-3)
-    assert abs(b["camera_anomaly_position_m"] - a["camera_anomaly_position_m"]) < 0.004
+    assert abs(b["camera_element_dip_position_m"] - a["camera_element_dip_position_m"]) < 0.004
     with pytest.raises(SystemExit):
         analyze_main([*args, "--trigger-frame", "0", "--sync", "bad", "--out", str(tmp_path / "x")])
     assert "invalid choice: 'bad'" in capsys.readouterr().err

@@ -35,10 +35,10 @@ def _round_trip(tmp_path, output):
 def test_an_update_with_its_routes_comes_back_from_hdf5_equal(tmp_path, rng):
     update = UpdateOutput(accelerometer_positions=np.array([0.1, 0.3]), modes_used=np.array([1, 2]),
                           suspension_modes=np.array([0]), fe_initial_frequencies=np.array([290.0, 840.0, 1590.0]),
-                          camera=_route(rng, localised=True), accelerometer=_route(rng))
+                          modes_reason="2 elastic modes paired", camera=_route(rng, localised=True), accelerometer=_route(rng))
     tree = _round_trip(tmp_path, update)
     assert set(tree) == {"accelerometer_positions", "modes_used", "suspension_modes", "fe_initial_frequencies",
-                         "camera", "accelerometer"}
+                         "modes_reason", "camera", "accelerometer"}
     # what a route does not have is not written at all (not a "null"), as before the dataclasses
     assert "E_global_std" not in tree["camera"] and "localisation_height" not in tree["accelerometer"]
     again = UpdateOutput.from_tree(tree)
@@ -56,7 +56,8 @@ def test_an_update_with_its_routes_comes_back_from_hdf5_equal(tmp_path, rng):
 def test_absent_parts_stay_absent_and_a_plain_none_is_stored(tmp_path, rng):
     frf = FrfOutput(freq=np.arange(5.0), cam_frf=np.ones((3, 5), complex), acc_frf=np.ones((2, 5), complex),
                     acc_names="a1,a2", acc_positions=np.array([0.1, 0.2]), force_position=float("nan"),
-                    window_decay=0.0, duration_s=1.0, start_s=-0.01)
+                    window_decay=0.0, duration_s=1.0, start_s=-0.01, band_hz=np.array([0.0, 4.0]),
+                    band_reason="frf.band_hz as set")
     tree = frf.to_tree()
     assert not any(name.startswith("roving") for name in tree)
     back = FrfOutput.from_tree(_round_trip(tmp_path, frf))
@@ -79,7 +80,7 @@ def test_a_stored_tree_that_does_not_make_the_outputs_is_refused_by_name():
         FrfOutput.from_tree({"cam_frf": np.ones((1, 2))})
     with pytest.raises(OutputsMismatch, match="camera as a value"):
         UpdateOutput.from_tree({"accelerometer_positions": [], "modes_used": [], "suspension_modes": [],
-                                "fe_initial_frequencies": [], "camera": 3.0})
+                                "fe_initial_frequencies": [], "modes_reason": "", "camera": 3.0})
     assert isinstance(OutputsMismatch("x"), AnalysisError)
     with pytest.raises(OutputsMismatch):
         output_from_tree("ema", {})
@@ -91,7 +92,8 @@ def test_stage_outputs_fill_in_order_and_say_what_is_missing(rng):
     with pytest.raises(AnalysisError, match="the ema stage's outputs are needed"):
         needed(done.ema, "ema")
     update = UpdateOutput(accelerometer_positions=np.zeros(1), modes_used=np.zeros(1, int),
-                          suspension_modes=np.zeros(0, int), fe_initial_frequencies=np.zeros(1), camera=_route(rng))
+                          suspension_modes=np.zeros(0, int), fe_initial_frequencies=np.zeros(1), modes_reason="",
+                          camera=_route(rng))
     later = done.with_stage("update", update)
     assert done.update is None and later.update is update            # frozen: a new one each time
     assert list(later.trees()) == ["update"] and set(StageOutputs.TYPES) == set(STAGE_NAMES)

@@ -29,7 +29,7 @@ def test_building_a_report_keeps_the_users_backend_and_pyplot_unloaded():
                             fe_shapes=np.sin(x)[None], E_global=190e9)
         update = UpdateOutput(accelerometer_positions=x[:2], modes_used=np.array([0]),
                               suspension_modes=np.array([], int), fe_initial_frequencies=np.array([300.0]),
-                              camera=route)
+                              modes_reason="1 elastic mode paired", camera=route)
         result = RunResult(StageOutputs(update=update), {}, [], {}, {})
         beam = SimpleNamespace(height=0.02, length=0.5, E=190e9)
         inputs = SimpleNamespace(label="t", identity="", truth=None, structure=beam)

@@ -13,9 +13,22 @@ from fullfield.drivers.errors import ArgumentError, ConfigError
 def test_defaults_are_the_papers_choices():
     s = parse_settings()
     assert s.updating.weighting == "square" and s.updating.accelerometer_weighting == "unitary"
-    assert s.updating.n_modes == 3 and s.updating.parameters == ["height", "E_global"]
-    assert s.dic.subset == "auto" and s.frf.band_hz == (0.0, 2000.0)
+    assert s.updating.parameters == ["height", "E_global"]
+    # The band and the modes from the data (every mode the record resolves), not the paper's three.
+    assert s.updating.n_modes == "auto" and s.frf.band_hz == "auto" and s.dic.subset == "auto"
     assert parse_settings(settings_yaml(s)) == s
+    text = settings_yaml(s)
+    assert "  band_hz: auto\n" in text and "  n_modes: auto\n" in text   # what --print-config shows
+
+
+def test_the_band_and_the_modes_may_still_be_given():
+    s = parse_settings(overrides=["frf.band_hz=[0, 2000]", "updating.n_modes=3"])
+    assert s.frf.band_hz == (0.0, 2000.0) and s.updating.n_modes == 3
+    assert parse_settings(settings_yaml(s)) == s
+    with pytest.raises(ConfigError, match="analysis.frf.band_hz: 'atuo' is not a list or one of 'auto'"):
+        parse_settings(overrides=["frf.band_hz=atuo"])
+    with pytest.raises(ConfigError, match="analysis.updating.n_modes: 'all' is not an integer or one of 'auto'"):
+        parse_settings(overrides=["updating.n_modes=all"])
 
 
 def test_overrides_and_their_errors():
@@ -115,14 +128,14 @@ def test_the_depth_of_a_notch_of_known_width_follows_from_its_compliance():
 
 
 @pytest.mark.parametrize("override, words", [
-    ("updating.n_modes=0", "analysis.updating.n_modes must be at least 1, got 0"),
+    ("updating.n_modes=0", "analysis.updating.n_modes must be auto or at least 1, got 0"),
     ("dic.step=0", "analysis.dic.step must be at least 1 px, got 0"),
     ("dic.rows=0", "analysis.dic.rows must be at least 1, got 0"),
     ("updating.routes=[]", "analysis.updating.routes must be a non-empty list"),
     ("ema.max_order=0", "analysis.ema.max_order must be at least 2, got 0"),
     ("report.dpi=0", "analysis.report.dpi must be between 20 and 1200, got 0"),
     ("dic.roi=[0, 0, -5, 10]", "analysis.dic.roi must be auto or \\[row0, col0, height, width\\]"),
-    ("frf.band_hz=[100, 50]", "analysis.frf.band_hz must be \\[low, high\\] Hz with 0 <= low < high"),
+    ("frf.band_hz=[100, 50]", "analysis.frf.band_hz must be auto or \\[low, high\\] Hz with 0 <= low < high"),
     ("updating.mac_threshold=1.5", "analysis.updating.mac_threshold must be in \\(0, 1\\]"),
     ("ema.lsfd_start_fraction=1", "analysis.ema.lsfd_start_fraction must be between 0 and 1"),
 ])

@@ -2,7 +2,8 @@
 
 FRFs from impact tests (:func:`h1`, :func:`h2`: windows, several hits, multi-rate channels on
 common lines; module `frf`); where a hit starts in the force (:func:`force_onset`, module
-`onset`).
+`onset`); the band the record resolves (:func:`usable_band`: up to where the hammer's force
+has fallen 20 dB, below the camera's Nyquist frequency with a margin; module `band`).
 
 Poles from the accelerometers' FRFs by LSCF (:func:`lscf`) with automatic selection
 (:func:`select_poles`); full-field shapes from the camera's FRFs by LSFD with those poles held
@@ -24,6 +25,7 @@ Typical use::
     fit = lsfd(cam.frf, cam.freq, poles, kind="receptance")
     shapes = modal_shapes(fit, driving_point=k)   # (n_modes, n_points)
 """
+from fullfield.analysis.modal.band import UsableBand, force_autospectrum, usable_band
 from fullfield.analysis.modal.frf import (FrfEstimate, common_duration, common_window, convert, correct_window_damping,
                                 exponential_window, force_window, h1, h2)
 from fullfield.analysis.modal.lines import FrfKind
@@ -40,11 +42,13 @@ __all__ = [
     "ModeShapes",
     "Poles",
     "StabilityData",
+    "UsableBand",
     "common_duration",
     "common_window",
     "convert",
     "correct_window_damping",
     "exponential_window",
+    "force_autospectrum",
     "force_onset",
     "force_window",
     "h1",
@@ -56,4 +60,5 @@ __all__ = [
     "pole_frequency_damping",
     "refine_poles",
     "select_poles",
+    "usable_band",
 ]

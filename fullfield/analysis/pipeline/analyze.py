@@ -4,7 +4,10 @@ The command line (`analysis.pipeline.cli`) parses its arguments, loads the recor
 `prepare_output` and `analyze_into`; a campaign (`analysis.pipeline.campaign`) calls
 `analyze_session` for each of its sessions. Errors come as exceptions of the package's family
 (`drivers.errors.FullfieldError`): `NoResult` when a stage found that the data give no
-trustworthy answer, any other for bad input; nothing here prints or exits.
+trustworthy answer, any other for bad input; nothing here prints or exits. When every update
+route ran but none gave a trustworthy answer (`analysis.pipeline.route_status`), the results
+and the report are published all the same (they say why) and `UntrustedResult`, a `NoResult`
+that carries the published `Analysis`, is raised after.
 
 What a run writes in its folder: ``results.h5``, ``report.html``, ``figures/``, the UFF files
 and the file set's manifest, published together (`drivers.storage.fileset.FileSet`), and the
@@ -20,8 +23,9 @@ from pathlib import Path
 from fullfield.analysis.errors import AnalysisError, ArgumentError
 from fullfield.analysis.pipeline.inputs import Inputs, frame_window, load_session, parse_frames
 from fullfield.analysis.pipeline.offline import describe_sync
-from fullfield.analysis.pipeline.outputs import needed
+from fullfield.analysis.pipeline.outputs import ROUTES, needed
 from fullfield.analysis.pipeline.results_file import write_results
+from fullfield.analysis.pipeline.route_status import no_result_message
 from fullfield.analysis.pipeline.runner import STAGES, RunResult, run
 from fullfield.analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
 from fullfield.analysis.pipeline.stage_cache import CACHE_FOLDER, StageCache
@@ -30,7 +34,7 @@ from fullfield.drivers.storage.atomic import check_writable, same_file
 from fullfield.drivers.storage.fileset import MANIFEST, FileSet, published_files, tidy
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_NO_RESULT", "RUN_FILES", "RUN_FOLDERS", "Analysis",
-           "NoResult", "SessionOptions", "analyze_into", "analyze_session", "check_cluster", "check_inputs_apart",
+           "NoResult", "SessionOptions", "UntrustedResult", "analyze_into", "analyze_session", "check_cluster", "check_inputs_apart",
            "export_uff", "prepare_output", "settings_from"]
 
 #: Exit status of a usage error or bad input (arguments, settings, files, the output folder).
@@ -49,6 +53,23 @@ Progress = Callable[[str, int, int], None]
 
 class NoResult(AnalysisError):
     """A stage found that these data give no trustworthy answer (the input itself was usable)."""
+
+
+class UntrustedResult(NoResult):
+    """Every update route ran, none gave a trustworthy answer; the results were published (they say why).
+
+    Parameters
+    ----------
+    message : str
+        Why, in one line: each route's status (`analysis.pipeline.route_status.no_result_message`).
+    analysis : Analysis or None
+        The published run, for the caller to show (``analyze`` prints its summary table); None
+        once the error has been pickled (it stays behind).
+    """
+
+    def __init__(self, message: str, analysis: "Analysis | None" = None) -> None:
+        super().__init__(message)
+        self.analysis = analysis
 
 
 @dataclass(frozen=True)
@@ -269,8 +290,11 @@ def analyze_into(inputs: Inputs, settings: AnalysisSettings, out: Path, *, start
 
     Raises
     ------
+    UntrustedResult
+        When no update route gave a trustworthy answer (`analysis.pipeline.route_status`):
+        raised after the results, the UFF files and the report were published, which say why.
     NoResult
-        When a stage found that the data give no trustworthy result.
+        When a stage found that the data give no trustworthy result (nothing published).
     FullfieldError
         On bad input found while running (an unreadable frame) or a folder that cannot be
         written.
@@ -307,7 +331,11 @@ def analyze_into(inputs: Inputs, settings: AnalysisSettings, out: Path, *, start
             outputs.write_text("report.html", html)
         outputs.publish()
     cache.clear()
-    return Analysis(result, elapsed, bool(settings.report.enabled), out)
+    analysis = Analysis(result, elapsed, bool(settings.report.enabled), out)
+    untrusted = no_result_message(result.summary, ROUTES)
+    if untrusted is not None:
+        raise UntrustedResult(untrusted, analysis)
+    return analysis
 
 
 def analyze_session(session: str | Path, out: str | Path, options: SessionOptions = SessionOptions()) -> Analysis:
@@ -330,7 +358,8 @@ def analyze_session(session: str | Path, out: str | Path, options: SessionOption
     Raises
     ------
     NoResult
-        When a stage found that the data give no trustworthy result.
+        When a stage found that the data give no trustworthy result (an `UntrustedResult`
+        when the results were published all the same).
     FullfieldError
         On bad input: settings, the session, the frames, the output folder.
     """

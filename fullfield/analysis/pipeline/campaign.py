@@ -51,8 +51,10 @@ import numpy as np
 
 from fullfield.analysis.dic.distributed import connect, gather_watched
 from fullfield.analysis.errors import ArgumentError
-from fullfield.analysis.pipeline.analyze import EXIT_BAD_INPUT, EXIT_NO_RESULT, NoResult, SessionOptions, analyze_session
+from fullfield.analysis.pipeline.analyze import (EXIT_BAD_INPUT, EXIT_NO_RESULT, NoResult, SessionOptions,
+                                                 UntrustedResult, analyze_session)
 from fullfield.analysis.pipeline.results_file import read_summary
+from fullfield.analysis.pipeline.route_status import STATUS_OK
 from fullfield.drivers.errors import FormatError, FullfieldError, one_line
 from fullfield.drivers.storage.fileset import MANIFEST, FileSet, check_places, tidy
 
@@ -84,9 +86,10 @@ class CampaignRow:
     error : str
         Why it failed (empty when it did not).
     summary : dict
-        Its ``results.h5`` /summary (empty when it failed).
+        Its ``results.h5`` /summary (empty when it failed before publishing; a run whose routes
+        all failed published one, which says why).
     profiles : dict of str to (positions, heights)
-        Each route's updated height profile, m along the beam and m.
+        Each trusted route's updated height profile, m along the beam and m.
     """
 
     session: str
@@ -179,7 +182,7 @@ def _folders(sessions: Sequence[Path], out: Path) -> list[Path]:
     return folders
 
 
-def analyze_one(session: Path, folder: Path, options: SessionOptions) -> tuple[int, str]:
+def analyze_one(session: Path, folder: Path, options: SessionOptions) -> tuple[int, str, bool]:
     """One session's analysis (a campaign's task), as ``analyze SESSION --out FOLDER`` would run it.
 
     Parameters
@@ -198,14 +201,19 @@ def analyze_one(session: Path, folder: Path, options: SessionOptions) -> tuple[i
         on bad input (the session, the settings, the folder), as ``analyze`` exits.
     error : str
         The error in one line; empty when done.
+    published : bool
+        Whether this run published its results in `folder`: when done, and when no update route
+        gave a trustworthy answer (`EXIT_NO_RESULT`, the results saying why).
     """
     try:
         analyze_session(session, folder, options)
+    except UntrustedResult as exc:
+        return EXIT_NO_RESULT, one_line(exc), True
     except NoResult as exc:
-        return EXIT_NO_RESULT, one_line(exc)
+        return EXIT_NO_RESULT, one_line(exc), False
     except FullfieldError as exc:
-        return EXIT_BAD_INPUT, one_line(exc)
-    return 0, ""
+        return EXIT_BAD_INPUT, one_line(exc), False
+    return 0, "", True
 
 
 def _profiles(results: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -287,12 +295,16 @@ def run_campaign(sessions: Sequence[Path], out: Path, options: SessionOptions = 
     return [_row(s, f, *st) for s, f, st in zip(sessions, folders, statuses)]
 
 
-def _row(session: Path, folder: Path, status: int, error: str) -> CampaignRow:
+def _row(session: Path, folder: Path, status: int, error: str, published: bool | None = None) -> CampaignRow:
     row = CampaignRow(str(session), str(folder), int(status), error)
-    if status == 0:
+    # Read what this run published: a run with no trustworthy route published its results (which
+    # say why); a failed stage leaves the folder as the run before left it.
+    if status == 0 or published:
         try:
             row.summary = read_summary(folder / "results.h5")
-            row.profiles = _profiles(folder / "results.h5")
+            # the profile figure draws only the routes that can be trusted
+            row.profiles = {route: profile for route, profile in _profiles(folder / "results.h5").items()
+                            if str(row.summary.get(f"{route}_status", STATUS_OK)) == STATUS_OK}
         except (FormatError, OSError) as exc:
             row.status, row.error = -1, f"its results.h5 cannot be read: {exc}"
     return row
@@ -319,13 +331,15 @@ def campaign_table(rows: Sequence[CampaignRow]) -> tuple[list[str], list[list[st
     header : list of str
         Session, status, each identified frequency (Hz), the largest frequency error against
         the truth (%), then each route's E (GPa), anomaly position (m) and depth (mm) and, where
-        the truth is known, their errors (position in % of the length, depth and E in %).
+        the truth is known, their errors (position in % of the length, depth and E in %), then
+        each route's status (``ok``, or why its figures are not given).
     body : list of list of str
         A row per session; blank where a figure is not known.
     """
     n_modes = max((np.size(r.summary.get("frequencies_hz", [])) for r in rows), default=0)
     header = ["session", "status"] + [f"f{k + 1} (Hz)" for k in range(n_modes)] + ["max frequency error (%)"]
     header += [f"{route} {title}" for route in ROUTES for _, title in ROUTE_COLUMNS]
+    header += [f"{route} status" for route in ROUTES]
     body = []
     for r in rows:
         s = r.summary
@@ -338,6 +352,7 @@ def campaign_table(rows: Sequence[CampaignRow]) -> tuple[list[str], list[list[st
                   "E_error": 100.0}
         for route in ROUTES:
             line += [_number(s.get(f"{route}_{name}"), scales.get(name, 1.0)) for name, _ in ROUTE_COLUMNS]
+        line += [str(s.get(f"{route}_status", "")) for route in ROUTES]
         body.append(line)
     return header, body
 

@@ -22,13 +22,15 @@ import numpy as np
 
 from fullfield.analysis.errors import ArgumentError
 from fullfield.analysis.pipeline.analyze import (EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_NO_RESULT, NoResult,
-                                                 SessionOptions, analyze_into, check_cluster, prepare_output,
-                                                 settings_from)
+                                                 SessionOptions, UntrustedResult, analyze_into, check_cluster,
+                                                 prepare_output, settings_from)
 from fullfield.analysis.pipeline.inputs import add_roving, frame_window, load_session, parse_frames
 from fullfield.analysis.pipeline.offline import add_offline_arguments, describe_sync, load_offline, options_from_args, video_files
 from fullfield.analysis.pipeline.outputs import ROUTES
+from fullfield.analysis.pipeline.route_status import STATUS_OK
 from fullfield.analysis.pipeline.runner import STAGES, RunResult
 from fullfield.analysis.pipeline.settings import AnalysisSettings, parse_settings, settings_yaml
+from fullfield.analysis.pipeline.summary import route_sentence
 from fullfield.drivers.errors import FullfieldError, one_line
 from fullfield.drivers.storage.atomic import check_writable
 from fullfield.drivers.program_exit import exit_with
@@ -53,7 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="DIC -> FRFs -> hybrid EMA -> FE model updating, from a session file or a recording.",
         epilog=f"Exit status: 0 done; {EXIT_BAD_INPUT} a usage error or bad input (arguments, settings, files, "
                f"an output folder that cannot be written); {EXIT_NO_RESULT} the analysis could not produce a "
-               f"trustworthy result on these data (the message says why); {EXIT_INTERRUPTED} interrupted (Ctrl-C).",
+               f"trustworthy result on these data (the message says why; when no update route could be trusted, "
+               f"results.h5 and the report are written all the same and say why); {EXIT_INTERRUPTED} "
+               f"interrupted (Ctrl-C).",
     )
     parser.add_argument("input", nargs="*", help="session .h5, or a Photron .cihx/.cih/.mraw (with --daq, --model); "
                                                  "several sessions (or a quoted glob): a campaign, each into DIR/NAME")
@@ -86,7 +90,9 @@ def main(argv: list[str] | None = None) -> int:
 
     0 done; `EXIT_BAD_INPUT` (2) a usage error or bad input, found before or while loading;
     `EXIT_NO_RESULT` (3) a stage found that the data give no trustworthy result (an
-    `AnalysisError` from the stage chain); `EXIT_INTERRUPTED` (130) Ctrl-C.
+    `AnalysisError` from the stage chain), or no update route gave a trustworthy answer (the
+    results and the report are published, and the summary table printed, before the error
+    line); `EXIT_INTERRUPTED` (130) Ctrl-C.
 
     Parameters
     ----------
@@ -182,13 +188,21 @@ def _main(args: argparse.Namespace) -> int:
         print(f"analyze: warning: {inputs.label} is marked incomplete (the test was interrupted); "
               "the results rest on a partial record", file=sys.stderr)
     bars = _Bars(enabled=not args.quiet)
+    untrusted: UntrustedResult | None = None
     try:
         analysis = analyze_into(inputs, settings, out, start_from=args.start_from, progress=bars)
+    except UntrustedResult as exc:
+        # Published all the same: the table and the files say why, the error line follows.
+        if exc.analysis is None:
+            raise
+        untrusted, analysis = exc, exc.analysis
     finally:
         bars.close()
     result, elapsed, html = analysis.result, analysis.elapsed, analysis.report
     print(format_summary(result, elapsed))
     print(f"wrote {out / 'results.h5'}" + (f" and {out / 'report.html'}" if html else ""))
+    if untrusted is not None:
+        raise untrusted
     return 0
 
 
@@ -306,17 +320,23 @@ def format_summary(result: RunResult, elapsed: float) -> str:
         r = routes.get(route)
         mac0 = np.atleast_1d(r.mac_initial if r is not None else [])
         mac1 = np.atleast_1d(r.mac_final if r is not None else [])
-        lines.append(
-            f"{route:>13}: E = {s[f'{route}_E_global'] / 1e9:.1f} GPa, largest height reduction "
-            f"{1000 * s[f'{route}_anomaly_depth_m']:.2f} mm at {1000 * s[f'{route}_anomaly_position_m']:.1f} mm, "
-            f"{s[f'{route}_iterations']} iterations ({s[f'{route}_stop_reason']})"
-        )
-        if f"{route}_anomaly_compliance_m" in s:
-            at_width = (f"; a notch {1000 * width:.1f} mm wide that adds it is "
-                        f"{1000 * s[f'{route}_depth_at_width_m']:.2f} mm deep"
-                        if (width := s.get("anomaly_width_m")) and f"{route}_depth_at_width_m" in s else "")
-            lines.append(f"{'':>15}excess compliance of the dip {1000 * s[f'{route}_anomaly_compliance_m']:.2f} mm "
-                         f"of beam (what the modes determine; depth and width apart they do not){at_width}")
+        status = str(s.get(f"{route}_status", STATUS_OK))
+        if status != STATUS_OK:
+            # A route that failed says so, and gives no figures.
+            lines.append(f"{route:>13}: NOT TRUSTED, no figures given: {status}")
+            lines.append(f"{'':>15}{s[f'{route}_iterations']} iterations ({s[f'{route}_stop_reason']})")
+            if f"{route}_model_frequency_errors" in s:
+                errors_model = 100 * np.atleast_1d(s[f"{route}_model_frequency_errors"])
+                lines.append(f"{'':>15}updated model vs measured frequencies [%]: "
+                             f"{np.array2string(errors_model, precision=3, sign='+')}")
+            continue
+        lines.append(f"{route:>13}: {route_sentence(s, route) or 'status ' + status}")
+        lines.append(f"{'':>15}{s[f'{route}_iterations']} iterations ({s[f'{route}_stop_reason']}); largest "
+                     f"smoothed height reduction {1000 * s[f'{route}_anomaly_depth_m']:.2f} mm (not the notch's "
+                     "depth: the modes determine its compliance, not its depth and width apart)")
+        if (width := s.get("anomaly_width_m")) and f"{route}_depth_at_width_m" in s:
+            lines.append(f"{'':>15}a notch {1000 * width:.1f} mm wide that adds that compliance is "
+                         f"{1000 * s[f'{route}_depth_at_width_m']:.2f} mm deep")
         if r is not None and r.support is not None:
             regions = _regions(np.asarray(r.element_centres), np.asarray(r.support, bool))
             where = ", ".join(f"{1000 * a:.0f}-{1000 * b:.0f} mm" for a, b in regions) or "none"

@@ -10,12 +10,45 @@ import numpy as np
 
 from fullfield.analysis.errors import AnalysisError, ArgumentError
 from fullfield.analysis.fe import BeamSpec, parse_spec
-from fullfield.drivers.errors import FormatError
-from fullfield.drivers.records import DaqRecord, FrameWindow, VideoRecord
+from fullfield.drivers.config import YamlError, safe_load
+from fullfield.drivers.devices.nidaq_settings import DEFAULT_FULL_SCALE_V
+from fullfield.drivers.errors import FormatError, FullfieldError
+from fullfield.drivers.records import DaqRecord, FrameWindow, TriggerEvent, VideoRecord
 from fullfield.drivers.session import read_session
 from fullfield.drivers.session.roving import read_roving_group
 
-__all__ = ["Inputs", "add_roving", "check_on_beam", "fingerprint", "frame_window", "load_session", "parse_frames"]
+__all__ = ["OVERLOAD_MARGIN", "Inputs", "RecordFlags", "add_roving", "channel_ranges", "check_on_beam", "fingerprint",
+           "frame_window", "load_session", "overloaded_channels", "parse_frames", "record_flags"]
+
+#: A DAQ channel whose samples come within this fraction of its input range is taken as overloaded
+#: (clipped at the range): its record, and every FRF and pole from it, is not the structure's.
+OVERLOAD_MARGIN = 0.01
+
+
+@dataclass(frozen=True)
+class RecordFlags:
+    """What the records say of their own quality, read where they are loaded (None: not known).
+
+    `analysis.pipeline.route_status` gives no headline figures from a record flagged here.
+
+    Attributes
+    ----------
+    double_hit : bool or None
+        The trigger saw a second hit after the first (the session's ``/trigger`` ``double_hit``);
+        None: not known (a recording made elsewhere, a session without ``/trigger``).
+    hit_times : tuple of float
+        Time of each hit the trigger saw, s from the trigger (empty: not known).
+    overloaded : tuple of str or None
+        The DAQ channels whose samples reach within `OVERLOAD_MARGIN` of their input range
+        (`overloaded_channels`); None: no channel's range is known.
+    roving_double_hits : tuple of float
+        Position of each roving-hammer hit whose trigger saw a double hit, m (`add_roving`).
+    """
+
+    double_hit: bool | None = None
+    hit_times: tuple[float, ...] = ()
+    overloaded: tuple[str, ...] | None = None
+    roving_double_hits: tuple[float, ...] = ()
 
 
 @dataclass
@@ -52,6 +85,9 @@ class Inputs:
         output's ``.cache``): the DIC stage then writes the deflection records there as it
         tracks, and its outputs read them back by blocks (`drivers.storage.disk_array.DiskArray`), so
         the memory does not grow with the recording's length. None: in memory.
+    flags : RecordFlags
+        What the records say of their own quality (a double hit, an overloaded channel);
+        every field "not known" for a recording made elsewhere.
     _closers : list of callable
         Called, without arguments, by :meth:`close` (and on leaving a ``with`` block): they
         close the files the records read from lazily.
@@ -69,6 +105,7 @@ class Inputs:
     _closers: list = field(default_factory=list, repr=False)
     sync: dict[str, Any] | None = None
     scratch: Path | None = None
+    flags: RecordFlags = field(default_factory=RecordFlags)
 
     def close(self) -> None:
         for close in self._closers:
@@ -98,8 +135,9 @@ def load_session(path: str | Path, *, allow_external: bool = False) -> Inputs:
     Returns
     -------
     Inputs
-        The session's DAQ record, video (frames read lazily), nominal model and truth
-        (simulated sessions); close it (or use ``with``) to close the file.
+        The session's DAQ record, video (frames read lazily), nominal model, truth
+        (simulated sessions) and `RecordFlags` (the trigger's double hit, overloaded channels);
+        close it (or use ``with``) to close the file.
 
     Raises
     ------
@@ -125,7 +163,111 @@ def load_session(path: str | Path, *, allow_external: bool = False) -> Inputs:
         raise
     complete = session.complete and session.daq.complete and session.video.complete
     return Inputs(session.daq, session.video, spec, session.truth, str(path), fingerprint(path),
-                  complete, _closers=[session.close])
+                  complete, _closers=[session.close],
+                  flags=record_flags(session.trigger, session.daq, session.config_text))
+
+
+def record_flags(trigger: TriggerEvent | None, daq: DaqRecord, config_text: str = "") -> RecordFlags:
+    """What a session's records say of their own quality.
+
+    Parameters
+    ----------
+    trigger : TriggerEvent or None
+        The session's ``/trigger`` (None: the file has none, and a double hit is not known).
+    daq : DaqRecord
+        Its DAQ record, checked against the channels' input ranges.
+    config_text : str
+        The lab config the session was recorded with (its ``daq.channels`` ranges,
+        `channel_ranges`); empty: the ranges are not known.
+
+    Returns
+    -------
+    RecordFlags
+        The trigger's double hit and hit times, and the overloaded channels (None where no
+        channel's range is known).
+    """
+    ranges = channel_ranges(config_text, daq)
+    return RecordFlags(
+        double_hit=None if trigger is None else bool(trigger.double_hit),
+        hit_times=() if trigger is None else tuple(float(t) for t in trigger.hit_times),
+        overloaded=overloaded_channels(daq, ranges) if ranges else None)
+
+
+def channel_ranges(config_text: str, daq: DaqRecord) -> dict[str, tuple[float, float]]:
+    """Each DAQ channel's input range in its SI unit, from the lab config the session keeps.
+
+    A channel of ``daq.channels`` in the config with ``range: R`` (the virtual lab's: +-R V at
+    the ADC) spans ``+-R / sensitivity``; ``range: [low, high]`` (the NI-DAQmx backend's) is
+    already in the channel's unit; an NI-DAQmx channel without a range spans
+    ``+-DEFAULT_FULL_SCALE_V / sensitivity``, as that backend sets it.
+
+    Parameters
+    ----------
+    config_text : str
+        The session's lab config (YAML); one that does not read gives no ranges.
+    daq : DaqRecord
+        The record: its channels' names and sensitivities (V per SI unit).
+
+    Returns
+    -------
+    dict
+        Channel name -> (low, high) in the channel's unit, for the channels whose range is known.
+    """
+    try:
+        config = safe_load(config_text) if config_text.strip() else None
+    except (FullfieldError, YamlError, ValueError, TypeError):
+        return {}
+    section = config.get("daq") if isinstance(config, dict) else None
+    if not isinstance(section, dict) or not isinstance(section.get("channels"), list):
+        return {}
+    listed = section["channels"]
+    nidaq = str(section.get("backend", "")) == "nidaq"
+    sensitivity = {c.name: float(c.sensitivity) for c in daq.channels}
+    ranges: dict[str, tuple[float, float]] = {}
+    for entry in listed:
+        if not isinstance(entry, dict) or entry.get("name") not in sensitivity:
+            continue
+        name, given, sens = str(entry["name"]), entry.get("range"), sensitivity[str(entry["name"])]
+        try:
+            if isinstance(given, (list, tuple)) and len(given) == 2:
+                low, high = float(given[0]), float(given[1])
+            elif isinstance(given, (int, float)) and not isinstance(given, bool) and sens > 0:
+                low, high = -float(given) / sens, float(given) / sens
+            elif given is None and nidaq and sens > 0:
+                low, high = -DEFAULT_FULL_SCALE_V / sens, DEFAULT_FULL_SCALE_V / sens
+            else:
+                continue
+        except (TypeError, ValueError):
+            continue
+        if np.isfinite(low) and np.isfinite(high) and low < high:
+            ranges[name] = (low, high)
+    return ranges
+
+
+def overloaded_channels(daq: DaqRecord, ranges: dict[str, tuple[float, float]]) -> tuple[str, ...]:
+    """The channels whose samples reach within `OVERLOAD_MARGIN` of their input range.
+
+    Parameters
+    ----------
+    daq : DaqRecord
+        The record.
+    ranges : dict
+        Channel name -> (low, high) in its unit (`channel_ranges`); channels not in it are
+        not checked.
+
+    Returns
+    -------
+    tuple of str
+        Their names, in the record's order (empty: none).
+    """
+    found = []
+    for info, row in zip(daq.channels, daq.data):
+        if info.name not in ranges or row.size == 0:
+            continue
+        low, high = ranges[info.name]
+        if row.max() >= high - OVERLOAD_MARGIN * abs(high) or row.min() <= low + OVERLOAD_MARGIN * abs(low):
+            found.append(info.name)
+    return tuple(found)
 
 
 def check_on_beam(daq: DaqRecord, structure: BeamSpec, where: str) -> None:
@@ -202,7 +344,8 @@ def add_roving(inputs: Inputs, path: str | Path, *, allow_external: bool = False
     Returns
     -------
     Inputs
-        `inputs` itself, with ``roving_positions`` and ``roving_hits`` set.
+        `inputs` itself, with ``roving_positions`` and ``roving_hits`` set, and the hits a
+        double hit spoiled in ``flags.roving_double_hits``.
 
     Raises
     ------
@@ -223,6 +366,8 @@ def add_roving(inputs: Inputs, path: str | Path, *, allow_external: bool = False
         check_on_beam(hit, inputs.structure, f"{path}:/roving")
     inputs.roving_positions = positions
     inputs.roving_hits = hits
+    doubled = [float(x) for x, double in zip(np.asarray(positions, float), info.get("double_hit", [])) if double]
+    inputs.flags = replace(inputs.flags, roving_double_hits=tuple(doubled))
     inputs.identity = hashlib.sha256((inputs.identity + fingerprint(Path(path))).encode()).hexdigest()[:16]
     inputs.complete = inputs.complete and info["complete"]
     return inputs

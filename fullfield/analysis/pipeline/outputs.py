@@ -232,6 +232,12 @@ class FrfOutput(StageOutput):
         Length of the analysed time window.
     start_s : float, s
         Start of the analysed time window from the trigger (negative: before it).
+    band_hz : ndarray, shape (2,), Hz
+        The band of the FRFs' lines (low, high): ``frf.band_hz`` as set, or with ``"auto"`` the
+        band the record resolves (`analysis.modal.usable_band`).
+    band_reason : str
+        Why the band ends where it does, in words (``"force 20 dB down at 3150 Hz"``,
+        ``"0.8 x camera Nyquist (3200 Hz); ..."``, ``"frf.band_hz as set"``).
     roving_frf : ndarray, shape (n_hits, n_freq), complex, m/s^2/N, or None
         Roving-hammer accelerance: the fixed accelerometer over each hit's force; None
         without a roving test (and then the four ``roving_*`` are None).
@@ -254,6 +260,8 @@ class FrfOutput(StageOutput):
     window_decay: float
     duration_s: float
     start_s: float
+    band_hz: np.ndarray
+    band_reason: str
     roving_frf: np.ndarray | None = absent_when_none()
     roving_freq: np.ndarray | None = absent_when_none()
     roving_positions: np.ndarray | None = absent_when_none()
@@ -404,6 +412,26 @@ class RouteUpdate(StageOutput):
         The stopping rule that ended the localisation pass, in words.
     support : ndarray, shape (n_elements,), bool, or None
         Whether each element lies in an anomaly the localisation found (updated alone).
+    height_resolution_m : ndarray, shape (n_elements,), m, or None
+        Each element's resolution length: the width of the average of the true heights that
+        its estimate is (the resolution matrix's row, `analysis.updating.resolution_length`);
+        `height_std` is the spread of that average. None when the heights were not updated.
+    anomaly_detected : bool or None
+        Whether the span's excess compliance is above zero at its lower 95 % bound
+        (`analysis.updating.severity`); None with the heights not updated (and then the other
+        ``anomaly_*`` / ``span_*`` are None too).
+    anomaly_position_m, anomaly_position_std_m : float or None
+        Centroid of the excess compliance over the anomaly's region, and its standard
+        deviation, m; NaN when none is detected.
+    anomaly_compliance_m, anomaly_compliance_std_m : float or None
+        Excess compliance ``integral (EI_ref / EI - 1) dx`` over the region, and its standard
+        deviation, m.
+    span_compliance_m, span_compliance_std_m : float or None
+        The same over the whole span the modes determine (the detection's statistic), m.
+    anomaly_region_m : ndarray, shape (2,), m, or None
+        The region (first and last element centre).
+    anomaly_reason : str or None
+        The detection test's outcome in words.
     """
 
     stage: ClassVar[str] = "update"
@@ -430,6 +458,16 @@ class RouteUpdate(StageOutput):
     localisation_iterations: int | None = absent_when_none()
     localisation_stop_reason: str | None = absent_when_none()
     support: np.ndarray | None = absent_when_none()
+    height_resolution_m: np.ndarray | None = absent_when_none()
+    anomaly_detected: bool | None = absent_when_none()
+    anomaly_position_m: float | None = absent_when_none()
+    anomaly_position_std_m: float | None = absent_when_none()
+    anomaly_compliance_m: float | None = absent_when_none()
+    anomaly_compliance_std_m: float | None = absent_when_none()
+    span_compliance_m: float | None = absent_when_none()
+    span_compliance_std_m: float | None = absent_when_none()
+    anomaly_region_m: np.ndarray | None = absent_when_none()
+    anomaly_reason: str | None = absent_when_none()
 
 
 #: The update's routes, in the order the report shows them.
@@ -451,6 +489,9 @@ class UpdateOutput(StageOutput):
         Identified modes found to be rigid-body (suspension) motions (indices).
     fe_initial_frequencies : ndarray, shape (n_fe_modes,), Hz
         Natural frequencies of the nominal (starting) FE model.
+    modes_reason : str
+        Which modes the update used and why, in words (``"4 elastic modes paired by MAC >= 0.8
+        (2 suspension modes left out)"``; the modes left out with their best MAC).
     camera : RouteUpdate or None
         The update to the camera's modes; None when ``updating.routes`` leaves it out.
     accelerometer : RouteUpdate or None
@@ -463,6 +504,7 @@ class UpdateOutput(StageOutput):
     modes_used: np.ndarray
     suspension_modes: np.ndarray
     fe_initial_frequencies: np.ndarray
+    modes_reason: str
     camera: RouteUpdate | None = absent_when_none()
     accelerometer: RouteUpdate | None = absent_when_none()
 

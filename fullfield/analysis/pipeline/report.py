@@ -8,9 +8,10 @@ needed, and neither pyplot's global state nor the user's plotting backend is tou
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import io
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -18,11 +19,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from fullfield.analysis.pipeline.inputs import Inputs
-from fullfield.analysis.pipeline.outputs import RouteUpdate, StageOutputs
+from fullfield.analysis.pipeline.outputs import ROUTES, RouteUpdate, StageOutputs
+from fullfield.analysis.pipeline.route_status import STATUS_OK, route_warning
 from fullfield.analysis.pipeline.runner import RunResult
 from fullfield.analysis.pipeline.settings import AnalysisSettings
 from fullfield.analysis.pipeline.summary import (AMBIGUOUS_RATIO, END_MARGIN, SECOND_DIP_SEPARATION, largest_reduction,
-                                       second_reduction)
+                                       route_sentence, second_reduction)
 from fullfield.drivers.storage.disk_array import row_blocks
 
 __all__ = ["build_report"]
@@ -33,11 +35,16 @@ h1{font-size:1.6em}h2{font-size:1.2em;margin-top:2em;border-bottom:1px solid #cc
 table{border-collapse:collapse}td,th{padding:3px 10px;border-bottom:1px solid #eee;text-align:right}
 th{background:#f4f4f4}figure{margin:1em 0}figcaption{color:#555;font-size:.9em}
 img{max-width:100%}.good{color:#176d2a}.bad{color:#a31515}
+.warning{border:2px solid #a31515;background:#fdecea;color:#5a0b0b;padding:.6em 1em;margin:1em 0}
+.warning p{margin:.3em 0}
 """
 
 
 def build_report(inputs: Inputs, settings: AnalysisSettings, result: RunResult) -> tuple[dict[str, bytes], str]:
     """Draw the figures and compose the page.
+
+    The page opens with a warning box when a route is not trusted (``<route>_status`` of the
+    summary, `analysis.pipeline.route_status`), and its profile figures leave such a route out.
 
     Parameters
     ----------
@@ -58,7 +65,9 @@ def build_report(inputs: Inputs, settings: AnalysisSettings, result: RunResult) 
     out = result.outputs
     dpi = settings.report.dpi
     figures: dict[str, bytes] = {}
-    sections: list[str] = [_summary_section(inputs, result)]
+    untrusted = _untrusted(result.summary)
+    sections: list[str] = [_warnings_section(result.summary), _findings_section(result.summary),
+                           _summary_section(inputs, result)]
     plots: list[tuple[str, str, Callable[[StageOutputs, Inputs], Figure | None]]] = [
         ("first_frame", "First frame with the centres of the tracked subsets, and how each was tracked.", _plot_first_frame),
         ("displacement", "Vertical displacement at the location of largest response, and its spectrum.",
@@ -68,14 +77,18 @@ def build_report(inputs: Inputs, settings: AnalysisSettings, result: RunResult) 
         ("stabilization", "Stabilization chart of LSCF on the accelerometer FRFs: each pole by the criteria it "
          "meets between consecutive orders (frequency, damping, shape), the selected poles as red lines, the "
          "FRFs' sum behind (right axis).", _plot_stabilization),
-        ("shapes", "Measured shapes (camera and accelerometers) against the updated FE shapes.", _plot_shapes),
+        ("shapes", "Measured shapes (camera and accelerometers) against the updated FE shapes.",
+         functools.partial(_plot_shapes, untrusted=untrusted)),
         ("mac", "MAC of the measured camera shapes against the FE model's modes (numbered from 1), before "
          "and after updating.", _plot_mac),
         ("parameters", "Updated height along the beam with its +-2 standard deviation band, the largest "
          "reduction and the next dip elsewhere, and the truth where known; with updating.refine, the "
-         "localisation's profile (dotted) and the anomalies it found (shaded), quantified alone.", _plot_parameters),
+         "localisation's profile (dotted) and the anomalies it found (shaded), quantified alone; a route that "
+         "is not trusted is left out (or, when none is, drawn at the beam's scale).",
+         functools.partial(_plot_parameters, untrusted=untrusted)),
         ("modulus", "Updated Young's modulus along the beam with its +-2 standard deviation band, and the "
-         "truth where known (when E is updated per element).", _plot_modulus),
+         "truth where known (when E is updated per element); a route that is not trusted is left out.",
+         functools.partial(_plot_modulus, untrusted=untrusted)),
         ("convergence", "Cost of the update per iteration, and the rule that stopped it.", _plot_convergence),
     ]
     for name, caption, plot in plots:
@@ -108,6 +121,44 @@ def _subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], *
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
+def _untrusted(summary: Mapping[str, Any]) -> dict[str, str]:
+    """Route -> its status, for the routes whose answer is not trusted (``<route>_status`` not ok)."""
+    return {route: str(summary[f"{route}_status"]) for route in ROUTES
+            if f"{route}_status" in summary and str(summary[f"{route}_status"]) != STATUS_OK}
+
+
+def _warnings_section(summary: Mapping[str, Any]) -> str:
+    """The box the page opens with: a sentence per route that is not trusted (empty when all are)."""
+    untrusted = _untrusted(summary)
+    if not untrusted:
+        return ""
+    lines = [route_warning(route, status) for route, status in untrusted.items()]
+    ran = [route for route in ROUTES if f"{route}_status" in summary]
+    if len(untrusted) == len(ran):
+        lines.append("No route gave a trustworthy answer: analyze exited with status 3. The figures below "
+                     "are shown to find out why, not to be read as results.")
+    return ('<div class="warning" role="alert"><h2 style="border:0;margin:0">Warning</h2>'
+            + "".join(f"<p>{html.escape(line)}</p>" for line in lines) + "</div>")
+
+
+def _findings_section(summary: Mapping[str, Any]) -> str:
+    """One plain sentence per trusted route of what it found (`analysis.pipeline.summary.route_sentence`)."""
+    lines = []
+    for route in ROUTES:
+        if str(summary.get(f"{route}_status", STATUS_OK)) != STATUS_OK:
+            continue
+        sentence = route_sentence(summary, route)
+        if sentence:
+            lines.append(f"<p><b>{html.escape(route.capitalize())}:</b> {html.escape(sentence)}</p>")
+    if not lines:
+        return ""
+    note = ("<p style='color:#555;font-size:.9em'>Intervals are 95 %; the excess compliance is the length of "
+            "healthy beam whose bending compliance the anomaly adds (what the modes determine; its depth and width "
+            "apart they do not). " + html.escape(str(summary.get("band_reason", ""))) + "; "
+            + html.escape(str(summary.get("modes_reason", ""))) + ".</p>")
+    return "<h2>Findings</h2>" + "".join(lines) + note
+
+
 def _summary_section(inputs: Inputs, result: RunResult) -> str:
     s = result.summary
     rows = []
@@ -130,6 +181,17 @@ def _summary_section(inputs: Inputs, result: RunResult) -> str:
     for route in ("camera", "accelerometer"):
         if f"{route}_E_global" not in s:
             continue
+        status = str(s.get(f"{route}_status", STATUS_OK))
+        if status != STATUS_OK:
+            # No figures from a route that is not trusted: why, and how its update went.
+            frequency_miss = np.atleast_1d(s.get(f"{route}_model_frequency_errors", np.nan))
+            route_rows.append(
+                f"<tr><td>{html.escape(route)}</td><td colspan='6' class='bad' style='text-align:left'>"
+                f"not given: {html.escape(status)}</td>"
+                f"<td>{100 * np.max(np.abs(frequency_miss)):.3f}</td>"
+                f"<td>{html.escape(str(s[f'{route}_iterations']))} ({html.escape(str(s.get(f'{route}_stop_reason', '')))})"
+                "</td><td></td><td></td><td></td><td class='bad'>not trusted</td></tr>")
+            continue
         second = s.get(f"{route}_second_dip_depth_m", np.nan)
         cells = [route, f"{s[f'{route}_E_global'] / 1e9:.1f}", f"{1000 * s[f'{route}_anomaly_position_m']:.1f}",
                  f"{1000 * s[f'{route}_anomaly_depth_m']:.2f}",
@@ -146,11 +208,12 @@ def _summary_section(inputs: Inputs, result: RunResult) -> str:
         for key in ("position_error", "depth_error", "E_error"):
             value = s.get(f"{route}_{key}")
             cells.append("" if value is None else f"{100 * value:.2f}")
+        cells.append(status)
         route_rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     routes = ("<h2>Updated model</h2><table><tr><th>route</th><th>E [GPa]</th><th>anomaly at [mm]</th>"
               "<th>depth [mm]</th><th>excess compliance [mm of beam]</th><th>deepest element [mm at mm]</th><th>next dip [mm at mm]</th>"
               "<th>model vs measured frequencies, max [%]</th><th>iterations (stop)</th><th>location error [% L]</th><th>depth error [%]</th>"
-              "<th>E error [%]</th></tr>" + "".join(route_rows) + "</table>")
+              "<th>E error [%]</th><th>status</th></tr>" + "".join(route_rows) + "</table>")
     return table + routes
 
 
@@ -269,7 +332,7 @@ def _plot_stabilization(out: StageOutputs, inputs: Inputs) -> Figure | None:
     return fig
 
 
-def _plot_shapes(out: StageOutputs, inputs: Inputs) -> Figure | None:
+def _plot_shapes(out: StageOutputs, inputs: Inputs, untrusted: Mapping[str, str] | None = None) -> Figure | None:
     ema, update, dic, frf = out.ema, out.update, out.dic, out.frf
     if ema is None or update is None or dic is None or frf is None:
         return None
@@ -289,7 +352,10 @@ def _plot_shapes(out: StageOutputs, inputs: Inputs) -> Figure | None:
             fe = np.atleast_2d(cam.fe_shapes)[i]
             at_camera = np.interp(x, fe_x, fe)
             scale = np.dot(at_camera, shapes[i]) / np.dot(at_camera, at_camera)
-            ax.plot(fe_x * 1e3, scale * fe / peak, lw=1, color="tab:red", label="updated FE (camera route)")
+            trusted = "camera" not in (untrusted or {})
+            ax.plot(fe_x * 1e3, scale * fe / peak, lw=1, color="tab:red" if trusted else "0.6",
+                    ls="-" if trusted else ":",
+                    label="updated FE (camera route)" if trusted else "updated FE (camera route, not trusted)")
         reference = np.interp(acc_x, x, shapes[i])
         acc = acc_all[i]
         scale = np.dot(reference, acc) / max(np.dot(acc, acc), 1e-300)
@@ -322,26 +388,68 @@ def _plot_mac(out: StageOutputs, inputs: Inputs) -> Figure | None:
     return fig
 
 
-def _plot_parameters(out: StageOutputs, inputs: Inputs) -> Figure | None:
-    routes = _routes(out)
+def _drawn(routes: list[tuple[str, RouteUpdate]], untrusted: Mapping[str, str] | None
+           ) -> tuple[list[tuple[str, RouteUpdate]], list[str]]:
+    """The routes a profile figure draws, and those it leaves out: a route not trusted is left out
+    while another is trusted (a diverged profile is not drawn over a good one); when none is, all."""
+    untrusted = untrusted or {}
+    trusted = [(route, r) for route, r in routes if route not in untrusted]
+    if not trusted:
+        return routes, []
+    return trusted, [route for route, _ in routes if route in untrusted]
+
+
+def _beam_scale(ax: Any, curves: list[np.ndarray], bands: list[np.ndarray], reference: float) -> None:
+    """Y limits at the beam's scale: the drawn profiles and `reference`, with the bands only as far
+    again as the profiles spread (a band of +-150 mm does not hide a 1 mm dip), within 0.25 to 1.75
+    times `reference`."""
+    values = np.concatenate([np.ravel(np.asarray(c, float)) for c in curves] + [[reference]])
+    values = values[np.isfinite(values)]
+    low, high = float(values.min()), float(values.max())
+    pad = max(0.15 * (high - low), 0.02 * abs(reference))
+    low, high = low - pad, high + pad
+    edges = np.concatenate([np.ravel(np.asarray(b, float)) for b in bands] + [[low, high]])
+    edges = edges[np.isfinite(edges)]
+    reach = high - low
+    low, high = max(float(edges.min()), low - 0.5 * reach), min(float(edges.max()), high + 0.5 * reach)
+    ax.set_ylim(max(low, 0.25 * reference), min(high, 1.75 * reference))
+
+
+def _left_out_title(ax: Any, left_out: list[str], diagnostic: bool) -> None:
+    """Say in the figure which routes it leaves out, or that none drawn is trusted."""
+    if left_out:
+        ax.set_title(f"not drawn (not trusted): {', '.join(left_out)} route", fontsize=9, color="#a31515")
+    elif diagnostic:
+        ax.set_title("no route is trusted: drawn to find out why, at the beam's scale", fontsize=9, color="#a31515")
+
+
+def _plot_parameters(out: StageOutputs, inputs: Inputs, untrusted: Mapping[str, str] | None = None
+                     ) -> Figure | None:
+    routes, left_out = _drawn(_routes(out), untrusted)
     if not routes:
         return None
+    diagnostic = bool(untrusted) and not left_out
     fig, ax = _subplots(figsize=(11, 3.5))
     nominal = inputs.structure.height
     ax.axhline(nominal * 1e3, color="0.5", lw=0.8, ls="--", label="initial")
     truth = inputs.truth or {}
+    curves: list[np.ndarray] = []
+    bands: list[np.ndarray] = []
     if "element_height" in truth and "element_centres" in truth:
         ax.plot(np.asarray(truth["element_centres"]) * 1e3, np.asarray(truth["element_height"]) * 1e3,
                 color="k", lw=1.2, label="true")
+        curves.append(np.asarray(truth["element_height"], float) * 1e3)
     span = (END_MARGIN * inputs.structure.length, (1 - END_MARGIN) * inputs.structure.length)
     for route, r in routes:
         x = np.asarray(r.element_centres)
         h = np.asarray(r.height)
         (line,) = ax.plot(x * 1e3, h * 1e3, lw=0.9, label=f"updated ({route})")
+        curves.append(h * 1e3)
         if r.localisation_height is not None:
             # Localise, then quantify: the first profile, and where the anomalies were freed.
             ax.plot(x * 1e3, np.asarray(r.localisation_height) * 1e3, lw=0.7, ls=":", color=line.get_color(),
                     label=f"localisation ({route})")
+            curves.append(np.asarray(r.localisation_height, float) * 1e3)
             support = np.asarray(r.support if r.support is not None else [], bool)
             if support.size == x.size and support.any():
                 ax.fill_between(x * 1e3, 0, 1, where=support, transform=ax.get_xaxis_transform(),
@@ -351,6 +459,7 @@ def _plot_parameters(out: StageOutputs, inputs: Inputs) -> Figure | None:
             std = np.asarray(r.height_std)
             ax.fill_between(x * 1e3, (h - 2 * std) * 1e3, (h + 2 * std) * 1e3, color=line.get_color(),
                             alpha=0.2, lw=0, label=f"+-2 std ({route})")
+            bands += [(h - 2 * std) * 1e3, (h + 2 * std) * 1e3]
         pos, depth = largest_reduction(x, h, nominal, span=span)
         ax.plot(pos * 1e3, np.interp(pos, x, h) * 1e3, "v", ms=7, color=line.get_color(),
                 label=f"largest reduction ({route})")
@@ -359,6 +468,8 @@ def _plot_parameters(out: StageOutputs, inputs: Inputs) -> Figure | None:
         if np.isfinite(second) and second_depth > 0:
             ax.plot(second * 1e3, np.interp(second, x, h) * 1e3, "v", ms=6, mfc="none", color=line.get_color(),
                     label=f"next dip ({route}{', ambiguous' if second_depth >= AMBIGUOUS_RATIO * depth else ''})")
+    _beam_scale(ax, curves, bands, nominal * 1e3)
+    _left_out_title(ax, left_out, diagnostic)
     ax.set_xlabel("position [mm]")
     ax.set_ylabel("height [mm]")
     ax.legend(fontsize=8)
@@ -380,24 +491,33 @@ def _plot_convergence(out: StageOutputs, inputs: Inputs) -> Figure | None:
     return fig
 
 
-def _plot_modulus(out: StageOutputs, inputs: Inputs) -> Figure | None:
+def _plot_modulus(out: StageOutputs, inputs: Inputs, untrusted: Mapping[str, str] | None = None) -> Figure | None:
     """The Young's modulus along the beam, when the update gave each element its own."""
-    routes = [(route, r) for route, r in _routes(out) if np.ptp(np.asarray(r.E, float)) > 0]
+    routes, left_out = _drawn([(route, r) for route, r in _routes(out) if np.ptp(np.asarray(r.E, float)) > 0],
+                              untrusted)
     if not routes:
         return None
+    diagnostic = bool(untrusted) and not left_out
     fig, ax = _subplots(figsize=(11, 3))
     ax.axhline(inputs.structure.E / 1e9, color="0.5", lw=0.8, ls="--", label="initial")
     truth = inputs.truth or {}
+    curves: list[np.ndarray] = []
+    bands: list[np.ndarray] = []
     if "element_E" in truth and "element_centres" in truth:
         ax.plot(np.asarray(truth["element_centres"]) * 1e3, np.asarray(truth["element_E"]) / 1e9, color="k",
                 lw=1.2, label="true")
+        curves.append(np.asarray(truth["element_E"], float) / 1e9)
     for route, r in routes:
         x, e = np.asarray(r.element_centres) * 1e3, np.asarray(r.E, float) / 1e9
         (line,) = ax.plot(x, e, lw=0.9, label=f"updated ({route})")
+        curves.append(e)
         if r.E_std is not None:
             std = np.asarray(r.E_std, float) / 1e9
             ax.fill_between(x, e - 2 * std, e + 2 * std, color=line.get_color(), alpha=0.2, lw=0,
                             label=f"+-2 std ({route})")
+            bands += [e - 2 * std, e + 2 * std]
+    _beam_scale(ax, curves, bands, inputs.structure.E / 1e9)
+    _left_out_title(ax, left_out, diagnostic)
     ax.set_xlabel("position [mm]")
     ax.set_ylabel("E [GPa]")
     ax.legend(fontsize=8)

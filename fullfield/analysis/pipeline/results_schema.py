@@ -200,6 +200,9 @@ GROUP_FIELDS: dict[str, dict[str, Field]] = {
         "window_decay": Field("decay rate of the exponential window on force and response (0: none)", "1/s"),
         "duration_s": Field("length of the analysed time window", "s"),
         "start_s": Field("start of the analysed time window from the trigger (negative: before it)", "s"),
+        "band_hz": Field("band of the FRFs' lines (low, high): frf.band_hz as set, or the band the record "
+                         "resolves", "Hz", ("band_edge",)),
+        "band_reason": Field("why the FRFs' band ends where it does, in words", None),
         "roving_frf": Field("roving-hammer accelerance: the fixed accelerometer over each hit's force", "m/s^2/N",
                             ("hit", "frequency")),
         "roving_freq": Field("frequency lines of the roving-hammer FRFs (those of freq)", "Hz", ("frequency",)),
@@ -252,6 +255,7 @@ GROUP_FIELDS: dict[str, dict[str, Field]] = {
                                   ("suspension_mode",)),
         "fe_initial_frequencies": Field("natural frequencies of the nominal (starting) FE model", "Hz",
                                         ("fe_mode",)),
+        "modes_reason": Field("which identified modes the update used and why, in words", None),
     },
     f"update/{ROUTE}": {
         "element_centres": Field("centre of each FE element along the beam", "m", ("element",)),
@@ -282,6 +286,21 @@ GROUP_FIELDS: dict[str, dict[str, Field]] = {
         "localisation_stop_reason": Field("the stopping rule that ended the localisation pass, in words", None),
         "support": Field("whether each element lies in an anomaly the localisation found (updated alone)", "1",
                          ("element",)),
+        "height_resolution_m": Field("resolution length of each element's height: the width of the average of the "
+                                     "true heights its estimate is", "m", ("element",)),
+        "anomaly_detected": Field("whether the span's excess compliance is above zero at its lower 95 % bound",
+                                  "1"),
+        "anomaly_position_m": Field("centroid of the excess compliance over the anomaly's region (NaN: none "
+                                    "detected)", "m"),
+        "anomaly_position_std_m": Field("standard deviation of anomaly_position_m", "m"),
+        "anomaly_compliance_m": Field("excess bending compliance over the anomaly's region: the length of healthy "
+                                      "beam whose compliance it adds", "m"),
+        "anomaly_compliance_std_m": Field("standard deviation of anomaly_compliance_m", "m"),
+        "span_compliance_m": Field("excess bending compliance over the span the modes determine (the detection's "
+                                   "statistic)", "m"),
+        "span_compliance_std_m": Field("standard deviation of span_compliance_m", "m"),
+        "anomaly_region_m": Field("the anomaly's region: first and last element centre", "m", ("band_edge",)),
+        "anomaly_reason": Field("the detection test's outcome, in words", None),
     },
 }
 
@@ -292,12 +311,23 @@ SUMMARY_FIELDS: dict[str, Field] = {
     "damping_std": Field("standard deviation of each damping ratio from the pole refinement (NaN: none)", "1"),
     "frequency_errors": Field("identified frequencies relative to the nearest true elastic ones, minus 1", "1"),
     "anomaly_width_m": Field("the anomaly's width as stated (updating.anomaly_width_m)", "m"),
+    "band_hz": Field("the band of the FRFs the modes were identified in (low, high)", "Hz"),
+    "band_reason": Field("why the band is what it is, in words", None),
+    "modes_reason": Field("which measured modes the update used and why, in words", None),
     f"{ROUTE}_E_global": Field("updated global Young's modulus", "Pa"),
-    f"{ROUTE}_anomaly_position_m": Field("location of the largest smoothed height reduction", "m"),
+    f"{ROUTE}_anomaly_position_m": Field("centroid of the anomaly's excess compliance (NaN: none detected; the "
+                                         "largest smoothed height reduction where no uncertainty was computed)", "m"),
+    f"{ROUTE}_anomaly_position_ci_m": Field("95 % interval of the anomaly's position (low, high)", "m"),
+    f"{ROUTE}_anomaly_detected": Field("whether an anomaly is detected: the span's excess compliance above zero at "
+                                       "its lower 95 % bound", "1"),
+    f"{ROUTE}_anomaly_reason": Field("the detection test's outcome, in words", None),
+    f"{ROUTE}_anomaly_compliance_ci_m": Field("95 % interval of the anomaly's excess compliance (low, high)", "m"),
+    f"{ROUTE}_E_global_ci": Field("95 % interval of the updated global Young's modulus (low, high)", "Pa"),
+    f"{ROUTE}_n_modes": Field("number of measured modes the route's update used", "1"),
     f"{ROUTE}_anomaly_depth_m": Field("depth of the largest smoothed height reduction below the median height",
                                       "m"),
-    f"{ROUTE}_anomaly_compliance_m": Field("excess bending compliance of the dip, as a length of nominal beam",
-                                           "m"),
+    f"{ROUTE}_anomaly_compliance_m": Field("excess bending compliance of the anomaly: the length of healthy beam "
+                                           "whose bending compliance it adds", "m"),
     f"{ROUTE}_depth_at_width_m": Field("depth of a notch of the stated width that adds that compliance", "m"),
     f"{ROUTE}_element_dip_position_m": Field("location of the deepest single element", "m"),
     f"{ROUTE}_element_dip_depth_m": Field("depth of the deepest single element", "m"),
@@ -308,6 +338,8 @@ SUMMARY_FIELDS: dict[str, Field] = {
                                              "1"),
     f"{ROUTE}_iterations": Field("number of update iterations", "1"),
     f"{ROUTE}_stop_reason": Field("the stopping rule that ended the update, in words", None),
+    f"{ROUTE}_status": Field("whether the route's answer can be trusted: ok, or why not, in words (its figures "
+                             "are then NaN)", None),
     f"{ROUTE}_position_error": Field("anomaly location error against the truth, fraction of the length", "1"),
     f"{ROUTE}_depth_error": Field("anomaly depth error against the truth, relative", "1"),
     f"{ROUTE}_compliance_error": Field("excess compliance error against the truth's notch, relative", "1"),

@@ -1,8 +1,9 @@
 """The analysis config: every choice of the stages of ``analyze``, validated.
 
 The defaults are the paper's choices for its real experiment: camera shapes
-square-weighted, accelerometer shapes unitary, the first three modes, every
-element's height plus one global Young's modulus updated. A YAML file
+square-weighted, accelerometer shapes unitary, every element's height plus one
+global Young's modulus updated; the band and the modes come from the data (every
+mode the record resolves, where the paper took the first three). A YAML file
 overrides any key; ``--set section.key=value`` overrides one from the
 command line.
 """
@@ -174,9 +175,15 @@ class FrfSettings:
 
     Attributes
     ----------
-    band_hz : (float, float)
+    band_hz : (float, float) or "auto"
         Lines kept, Hz (inclusive); the upper limit must lie below the camera's Nyquist
-        frequency.
+        frequency. ``"auto"`` (default): from the data, 0 Hz up to where the hammer's force
+        has fallen 20 dB below its low-frequency level (the force channel's autospectrum over
+        the analysed window, force- and exponential-windowed as the FRFs are; the level is the
+        median over the lines of the lowest 10 % of the band, 0 Hz left out), and at most 0.8
+        times the slowest channel's Nyquist frequency (the camera's ``fps / 2``; never above the
+        DAQ's): `analysis.modal.usable_band`. The band used and why are kept with the FRFs
+        (``band_hz``, ``band_reason``).
     force_channel : str or "auto"
         Name of the DAQ channel that holds the force; ``"auto"``: the first channel of kind
         ``"force"``.
@@ -188,14 +195,14 @@ class FrfSettings:
         ``1 / tau``, removed again from the identified damping); None: no window.
     """
 
-    band_hz: tuple[float, float] = (0.0, 2000.0)
+    band_hz: tuple[float, float] | Literal["auto"] = "auto"
     force_channel: str | Literal["auto"] = "auto"
     force_window: Literal["auto", "none"] = "auto"
     exponential_decay_s: float | None = None  # time constant of an exponential window, s
 
     def __post_init__(self) -> None:
         _check("frf", self, {
-            "band_hz": (lambda v: 0 <= v[0] < v[1], "[low, high] Hz with 0 <= low < high"),
+            "band_hz": (lambda v: v == "auto" or 0 <= v[0] < v[1], "auto or [low, high] Hz with 0 <= low < high"),
             "exponential_decay_s": (lambda v: v is None or v > 0, "null or > 0 s"),
         })
 
@@ -250,8 +257,18 @@ class UpdateSettings:
 
     Attributes
     ----------
-    n_modes : int
-        Elastic measured modes used, the lowest (suspension modes left out).
+    n_modes : int or "auto"
+        Elastic measured modes used. An int: the lowest that many (suspension modes left out).
+        ``"auto"`` (default): every identified elastic mode (not a suspension mode: one with at
+        least ``analysis.pipeline.stages.RIGID_MAC`` (0.9) of its shape's energy in a rigid-body
+        line over the camera's locations) that pairs one to one (the Hungarian
+        assignment of `analysis.updating.pair_modes`) with a mode of the nominal model at a MAC
+        of at least `mac_threshold`, the shapes compared as the camera route compares them
+        (averaged over the subsets, without their rigid-body line where ``rigid_free``); the
+        identified modes all lie in the FRFs' band (``frf.band_hz``); the rule is
+        `analysis.pipeline.stages.paired_modes`. Where the lowest elastic mode pairs with
+        none, or fewer than half of them pair, the model is not the structure measured and the
+        analysis is refused. Which modes and why is kept with the update (``modes_reason``).
     parameters : list of {"E", "height", "E_global"}
         What is updated (``analysis.updating.update``'s ``parameters``).
     n_elements : int or None
@@ -271,6 +288,11 @@ class UpdateSettings:
         near nominal (``UpdateOptions.prior``).
     eigenvalue_weight : float
         Factor on the paper's eigenvalue weights (``MeasuredModes.eigenvalue_weight``).
+    mode_weighting : {"noise", "equal"}
+        ``"noise"``: each camera shape's weights times the reciprocal of its noise variance
+        (the LSFD fit's, median over the locations) relative to the least noisy shape's, so a
+        higher mode seen with less force counts for what it is worth; ``"equal"``: every mode
+        as the weighting makes it (``MeasuredModes.mode_weights``).
     model_subset_window : bool
         Average the model's deflections over each DIC subset's length along the beam
         (``MeasuredModes.window``) for the camera route.
@@ -319,7 +341,7 @@ class UpdateSettings:
         The measured sets updated to, each separately, in this order.
     """
 
-    n_modes: int = 3
+    n_modes: int | Literal["auto"] = "auto"
     parameters: list[Literal["E", "height", "E_global"]] = field(default_factory=lambda: ["height", "E_global"])
     n_elements: int | None = None
     theory: Literal["euler", "timoshenko"] | None = None
@@ -331,6 +353,7 @@ class UpdateSettings:
     regularisation: Literal["paper", "gcv", "lcurve", "smooth", "tv"] | float = "tv"
     prior: float = 0.0  # weight (relative to the Tikhonov one) holding each height near nominal
     eigenvalue_weight: float = 10.0  # the updated model then reproduces the measured frequencies
+    mode_weighting: Literal["noise", "equal"] = "noise"
     model_subset_window: bool = True  # average the model over each DIC subset's length
     rigid_free: bool = True
     stop: Literal["cost", "discrepancy", "iterations"] = "cost"
@@ -353,7 +376,7 @@ class UpdateSettings:
             raise ConfigError("analysis.updating.anomaly_width_m must be > 0 m (or null), got "
                               f"{self.anomaly_width_m!r}")
         _check("updating", self, {
-            "n_modes": (lambda v: v >= 1, "at least 1"),
+            "n_modes": (lambda v: v == "auto" or v >= 1, "auto or at least 1"),
             "parameters": (lambda v: len(v) > 0 and len(set(v)) == len(v), "a non-empty list, each kind once"),
             "n_elements": (lambda v: v is None or 2 <= v <= MAX_ELEMENTS, f"null or 2 to {MAX_ELEMENTS} "
                                                                           "(drivers.limits.MAX_ELEMENTS)"),

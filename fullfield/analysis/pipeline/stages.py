@@ -18,6 +18,7 @@ from collections.abc import Callable
 from typing import Any, cast
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from fullfield.analysis import dic, modal
 from fullfield.analysis.dic.subsets import subset_shape
@@ -32,10 +33,12 @@ from fullfield.analysis.pipeline.settings import AnalysisSettings
 from fullfield.analysis.pipeline.summary import END_MARGIN
 from fullfield.drivers.storage.disk_array import row_blocks
 from fullfield.analysis.updating.anomalies import anomaly_support
+from fullfield.analysis.updating.severity import anomaly_figures, relative_stiffness
+from fullfield.analysis.updating.uncertainty import resolution_length
 from fullfield.drivers.errors import FormatError
 from fullfield.drivers.limits import check_fits_memory
 
-__all__ = ["RIGID_MAC", "run_dic", "run_ema", "run_frf", "run_update"]
+__all__ = ["RIGID_MAC", "paired_modes", "run_dic", "run_ema", "run_frf", "run_update"]
 
 Progress = Callable[[str, int, int], None] | None
 #: Measured modes whose shape is this close (MAC) to a rigid-body motion are suspension modes.
@@ -266,7 +269,7 @@ def run_frf(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, prog
         raise AnalysisError("the DAQ record has no acceleration channel: the poles come from the accelerometers")
     force = daq.data[force_rows[0]]
     d = needed(done.dic, "dic")
-    band: tuple[float, float] = (s.band_hz[0], s.band_hz[1])
+    band, band_reason = _frf_band(force, daq, d, s)
     cam = _by_blocks(d.displacement_m, lambda rows: modal.h1(
         force, rows, daq.sample_rate, response_rate=d.fps, trigger_index=daq.trigger_index,
         response_trigger_index=d.trigger_frame, band=band, force_window=_force_window(s), exp_decay=_decay(s),
@@ -293,8 +296,28 @@ def run_frf(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, prog
         window_decay=float(cam.window_decay),
         duration_s=float(cam.duration),
         start_s=float(cam.start),
+        band_hz=np.asarray(band, float),
+        band_reason=band_reason,
         **roving,
     )
+
+
+def _frf_band(force: np.ndarray, daq: Any, d: DicOutput, s: Any) -> tuple[tuple[float, float], str]:
+    """The FRFs' band ``(low, high)`` Hz and why: ``frf.band_hz`` as set, or the band the record resolves.
+
+    With ``"auto"``, `analysis.modal.usable_band` of the force over the window the FRFs are
+    estimated on (the longest the DAQ and the video share, `analysis.modal.common_window`, as
+    `analysis.modal.h1` takes it by default), with the FRFs' force and exponential windows.
+    """
+    if s.band_hz != "auto":
+        return (float(s.band_hz[0]), float(s.band_hz[1])), "frf.band_hz as set"
+    n_frames = int(np.asarray(d.time_s).size)
+    start, duration = modal.common_window([(daq.sample_rate, int(np.shape(force)[-1]), daq.trigger_index),
+                                           (d.fps, n_frames, d.trigger_frame)])
+    found = modal.usable_band(np.asarray(force), daq.sample_rate, response_rate=d.fps,
+                              trigger_index=daq.trigger_index, start=start, duration=duration,
+                              force_window=_force_window(s), exp_decay=_decay(s))
+    return (found.low_hz, found.high_hz), found.reason
 
 
 def _by_blocks(records: Any, estimate: Callable[[np.ndarray], Any]) -> Any:
@@ -467,10 +490,6 @@ def run_update(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, p
     cam_x = np.asarray(d.positions_m)
     cam_shapes = np.atleast_2d(e.camera_shapes)
     elastic = _elastic_modes(cam_shapes, cam_x)
-    if elastic.size < s.n_modes:
-        raise AnalysisError(f"only {elastic.size} elastic modes identified in the band (need updating.n_modes = "
-                            f"{s.n_modes}): widen frf.band_hz or lower updating.n_modes")
-    use = elastic[: s.n_modes]
     subset = np.atleast_1d(d.subset)
     scale = inputs.video.mm_per_px
     if scale is None:  # the DIC stage refuses such a video; its outputs may come from the cache
@@ -479,8 +498,21 @@ def run_update(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, p
     # Rigid motion leaks into the shapes of a beam on soft supports; a model held at its ends has
     # none to leave out, and its shapes compared whole keep a wrong support from pairing.
     rigid_free = s.rigid_free and beam.supports == "free-free"
+    n_suspension = freqs.size - elastic.size
+    if s.n_modes == "auto":
+        probe = MeasuredModes(freqs[elastic], cam_shapes[elastic], cam_x, label="camera", window=window,
+                              rigid_free=rigid_free) if elastic.size else None
+        use, modes_reason = _auto_modes(beam, probe, elastic, s.mac_threshold, n_suspension)
+    else:
+        if elastic.size < s.n_modes:
+            raise AnalysisError(f"only {elastic.size} elastic modes identified in the band (need updating.n_modes = "
+                                f"{s.n_modes}): widen frf.band_hz or lower updating.n_modes")
+        use = elastic[: s.n_modes]
+        modes_reason = (f"the lowest {s.n_modes} elastic mode{'s' * (s.n_modes != 1)} (updating.n_modes = "
+                        f"{s.n_modes}; {_suspension_words(n_suspension)})")
     camera = MeasuredModes(freqs[use], cam_shapes[use], cam_x, label="camera", weighting=s.weighting,
-                           eigenvalue_weight=s.eigenvalue_weight, window=window, rigid_free=rigid_free)
+                           eigenvalue_weight=s.eigenvalue_weight, window=window, rigid_free=rigid_free,
+                           mode_weights=_noise_mode_weights(e, use) if s.mode_weighting == "noise" else None)
     if s.stop == "discrepancy":
         # The shapes' noise from the LSFD fit (the FRFs' residual carried into the constants);
         # from the shapes' roughness for results cached before it was stored.
@@ -498,7 +530,7 @@ def run_update(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, p
         sets["accelerometer"] = MeasuredModes(
             freqs[use], np.atleast_2d(e.roving_shapes)[use], np.asarray(f.roving_positions),
             label="accelerometer", weighting=s.accelerometer_weighting, eigenvalue_weight=s.eigenvalue_weight)
-    initial = beam.modes(s.n_modes + 4)
+    initial = beam.modes(use.size + 4)
     routes: dict[str, RouteUpdate] = {}
     centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
     span = (END_MARGIN * beam.length, (1.0 - END_MARGIN) * beam.length)
@@ -550,8 +582,79 @@ def run_update(inputs: Inputs, settings: AnalysisSettings, done: StageOutputs, p
         modes_used=use,
         suspension_modes=np.setdiff1d(np.arange(freqs.size), elastic),
         fe_initial_frequencies=initial.frequencies,
+        modes_reason=modes_reason,
         **routes,
     )
+
+
+def paired_modes(beam: Any, measured: MeasuredModes, threshold: float) -> tuple[np.ndarray, list[str]]:
+    """The measured modes that pair one to one with a mode of `beam` at a MAC of `threshold` or more.
+
+    ``updating.n_modes: auto``'s rule. The measured shapes are compared as the update compares
+    them (`MeasuredModes.compared_shapes` against `MeasuredModes.model_view` of the model's
+    deflections: averaged over the set's window, rigid-body lines left out where the set is
+    ``rigid_free``) with the model's lowest ``len(measured) + 4`` modes; the one-to-one
+    assignment of largest total MAC (the Hungarian algorithm, as `analysis.updating.pair_modes`
+    makes it) is formed, and every pair that reaches `threshold` is kept. A measured mode
+    left out pairs with no model mode (a spurious pole, a shape that is mostly noise, a second
+    pole on one model mode).
+
+    Parameters
+    ----------
+    beam : Beam
+        The nominal model (`analysis.fe.Beam`).
+    measured : MeasuredModes
+        The measured modes (the camera's elastic ones), their window and ``rigid_free``.
+    threshold : float
+        Smallest MAC of a pair, in (0, 1] (``updating.mac_threshold``).
+
+    Returns
+    -------
+    kept : ndarray of int
+        Indices into `measured` of the modes that pair, ascending.
+    left_out : list of str
+        Each mode left out, in words: its frequency and its best MAC.
+    """
+    modes = beam.modes(len(measured) + 4)
+    model = measured.model_view(beam.deflection_at(modes, measured.sample_positions(beam.length)), 1)
+    matrix = mac(measured.compared_shapes, model)
+    rows, cols = linear_sum_assignment(-matrix)
+    kept = np.sort(rows[matrix[rows, cols] >= threshold]).astype(int)
+    left_out = [f"{measured.frequencies[r]:.0f} Hz (best MAC {matrix[r].max():.2f})"
+                for r in range(len(measured)) if r not in set(kept.tolist())]
+    return kept, left_out
+
+
+def _auto_modes(beam: Any, probe: MeasuredModes | None, elastic: np.ndarray, threshold: float,
+                n_suspension: int) -> tuple[np.ndarray, str]:
+    """``updating.n_modes: auto``: the elastic modes that `paired_modes` keeps, and why, in words.
+
+    Refused (`AnalysisError`) where the lowest elastic mode pairs with none, or fewer than half of
+    them pair: the model is then not the structure measured.
+    """
+    if probe is None:
+        raise AnalysisError(f"no elastic mode identified in the band ({_suspension_words(n_suspension)}): widen "
+                            "frf.band_hz or check the accelerometers' FRFs")
+    kept, left = paired_modes(beam, probe, threshold)
+    if kept.size == 0 or kept[0] != 0 or 2 * kept.size < elastic.size:
+        # The lowest mode is the one a record resolves best: where it, or most of the modes, pair with
+        # none, the model is not the structure measured, and the modes that happen to pair would
+        # update it to something else.
+        raise AnalysisError(f"the nominal model does not pair with the measured modes: {kept.size} of "
+                            f"{elastic.size} elastic modes pair with a mode of the model at MAC >= {threshold:g}"
+                            f"{'' if kept.size and kept[0] == 0 else ', the lowest not'} (pairing with none: "
+                            f"{', '.join(left)}): check the model (the structure's supports, its size) or lower "
+                            "updating.mac_threshold")
+    n = kept.size
+    words = f"{n} elastic mode{'s' * (n != 1)} paired by MAC >= {threshold:g} with the nominal model"
+    if left:
+        words += f"; {len(left)} of {elastic.size} left out, pairing with none: {', '.join(left)}"
+    return elastic[kept], f"{words} ({_suspension_words(n_suspension)})"
+
+
+def _suspension_words(n: int) -> str:
+    """How many suspension modes were left out, in words."""
+    return "no suspension mode" if n == 0 else f"{n} suspension mode{'s' * (n != 1)} left out"
 
 
 def _route_outputs(beam: Any, result: Any, measured: MeasuredModes, camera: MeasuredModes,
@@ -589,7 +692,50 @@ def _route_outputs(beam: Any, result: Any, measured: MeasuredModes, camera: Meas
         E_global_std=e_global_std,
         height_std=np.asarray(result.std["height"]) if "height" in result.std else None,
         E_std=np.asarray(result.std["E"]) if "E" in result.std else None,
+        **_severity(beam, result),
     )
+
+
+def _severity(beam: Any, result: Any) -> dict[str, Any]:
+    """`RouteUpdate`'s resolution and anomaly fields from the update's linearised uncertainty.
+
+    The heights' covariance and resolution are the relative parameters' (`result.uncertainty`)
+    in metres; the anomaly's figures are read off the relative bending stiffness
+    ``(h / h_nominal)^3`` inside the span the modes determine (`END_MARGIN` off each free end).
+    Nothing when the heights were not updated or no uncertainty was computed.
+    """
+    lin = result.uncertainty
+    if lin is None or "height" not in result.layout.slices:
+        return {}
+    rows = result.layout.slices["height"]
+    h0 = np.asarray(beam.height, float) * np.ones(beam.n_elements)
+    lengths = np.diff(beam.node_positions)
+    centres = 0.5 * (beam.node_positions[1:] + beam.node_positions[:-1])
+    resolution = resolution_length(lin.resolution[rows, rows], lengths)
+    height_cov = h0[:, None] * lin.covariance[rows, rows] * h0[None, :]
+    nominal = float(np.median(h0))
+    stiffness, stiffness_cov = relative_stiffness(np.asarray(result.parameters["height"], float), height_cov, nominal)
+    span = (centres >= END_MARGIN * beam.length) & (centres <= (1.0 - END_MARGIN) * beam.length)
+    figures = anomaly_figures(centres, lengths, stiffness, stiffness_cov, span)
+    return dict(height_resolution_m=resolution, anomaly_detected=figures.detected,
+                anomaly_position_m=figures.position_m, anomaly_position_std_m=figures.position_std_m,
+                anomaly_compliance_m=figures.compliance_m, anomaly_compliance_std_m=figures.compliance_std_m,
+                span_compliance_m=figures.span_compliance_m, span_compliance_std_m=figures.span_compliance_std_m,
+                anomaly_region_m=np.asarray(figures.region_m), anomaly_reason=figures.reason)
+
+
+def _noise_mode_weights(ema: EmaOutput, use: np.ndarray) -> np.ndarray | None:
+    """Each used camera shape's weight factor: its noise variance's reciprocal, the least noisy's 1.
+
+    The noise is the LSFD fit's (``camera_shape_std``, in the unit-max shapes' units), its
+    median over the locations; None for results cached before it was stored.
+    """
+    if ema.camera_shape_std is None:
+        return None
+    sigma = np.median(np.atleast_2d(ema.camera_shape_std)[use], axis=1)
+    if not np.all(np.isfinite(sigma) & (sigma > 0)):
+        return None
+    return (sigma.min() / sigma) ** 2
 
 
 def _elastic_modes(shapes: np.ndarray, positions: np.ndarray) -> np.ndarray:

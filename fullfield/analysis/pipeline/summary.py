@@ -30,12 +30,13 @@ import numpy as np
 from fullfield.analysis.errors import ArgumentError
 from fullfield.analysis.updating import moving_average
 from fullfield.analysis.pipeline.inputs import Inputs
-from fullfield.analysis.pipeline.outputs import StageOutputs
+from fullfield.analysis.pipeline.route_status import route_status, withhold_figures
+from fullfield.analysis.pipeline.outputs import RouteUpdate, StageOutputs
 from fullfield.analysis.pipeline.settings import AnalysisSettings
 
-__all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS", "depth_from_compliance",
-           "excess_compliance",
-           "largest_reduction", "second_reduction", "summarise"]
+__all__ = ["AMBIGUOUS_RATIO", "END_MARGIN", "INTERVAL_Z", "SECOND_DIP_SEPARATION", "SMOOTH_ELEMENTS",
+           "depth_from_compliance", "excess_compliance", "headline", "largest_reduction", "route_sentence",
+           "second_reduction", "summarise"]
 
 SMOOTH_ELEMENTS = 5
 END_MARGIN = 0.05
@@ -179,6 +180,100 @@ def depth_from_compliance(compliance: float, width: float, height: float) -> flo
     return float(height * (1.0 - (1.0 + max(float(compliance), 0.0) / width) ** (-1.0 / 3.0)))
 
 
+#: The intervals of the summary: two-sided 95 % normal bounds.
+INTERVAL_Z = 1.96
+
+
+def headline(route: str, result: RouteUpdate) -> dict[str, Any]:
+    """The route's headline figures with their 95 % intervals, as /summary keys.
+
+    Parameters
+    ----------
+    route : str
+        ``"camera"`` or ``"accelerometer"``.
+    result : RouteUpdate
+        The route's update.
+
+    Returns
+    -------
+    dict
+        ``<route>_n_modes``, ``<route>_E_global_ci`` ([low, high], Pa, when E_global was
+        updated with a spread) and, where the update read the anomaly off with its
+        uncertainty, ``<route>_anomaly_detected``, ``<route>_anomaly_position_m`` (the
+        centroid of the excess compliance; NaN when none is detected) and
+        ``<route>_anomaly_position_ci_m``, ``<route>_anomaly_compliance_m`` and
+        ``<route>_anomaly_compliance_ci_m`` (m), ``<route>_anomaly_reason``.
+    """
+    out: dict[str, Any] = {f"{route}_n_modes": int(np.size(result.frequencies_measured))}
+
+    def interval(value: float, std: float | None) -> np.ndarray:
+        spread = np.nan if std is None else INTERVAL_Z * float(std)
+        return np.array([value - spread, value + spread], float)
+
+    if result.E_global_std is not None:
+        out[f"{route}_E_global_ci"] = interval(float(result.E_global), result.E_global_std)
+    if result.anomaly_detected is not None:
+        position = float(result.anomaly_position_m) if result.anomaly_position_m is not None else np.nan
+        compliance = float(result.anomaly_compliance_m) if result.anomaly_compliance_m is not None else np.nan
+        out.update({
+            f"{route}_anomaly_detected": bool(result.anomaly_detected),
+            f"{route}_anomaly_position_m": position,
+            f"{route}_anomaly_position_ci_m": interval(position, result.anomaly_position_std_m),
+            f"{route}_anomaly_compliance_m": compliance,
+            f"{route}_anomaly_compliance_ci_m": interval(compliance, result.anomaly_compliance_std_m),
+            f"{route}_anomaly_reason": str(result.anomaly_reason or ""),
+        })
+    return out
+
+
+def route_sentence(summary: Mapping[str, Any], route: str) -> str:
+    """One plain sentence of what a route found, for the report and the terminal.
+
+    Parameters
+    ----------
+    summary : mapping
+        The run's /summary (`summarise`).
+    route : str
+        ``"camera"`` or ``"accelerometer"``.
+
+    Returns
+    -------
+    str
+        E.g. "An anomaly at 251 +- 4 mm adds the bending compliance of 16 +- 3 mm of healthy
+        beam; E 190.4 +- 0.9 GPa; 4 modes, 0-3200 Hz.", or "No anomaly detected (...)";
+        intervals are the 95 % ones; empty when the route has no figures.
+    """
+    if f"{route}_E_global" not in summary:
+        return ""
+
+    def pm(ci: Any, scale: float, digits: int) -> str:
+        ci = np.asarray(ci, float)
+        if ci.shape != (2,) or not np.all(np.isfinite(ci)):
+            return ""
+        return f" +- {scale * (ci[1] - ci[0]) / 2:.{digits}f}"
+
+    e = float(summary[f"{route}_E_global"])
+    parts = []
+    if summary.get(f"{route}_anomaly_detected"):
+        position = float(summary[f"{route}_anomaly_position_m"])
+        compliance = float(summary[f"{route}_anomaly_compliance_m"])
+        parts.append(f"An anomaly at {1e3 * position:.0f}{pm(summary.get(f'{route}_anomaly_position_ci_m'), 1e3, 0)} mm "
+                     f"adds the bending compliance of {1e3 * compliance:.1f}"
+                     f"{pm(summary.get(f'{route}_anomaly_compliance_ci_m'), 1e3, 1)} mm of healthy beam")
+        if f"{route}_depth_at_width_m" in summary and "anomaly_width_m" in summary:
+            parts.append(f"depth for a {1e3 * float(summary['anomaly_width_m']):.0f} mm wide notch "
+                         f"{1e3 * float(summary[f'{route}_depth_at_width_m']):.2f} mm")
+    elif f"{route}_anomaly_detected" in summary:
+        parts.append("No anomaly detected (the 95 % interval of the excess compliance over the span holds zero)")
+    if np.isfinite(e):
+        parts.append(f"E {e / 1e9:.1f}{pm(summary.get(f'{route}_E_global_ci'), 1e-9, 1)} GPa")
+    band = np.asarray(summary.get("band_hz", []), float)
+    modes = summary.get(f"{route}_n_modes")
+    if modes is not None:
+        parts.append(f"{int(modes)} modes" + (f", {band[0]:.0f}-{band[1]:.0f} Hz" if band.shape == (2,) else ""))
+    return "; ".join(parts) + "." if parts else ""
+
+
 def summarise(inputs: Inputs, settings: AnalysisSettings, outputs: StageOutputs) -> dict[str, Any]:
     """Headline figures from the stage outputs (and /truth when the session has it).
 
@@ -222,6 +317,11 @@ def summarise(inputs: Inputs, settings: AnalysisSettings, outputs: StageOutputs)
         "damping_ratio": np.asarray(ema.damping_ratio if ema is not None else []),
         "damping_std": np.asarray(ema.damping_std if ema is not None else []),
     }
+    if outputs.frf is not None:
+        summary["band_hz"] = np.asarray(outputs.frf.band_hz, float)
+        summary["band_reason"] = str(outputs.frf.band_reason)
+    if outputs.update is not None:
+        summary["modes_reason"] = str(outputs.update.modes_reason)
     spec = inputs.structure
     truth = inputs.truth or {}
     known_width = getattr(getattr(settings, "updating", None), "anomaly_width_m", None)
@@ -246,6 +346,8 @@ def summarise(inputs: Inputs, settings: AnalysisSettings, outputs: StageOutputs)
         baseline = float(np.median(height[inside]))
         summary[f"{route}_anomaly_compliance_m"] = excess_compliance(
             positions, height, position, SECOND_DIP_SEPARATION * spec.length, baseline)
+        # The headline where the update read it off with its uncertainty (analysis.updating.severity).
+        summary.update(headline(route, result))
         if known_width:
             summary["anomaly_width_m"] = float(known_width)
             summary[f"{route}_depth_at_width_m"] = depth_from_compliance(
@@ -263,7 +365,8 @@ def summarise(inputs: Inputs, settings: AnalysisSettings, outputs: StageOutputs)
         summary[f"{route}_stop_reason"] = str(result.stop_reason)
         notch = truth.get("notch") if isinstance(truth.get("notch"), Mapping) else None
         if notch:
-            summary[f"{route}_position_error"] = abs(position - float(notch["position"])) / spec.length
+            summary[f"{route}_position_error"] = (abs(summary[f"{route}_anomaly_position_m"] - float(notch["position"]))
+                                                  / spec.length)
             summary[f"{route}_depth_error"] = abs(depth - float(notch["depth"])) / float(notch["depth"])
             width = float(notch.get("width", 0.0))
             if width > 0:
@@ -273,6 +376,11 @@ def summarise(inputs: Inputs, settings: AnalysisSettings, outputs: StageOutputs)
         if "E_global" in truth:
             true_e = float(truth["E_global"])
             summary[f"{route}_E_error"] = abs(summary[f"{route}_E_global"] - true_e) / true_e
+    # A route that failed says so: its <route>_status, and no figures (analysis.pipeline.route_status).
+    stop_rule = str(getattr(getattr(settings, "updating", None), "stop", "cost"))
+    for route, result in routes.items():
+        withhold_figures(summary, route, route_status(result, getattr(inputs, "flags", None), name=route,
+                                                      stop_rule=stop_rule))
     modes = truth.get("modes")
     if isinstance(modes, Mapping) and "frequencies" in modes:
         kinds = str(modes.get("kinds", "")).split(",")

@@ -29,12 +29,13 @@ from fullfield.analysis.fe import Beam
 from fullfield.analysis.updating.anomalies import nominal_section_scale
 from fullfield.analysis.updating.evaluation import Evaluator
 from fullfield.analysis.updating.layout import PARAMETER_KINDS, ParameterLayout
-from fullfield.analysis.updating.regularisation import (REGULARISATIONS, Penalty, parameter_std, regularisation_weight,
+from fullfield.analysis.updating.uncertainty import Linearised, ResidualBlock, linearised_uncertainty
+from fullfield.analysis.updating.regularisation import (REGULARISATIONS, Penalty, regularisation_weight,
                                               solve_step)
-from fullfield.analysis.updating.residuals import NORMALISATIONS, WEIGHTINGS, MeasuredModes
+from fullfield.analysis.updating.residuals import NORMALISATIONS, WEIGHTINGS, MeasuredModes, SetResiduals
 from fullfield.analysis.updating.stopping import STOP_RULES, stop_reason
 
-__all__ = ["UpdateHistory", "UpdateOptions", "UpdateResult", "update"]
+__all__ = ["UpdateHistory", "UpdateOptions", "UpdateResult", "residual_blocks", "update"]
 
 SENSITIVITIES = ("analytic", "finite-difference")
 
@@ -198,9 +199,9 @@ class UpdateResult:
         ``"E_global"`` (Pa, shape (1,): the factor times the mean initial modulus), for those
         updated.
     std : dict of str to ndarray
-        Approximate standard deviation of each parameter, same keys and units, from the final
-        Gauss-Newton matrix: ``s^2 (S^T W S + W_tt)^-1`` with ``s^2`` the cost over the
-        residual degrees of freedom.
+        Standard deviation of each parameter, same keys and units: the linearised sandwich
+        covariance with the noise taken from the final residuals, correlated along the beam
+        (`analysis.updating.uncertainty`).
     beam : Beam
         The updated model.
     history : UpdateHistory
@@ -218,6 +219,9 @@ class UpdateResult:
         Which stopping rule ended the iteration, in words.
     layout : ParameterLayout
         Where each parameter kind sits in ``theta``.
+    uncertainty : Linearised or None
+        The covariance and resolution matrix of ``theta`` at the final iterate
+        (`analysis.updating.uncertainty.linearised_uncertainty`).
     """
 
     parameters: dict
@@ -231,6 +235,7 @@ class UpdateResult:
     iterations: int
     stop_reason: str
     layout: ParameterLayout = field(repr=False)
+    uncertainty: Linearised | None = field(default=None, repr=False)
 
     @property
     def theta(self) -> np.ndarray:
@@ -402,7 +407,9 @@ def _result(evaluator: Evaluator, penalty: Penalty, opts: UpdateOptions, theta: 
     c = regs[-1] if regs else regularisation_weight(
         "paper" if not isinstance(opts.regularisation, float) else opts.regularisation, ev.w, a,
         ev.z * sw, layout.size)
-    std_theta = parameter_std(a, ev.cost, c, penalty.matrix)
+    linearised = linearised_uncertainty(a, ev.z * sw, residual_blocks(ev.sets), c, _prior_curvature(penalty),
+                                        _held_direction(layout, opts.hold_median))
+    std_theta = linearised.std
     freqs = ev.modes.frequencies
     used = {r.label: freqs[r.pairs] for r in ev.sets}
     paired = np.unique(np.concatenate([r.pairs for r in ev.sets]))
@@ -410,4 +417,50 @@ def _result(evaluator: Evaluator, penalty: Penalty, opts: UpdateOptions, theta: 
         parameters=layout.physical(theta), std=layout.physical_std(theta, std_theta), beam=layout.beam(theta),
         history=UpdateHistory(cost=np.array(costs), theta=np.array(thetas), regularisation=np.array(regs)),
         residuals=ev.sets, frequencies=freqs, frequencies_used=used,
-        frequencies_unused=np.delete(freqs, paired), iterations=len(regs), stop_reason=reason, layout=layout)
+        frequencies_unused=np.delete(freqs, paired), iterations=len(regs), stop_reason=reason, layout=layout,
+        uncertainty=linearised)
+
+
+def residual_blocks(sets: Sequence[SetResiduals]) -> list[ResidualBlock]:
+    """The residual vector's blocks (`Evaluator.evaluate`'s order): per set its eigenvalues, then each shape.
+
+    Parameters
+    ----------
+    sets : sequence of SetResiduals
+        The final residuals of each measured set.
+
+    Returns
+    -------
+    list of ResidualBlock
+        A set's eigenvalue residuals as one independent block, each of its shapes' residuals
+        (along its locations) as one correlated block.
+    """
+    blocks = []
+    row = 0
+    for r in sets:
+        n_eig = len(r.eigenvalue)
+        blocks.append(ResidualBlock(slice(row, row + n_eig), correlated=False))
+        row += n_eig
+        for _ in range(r.shape.shape[0]):
+            blocks.append(ResidualBlock(slice(row, row + r.shape.shape[1]), correlated=True))
+            row += r.shape.shape[1]
+    return blocks
+
+
+def _prior_curvature(penalty: Penalty) -> np.ndarray | None:
+    """The priors' curvature on theta at the end, without the step penalty (it moves no fixed point)."""
+    if penalty.matrix is None or not penalty.active:
+        return penalty.matrix
+    if penalty.diff is not None:
+        return penalty.matrix - penalty.step_damping * np.eye(penalty.size)
+    return penalty.matrix
+
+
+def _held_direction(layout: ParameterLayout, hold: np.ndarray | None) -> np.ndarray | None:
+    """The linear form of the held median section: the mean of the held elements' relative heights."""
+    if hold is None or "height" not in layout.slices or not np.any(hold):
+        return None
+    g = np.zeros(layout.size)
+    mask = np.asarray(hold, float)
+    g[layout.slices["height"]] = mask / mask.sum()
+    return g

@@ -80,6 +80,10 @@ class MeasuredModes:
         through the record) is then ignored, and the elastic content is compared unbiased,
         since the model's values lose the same two components. Needs at least 6 locations
         (a camera, not two accelerometers).
+    mode_weights : array_like, shape (n,), optional
+        A factor on each mode's shape weights (after the weighting; the eigenvalue weights are
+        left as the weighting makes them): e.g. the reciprocal of each shape's noise variance
+        relative to the least noisy one, so that a noisier shape counts for less. None: 1.
     """
 
     frequencies: np.ndarray
@@ -93,6 +97,7 @@ class MeasuredModes:
     eigenvalue_weight: float = 1.0
     window: float = 0.0
     rigid_free: bool = False
+    mode_weights: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         f = np.atleast_1d(np.asarray(self.frequencies, dtype=float))
@@ -130,6 +135,12 @@ class MeasuredModes:
         if self.rigid_free and len(x) < 6:
             raise ArgumentError(f"{where}: rigid_free needs at least 6 locations (2 are spent on the "
                                 f"rigid-body line), got {len(x)}")
+        if self.mode_weights is not None:
+            m = np.asarray(self.mode_weights, dtype=float)
+            if m.shape != (s.shape[0],) or not (np.all(np.isfinite(m)) and np.all(m > 0)):
+                raise ArgumentError(f"{where}: mode_weights must be one positive, finite factor per mode "
+                                    f"({s.shape[0]}), got shape {m.shape}")
+            object.__setattr__(self, "mode_weights", m)
         if self.noise_std is not None:
             n = np.asarray(self.noise_std, dtype=float)
             n = np.broadcast_to(n[:, None] if n.ndim == 1 else n, s.shape).copy()
@@ -170,7 +181,7 @@ class MeasuredModes:
                              positions=self.positions, weights=w, label=self.label,
                              weighting="given", use_frequencies=self.use_frequencies,
                              noise_std=self.noise_std, eigenvalue_weight=self.eigenvalue_weight,
-                             window=self.window, rigid_free=self.rigid_free)
+                             window=self.window, rigid_free=self.rigid_free, mode_weights=self.mode_weights)
 
     def sample_positions(self, length: float) -> np.ndarray:
         """Where the model is evaluated: each position's window samples, flat, clipped to the beam.
@@ -403,6 +414,8 @@ def set_residuals(measured: MeasuredModes, model_eigenvalues: np.ndarray,
     else:
         z_lam = np.zeros(0)
         w_lam = np.zeros(0)
+    if measured.mode_weights is not None:
+        w_shape = w_shape * measured.mode_weights[:, None]
     expected = None
     if measured.noise_std is not None:
         sigma = np.abs(scale_f)[:, None] * measured.noise_std / np.abs(shape_scale)
