@@ -165,13 +165,7 @@ def anomaly_figures(centres: np.ndarray, lengths: np.ndarray, stiffness: np.ndar
     span_c, span_sd = integral(inside)
     # The region: the run of positive excess compliance (smoothed over SMOOTH_ELEMENTS) around its
     # largest value.
-    smoothed = np.convolve(excess, np.ones(SMOOTH_ELEMENTS) / SMOOTH_ELEMENTS, mode="same")
-    peak = int(np.argmax(np.where(inside, smoothed, -np.inf)))
-    first = last = peak
-    while first > 0 and inside[first - 1] and smoothed[first - 1] > 0:
-        first -= 1
-    while last < n - 1 and inside[last + 1] and smoothed[last + 1] > 0:
-        last += 1
+    first, last, peak = _dip_run(excess, inside)
     region = np.zeros(n, bool)
     region[first: last + 1] = True
     compliance, compliance_sd = integral(region)
@@ -196,19 +190,23 @@ def anomaly_figures(centres: np.ndarray, lengths: np.ndarray, stiffness: np.ndar
 
 def _largest_dip_compliance(excess: np.ndarray, dx: np.ndarray, inside: np.ndarray) -> np.ndarray:
     """The region statistic of `anomaly_figures` for each row of `excess` (draws, k): its compliance."""
-    kernel = np.ones(SMOOTH_ELEMENTS) / SMOOTH_ELEMENTS
     out = np.empty(excess.shape[0])
     for i, row in enumerate(excess):
-        smoothed = np.convolve(row, kernel, mode="same")
-        masked = np.where(inside, smoothed, -np.inf)
-        peak = int(np.argmax(masked))
-        positive = inside & (smoothed > 0)
-        # the run of positive smoothed excess around the peak
-        edges = np.flatnonzero(~positive)
-        first = edges[edges < peak].max() + 1 if np.any(edges < peak) else 0
-        last = edges[edges > peak].min() - 1 if np.any(edges > peak) else row.size - 1
+        first, last, _ = _dip_run(row, inside)
         out[i] = float(np.sum((row * dx)[first: last + 1]))
     return out
+
+
+def _dip_run(excess: np.ndarray, inside: np.ndarray) -> tuple[int, int, int]:
+    """(first, last, peak) element of the run of positive smoothed excess around its largest value."""
+    smoothed = np.convolve(excess, np.ones(SMOOTH_ELEMENTS) / SMOOTH_ELEMENTS, mode="same")
+    peak = int(np.argmax(np.where(inside, smoothed, -np.inf)))
+    first = last = peak
+    while first > 0 and inside[first - 1] and smoothed[first - 1] > 0:
+        first -= 1
+    while last < excess.size - 1 and inside[last + 1] and smoothed[last + 1] > 0:
+        last += 1
+    return first, last, peak
 
 
 def _null_threshold(cov: np.ndarray, dx: np.ndarray, inside: np.ndarray) -> float:
